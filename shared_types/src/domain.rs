@@ -1,0 +1,272 @@
+//! Rich Rust types the algorithms work with, and their conversions to and from the
+//! fixed-capacity IPC payloads of [`crate::messages`].
+//!
+//! Writing into a payload fails with [`MessageError::OverCapacity`] rather than truncating;
+//! reading from a payload first runs `validate()`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::MessageError;
+use crate::messages::{
+    IdRange, LocalPath, Message, MissionProgress, ObstacleObs, ObstacleSnapshot, PathSample, Route,
+};
+use crate::mission::RouteSolver;
+use crate::obstacle::{ObstacleKind, ObstacleSpec};
+
+/// A route plan from the outer layer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RoutePlan {
+    pub solver: RouteSolver,
+    /// Waypoint ids, current waypoint first, destination last.
+    pub waypoints: Vec<u32>,
+    /// T_expected of each edge.
+    pub edge_expected_s: Vec<f64>,
+    pub weight: f64,
+    pub t_route_s: f64,
+    pub t_available_s: f64,
+    pub cost: f64,
+    pub cpu_ms: f64,
+    pub feasible: bool,
+}
+
+impl Route {
+    /// Fill the payload's plan fields from `plan` (header, version and reason stay as set).
+    pub fn write_plan(&mut self, plan: &RoutePlan) -> Result<(), MessageError> {
+        self.waypoints
+            .set(&plan.waypoints, Route::NAME, "waypoints")?;
+        self.edge_expected_s
+            .set(&plan.edge_expected_s, Route::NAME, "edge_expected_s")?;
+        self.solver = match plan.solver {
+            RouteSolver::Pso => 1,
+            RouteSolver::Exact => 2,
+        };
+        self.feasible = u32::from(plan.feasible);
+        self.weight = plan.weight;
+        self.t_route_s = plan.t_route_s;
+        self.t_available_s = plan.t_available_s;
+        self.cost = plan.cost;
+        self.cpu_ms = plan.cpu_ms;
+        Ok(())
+    }
+
+    /// Validate and convert.
+    pub fn to_plan(&self, ids: &IdRange) -> Result<RoutePlan, MessageError> {
+        self.validate(ids)?;
+        Ok(RoutePlan {
+            solver: if self.solver == 2 {
+                RouteSolver::Exact
+            } else {
+                RouteSolver::Pso
+            },
+            waypoints: self.waypoints.as_slice().to_vec(),
+            edge_expected_s: self.edge_expected_s.as_slice().to_vec(),
+            weight: self.weight,
+            t_route_s: self.t_route_s,
+            t_available_s: self.t_available_s,
+            cost: self.cost,
+            cpu_ms: self.cpu_ms,
+            feasible: self.feasible == 1,
+        })
+    }
+}
+
+/// A local path from the inner layer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathPlan {
+    pub from: u32,
+    pub to: u32,
+    /// All B-spline control points, end points included.
+    pub control_points: Vec<[f64; 3]>,
+    /// (absolute sim time, position).
+    pub samples: Vec<(f64, [f64; 3])>,
+    pub depart_time_s: f64,
+    pub t_path_s: f64,
+    pub violation: f64,
+    pub cost: f64,
+    pub cpu_ms: f64,
+    pub feasible: bool,
+}
+
+impl LocalPath {
+    pub fn write_plan(&mut self, plan: &PathPlan) -> Result<(), MessageError> {
+        self.control_points
+            .set(&plan.control_points, LocalPath::NAME, "control_points")?;
+        let samples: Vec<PathSample> = plan
+            .samples
+            .iter()
+            .map(|(t, p)| PathSample { t: *t, pos: *p })
+            .collect();
+        self.samples.set(&samples, LocalPath::NAME, "samples")?;
+        self.from = plan.from;
+        self.to = plan.to;
+        self.depart_time_s = plan.depart_time_s;
+        self.t_path_s = plan.t_path_s;
+        self.violation = plan.violation;
+        self.cost = plan.cost;
+        self.cpu_ms = plan.cpu_ms;
+        self.feasible = u32::from(plan.feasible);
+        Ok(())
+    }
+
+    pub fn to_plan(&self, ids: &IdRange) -> Result<PathPlan, MessageError> {
+        self.validate(ids)?;
+        Ok(PathPlan {
+            from: self.from,
+            to: self.to,
+            control_points: self.control_points.as_slice().to_vec(),
+            samples: self
+                .samples
+                .as_slice()
+                .iter()
+                .map(|s| (s.t, s.pos))
+                .collect(),
+            depart_time_s: self.depart_time_s,
+            t_path_s: self.t_path_s,
+            violation: self.violation,
+            cost: self.cost,
+            cpu_ms: self.cpu_ms,
+            feasible: self.feasible == 1,
+        })
+    }
+}
+
+/// What the vehicle knows about one obstacle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ObstacleEstimate {
+    pub id: u32,
+    pub kind: ObstacleKind,
+    /// True when the estimate comes from a sonar measurement rather than the map.
+    pub sensed: bool,
+    pub position: [f64; 3],
+    pub velocity: [f64; 3],
+    /// Radius to plan against (bound for uncertain obstacles).
+    pub radius: f64,
+    /// Position σ at `observed_at_s`.
+    pub sigma_m: f64,
+    /// σ growth per √s of prediction horizon (random-walk drift).
+    pub sigma_growth: f64,
+    pub observed_at_s: f64,
+}
+
+impl ObstacleEstimate {
+    /// The a-priori estimate of a scenario obstacle whose edge became active at `t0`.
+    pub fn from_spec(spec: &ObstacleSpec, t0: f64, current_sigma_mps: f64) -> ObstacleEstimate {
+        ObstacleEstimate {
+            id: spec.id,
+            kind: spec.kind,
+            sensed: false,
+            position: spec.center,
+            velocity: spec.velocity,
+            radius: spec.radius_bound,
+            sigma_m: 0.0,
+            sigma_growth: if spec.kind == ObstacleKind::Moving {
+                current_sigma_mps
+            } else {
+                0.0
+            },
+            observed_at_s: t0,
+        }
+    }
+
+    fn to_obs(self) -> ObstacleObs {
+        ObstacleObs {
+            id: self.id,
+            kind: u32::from(self.kind.code()),
+            source: u32::from(self.sensed),
+            _pad: 0,
+            position: self.position,
+            velocity: self.velocity,
+            radius: self.radius,
+            sigma_m: self.sigma_m,
+            sigma_growth: self.sigma_growth,
+            observed_at_s: self.observed_at_s,
+        }
+    }
+
+    fn from_obs(o: &ObstacleObs) -> Option<ObstacleEstimate> {
+        Some(ObstacleEstimate {
+            id: o.id,
+            kind: o.obstacle_kind()?,
+            sensed: o.source == 1,
+            position: o.position,
+            velocity: o.velocity,
+            radius: o.radius,
+            sigma_m: o.sigma_m,
+            sigma_growth: o.sigma_growth,
+            observed_at_s: o.observed_at_s,
+        })
+    }
+}
+
+impl ObstacleSnapshot {
+    pub fn write_estimates(&mut self, obs: &[ObstacleEstimate]) -> Result<(), MessageError> {
+        let v: Vec<ObstacleObs> = obs.iter().map(|o| o.to_obs()).collect();
+        self.obstacles.set(&v, ObstacleSnapshot::NAME, "obstacles")
+    }
+
+    pub fn to_estimates(&self, ids: &IdRange) -> Result<Vec<ObstacleEstimate>, MessageError> {
+        self.validate(ids)?;
+        // validate() checked every kind code, so from_obs cannot fail here; filter anyway.
+        Ok(self
+            .obstacles
+            .as_slice()
+            .iter()
+            .filter_map(ObstacleEstimate::from_obs)
+            .collect())
+    }
+}
+
+/// Mission progress as the planners use it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProgressReport {
+    pub current_waypoint: u32,
+    pub previous_waypoint: Option<u32>,
+    pub visited: Vec<u32>,
+    pub collected_tasks: Vec<(u32, u32)>,
+    pub t_available_s: f64,
+    pub elapsed_s: f64,
+    pub edge_actual_s: f64,
+    pub edge_t_path_s: f64,
+    pub edge_t_expected_s: f64,
+    pub collected_weight: f64,
+}
+
+impl MissionProgress {
+    pub fn write_report(&mut self, r: &ProgressReport) -> Result<(), MessageError> {
+        self.visited
+            .set(&r.visited, MissionProgress::NAME, "visited")?;
+        let tasks: Vec<[u32; 2]> = r.collected_tasks.iter().map(|&(a, b)| [a, b]).collect();
+        self.collected_tasks
+            .set(&tasks, MissionProgress::NAME, "collected_tasks")?;
+        self.current_waypoint = r.current_waypoint;
+        self.previous_waypoint = r.previous_waypoint.unwrap_or(0);
+        self.t_available_s = r.t_available_s;
+        self.elapsed_s = r.elapsed_s;
+        self.edge_actual_s = r.edge_actual_s;
+        self.edge_t_path_s = r.edge_t_path_s;
+        self.edge_t_expected_s = r.edge_t_expected_s;
+        self.collected_weight = r.collected_weight;
+        Ok(())
+    }
+
+    pub fn to_report(&self, ids: &IdRange) -> Result<ProgressReport, MessageError> {
+        self.validate(ids)?;
+        Ok(ProgressReport {
+            current_waypoint: self.current_waypoint,
+            previous_waypoint: (self.previous_waypoint != 0).then_some(self.previous_waypoint),
+            visited: self.visited.as_slice().to_vec(),
+            collected_tasks: self
+                .collected_tasks
+                .as_slice()
+                .iter()
+                .map(|[a, b]| (*a, *b))
+                .collect(),
+            t_available_s: self.t_available_s,
+            elapsed_s: self.elapsed_s,
+            edge_actual_s: self.edge_actual_s,
+            edge_t_path_s: self.edge_t_path_s,
+            edge_t_expected_s: self.edge_t_expected_s,
+            collected_weight: self.collected_weight,
+        })
+    }
+}

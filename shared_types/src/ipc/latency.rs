@@ -1,0 +1,126 @@
+//! Hop latency and delivery accounting per topic.
+
+use hdrhistogram::Histogram;
+use serde::{Deserialize, Serialize};
+
+/// What a subscriber saw on one topic: latency histogram plus lost / out-of-order counts.
+#[derive(Debug, Clone)]
+pub struct TopicLatency {
+    hist: Histogram<u64>,
+    last_seq: u64,
+    pub received: u64,
+    pub lost: u64,
+    pub out_of_order: u64,
+    pub rejected: u64,
+}
+
+/// Serialisable summary (microseconds), as it appears in `report.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LatencySummary {
+    pub count: u64,
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+    pub lost: u64,
+    pub out_of_order: u64,
+    pub rejected: u64,
+}
+
+impl Default for TopicLatency {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl TopicLatency {
+    pub fn new() -> TopicLatency {
+        TopicLatency {
+            // 1 ns .. 100 s at 3 significant digits: low >= 1, high >= 2 * low and at most 5
+            // significant digits, the only conditions under which construction can fail.
+            hist: Histogram::new_with_bounds(1, 100_000_000_000, 3)
+                .expect("valid histogram bounds"),
+            last_seq: 0,
+            received: 0,
+            lost: 0,
+            out_of_order: 0,
+            rejected: 0,
+        }
+    }
+
+    /// Record one delivery: `seq` from the header, latency in ns (0 = unknown).
+    ///
+    /// A sequence number of 1 after a higher one means the publisher restarted; it is not
+    /// counted as out of order.
+    pub fn record(&mut self, seq: u64, latency_ns: u64) {
+        self.received += 1;
+        if latency_ns > 0 {
+            self.hist.saturating_record(latency_ns);
+        }
+        if self.last_seq != 0 && seq != 0 {
+            if seq == self.last_seq + 1 || seq == 1 {
+                // in order, or a restarted publisher
+            } else if seq > self.last_seq {
+                self.lost += seq - self.last_seq - 1;
+            } else {
+                self.out_of_order += 1;
+                return;
+            }
+        }
+        self.last_seq = seq;
+    }
+
+    pub fn reject(&mut self) {
+        self.rejected += 1;
+    }
+
+    /// Merge another recorder of the same topic (e.g. from a restarted process).
+    pub fn merge(&mut self, other: &TopicLatency) {
+        let _ = self.hist.add(&other.hist);
+        self.received += other.received;
+        self.lost += other.lost;
+        self.out_of_order += other.out_of_order;
+        self.rejected += other.rejected;
+    }
+
+    pub fn record_value_ns(&mut self, ns: u64) {
+        self.hist.saturating_record(ns.max(1));
+    }
+
+    pub fn summary(&self) -> LatencySummary {
+        let us = |q: f64| self.hist.value_at_quantile(q) as f64 / 1000.0;
+        LatencySummary {
+            count: self.hist.len(),
+            p50_us: us(0.5),
+            p99_us: us(0.99),
+            p999_us: us(0.999),
+            max_us: self.hist.max() as f64 / 1000.0,
+            lost: self.lost,
+            out_of_order: self.out_of_order,
+            rejected: self.rejected,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_losses_and_reordering() {
+        let mut t = TopicLatency::new();
+        t.record(1, 1000);
+        t.record(2, 2000);
+        t.record(5, 3000); // 3, 4 lost
+        t.record(4, 3000); // out of order
+        t.record(6, 3000);
+        t.record(1, 3000); // restarted publisher
+        t.record(2, 3000);
+        assert_eq!(t.lost, 2);
+        assert_eq!(t.out_of_order, 1);
+        assert_eq!(t.received, 7);
+        let s = t.summary();
+        assert_eq!(s.count, 7);
+        assert!(s.p50_us >= 2.9 && s.p50_us <= 3.1, "{s:?}");
+    }
+}

@@ -1,0 +1,208 @@
+//! The iceoryx2 layer: the only code that spells service names, builds iceoryx2 configs,
+//! creates nodes and ports, waits for events and records hop latency.
+//!
+//! * Every service of a run lives under `auv/<run-id>/<topic>` **and** in an iceoryx2 config
+//!   whose file prefix is derived from the run id, so two runs (or two tests) on one machine
+//!   never see each other's shared memory.
+//! * Each topic is a publish-subscribe service paired with an event service of the same name
+//!   plus `/ev`; publishing notifies, subscribers block in a WaitSet (no busy loops).
+//! * Dead nodes (SIGKILLed processes) are detected through iceoryx2's liveness locks and their
+//!   stale resources removed by [`cleanup_dead_nodes`].
+
+mod clock;
+mod latency;
+mod topic;
+mod wait;
+
+pub use clock::monotonic_ns;
+pub use latency::{LatencySummary, TopicLatency};
+pub use topic::{Publisher, Received, Subscriber, TopicQos};
+pub use wait::{WaitOutcome, Waiter};
+
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+
+/// The iceoryx2 service flavour used across processes.
+pub type Ipc = iceoryx2::service::ipc::Service;
+pub type IoxNode = iceoryx2::node::Node<Ipc>;
+
+/// Errors of the IPC layer.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    #[error("invalid run id {0:?}: use 1-40 characters from [A-Za-z0-9_-]")]
+    InvalidRunId(String),
+    #[error("cannot create iceoryx2 node {node}: {reason}")]
+    Node { node: String, reason: String },
+    #[error("cannot open service {service}: {reason}")]
+    Service { service: String, reason: String },
+    #[error("cannot create {port} port on {service}: {reason}")]
+    Port {
+        service: String,
+        port: &'static str,
+        reason: String,
+    },
+    #[error("cannot publish on {service}: {reason}")]
+    Publish { service: String, reason: String },
+    #[error("cannot receive on {service}: {reason}")]
+    Receive { service: String, reason: String },
+    #[error("waiting failed: {0}")]
+    Wait(String),
+    #[error("timed out after {0:?} waiting for {1}")]
+    Timeout(std::time::Duration, String),
+}
+
+/// A run's identity: names its services and isolates its shared memory.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct RunId(String);
+
+impl RunId {
+    pub fn new(s: &str) -> Result<RunId, IpcError> {
+        let ok = !s.is_empty()
+            && s.len() <= 40
+            && s.bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+        if ok {
+            Ok(RunId(s.to_string()))
+        } else {
+            Err(IpcError::InvalidRunId(s.to_string()))
+        }
+    }
+
+    /// A fresh id from the seed, the process id and the clock.
+    pub fn generate(seed: u64) -> RunId {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        let tag = crate::rng::mix64(nanos ^ (u64::from(std::process::id()) << 32));
+        RunId(format!("s{seed}-{:08x}", tag as u32))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// 64-bit hash carried in every message header.
+    pub fn hash(&self) -> u64 {
+        self.0.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+    }
+
+    /// The service name of `topic` in this run.
+    pub fn service_name(&self, topic: &str) -> String {
+        format!("auv/{}/{}", self.0, topic)
+    }
+
+    /// iceoryx2 config of this run: default settings (never a system-wide config file, so a
+    /// run is reproducible) with a per-run file prefix.
+    pub fn config(&self) -> Result<Config, IpcError> {
+        let mut config = Config::default();
+        // iceoryx2 file names allow [A-Za-z0-9._-]; the run id is a subset of that.
+        let prefix = format!("auv_{}_", self.0);
+        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Node {
+            node: prefix.clone(),
+            reason: format!("invalid file prefix: {e:?}"),
+        })?;
+        Ok(config)
+    }
+}
+
+impl std::fmt::Display for RunId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// Quiet iceoryx2's own console logging unless `IOX2_LOG_LEVEL` asks for more.
+pub fn init_logging() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
+/// Create this process's node in the run. `signals` keeps iceoryx2's SIGINT/SIGTERM
+/// handling (role processes); the launcher handles signals itself and passes `false`.
+pub fn create_node(run: &RunId, name: &str, signals: bool) -> Result<IoxNode, IpcError> {
+    init_logging();
+    let config = run.config()?;
+    let node_name = NodeName::new(name).map_err(|e| IpcError::Node {
+        node: name.into(),
+        reason: format!("{e:?}"),
+    })?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config)
+        .signal_handling_mode(if signals {
+            SignalHandlingMode::HandleTerminationRequests
+        } else {
+            SignalHandlingMode::Disabled
+        })
+        .create::<Ipc>()
+        .map_err(|e| IpcError::Node {
+            node: name.into(),
+            reason: format!("{e:?}"),
+        })
+}
+
+/// A node seen in a run's node registry.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeInfo {
+    pub name: String,
+    pub pid: i32,
+    pub alive: bool,
+}
+
+/// List the nodes of a run (alive and dead).
+pub fn list_nodes(run: &RunId) -> Result<Vec<NodeInfo>, IpcError> {
+    let config = run.config()?;
+    let mut out = Vec::new();
+    Node::<Ipc>::list(&config, |state| {
+        match &state {
+            NodeState::Alive(v) => out.push(info_of(v.details(), true)),
+            NodeState::Dead(v) => out.push(info_of(v.details(), false)),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::Node {
+        node: "<list>".into(),
+        reason: format!("{e:?}"),
+    })?;
+    Ok(out)
+}
+
+fn info_of(details: &Option<iceoryx2::node::NodeDetails>, alive: bool) -> NodeInfo {
+    match details {
+        Some(d) => NodeInfo {
+            name: d.name().as_str().to_string(),
+            pid: d.process_id().value(),
+            alive,
+        },
+        None => NodeInfo {
+            name: String::new(),
+            pid: 0,
+            alive,
+        },
+    }
+}
+
+/// Remove the stale resources of every dead node of the run; returns how many were removed.
+pub fn cleanup_dead_nodes(run: &RunId) -> Result<usize, IpcError> {
+    let config = run.config()?;
+    let mut dead = Vec::new();
+    Node::<Ipc>::list(&config, |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::Node {
+        node: "<list>".into(),
+        reason: format!("{e:?}"),
+    })?;
+    let mut removed = 0;
+    for view in dead {
+        if view.try_remove_stale_resources().is_ok() {
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}

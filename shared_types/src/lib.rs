@@ -1,0 +1,25 @@
+//! # shared_types — the one contract between the stack's processes
+//!
+//! * [`mission`]: the TOML mission file, its embedded default (the paper's scenario) and the
+//!   static validation tier;
+//! * [`scenario`] and [`obstacle`]: the concrete instance drawn deterministically from a
+//!   mission and a seed (waypoints, edges, tasks, per-edge obstacles of eq. 4–6);
+//! * [`messages`]: the `#[repr(C)]` zero-copy IPC payloads and their `validate()`;
+//! * [`domain`]: the rich types the algorithms use, converted to and from the payloads;
+//! * [`ipc`]: service naming, per-run isolation, nodes, ports, waiting and latency stats —
+//!   the only module that talks to iceoryx2;
+//! * [`rng`]: reproducible random streams.
+
+pub mod domain;
+pub mod error;
+pub mod ipc;
+pub mod limits;
+pub mod messages;
+pub mod mission;
+pub mod obstacle;
+pub mod rng;
+pub mod scenario;
+
+pub use error::{FieldError, MessageError, MissionError};
+pub use mission::Mission;
+pub use scenario::Scenario;

@@ -1,0 +1,23 @@
+//! Fixed capacities of the IPC messages and the mission limits derived from them.
+//!
+//! Every message is a fixed-size `#[repr(C)]` value in shared memory, so every list in it has
+//! a compile-time capacity. Mission validation rejects files that would exceed one.
+
+/// Waypoints in a graph (paper: 30).
+pub const MAX_WAYPOINTS: usize = 64;
+/// Waypoints in one route (a simple path visits each waypoint at most once).
+pub const MAX_ROUTE_LEN: usize = MAX_WAYPOINTS;
+/// Weighted task edges in a mission (paper: 10).
+pub const MAX_TASKS: usize = 32;
+/// B-spline control points of a local path, including the two end points (paper: 6 + 2).
+pub const MAX_CONTROL_POINTS: usize = 16;
+/// Time-stamped samples of a local path.
+pub const MAX_PATH_SAMPLES: usize = 512;
+/// Obstacles generated for one route edge.
+pub const MAX_OBSTACLES_PER_EDGE: usize = 24;
+/// Obstacles in one snapshot: the active and the next edge, plus the previous edge's.
+pub const MAX_SNAPSHOT_OBSTACLES: usize = 3 * MAX_OBSTACLES_PER_EDGE;
+
+/// Top speed of the 6-DOF REMUS-100 model at full propeller rpm (Prestero 2001 quotes a
+/// maximum of about 5 knots). The emulator's tests check the model against this figure.
+pub const REMUS100_MAX_SPEED_MPS: f64 = 2.5;

@@ -1,0 +1,874 @@
+//! IPC payloads: `#[repr(C)]`, fixed capacity, no pointers, `ZeroCopySend` with a stable
+//! `type_name`, so that all three processes agree on the layout of every shared-memory sample.
+//!
+//! Every field is a plain number or an array of them, so **every bit pattern is a valid
+//! value**: a sample written by a buggy or hostile process can be read without undefined
+//! behaviour, and [`Message::validate`] then decides whether it is usable (finite numbers,
+//! known codes, ids in range, lengths within capacity). Enums travel as `u8` codes.
+//!
+//! Capacities are in [`crate::limits`]; sizes and alignments are asserted at compile time.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::error::MessageError;
+use crate::limits::*;
+use crate::obstacle::ObstacleKind;
+
+/// Marker for payloads whose every bit pattern (all-zero included) is a valid value.
+///
+/// # Safety
+/// Implement only for `#[repr(C)]` types made of integers, floats and arrays or structs of
+/// them, with no padding-sensitive invariants (no `bool`, `char`, enums, references).
+pub unsafe trait Pod: Copy + ZeroCopySend + core::fmt::Debug + Send + 'static {}
+
+/// Fixed-capacity list: `len` valid items at the front of `items`.
+///
+/// Unlike `iceoryx2_bb_container::StaticVec` (which trusts its length field), reading never
+/// goes out of bounds even if `len` was corrupted by another process: [`FixedVec::as_slice`]
+/// clamps, and `validate` reports the over-length.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct FixedVec<T: Copy, const N: usize> {
+    len: u32,
+    _pad: u32,
+    items: [T; N],
+}
+
+// SAFETY: repr(C), made only of u32 and an array of ZeroCopySend items; no pointers.
+unsafe impl<T: ZeroCopySend + Copy, const N: usize> ZeroCopySend for FixedVec<T, N> {}
+
+impl<T: Copy + Default, const N: usize> Default for FixedVec<T, N> {
+    fn default() -> Self {
+        FixedVec {
+            len: 0,
+            _pad: 0,
+            items: [T::default(); N],
+        }
+    }
+}
+
+impl<T: Copy + PartialEq, const N: usize> PartialEq for FixedVec<T, N> {
+    fn eq(&self, other: &Self) -> bool {
+        self.len == other.len && self.as_slice() == other.as_slice()
+    }
+}
+
+impl<T: Copy, const N: usize> FixedVec<T, N> {
+    pub const CAPACITY: usize = N;
+
+    /// The valid items (clamped to capacity, so this never reads out of bounds).
+    pub fn as_slice(&self) -> &[T] {
+        &self.items[..(self.len as usize).min(N)]
+    }
+    /// Length as stored (may exceed capacity in a corrupted sample).
+    pub fn raw_len(&self) -> usize {
+        self.len as usize
+    }
+    pub fn len(&self) -> usize {
+        self.as_slice().len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+    pub fn push(&mut self, x: T) -> Result<(), usize> {
+        let i = self.len as usize;
+        if i >= N {
+            return Err(N);
+        }
+        self.items[i] = x;
+        self.len += 1;
+        Ok(())
+    }
+    /// Replace the content; fails (content unchanged) when `src` exceeds the capacity.
+    pub fn set(
+        &mut self,
+        src: &[T],
+        message: &'static str,
+        field: &'static str,
+    ) -> Result<(), MessageError> {
+        if src.len() > N {
+            return Err(MessageError::OverCapacity {
+                message,
+                field,
+                len: src.len(),
+                capacity: N,
+            });
+        }
+        self.items[..src.len()].copy_from_slice(src);
+        self.len = src.len() as u32;
+        Ok(())
+    }
+    /// Test hook for rogue-publisher tests: store an arbitrary length.
+    pub fn set_raw_len(&mut self, len: u32) {
+        self.len = len;
+    }
+    fn check_len(&self, message: &'static str, field: &'static str) -> Result<(), MessageError> {
+        if self.raw_len() > N {
+            Err(MessageError::OverCapacity {
+                message,
+                field,
+                len: self.raw_len(),
+                capacity: N,
+            })
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// What a receiver checks ids against: the mission's waypoint count.
+#[derive(Debug, Clone, Copy)]
+pub struct IdRange {
+    pub waypoints: u32,
+}
+
+impl Default for IdRange {
+    fn default() -> Self {
+        IdRange {
+            waypoints: MAX_WAYPOINTS as u32,
+        }
+    }
+}
+
+/// Common header of every message.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.Header")]
+pub struct Header {
+    /// Per-publisher sequence number, starting at 1 (0 = never set).
+    pub seq: u64,
+    /// CLOCK_MONOTONIC at publish, in ns (for hop latency).
+    pub publish_ns: u64,
+    /// Simulation time the content refers to.
+    pub sim_time_s: f64,
+    /// Hash of the run id, so a sample from another run is recognised.
+    pub run_id: u64,
+}
+
+/// Common behaviour of all payloads.
+pub trait Message: Pod {
+    /// Topic name under `auv/<run-id>/`.
+    const TOPIC: &'static str;
+    /// Message type name for errors and counters.
+    const NAME: &'static str;
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+    /// Reject anything the receiver cannot safely use.
+    fn validate(&self, ids: &IdRange) -> Result<(), MessageError>;
+}
+
+fn finite(message: &'static str, field: &'static str, x: f64) -> Result<(), MessageError> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(MessageError::NotFinite { message, field })
+    }
+}
+
+fn finite_all(message: &'static str, field: &'static str, xs: &[f64]) -> Result<(), MessageError> {
+    xs.iter().try_for_each(|x| finite(message, field, *x))
+}
+
+fn in_range(
+    message: &'static str,
+    field: &'static str,
+    x: f64,
+    lo: f64,
+    hi: f64,
+    range: &'static str,
+) -> Result<(), MessageError> {
+    finite(message, field, x)?;
+    if x < lo || x > hi {
+        Err(MessageError::OutOfRange {
+            message,
+            field,
+            value: x,
+            range,
+        })
+    } else {
+        Ok(())
+    }
+}
+
+fn waypoint_id(
+    message: &'static str,
+    field: &'static str,
+    id: u32,
+    ids: &IdRange,
+) -> Result<(), MessageError> {
+    if id == 0 || id > ids.waypoints {
+        Err(MessageError::OutOfRange {
+            message,
+            field,
+            value: f64::from(id),
+            range: "1..=waypoints",
+        })
+    } else {
+        Ok(())
+    }
+}
+
+fn header_ok(message: &'static str, h: &Header) -> Result<(), MessageError> {
+    in_range(
+        message,
+        "header.sim_time_s",
+        h.sim_time_s,
+        0.0,
+        1e9,
+        "[0, 1e9]",
+    )
+}
+
+// ---------------------------------------------------------------------------------------
+// VehicleState
+
+/// The vehicle's state at a fixed simulation rate (emulator → planners, launcher).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.VehicleState")]
+pub struct VehicleState {
+    pub header: Header,
+    /// η position (x, y, z), z = depth, m.
+    pub position: [f64; 3],
+    /// η attitude (φ, θ, ψ), rad.
+    pub attitude: [f64; 3],
+    /// Velocity over ground, m/s.
+    pub velocity: [f64; 3],
+    /// Cross-track error to the followed path, m.
+    pub cross_track_m: f64,
+    pub route_version: u32,
+    pub edge_index: u32,
+    pub from: u32,
+    pub to: u32,
+    pub path_id: u32,
+    /// 1 while following a path, 0 while holding (no path).
+    pub following: u32,
+}
+unsafe impl Pod for VehicleState {}
+
+impl Message for VehicleState {
+    const TOPIC: &'static str = "vehicle_state";
+    const NAME: &'static str = "VehicleState";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn validate(&self, _ids: &IdRange) -> Result<(), MessageError> {
+        header_ok(Self::NAME, &self.header)?;
+        finite_all(Self::NAME, "position", &self.position)?;
+        finite_all(Self::NAME, "attitude", &self.attitude)?;
+        finite_all(Self::NAME, "velocity", &self.velocity)?;
+        finite(Self::NAME, "cross_track_m", self.cross_track_m)
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// MissionProgress
+
+/// Mission status codes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissionStatus {
+    Running = 0,
+    Succeeded = 1,
+    FailedTime = 2,
+    FailedCollision = 3,
+    Aborted = 4,
+}
+
+impl MissionStatus {
+    pub fn from_code(c: u32) -> Option<MissionStatus> {
+        Some(match c {
+            0 => MissionStatus::Running,
+            1 => MissionStatus::Succeeded,
+            2 => MissionStatus::FailedTime,
+            3 => MissionStatus::FailedCollision,
+            4 => MissionStatus::Aborted,
+            _ => return None,
+        })
+    }
+    pub fn is_final(self) -> bool {
+        self != MissionStatus::Running
+    }
+}
+
+/// Emitted at mission start, at every reached waypoint and at the end (emulator → all).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.MissionProgress")]
+pub struct MissionProgress {
+    pub header: Header,
+    /// [`MissionStatus`] code.
+    pub status: u32,
+    /// Waypoint the vehicle is at (the one just reached).
+    pub current_waypoint: u32,
+    /// Waypoint the finished edge started from (0 at mission start).
+    pub previous_waypoint: u32,
+    /// Route version the finished edge belonged to (0 at mission start).
+    pub route_version: u32,
+    /// Number of edges completed so far.
+    pub edges_done: u32,
+    pub collisions: u32,
+    /// Executed time of the finished edge.
+    pub edge_actual_s: f64,
+    /// The path planner's T_path for the finished edge (last path flown on it).
+    pub edge_t_path_s: f64,
+    /// The route planner's T_expected for the finished edge.
+    pub edge_t_expected_s: f64,
+    /// T_available left = budget − elapsed.
+    pub t_available_s: f64,
+    pub elapsed_s: f64,
+    pub collected_weight: f64,
+    /// Waypoints visited so far, start first.
+    pub visited: FixedVec<u32, MAX_ROUTE_LEN>,
+    /// Task edges collected so far, as (lower id, higher id).
+    pub collected_tasks: FixedVec<[u32; 2], MAX_TASKS>,
+}
+unsafe impl Pod for MissionProgress {}
+
+impl MissionProgress {
+    pub fn mission_status(&self) -> Option<MissionStatus> {
+        MissionStatus::from_code(self.status)
+    }
+}
+
+impl Message for MissionProgress {
+    const TOPIC: &'static str = "mission_progress";
+    const NAME: &'static str = "MissionProgress";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
+        let n = Self::NAME;
+        header_ok(n, &self.header)?;
+        if MissionStatus::from_code(self.status).is_none() {
+            return Err(MessageError::UnknownCode {
+                message: n,
+                field: "status",
+                code: self.status,
+            });
+        }
+        waypoint_id(n, "current_waypoint", self.current_waypoint, ids)?;
+        if self.previous_waypoint != 0 {
+            waypoint_id(n, "previous_waypoint", self.previous_waypoint, ids)?;
+        }
+        finite(n, "edge_actual_s", self.edge_actual_s)?;
+        finite(n, "edge_t_path_s", self.edge_t_path_s)?;
+        finite(n, "edge_t_expected_s", self.edge_t_expected_s)?;
+        finite(n, "t_available_s", self.t_available_s)?;
+        in_range(n, "elapsed_s", self.elapsed_s, 0.0, 1e9, "[0, 1e9]")?;
+        finite(n, "collected_weight", self.collected_weight)?;
+        self.visited.check_len(n, "visited")?;
+        self.collected_tasks.check_len(n, "collected_tasks")?;
+        for w in self.visited.as_slice() {
+            waypoint_id(n, "visited", *w, ids)?;
+        }
+        for [a, b] in self.collected_tasks.as_slice() {
+            waypoint_id(n, "collected_tasks", *a, ids)?;
+            waypoint_id(n, "collected_tasks", *b, ids)?;
+        }
+        if self.visited.as_slice().last() != Some(&self.current_waypoint) {
+            return Err(MessageError::Inconsistent {
+                message: n,
+                field: "visited",
+                reason: "must end at current_waypoint",
+            });
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Route
+
+/// Why a route was published.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RouteReason {
+    /// The first plan of the mission.
+    Initial = 0,
+    /// Decision at a waypoint: the current route stays valid (same version).
+    Continue = 1,
+    /// Re-plan: T_path > T_expected on the finished edge (Table 1 B "Replan Flag").
+    SlowPath = 2,
+    /// Re-plan: the executed edge took longer than planned.
+    EdgeOverrun = 3,
+    /// Re-plan: the path planner reported the next edge infeasible.
+    EdgeInfeasible = 4,
+    /// The mission is over; no more edges.
+    Finished = 5,
+}
+
+impl RouteReason {
+    pub fn from_code(c: u32) -> Option<RouteReason> {
+        Some(match c {
+            0 => RouteReason::Initial,
+            1 => RouteReason::Continue,
+            2 => RouteReason::SlowPath,
+            3 => RouteReason::EdgeOverrun,
+            4 => RouteReason::EdgeInfeasible,
+            5 => RouteReason::Finished,
+            _ => return None,
+        })
+    }
+    pub fn is_replan(self) -> bool {
+        matches!(
+            self,
+            RouteReason::SlowPath | RouteReason::EdgeOverrun | RouteReason::EdgeInfeasible
+        )
+    }
+}
+
+/// The outer layer's plan (route planner → path planner, emulator, launcher).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.Route")]
+pub struct Route {
+    pub header: Header,
+    /// Increases with every (re-)plan; a `Continue` decision repeats the current version.
+    pub version: u32,
+    /// [`RouteReason`] code.
+    pub reason: u32,
+    /// Sequence number of the MissionProgress this decision answers (0 = none).
+    pub progress_seq: u64,
+    /// Route-planner call number that produced this version (1-based).
+    pub call_no: u32,
+    /// 1 = pso, 2 = exact.
+    pub solver: u32,
+    /// 1 when the route passed the five feasibility criteria.
+    pub feasible: u32,
+    /// Index into `waypoints` of the vehicle's current waypoint (the route's start).
+    pub _reserved: u32,
+    pub waypoints: FixedVec<u32, MAX_ROUTE_LEN>,
+    /// T_expected per edge (len = waypoints − 1).
+    pub edge_expected_s: FixedVec<f64, MAX_ROUTE_LEN>,
+    pub weight: f64,
+    pub t_route_s: f64,
+    pub t_available_s: f64,
+    pub cost: f64,
+    pub cpu_ms: f64,
+}
+unsafe impl Pod for Route {}
+
+impl Message for Route {
+    const TOPIC: &'static str = "route";
+    const NAME: &'static str = "Route";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
+        let n = Self::NAME;
+        header_ok(n, &self.header)?;
+        if RouteReason::from_code(self.reason).is_none() {
+            return Err(MessageError::UnknownCode {
+                message: n,
+                field: "reason",
+                code: self.reason,
+            });
+        }
+        if !(1..=2).contains(&self.solver) {
+            return Err(MessageError::UnknownCode {
+                message: n,
+                field: "solver",
+                code: self.solver,
+            });
+        }
+        self.waypoints.check_len(n, "waypoints")?;
+        self.edge_expected_s.check_len(n, "edge_expected_s")?;
+        for w in self.waypoints.as_slice() {
+            waypoint_id(n, "waypoints", *w, ids)?;
+        }
+        if self.waypoints.len() < 2 && self.reason != RouteReason::Finished as u32 {
+            return Err(MessageError::Inconsistent {
+                message: n,
+                field: "waypoints",
+                reason: "a route needs at least two waypoints",
+            });
+        }
+        if self.edge_expected_s.len() + 1 != self.waypoints.len().max(1) {
+            return Err(MessageError::Inconsistent {
+                message: n,
+                field: "edge_expected_s",
+                reason: "needs one entry per route edge",
+            });
+        }
+        for t in self.edge_expected_s.as_slice() {
+            in_range(n, "edge_expected_s", *t, 0.0, 1e9, "[0, 1e9]")?;
+        }
+        finite(n, "weight", self.weight)?;
+        finite(n, "t_route_s", self.t_route_s)?;
+        finite(n, "t_available_s", self.t_available_s)?;
+        finite(n, "cost", self.cost)?;
+        finite(n, "cpu_ms", self.cpu_ms)
+    }
+}
+
+impl Route {
+    pub fn route_reason(&self) -> Option<RouteReason> {
+        RouteReason::from_code(self.reason)
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// LocalPath
+
+/// A time-stamped point of a local path.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.PathSample")]
+pub struct PathSample {
+    /// Absolute simulation time at which the vehicle is planned to be here.
+    pub t: f64,
+    pub pos: [f64; 3],
+}
+
+/// Why a local path was planned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PathReason {
+    /// The edge's first plan (possibly pipelined ahead of arrival).
+    Initial = 0,
+    /// Re-plan from the vehicle's position: a snapshot invalidated the active path.
+    ObstacleChange = 1,
+}
+
+/// The inner layer's plan for one route edge (path planner → emulator, route planner).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.LocalPath")]
+pub struct LocalPath {
+    pub header: Header,
+    pub route_version: u32,
+    /// Index of the edge in the route (0 = first edge).
+    pub edge_index: u32,
+    pub from: u32,
+    pub to: u32,
+    /// 0 for the edge's first plan, k for its k-th re-plan.
+    pub path_id: u32,
+    /// [`PathReason`] code.
+    pub reason: u32,
+    /// 1 when the optimiser found a collision-free path (violation 0).
+    pub feasible: u32,
+    /// Path-planner call number (1-based, over the whole mission).
+    pub call_no: u32,
+    /// Snapshot this plan was made against (0 = a-priori map only).
+    pub snapshot_seq: u64,
+    /// Simulation time at the path's first sample.
+    pub depart_time_s: f64,
+    /// Planned flight time of this path (eq. 12).
+    pub t_path_s: f64,
+    /// The route planner's expectation for the edge.
+    pub t_expected_s: f64,
+    /// Collision violation measure (eq. 13 penalty, 0 = clear).
+    pub violation: f64,
+    /// Path cost (normalised: T_path / T_straight + penalties).
+    pub cost: f64,
+    pub cpu_ms: f64,
+    pub control_points: FixedVec<[f64; 3], MAX_CONTROL_POINTS>,
+    pub samples: FixedVec<PathSample, MAX_PATH_SAMPLES>,
+}
+unsafe impl Pod for LocalPath {}
+
+impl Message for LocalPath {
+    const TOPIC: &'static str = "local_path";
+    const NAME: &'static str = "LocalPath";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
+        let n = Self::NAME;
+        header_ok(n, &self.header)?;
+        waypoint_id(n, "from", self.from, ids)?;
+        waypoint_id(n, "to", self.to, ids)?;
+        if self.reason > 1 {
+            return Err(MessageError::UnknownCode {
+                message: n,
+                field: "reason",
+                code: self.reason,
+            });
+        }
+        self.control_points.check_len(n, "control_points")?;
+        self.samples.check_len(n, "samples")?;
+        for c in self.control_points.as_slice() {
+            finite_all(n, "control_points", c)?;
+        }
+        let mut last_t = f64::NEG_INFINITY;
+        for s in self.samples.as_slice() {
+            finite(n, "samples.t", s.t)?;
+            finite_all(n, "samples.pos", &s.pos)?;
+            if s.t < last_t {
+                return Err(MessageError::Inconsistent {
+                    message: n,
+                    field: "samples.t",
+                    reason: "sample times must not decrease",
+                });
+            }
+            last_t = s.t;
+        }
+        if self.samples.len() < 2 {
+            return Err(MessageError::Inconsistent {
+                message: n,
+                field: "samples",
+                reason: "a path needs at least two samples",
+            });
+        }
+        in_range(n, "depart_time_s", self.depart_time_s, 0.0, 1e9, "[0, 1e9]")?;
+        in_range(n, "t_path_s", self.t_path_s, 0.0, 1e9, "[0, 1e9]")?;
+        finite(n, "t_expected_s", self.t_expected_s)?;
+        in_range(n, "violation", self.violation, 0.0, f64::MAX, ">= 0")?;
+        finite(n, "cost", self.cost)?;
+        finite(n, "cpu_ms", self.cpu_ms)
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// ObstacleSnapshot
+
+/// Where an obstacle estimate comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObstacleSource {
+    /// The a-priori map (scenario), propagated by the drift model.
+    Map = 0,
+    /// A sonar measurement.
+    Sonar = 1,
+}
+
+/// One obstacle as the vehicle knows it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.ObstacleObs")]
+pub struct ObstacleObs {
+    pub id: u32,
+    /// [`ObstacleKind`] code.
+    pub kind: u32,
+    /// [`ObstacleSource`] code.
+    pub source: u32,
+    pub _pad: u32,
+    /// Estimated centre at `observed_at_s`.
+    pub position: [f64; 3],
+    /// Estimated drift velocity.
+    pub velocity: [f64; 3],
+    /// Radius to plan against (the bound for uncertain obstacles).
+    pub radius: f64,
+    /// 1-σ position uncertainty at `observed_at_s`.
+    pub sigma_m: f64,
+    /// Growth of the position σ per √s of prediction horizon.
+    pub sigma_growth: f64,
+    pub observed_at_s: f64,
+}
+
+impl ObstacleObs {
+    pub fn obstacle_kind(&self) -> Option<ObstacleKind> {
+        u8::try_from(self.kind)
+            .ok()
+            .and_then(ObstacleKind::from_code)
+    }
+}
+
+/// What the vehicle knows about obstacles near its route (emulator → path planner).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.ObstacleSnapshot")]
+pub struct ObstacleSnapshot {
+    pub header: Header,
+    /// Route version and edge the vehicle is on when the snapshot was taken.
+    pub route_version: u32,
+    pub edge_index: u32,
+    /// Vehicle position when the snapshot was taken.
+    pub vehicle_position: [f64; 3],
+    pub obstacles: FixedVec<ObstacleObs, MAX_SNAPSHOT_OBSTACLES>,
+}
+unsafe impl Pod for ObstacleSnapshot {}
+
+impl Message for ObstacleSnapshot {
+    const TOPIC: &'static str = "obstacle_snapshot";
+    const NAME: &'static str = "ObstacleSnapshot";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn validate(&self, _ids: &IdRange) -> Result<(), MessageError> {
+        let n = Self::NAME;
+        header_ok(n, &self.header)?;
+        finite_all(n, "vehicle_position", &self.vehicle_position)?;
+        self.obstacles.check_len(n, "obstacles")?;
+        for o in self.obstacles.as_slice() {
+            if o.obstacle_kind().is_none() {
+                return Err(MessageError::UnknownCode {
+                    message: n,
+                    field: "obstacles.kind",
+                    code: o.kind,
+                });
+            }
+            if o.source > 1 {
+                return Err(MessageError::UnknownCode {
+                    message: n,
+                    field: "obstacles.source",
+                    code: o.source,
+                });
+            }
+            finite_all(n, "obstacles.position", &o.position)?;
+            finite_all(n, "obstacles.velocity", &o.velocity)?;
+            in_range(n, "obstacles.radius", o.radius, 0.0, 1e5, "[0, 1e5]")?;
+            in_range(n, "obstacles.sigma_m", o.sigma_m, 0.0, 1e5, "[0, 1e5]")?;
+            in_range(
+                n,
+                "obstacles.sigma_growth",
+                o.sigma_growth,
+                0.0,
+                1e3,
+                "[0, 1e3]",
+            )?;
+            finite(n, "obstacles.observed_at_s", o.observed_at_s)?;
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// PathAck
+
+/// The path planner's answer to a snapshot: the active path is still valid, or a
+/// replacement (with `path_id`) has been published. In lockstep the emulator waits for it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.PathAck")]
+pub struct PathAck {
+    pub header: Header,
+    pub snapshot_seq: u64,
+    pub route_version: u32,
+    pub edge_index: u32,
+    /// Path id now in force for the edge.
+    pub path_id: u32,
+    /// 1 = the active path stayed valid, 0 = replaced.
+    pub still_valid: u32,
+}
+unsafe impl Pod for PathAck {}
+
+impl Message for PathAck {
+    const TOPIC: &'static str = "path_ack";
+    const NAME: &'static str = "PathAck";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn validate(&self, _ids: &IdRange) -> Result<(), MessageError> {
+        header_ok(Self::NAME, &self.header)?;
+        if self.still_valid > 1 {
+            return Err(MessageError::UnknownCode {
+                message: Self::NAME,
+                field: "still_valid",
+                code: self.still_valid,
+            });
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Heartbeat
+
+/// The roles of the stack.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Role {
+    RoutePlanner = 0,
+    PathPlanner = 1,
+    VehicleEmulator = 2,
+}
+
+impl Role {
+    pub const ALL: [Role; 3] = [Role::RoutePlanner, Role::PathPlanner, Role::VehicleEmulator];
+    pub fn from_code(c: u32) -> Option<Role> {
+        Role::ALL.get(c as usize).copied()
+    }
+    /// The role's subcommand and node name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Role::RoutePlanner => "route-planner",
+            Role::PathPlanner => "path-planner",
+            Role::VehicleEmulator => "vehicle-emulator",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Role> {
+        Role::ALL.into_iter().find(|r| r.as_str() == s)
+    }
+}
+
+/// Liveness beacon of each role (all → launcher).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.Heartbeat")]
+pub struct Heartbeat {
+    pub header: Header,
+    /// [`Role`] code.
+    pub role: u32,
+    pub pid: u32,
+    /// Messages this role rejected as invalid so far.
+    pub rejected: u64,
+}
+unsafe impl Pod for Heartbeat {}
+
+impl Message for Heartbeat {
+    const TOPIC: &'static str = "heartbeat";
+    const NAME: &'static str = "Heartbeat";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn validate(&self, _ids: &IdRange) -> Result<(), MessageError> {
+        header_ok(Self::NAME, &self.header)?;
+        if Role::from_code(self.role).is_none() {
+            return Err(MessageError::UnknownCode {
+                message: Self::NAME,
+                field: "role",
+                code: self.role,
+            });
+        }
+        Ok(())
+    }
+}
+
+// Layout guards: a change here changes the wire contract between processes.
+const _: () = {
+    use core::mem::{align_of, size_of};
+    assert!(size_of::<Header>() == 32);
+    assert!(align_of::<Header>() == 8);
+    assert!(size_of::<VehicleState>() == 32 + 10 * 8 + 6 * 4);
+    assert!(size_of::<PathSample>() == 32);
+    assert!(size_of::<ObstacleObs>() == 16 + 10 * 8);
+    assert!(
+        size_of::<MissionProgress>()
+            == 32 + 24 + 6 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
+    );
+    assert!(
+        size_of::<Route>() == 32 + 32 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 5 * 8
+    );
+    assert!(
+        size_of::<LocalPath>()
+            == 32 + 40 + 6 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
+    );
+    assert!(size_of::<ObstacleSnapshot>() == 32 + 8 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES);
+    assert!(size_of::<PathAck>() == 32 + 24);
+    assert!(size_of::<Heartbeat>() == 32 + 16);
+    assert!(align_of::<LocalPath>() == 8 && align_of::<Route>() == 8);
+};

@@ -1,0 +1,755 @@
+//! The mission file: one TOML document describing a whole mission.
+//!
+//! Reading is the first of two validation tiers: syntax and types (serde with
+//! `deny_unknown_fields`, errors carry line and column) and then static cross-field checks
+//! ([`Mission::validate`]), each naming the field path and the line it was written on.
+//! The second tier runs on the generated [`crate::scenario::Scenario`] (things that need the
+//! drawn geometry, e.g. that the destination is reachable within the time budget).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{FieldError, MissionError};
+use crate::limits;
+
+/// The paper's scenario, compiled in so every command works without a file.
+pub const PAPER_MISSION_TOML: &str = include_str!("../../missions/paper.toml");
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mission {
+    pub name: String,
+    pub field: Field,
+    pub graph: GraphSpec,
+    pub tasks: TaskSpec,
+    pub budget: Budget,
+    pub vehicle: VehicleSpec,
+    pub obstacles: ObstacleConfig,
+    pub current: CurrentConfig,
+    pub sonar: SonarConfig,
+    pub route_planner: RoutePlannerConfig,
+    pub path_planner: PathPlannerConfig,
+    pub simulation: SimulationConfig,
+    pub replan: ReplanConfig,
+    /// Where the mission was read from, to point later (scenario-level) errors at lines.
+    #[serde(skip)]
+    pub provenance: Provenance,
+}
+
+/// The origin and text a mission was parsed from.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Provenance {
+    pub origin: String,
+    pub text: std::sync::Arc<str>,
+}
+
+impl Provenance {
+    /// Attach line and column to each error from this mission's text.
+    pub fn locate(&self, errors: &mut [FieldError]) {
+        for e in errors {
+            if let Some((l, c)) = locate(&self.text, &e.field) {
+                e.line = Some(l);
+                e.column = Some(c);
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Field {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub depth_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraphSpec {
+    pub waypoints: u32,
+    pub start: u32,
+    pub destination: u32,
+    pub edges: EdgeSpec,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EdgeSpec {
+    /// Every pair of waypoints is connected.
+    Complete,
+    /// Each undirected pair exists with probability `density` (task edges always exist).
+    Random { density: f64 },
+    /// Exactly these undirected pairs (1-based waypoint ids).
+    List { pairs: Vec<[u32; 2]> },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum TaskSpec {
+    /// `count` distinct edges drawn from the edge set, integer weights in [min, max].
+    Random {
+        count: u32,
+        weight_min: u32,
+        weight_max: u32,
+    },
+    /// Exactly these task edges.
+    List { list: Vec<TaskEntry> },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskEntry {
+    pub from: u32,
+    pub to: u32,
+    pub weight: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Budget {
+    pub t_available_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VehicleModelKind {
+    Kinematic,
+    Remus100,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleSpec {
+    pub model: VehicleModelKind,
+    pub speed_mps: f64,
+    pub min_turn_radius_m: f64,
+    pub max_pitch_deg: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleConfig {
+    pub static_per_edge: u32,
+    pub uncertain_per_edge: u32,
+    pub moving_per_edge: u32,
+    pub radius_min_m: f64,
+    pub radius_max_m: f64,
+    pub endpoint_clearance_m: f64,
+    pub uncertain_radius_sigma_m: f64,
+    pub bound_sigmas: f64,
+    pub moving_radius_sigma_m: f64,
+}
+
+impl ObstacleConfig {
+    pub fn per_edge(&self) -> u32 {
+        self.static_per_edge + self.uncertain_per_edge + self.moving_per_edge
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentConfig {
+    pub mean_mps: [f64; 3],
+    pub sigma_mps: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SonarConfig {
+    pub range_m: f64,
+    pub fov_deg: f64,
+    pub noise_sigma_m: f64,
+    pub period_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RouteSolver {
+    Pso,
+    Exact,
+}
+
+impl RouteSolver {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RouteSolver::Pso => "pso",
+            RouteSolver::Exact => "exact",
+        }
+    }
+}
+
+/// PSO settings of either planner (eq. 10).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PsoConfig {
+    pub particles: u32,
+    pub iterations: u32,
+    pub c1: f64,
+    pub c2: f64,
+    /// Inertia weight ω, decreased linearly from `inertia_start` to `inertia_end`.
+    pub inertia_start: f64,
+    pub inertia_end: f64,
+}
+
+impl PsoConfig {
+    /// Inertia weight at iteration `it` of `iterations`.
+    pub fn inertia(&self, it: u32) -> f64 {
+        let span = self.iterations.max(2) - 1;
+        let f = f64::from(it.min(span)) / f64::from(span);
+        self.inertia_start + (self.inertia_end - self.inertia_start) * f
+    }
+}
+
+// The PSO fields are spelled out in both planner sections (rather than `#[serde(flatten)]`)
+// so that a type error names the exact field and line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoutePlannerConfig {
+    pub solver: RouteSolver,
+    pub particles: u32,
+    pub iterations: u32,
+    pub c1: f64,
+    pub c2: f64,
+    pub inertia_start: f64,
+    pub inertia_end: f64,
+    pub priority_bound: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathPlannerConfig {
+    pub particles: u32,
+    pub iterations: u32,
+    pub c1: f64,
+    pub c2: f64,
+    pub inertia_start: f64,
+    pub inertia_end: f64,
+    pub control_points: u32,
+    pub window_half_width_m: f64,
+    pub safety_margin_m: f64,
+}
+
+impl RoutePlannerConfig {
+    pub fn pso(&self) -> PsoConfig {
+        PsoConfig {
+            particles: self.particles,
+            iterations: self.iterations,
+            c1: self.c1,
+            c2: self.c2,
+            inertia_start: self.inertia_start,
+            inertia_end: self.inertia_end,
+        }
+    }
+}
+
+impl PathPlannerConfig {
+    pub fn pso(&self) -> PsoConfig {
+        PsoConfig {
+            particles: self.particles,
+            iterations: self.iterations,
+            c1: self.c1,
+            c2: self.c2,
+            inertia_start: self.inertia_start,
+            inertia_end: self.inertia_end,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockMode {
+    Lockstep,
+    Realtime,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationConfig {
+    pub seed: u64,
+    pub dt_s: f64,
+    pub mode: ClockMode,
+    pub realtime_factor: f64,
+    pub state_rate_hz: f64,
+    pub acceptance_radius_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplanConfig {
+    pub path_time_allowance: f64,
+    pub on_slow_path: bool,
+    pub on_edge_overrun: bool,
+}
+
+/// Where a mission came from, for error messages.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum MissionSource {
+    Embedded,
+    File(String),
+}
+
+impl std::fmt::Display for MissionSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MissionSource::Embedded => write!(f, "<embedded missions/paper.toml>"),
+            MissionSource::File(p) => write!(f, "{p}"),
+        }
+    }
+}
+
+impl Mission {
+    /// The embedded paper mission. It is validated by the test suite, so parsing cannot fail
+    /// at run time unless the binary was built from a broken tree.
+    pub fn paper() -> Result<Mission, MissionError> {
+        Mission::from_toml_str(PAPER_MISSION_TOML, &MissionSource::Embedded)
+    }
+
+    /// Read and statically validate a mission file; `None` gives the embedded default.
+    pub fn load(path: Option<&std::path::Path>) -> Result<Mission, MissionError> {
+        match path {
+            None => Mission::paper(),
+            Some(p) => {
+                let text = std::fs::read_to_string(p).map_err(|source| MissionError::Io {
+                    path: p.display().to_string(),
+                    source,
+                })?;
+                Mission::from_toml_str(&text, &MissionSource::File(p.display().to_string()))
+            }
+        }
+    }
+
+    /// Parse (tier 1a: syntax, types, unknown fields) and validate (tier 1b: static checks).
+    pub fn from_toml_str(text: &str, source: &MissionSource) -> Result<Mission, MissionError> {
+        let deserializer = toml::de::Deserializer::parse(text)
+            .map_err(|e| MissionError::from_toml(&e, text, source, None))?;
+        let mut mission: Mission = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+            let path = e.path().to_string();
+            MissionError::from_toml(e.inner(), text, source, Some(path))
+        })?;
+        mission.provenance = Provenance {
+            origin: source.to_string(),
+            text: text.into(),
+        };
+        let errors = mission.validate();
+        if errors.is_empty() {
+            Ok(mission)
+        } else {
+            Err(MissionError::invalid(errors, text, source))
+        }
+    }
+
+    pub fn to_toml_string(&self) -> Result<String, MissionError> {
+        toml::to_string(self).map_err(|e| MissionError::Serialize(e.to_string()))
+    }
+
+    /// Static cross-field checks. Returns every problem found, each naming its field path.
+    pub fn validate(&self) -> Vec<FieldError> {
+        let mut v = Validator::default();
+        let f = &self.field;
+        v.positive("field.x_m", f.x_m);
+        v.positive("field.y_m", f.y_m);
+        v.positive("field.depth_m", f.depth_m);
+
+        let g = &self.graph;
+        let n = g.waypoints;
+        v.check(
+            "graph.waypoints",
+            (2..=limits::MAX_WAYPOINTS as u32).contains(&n),
+            format!(
+                "must be in 2..={} (message capacity)",
+                limits::MAX_WAYPOINTS
+            ),
+        );
+        v.waypoint_id("graph.start", g.start, n);
+        v.waypoint_id("graph.destination", g.destination, n);
+        v.check(
+            "graph.destination",
+            g.start != g.destination,
+            "must differ from graph.start".into(),
+        );
+        let mut listed_edges: Option<std::collections::BTreeSet<(u32, u32)>> = None;
+        match &g.edges {
+            EdgeSpec::Complete => {}
+            EdgeSpec::Random { density } => v.check(
+                "graph.edges.density",
+                density.is_finite() && *density > 0.0 && *density <= 1.0,
+                "must be in (0, 1]".into(),
+            ),
+            EdgeSpec::List { pairs } => {
+                let mut set = std::collections::BTreeSet::new();
+                for (i, [a, b]) in pairs.iter().enumerate() {
+                    let path = format!("graph.edges.pairs[{i}]");
+                    v.waypoint_id(&path, *a, n);
+                    v.waypoint_id(&path, *b, n);
+                    v.check(
+                        &path,
+                        a != b,
+                        "an edge must join two different waypoints".into(),
+                    );
+                    let key = ((*a).min(*b), (*a).max(*b));
+                    v.check(&path, set.insert(key), format!("duplicate edge {a}-{b}"));
+                }
+                v.check(
+                    "graph.edges.pairs",
+                    !pairs.is_empty(),
+                    "needs at least one edge".into(),
+                );
+                listed_edges = Some(set);
+            }
+        }
+
+        match &self.tasks {
+            TaskSpec::Random {
+                count,
+                weight_min,
+                weight_max,
+            } => {
+                v.check(
+                    "tasks.count",
+                    *count as usize <= limits::MAX_TASKS,
+                    format!("must be at most {} (message capacity)", limits::MAX_TASKS),
+                );
+                let max_edges = match &listed_edges {
+                    Some(set) => set.len() as u64,
+                    None => u64::from(n) * u64::from(n.saturating_sub(1)) / 2,
+                };
+                v.check(
+                    "tasks.count",
+                    u64::from(*count) <= max_edges,
+                    format!("cannot exceed the number of edges ({max_edges})"),
+                );
+                v.check(
+                    "tasks.weight_min",
+                    *weight_min >= 1,
+                    "must be at least 1".into(),
+                );
+                v.check(
+                    "tasks.weight_max",
+                    weight_max >= weight_min,
+                    "must be at least tasks.weight_min".into(),
+                );
+            }
+            TaskSpec::List { list } => {
+                v.check(
+                    "tasks.list",
+                    list.len() <= limits::MAX_TASKS,
+                    format!("at most {} tasks (message capacity)", limits::MAX_TASKS),
+                );
+                let mut seen = std::collections::BTreeSet::new();
+                for (i, t) in list.iter().enumerate() {
+                    let path = format!("tasks.list[{i}]");
+                    v.waypoint_id(&format!("{path}.from"), t.from, n);
+                    v.waypoint_id(&format!("{path}.to"), t.to, n);
+                    v.check(
+                        &format!("{path}.to"),
+                        t.from != t.to,
+                        "a task edge must join two different waypoints".into(),
+                    );
+                    v.check(
+                        &format!("{path}.weight"),
+                        t.weight.is_finite() && t.weight > 0.0,
+                        "must be a positive finite number".into(),
+                    );
+                    let key = (t.from.min(t.to), t.from.max(t.to));
+                    v.check(
+                        &path,
+                        seen.insert(key),
+                        format!("edge {}-{} carries two tasks", t.from, t.to),
+                    );
+                    if let Some(set) = &listed_edges {
+                        v.check(
+                            &path,
+                            set.contains(&key),
+                            format!("task edge {}-{} is not in graph.edges.pairs", t.from, t.to),
+                        );
+                    }
+                }
+            }
+        }
+
+        v.positive("budget.t_available_s", self.budget.t_available_s);
+
+        let veh = &self.vehicle;
+        v.check(
+            "vehicle.speed_mps",
+            veh.speed_mps.is_finite() && veh.speed_mps > 0.0 && veh.speed_mps <= 10.0,
+            "must be in (0, 10] m/s".into(),
+        );
+        if veh.model == VehicleModelKind::Remus100 {
+            v.check(
+                "vehicle.speed_mps",
+                veh.speed_mps <= limits::REMUS100_MAX_SPEED_MPS,
+                format!(
+                    "the remus100 model cannot reach {} m/s (its top speed is {} m/s at full propeller rpm); use model = \"kinematic\" or a lower speed",
+                    veh.speed_mps,
+                    limits::REMUS100_MAX_SPEED_MPS
+                ),
+            );
+        }
+        v.positive("vehicle.min_turn_radius_m", veh.min_turn_radius_m);
+        v.check(
+            "vehicle.max_pitch_deg",
+            veh.max_pitch_deg.is_finite() && veh.max_pitch_deg > 0.0 && veh.max_pitch_deg < 90.0,
+            "must be in (0, 90) degrees".into(),
+        );
+
+        let o = &self.obstacles;
+        v.check(
+            "obstacles",
+            o.per_edge() as usize <= limits::MAX_OBSTACLES_PER_EDGE,
+            format!(
+                "static_per_edge + uncertain_per_edge + moving_per_edge must be at most {}",
+                limits::MAX_OBSTACLES_PER_EDGE
+            ),
+        );
+        v.positive("obstacles.radius_min_m", o.radius_min_m);
+        v.check(
+            "obstacles.radius_max_m",
+            o.radius_max_m.is_finite() && o.radius_max_m >= o.radius_min_m,
+            "must be at least obstacles.radius_min_m".into(),
+        );
+        v.non_negative("obstacles.endpoint_clearance_m", o.endpoint_clearance_m);
+        v.non_negative(
+            "obstacles.uncertain_radius_sigma_m",
+            o.uncertain_radius_sigma_m,
+        );
+        v.non_negative("obstacles.bound_sigmas", o.bound_sigmas);
+        v.non_negative("obstacles.moving_radius_sigma_m", o.moving_radius_sigma_m);
+
+        for (i, c) in self.current.mean_mps.iter().enumerate() {
+            v.check(
+                &format!("current.mean_mps[{i}]"),
+                c.is_finite() && c.abs() < veh.speed_mps,
+                "must be finite and slower than vehicle.speed_mps".into(),
+            );
+        }
+        v.non_negative("current.sigma_mps", self.current.sigma_mps);
+
+        let s = &self.sonar;
+        v.positive("sonar.range_m", s.range_m);
+        v.check(
+            "sonar.fov_deg",
+            s.fov_deg.is_finite() && s.fov_deg > 0.0 && s.fov_deg <= 360.0,
+            "must be in (0, 360]".into(),
+        );
+        v.non_negative("sonar.noise_sigma_m", s.noise_sigma_m);
+        v.positive("sonar.period_s", s.period_s);
+
+        v.pso("route_planner", &self.route_planner.pso());
+        v.positive(
+            "route_planner.priority_bound",
+            self.route_planner.priority_bound,
+        );
+        v.pso("path_planner", &self.path_planner.pso());
+        let pp = &self.path_planner;
+        v.check(
+            "path_planner.control_points",
+            (1..=limits::MAX_CONTROL_POINTS as u32 - 2).contains(&pp.control_points),
+            format!(
+                "must be in 1..={} (message capacity, plus the two end points)",
+                limits::MAX_CONTROL_POINTS - 2
+            ),
+        );
+        v.positive("path_planner.window_half_width_m", pp.window_half_width_m);
+        v.non_negative("path_planner.safety_margin_m", pp.safety_margin_m);
+
+        let sim = &self.simulation;
+        v.check(
+            "simulation.dt_s",
+            sim.dt_s.is_finite() && sim.dt_s > 0.0 && sim.dt_s <= 5.0,
+            "must be in (0, 5] s".into(),
+        );
+        v.positive("simulation.realtime_factor", sim.realtime_factor);
+        v.check(
+            "simulation.state_rate_hz",
+            sim.state_rate_hz.is_finite()
+                && sim.state_rate_hz > 0.0
+                && sim.state_rate_hz * sim.dt_s <= 1.0 + 1e-9,
+            "must be positive and at most 1 / simulation.dt_s".into(),
+        );
+        v.positive("simulation.acceptance_radius_m", sim.acceptance_radius_m);
+        v.check(
+            "sonar.period_s",
+            s.period_s >= sim.dt_s,
+            "must be at least simulation.dt_s".into(),
+        );
+
+        let r = &self.replan;
+        v.check(
+            "replan.path_time_allowance",
+            r.path_time_allowance.is_finite() && (0.0..=1.0).contains(&r.path_time_allowance),
+            "must be in [0, 1]".into(),
+        );
+        v.errors
+    }
+
+    /// The seed, with an optional command-line override.
+    pub fn with_seed(mut self, seed: Option<u64>) -> Mission {
+        if let Some(s) = seed {
+            self.simulation.seed = s;
+        }
+        self
+    }
+}
+
+#[derive(Default)]
+struct Validator {
+    errors: Vec<FieldError>,
+}
+
+impl Validator {
+    fn check(&mut self, field: &str, ok: bool, message: String) {
+        if !ok {
+            self.errors.push(FieldError {
+                field: field.to_string(),
+                message,
+                line: None,
+                column: None,
+            });
+        }
+    }
+    fn positive(&mut self, field: &str, x: f64) {
+        self.check(
+            field,
+            x.is_finite() && x > 0.0,
+            "must be a positive finite number".into(),
+        );
+    }
+    fn non_negative(&mut self, field: &str, x: f64) {
+        self.check(
+            field,
+            x.is_finite() && x >= 0.0,
+            "must be a finite number >= 0".into(),
+        );
+    }
+    fn waypoint_id(&mut self, field: &str, id: u32, n: u32) {
+        self.check(
+            field,
+            (1..=n).contains(&id),
+            format!("waypoint id {id} does not exist (ids are 1..={n})"),
+        );
+    }
+    fn pso(&mut self, section: &str, p: &PsoConfig) {
+        self.check(
+            &format!("{section}.particles"),
+            (2..=10_000).contains(&p.particles),
+            "must be in 2..=10000".into(),
+        );
+        self.check(
+            &format!("{section}.iterations"),
+            (1..=100_000).contains(&p.iterations),
+            "must be in 1..=100000".into(),
+        );
+        self.non_negative(&format!("{section}.c1"), p.c1);
+        self.non_negative(&format!("{section}.c2"), p.c2);
+        for (name, w) in [
+            ("inertia_start", p.inertia_start),
+            ("inertia_end", p.inertia_end),
+        ] {
+            self.check(
+                &format!("{section}.{name}"),
+                w.is_finite() && (0.0..=1.5).contains(&w),
+                "must be in [0, 1.5]".into(),
+            );
+        }
+    }
+}
+
+/// Find the byte span of a dotted field path (`a.b[2].c`) in a TOML document.
+pub(crate) fn span_of_path(text: &str, path: &str) -> Option<std::ops::Range<usize>> {
+    let root = toml::de::DeTable::parse(text).ok()?;
+    let mut best = root.span();
+    let mut table = root.get_ref();
+    let mut value: Option<&toml::de::DeValue> = None;
+    for part in path.split('.') {
+        let (key, indices) = split_indices(part);
+        let entry = match value {
+            None => table.get(key)?,
+            Some(v) => v.as_table()?.get(key)?,
+        };
+        best = entry.span();
+        let mut cur = entry;
+        for idx in indices {
+            match cur.get_ref().as_array().and_then(|a| a.get(idx)) {
+                Some(next) => {
+                    best = next.span();
+                    cur = next;
+                }
+                None => return Some(best),
+            }
+        }
+        value = Some(cur.get_ref());
+        if let Some(t) = cur.get_ref().as_table() {
+            table = t;
+        }
+    }
+    Some(best)
+}
+
+fn split_indices(part: &str) -> (&str, Vec<usize>) {
+    let mut it = part.split('[');
+    let key = it.next().unwrap_or(part);
+    let idx = it
+        .filter_map(|s| s.trim_end_matches(']').parse().ok())
+        .collect();
+    (key, idx)
+}
+
+/// Longest prefix of `path` that exists in the document, with its span.
+pub(crate) fn locate(text: &str, path: &str) -> Option<(usize, usize)> {
+    let mut p = path.to_string();
+    loop {
+        if let Some(span) = span_of_path(text, &p) {
+            return Some(line_col(text, span.start));
+        }
+        match p.rfind(['.', '[']) {
+            Some(i) => p.truncate(i),
+            None => return None,
+        }
+    }
+}
+
+/// 1-based line and column of a byte offset.
+pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rfind('\n').map_or(offset, |i| offset - i - 1) + 1;
+    (line, col)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_mission_parses_and_is_valid() {
+        let m = Mission::paper().expect("embedded mission must be valid");
+        assert_eq!(m.graph.waypoints, 30);
+        assert_eq!(m.budget.t_available_s, 9000.0);
+        assert_eq!(m.route_planner.particles, 80);
+        assert_eq!(m.path_planner.control_points, 6);
+        assert!(m.validate().is_empty());
+    }
+
+    #[test]
+    fn span_lookup_finds_nested_fields() {
+        let text = PAPER_MISSION_TOML;
+        let (line, _) = locate(text, "graph.start").unwrap();
+        assert!(
+            text.lines()
+                .nth(line - 1)
+                .unwrap()
+                .trim_start()
+                .starts_with("start")
+        );
+        let (line, _) = locate(text, "current.mean_mps[1]").unwrap();
+        assert!(text.lines().nth(line - 1).unwrap().contains("mean_mps"));
+    }
+
+    #[test]
+    fn inertia_decreases_linearly() {
+        let m = Mission::paper().unwrap();
+        let p = &m.route_planner.pso();
+        assert_eq!(p.inertia(0), p.inertia_start);
+        assert!((p.inertia(p.iterations - 1) - p.inertia_end).abs() < 1e-12);
+    }
+}

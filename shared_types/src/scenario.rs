@@ -1,0 +1,290 @@
+//! Scenario generation: the concrete mission instance drawn from a mission file and a seed.
+//!
+//! Waypoints are uniform in the operating volume (§2.1), edges carry eq. 1 lengths and times,
+//! tasks are weighted edges, and each edge's obstacles follow eq. 4–6 (see [`crate::obstacle`]).
+//! The same (mission, seed) always gives a byte-identical scenario.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use rand::RngExt;
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{FieldError, MissionError};
+use crate::mission::{EdgeSpec, Mission, TaskSpec};
+use crate::obstacle::{ObstacleSpec, dist, generate_edge_obstacles};
+use crate::rng::{Stream, stream};
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Waypoint {
+    /// 1-based as in the paper.
+    pub id: u32,
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl Waypoint {
+    pub fn pos(&self) -> [f64; 3] {
+        [self.x, self.y, self.z]
+    }
+}
+
+/// An undirected edge q_ij with eq. 1 length and time; `from < to`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Edge {
+    pub from: u32,
+    pub to: u32,
+    pub length_m: f64,
+    pub time_s: f64,
+}
+
+/// A task on an undirected edge, weighted by its priority w_Tij; `from < to`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Task {
+    pub from: u32,
+    pub to: u32,
+    pub weight: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    pub name: String,
+    pub seed: u64,
+    pub waypoints: Vec<Waypoint>,
+    pub edges: Vec<Edge>,
+    pub tasks: Vec<Task>,
+    pub t_available_s: f64,
+    pub start: u32,
+    pub destination: u32,
+    pub speed_mps: f64,
+}
+
+impl Scenario {
+    /// Draw the scenario of `mission` with its `simulation.seed` and run the tier-2 checks.
+    pub fn generate(mission: &Mission) -> Result<Scenario, MissionError> {
+        let seed = mission.simulation.seed;
+        let g = &mission.graph;
+        let f = &mission.field;
+        let mut rng = stream(seed, Stream::Waypoints, &[]);
+        let waypoints: Vec<Waypoint> = (1..=g.waypoints)
+            .map(|id| Waypoint {
+                id,
+                x: rng.random::<f64>() * f.x_m,
+                y: rng.random::<f64>() * f.y_m,
+                z: rng.random::<f64>() * f.depth_m,
+            })
+            .collect();
+
+        let n = g.waypoints;
+        let forced: BTreeSet<(u32, u32)> = match &mission.tasks {
+            TaskSpec::List { list } => list
+                .iter()
+                .map(|t| (t.from.min(t.to), t.from.max(t.to)))
+                .collect(),
+            TaskSpec::Random { .. } => BTreeSet::new(),
+        };
+        let mut pairs: BTreeSet<(u32, u32)> = BTreeSet::new();
+        match &g.edges {
+            EdgeSpec::Complete => {
+                for a in 1..=n {
+                    for b in a + 1..=n {
+                        pairs.insert((a, b));
+                    }
+                }
+            }
+            EdgeSpec::Random { density } => {
+                let mut rng = stream(seed, Stream::Edges, &[]);
+                for a in 1..=n {
+                    for b in a + 1..=n {
+                        if rng.random::<f64>() < *density {
+                            pairs.insert((a, b));
+                        }
+                    }
+                }
+                pairs.extend(forced.iter().copied());
+            }
+            EdgeSpec::List { pairs: list } => {
+                pairs.extend(list.iter().map(|[a, b]| ((*a).min(*b), (*a).max(*b))));
+            }
+        }
+        let speed = mission.vehicle.speed_mps;
+        let pos = |id: u32| waypoints[(id - 1) as usize].pos();
+        let edges: Vec<Edge> = pairs
+            .iter()
+            .map(|&(a, b)| {
+                let length_m = dist(pos(a), pos(b));
+                Edge {
+                    from: a,
+                    to: b,
+                    length_m,
+                    time_s: length_m / speed,
+                }
+            })
+            .collect();
+
+        let tasks: Vec<Task> = match &mission.tasks {
+            TaskSpec::List { list } => {
+                let mut t: Vec<Task> = list
+                    .iter()
+                    .map(|t| Task {
+                        from: t.from.min(t.to),
+                        to: t.from.max(t.to),
+                        weight: t.weight,
+                    })
+                    .collect();
+                t.sort_by_key(|t| (t.from, t.to));
+                t
+            }
+            TaskSpec::Random {
+                count,
+                weight_min,
+                weight_max,
+            } => {
+                let mut rng = stream(seed, Stream::Tasks, &[]);
+                let mut all: Vec<(u32, u32)> = pairs.iter().copied().collect();
+                all.shuffle(&mut rng);
+                let mut chosen: Vec<Task> = all
+                    .into_iter()
+                    .take(*count as usize)
+                    .map(|(a, b)| Task {
+                        from: a,
+                        to: b,
+                        weight: f64::from(rng.random_range(*weight_min..=*weight_max)),
+                    })
+                    .collect();
+                chosen.sort_by_key(|t| (t.from, t.to));
+                chosen
+            }
+        };
+
+        let scenario = Scenario {
+            name: mission.name.clone(),
+            seed,
+            waypoints,
+            edges,
+            tasks,
+            t_available_s: mission.budget.t_available_s,
+            start: g.start,
+            destination: g.destination,
+            speed_mps: speed,
+        };
+        scenario.check_reachable(mission)?;
+        Ok(scenario)
+    }
+
+    /// Tier-2 check: the destination must be reachable from the start within the budget.
+    fn check_reachable(&self, mission: &Mission) -> Result<(), MissionError> {
+        let mut errors = Vec::new();
+        match self.shortest_time(self.start, self.destination) {
+            None => errors.push(FieldError {
+                field: "graph.edges".into(),
+                message: format!(
+                    "waypoint {} cannot be reached from waypoint {} (seed {})",
+                    self.destination, self.start, self.seed
+                ),
+                line: None,
+                column: None,
+            }),
+            Some(t) if t > self.t_available_s => errors.push(FieldError {
+                field: "budget.t_available_s".into(),
+                message: format!(
+                    "the quickest route to the destination takes {t:.1} s, more than the {:.1} s available (seed {})",
+                    self.t_available_s, self.seed
+                ),
+                line: None,
+                column: None,
+            }),
+            Some(_) => {}
+        }
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            mission.provenance.locate(&mut errors);
+            Err(MissionError::Scenario {
+                origin: mission.provenance.origin.clone(),
+                errors,
+            })
+        }
+    }
+
+    /// Dijkstra over edge times; `None` when unreachable.
+    pub fn shortest_time(&self, from: u32, to: u32) -> Option<f64> {
+        let n = self.waypoints.len();
+        let mut adj: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+        for e in &self.edges {
+            adj[(e.from - 1) as usize].push(((e.to - 1) as usize, e.time_s));
+            adj[(e.to - 1) as usize].push(((e.from - 1) as usize, e.time_s));
+        }
+        let mut best = vec![f64::INFINITY; n];
+        let mut done = vec![false; n];
+        best[(from - 1) as usize] = 0.0;
+        for _ in 0..n {
+            let u = (0..n)
+                .filter(|&i| !done[i] && best[i].is_finite())
+                .min_by(|&a, &b| best[a].total_cmp(&best[b]))?;
+            done[u] = true;
+            if u == (to - 1) as usize {
+                return Some(best[u]);
+            }
+            for &(v, t) in &adj[u] {
+                if best[u] + t < best[v] {
+                    best[v] = best[u] + t;
+                }
+            }
+        }
+        None
+    }
+
+    pub fn waypoint(&self, id: u32) -> Option<&Waypoint> {
+        id.checked_sub(1)
+            .and_then(|i| self.waypoints.get(i as usize))
+    }
+
+    pub fn edge(&self, a: u32, b: u32) -> Option<&Edge> {
+        let key = (a.min(b), a.max(b));
+        self.edges
+            .binary_search_by_key(&key, |e| (e.from, e.to))
+            .ok()
+            .map(|i| &self.edges[i])
+    }
+
+    pub fn task_weight(&self, a: u32, b: u32) -> f64 {
+        let key = (a.min(b), a.max(b));
+        self.tasks
+            .iter()
+            .find(|t| (t.from, t.to) == key)
+            .map_or(0.0, |t| t.weight)
+    }
+
+    /// The a-priori obstacles of edge {a, b} (empty when either id is unknown).
+    pub fn edge_obstacles(&self, mission: &Mission, a: u32, b: u32) -> Vec<ObstacleSpec> {
+        match (self.waypoint(a), self.waypoint(b)) {
+            (Some(pa), Some(pb)) => generate_edge_obstacles(
+                self.seed,
+                a,
+                b,
+                pa.pos(),
+                pb.pos(),
+                &mission.obstacles,
+                &mission.field,
+                mission.current.mean_mps,
+            ),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Serialise for `auv-stack scenario --json`.
+    pub fn to_json(&self) -> serde_json::Value {
+        // Serialising plain structs of numbers and strings cannot fail.
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+
+    /// Task weights keyed by undirected edge.
+    pub fn task_map(&self) -> BTreeMap<(u32, u32), f64> {
+        self.tasks
+            .iter()
+            .map(|t| ((t.from, t.to), t.weight))
+            .collect()
+    }
+}

@@ -1,0 +1,254 @@
+//! Message validation: NaN, out-of-range ids, over-capacity lengths and unknown codes are
+//! rejected with an error naming the message and field; good messages round-trip.
+
+use shared_types::MessageError;
+use shared_types::domain::{ObstacleEstimate, PathPlan, ProgressReport, RoutePlan};
+use shared_types::messages::*;
+use shared_types::mission::RouteSolver;
+use shared_types::obstacle::ObstacleKind;
+
+const IDS: IdRange = IdRange { waypoints: 30 };
+
+fn good_route() -> Route {
+    let mut r = Route {
+        version: 1,
+        reason: RouteReason::Initial as u32,
+        ..Default::default()
+    };
+    r.write_plan(&RoutePlan {
+        solver: RouteSolver::Pso,
+        waypoints: vec![1, 5, 30],
+        edge_expected_s: vec![100.0, 200.0],
+        weight: 4.0,
+        t_route_s: 300.0,
+        t_available_s: 9000.0,
+        cost: 1.0,
+        cpu_ms: 2.0,
+        feasible: true,
+    })
+    .unwrap();
+    r
+}
+
+fn good_path() -> LocalPath {
+    let mut p = LocalPath::default();
+    p.write_plan(&PathPlan {
+        from: 1,
+        to: 5,
+        control_points: vec![[0.0; 3], [1.0; 3], [2.0; 3]],
+        samples: vec![(0.0, [0.0; 3]), (1.0, [1.0; 3]), (2.0, [2.0; 3])],
+        depart_time_s: 0.0,
+        t_path_s: 2.0,
+        violation: 0.0,
+        cost: 1.0,
+        cpu_ms: 1.0,
+        feasible: true,
+    })
+    .unwrap();
+    p
+}
+
+fn good_progress() -> MissionProgress {
+    let mut p = MissionProgress::default();
+    p.write_report(&ProgressReport {
+        current_waypoint: 5,
+        previous_waypoint: Some(1),
+        visited: vec![1, 5],
+        collected_tasks: vec![(1, 5)],
+        t_available_s: 8000.0,
+        elapsed_s: 1000.0,
+        edge_actual_s: 1000.0,
+        edge_t_path_s: 990.0,
+        edge_t_expected_s: 1010.0,
+        collected_weight: 3.0,
+    })
+    .unwrap();
+    p
+}
+
+#[test]
+fn good_messages_round_trip() {
+    let r = good_route();
+    let plan = r.to_plan(&IDS).unwrap();
+    assert_eq!(plan.waypoints, vec![1, 5, 30]);
+    let p = good_path().to_plan(&IDS).unwrap();
+    assert_eq!(p.samples.len(), 3);
+    let g = good_progress().to_report(&IDS).unwrap();
+    assert_eq!(g.collected_tasks, vec![(1, 5)]);
+    let mut snap = ObstacleSnapshot::default();
+    let est = ObstacleEstimate {
+        id: 7,
+        kind: ObstacleKind::Moving,
+        sensed: true,
+        position: [1.0, 2.0, 3.0],
+        velocity: [0.1, 0.0, 0.0],
+        radius: 20.0,
+        sigma_m: 2.0,
+        sigma_growth: 0.3,
+        observed_at_s: 12.0,
+    };
+    snap.write_estimates(&[est]).unwrap();
+    assert_eq!(snap.to_estimates(&IDS).unwrap(), vec![est]);
+}
+
+#[test]
+fn nan_is_rejected_naming_the_field() {
+    let mut r = good_route();
+    r.weight = f64::NAN;
+    assert_eq!(
+        r.validate(&IDS),
+        Err(MessageError::NotFinite {
+            message: "Route",
+            field: "weight"
+        })
+    );
+    let mut p = good_path();
+    p.t_path_s = f64::INFINITY;
+    assert!(matches!(
+        p.validate(&IDS),
+        Err(MessageError::NotFinite {
+            field: "t_path_s",
+            ..
+        }) | Err(MessageError::OutOfRange {
+            field: "t_path_s",
+            ..
+        })
+    ));
+    let mut v = VehicleState::default();
+    v.position[1] = f64::NAN;
+    assert_eq!(
+        v.validate(&IDS),
+        Err(MessageError::NotFinite {
+            message: "VehicleState",
+            field: "position"
+        })
+    );
+}
+
+#[test]
+fn out_of_range_ids_are_rejected() {
+    let mut r = good_route();
+    r.waypoints.set(&[1, 31, 30], "Route", "waypoints").unwrap();
+    assert!(matches!(
+        r.validate(&IDS),
+        Err(MessageError::OutOfRange {
+            message: "Route",
+            field: "waypoints",
+            ..
+        })
+    ));
+    let mut g = good_progress();
+    g.current_waypoint = 0;
+    assert!(matches!(
+        g.validate(&IDS),
+        Err(MessageError::OutOfRange {
+            field: "current_waypoint",
+            ..
+        })
+    ));
+    let mut p = good_path();
+    p.to = 99;
+    assert!(matches!(
+        p.validate(&IDS),
+        Err(MessageError::OutOfRange { field: "to", .. })
+    ));
+}
+
+#[test]
+fn lengths_over_capacity_are_rejected_and_reading_stays_in_bounds() {
+    let mut r = good_route();
+    r.waypoints.set_raw_len(10_000);
+    assert_eq!(
+        r.waypoints.as_slice().len(),
+        64,
+        "reads are clamped to capacity"
+    );
+    assert!(matches!(
+        r.validate(&IDS),
+        Err(MessageError::OverCapacity {
+            field: "waypoints",
+            capacity: 64,
+            ..
+        })
+    ));
+    let mut s = ObstacleSnapshot::default();
+    s.obstacles.set_raw_len(u32::MAX);
+    assert!(matches!(
+        s.validate(&IDS),
+        Err(MessageError::OverCapacity { .. })
+    ));
+    // Writing more than fits is an error, not a truncation.
+    let too_many: Vec<u32> = (1..=65).collect();
+    assert!(matches!(
+        r.waypoints.set(&too_many, "Route", "waypoints"),
+        Err(MessageError::OverCapacity { len: 65, .. })
+    ));
+}
+
+#[test]
+fn unknown_codes_are_rejected() {
+    let mut r = good_route();
+    r.reason = 77;
+    assert!(matches!(
+        r.validate(&IDS),
+        Err(MessageError::UnknownCode {
+            field: "reason",
+            ..
+        })
+    ));
+    let mut g = good_progress();
+    g.status = 9;
+    assert!(matches!(
+        g.validate(&IDS),
+        Err(MessageError::UnknownCode {
+            field: "status",
+            ..
+        })
+    ));
+    let h = Heartbeat {
+        role: 3,
+        ..Default::default()
+    };
+    assert!(matches!(
+        h.validate(&IDS),
+        Err(MessageError::UnknownCode { field: "role", .. })
+    ));
+}
+
+#[test]
+fn inconsistent_messages_are_rejected() {
+    let mut r = good_route();
+    r.edge_expected_s
+        .set(&[1.0], "Route", "edge_expected_s")
+        .unwrap();
+    assert!(matches!(
+        r.validate(&IDS),
+        Err(MessageError::Inconsistent {
+            field: "edge_expected_s",
+            ..
+        })
+    ));
+    let mut p = good_path();
+    let mut samples = p.samples.as_slice().to_vec();
+    samples.swap(0, 2);
+    p.samples.set(&samples, "LocalPath", "samples").unwrap();
+    assert!(matches!(
+        p.validate(&IDS),
+        Err(MessageError::Inconsistent {
+            field: "samples.t",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn all_zero_messages_are_safe_to_validate() {
+    // A zeroed sample (what a publisher loans before filling) must be readable; some
+    // messages are valid at zero, others are rejected, none panics.
+    let _ = Route::default().validate(&IDS);
+    let _ = LocalPath::default().validate(&IDS);
+    let _ = MissionProgress::default().validate(&IDS);
+    assert!(ObstacleSnapshot::default().validate(&IDS).is_ok());
+    assert!(VehicleState::default().validate(&IDS).is_ok());
+    assert!(PathAck::default().validate(&IDS).is_ok());
+}

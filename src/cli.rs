@@ -1,0 +1,167 @@
+//! Command-line interface: subcommands and their dispatch.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use shared_types::{Mission, Scenario};
+
+use crate::exit::{CmdResult, Failure, SUCCESS};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "auv-stack",
+    version,
+    about = "Onboard AUV task assignment (route planner) and motion planning (path planner) over iceoryx2"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Which mission and seed a command works on.
+#[derive(Debug, Args, Clone)]
+pub struct MissionArgs {
+    /// Mission file (TOML); the embedded paper mission when omitted.
+    #[arg(long, value_name = "FILE")]
+    pub mission: Option<PathBuf>,
+    /// Override `simulation.seed`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+impl MissionArgs {
+    pub fn load(&self) -> Result<Mission, Failure> {
+        Ok(Mission::load(self.mission.as_deref())?.with_seed(self.seed))
+    }
+    pub fn load_scenario(&self) -> Result<(Mission, Scenario), Failure> {
+        let mission = self.load()?;
+        let scenario = Scenario::generate(&mission)?;
+        Ok((mission, scenario))
+    }
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Show the embedded default mission (the paper's scenario).
+    Mission {
+        /// Print the mission file to stdout.
+        #[arg(long)]
+        print: bool,
+    },
+    /// Check a mission file: exit 0 when valid, 2 with the field and line otherwise.
+    Validate {
+        /// Mission file; the embedded default when omitted.
+        file: Option<PathBuf>,
+        /// Override `simulation.seed` for the scenario-level checks.
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Generate the scenario (waypoints, edges, tasks) of a mission and seed.
+    Scenario {
+        #[command(flatten)]
+        mission: MissionArgs,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Include each edge's a-priori obstacles (JSON only).
+        #[arg(long)]
+        obstacles: bool,
+    },
+}
+
+pub fn dispatch(cli: Cli) -> CmdResult {
+    match cli.command {
+        Command::Mission { print } => {
+            if print {
+                print!("{}", shared_types::mission::PAPER_MISSION_TOML);
+            } else {
+                let m = Mission::paper()?;
+                println!(
+                    "embedded mission {:?}: {} waypoints, start {} -> destination {}, T_available {} s (use --print for the file)",
+                    m.name,
+                    m.graph.waypoints,
+                    m.graph.start,
+                    m.graph.destination,
+                    m.budget.t_available_s
+                );
+            }
+            Ok(SUCCESS)
+        }
+        Command::Validate { file, seed } => {
+            let args = MissionArgs {
+                mission: file.clone(),
+                seed,
+            };
+            let (mission, scenario) = args.load_scenario()?;
+            println!(
+                "{}: valid ({} waypoints, {} edges, {} tasks, seed {})",
+                file.as_ref()
+                    .map_or("<embedded missions/paper.toml>".to_string(), |p| p
+                        .display()
+                        .to_string()),
+                scenario.waypoints.len(),
+                scenario.edges.len(),
+                scenario.tasks.len(),
+                mission.simulation.seed
+            );
+            Ok(SUCCESS)
+        }
+        Command::Scenario {
+            mission,
+            json,
+            obstacles,
+        } => {
+            let (m, s) = mission.load_scenario()?;
+            if json {
+                let mut v = s.to_json();
+                if obstacles {
+                    let per_edge: Vec<serde_json::Value> = s
+                        .edges
+                        .iter()
+                        .map(|e| {
+                            serde_json::json!({
+                                "from": e.from,
+                                "to": e.to,
+                                "obstacles": s.edge_obstacles(&m, e.from, e.to),
+                            })
+                        })
+                        .collect();
+                    v["edge_obstacles"] = serde_json::Value::Array(per_edge);
+                }
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&v).map_err(Failure::internal)?
+                );
+            } else {
+                print_scenario(&s);
+            }
+            Ok(SUCCESS)
+        }
+    }
+}
+
+fn print_scenario(s: &Scenario) {
+    println!(
+        "scenario {:?} seed {}: {} waypoints, {} edges, start {} -> destination {}, T_available {} s, V {} m/s",
+        s.name,
+        s.seed,
+        s.waypoints.len(),
+        s.edges.len(),
+        s.start,
+        s.destination,
+        s.t_available_s,
+        s.speed_mps
+    );
+    println!("tasks:");
+    for t in &s.tasks {
+        let e = s.edge(t.from, t.to);
+        println!(
+            "  {:>2}-{:<2} weight {:>4}  length {:>7.1} m  time {:>6.1} s",
+            t.from,
+            t.to,
+            t.weight,
+            e.map_or(f64::NAN, |e| e.length_m),
+            e.map_or(f64::NAN, |e| e.time_s)
+        );
+    }
+}

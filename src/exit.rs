@@ -1,0 +1,45 @@
+//! Mapping of failures to the documented exit codes.
+
+pub const SUCCESS: i32 = 0;
+pub const BAD_INPUT: i32 = 2;
+pub const INTERNAL: i32 = 3;
+
+/// An error with the exit code it maps to.
+#[derive(Debug)]
+pub struct Failure {
+    pub code: i32,
+    pub error: anyhow::Error,
+}
+
+impl Failure {
+    pub fn bad_input(e: impl Into<anyhow::Error>) -> Failure {
+        Failure {
+            code: BAD_INPUT,
+            error: e.into(),
+        }
+    }
+    pub fn internal(e: impl Into<anyhow::Error>) -> Failure {
+        Failure {
+            code: INTERNAL,
+            error: e.into(),
+        }
+    }
+}
+
+/// Anything not classified explicitly is an internal failure.
+impl From<anyhow::Error> for Failure {
+    fn from(error: anyhow::Error) -> Failure {
+        Failure {
+            code: INTERNAL,
+            error,
+        }
+    }
+}
+
+impl From<shared_types::MissionError> for Failure {
+    fn from(e: shared_types::MissionError) -> Failure {
+        Failure::bad_input(e)
+    }
+}
+
+pub type CmdResult = Result<i32, Failure>;

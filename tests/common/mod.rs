@@ -1,0 +1,107 @@
+//! Helpers shared by the integration tests: unique run ids and child processes that are
+//! always killed and reaped, so a failing test can neither hang nor leak processes.
+
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+pub fn stack_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_auv-stack"))
+}
+
+pub fn fixture_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_auv-fixture"))
+}
+
+/// A run id no other test (or test process) uses.
+pub fn unique_run_id(tag: &str) -> String {
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
+    format!("t-{tag}-{}-{n}-{:x}", std::process::id(), nanos)
+}
+
+/// A child process killed and reaped on drop.
+pub struct ChildGuard {
+    pub child: Option<Child>,
+}
+
+impl ChildGuard {
+    pub fn spawn(cmd: &mut Command) -> ChildGuard {
+        let child = cmd
+            .stdin(Stdio::null())
+            .spawn()
+            .expect("spawn child process");
+        ChildGuard { child: Some(child) }
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map(|c| c.id()).unwrap_or(0)
+    }
+
+    /// Wait for exit up to `timeout`; kill on timeout and return None.
+    pub fn wait_timeout(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        let deadline = Instant::now() + timeout;
+        let child = self.child.as_mut()?;
+        loop {
+            if let Ok(Some(status)) = child.try_wait() {
+                self.child = None;
+                return Some(status);
+            }
+            if Instant::now() >= deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                self.child = None;
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Run a command to completion with a hard timeout; panics if it does not finish.
+pub fn run_with_timeout(cmd: &mut Command, timeout: Duration) -> Output {
+    let mut guard = ChildGuard::spawn(cmd.stdout(Stdio::piped()).stderr(Stdio::piped()));
+    let mut child = guard.child.take().expect("child");
+    let out_pipe = child.stdout.take();
+    let err_pipe = child.stderr.take();
+    let out_t = std::thread::spawn(move || read_all(out_pipe));
+    let err_t = std::thread::spawn(move || read_all(err_pipe));
+    guard.child = Some(child);
+    let status = guard
+        .wait_timeout(timeout)
+        .unwrap_or_else(|| panic!("command timed out after {timeout:?}: {cmd:?}"));
+    Output {
+        status,
+        stdout: out_t.join().unwrap_or_default(),
+        stderr: err_t.join().unwrap_or_default(),
+    }
+}
+
+fn read_all<R: std::io::Read>(r: Option<R>) -> Vec<u8> {
+    let mut buf = Vec::new();
+    if let Some(mut r) = r {
+        let _ = r.read_to_end(&mut buf);
+    }
+    buf
+}
+
+/// `auv-stack <args>` with a timeout.
+pub fn stack(args: &[&str], timeout: Duration) -> Output {
+    run_with_timeout(Command::new(stack_bin()).args(args), timeout)
+}

@@ -1,0 +1,74 @@
+//! Two processes over iceoryx2: a child publishes a Route, this test receives and validates it.
+
+mod common;
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::{ChildGuard, fixture_bin, unique_run_id};
+use shared_types::ipc::{RunId, Subscriber, WaitOutcome, Waiter, create_node};
+use shared_types::messages::{IdRange, Route, RouteReason};
+
+#[test]
+fn route_published_by_a_child_process_arrives_valid() {
+    let run_id = unique_run_id("route2p");
+    let run = RunId::new(&run_id).unwrap();
+    let node = create_node(&run, "test-receiver", false).unwrap();
+    let sub = Subscriber::<Route>::new(&node, &run, IdRange { waypoints: 30 }).unwrap();
+    let _child = ChildGuard::spawn(Command::new(fixture_bin()).args([
+        "publish-route",
+        "--run-id",
+        &run_id,
+        "--for-ms",
+        "20000",
+    ]));
+
+    let waiter = Waiter::new(false).unwrap();
+    let _guards = waiter.attach(&[sub.listener()]).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut got = None;
+    while got.is_none() && Instant::now() < deadline {
+        assert_eq!(
+            waiter.wait(Duration::from_millis(100)).unwrap(),
+            WaitOutcome::Ready
+        );
+        got = sub.latest().unwrap();
+    }
+    let route = got.expect("no Route from the child within 20 s");
+    let plan = route
+        .to_plan(&IdRange { waypoints: 30 })
+        .expect("valid route");
+    assert_eq!(plan.waypoints, vec![1, 23, 16, 28, 30]);
+    assert_eq!(plan.edge_expected_s.len(), 4);
+    assert_eq!(route.version, 1);
+    assert_eq!(route.route_reason(), Some(RouteReason::Initial));
+    assert!(route.header.seq >= 1);
+    assert!(route.header.publish_ns > 0);
+    // The hop was measured.
+    assert!(sub.stats().summary().count >= 1);
+}
+
+#[test]
+fn a_different_run_id_sees_nothing() {
+    let run_id = unique_run_id("iso-a");
+    let other = unique_run_id("iso-b");
+    let run = RunId::new(&other).unwrap();
+    let node = create_node(&run, "test-receiver", false).unwrap();
+    let sub = Subscriber::<Route>::new(&node, &run, IdRange::default()).unwrap();
+    let mut child = ChildGuard::spawn(Command::new(fixture_bin()).args([
+        "publish-route",
+        "--run-id",
+        &run_id,
+        "--for-ms",
+        "600",
+    ]));
+    let end = Instant::now() + Duration::from_millis(800);
+    while Instant::now() < end {
+        assert!(
+            sub.latest().unwrap().is_none(),
+            "received another run's Route"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(child.wait_timeout(Duration::from_secs(10)).is_some());
+}
