@@ -45,8 +45,7 @@ impl TopicQos {
 
 const MAX_NODES: usize = 32;
 
-type PubSubFactory<T> =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
+type PubSubFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
 type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
 
 fn open_services<T: Message>(
