@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
+use shared_types::mission::RouteSolver;
 use shared_types::{Mission, Scenario};
 
 use crate::exit::{CmdResult, Failure, SUCCESS};
@@ -56,6 +57,27 @@ pub enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Plan one route with the outer layer (PSO or the exact solver).
+    PlanRoute {
+        #[command(flatten)]
+        mission: MissionArgs,
+        /// Solver; the mission's `route_planner.solver` when omitted.
+        #[arg(long, value_enum)]
+        solver: Option<SolverArg>,
+        /// Start waypoint (re-planning from WP); the mission's start when omitted.
+        #[arg(long, value_name = "WP")]
+        from: Option<u32>,
+        /// Time budget in seconds; the mission's T_available when omitted.
+        #[arg(long, value_name = "S")]
+        t_available: Option<f64>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Benchmarks (use --release).
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
     /// Generate the scenario (waypoints, edges, tasks) of a mission and seed.
     Scenario {
         #[command(flatten)]
@@ -69,8 +91,55 @@ pub enum Command {
     },
 }
 
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum SolverArg {
+    Pso,
+    Exact,
+}
+
+impl From<SolverArg> for RouteSolver {
+    fn from(s: SolverArg) -> RouteSolver {
+        match s {
+            SolverArg::Pso => RouteSolver::Pso,
+            SolverArg::Exact => RouteSolver::Exact,
+        }
+    }
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// PSO vs exact route planner over many seeds.
+    Route {
+        #[command(flatten)]
+        mission: MissionArgs,
+        /// Inclusive seed range A..B.
+        #[arg(long, default_value = "1..100")]
+        seeds: String,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
 pub fn dispatch(cli: Cli) -> CmdResult {
     match cli.command {
+        Command::PlanRoute {
+            mission,
+            solver,
+            from,
+            t_available,
+            json,
+        } => crate::plan::plan_route(&mission, solver.map(Into::into), from, t_available, json),
+        Command::Bench { what } => match what {
+            BenchCommand::Route {
+                mission,
+                seeds,
+                json,
+            } => {
+                let range = crate::bench::parse_seed_range(&seeds)
+                    .map_err(|e| Failure::bad_input(anyhow::anyhow!("--seeds: {e}")))?;
+                crate::bench::bench_route(&mission, range, json)
+            }
+        },
         Command::Mission { print } => {
             if print {
                 print!("{}", shared_types::mission::PAPER_MISSION_TOML);

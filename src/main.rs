@@ -2,8 +2,11 @@
 //!
 //! Exit codes: 0 success, 1 mission failure, 2 bad input, 3 internal or IPC failure.
 
+mod bench;
 mod cli;
 mod exit;
+mod plan;
+mod stats;
 
 use clap::Parser;
 

@@ -8,8 +8,10 @@
 //! * [`domain`]: the rich types the algorithms use, converted to and from the payloads;
 //! * [`ipc`]: service naming, per-run isolation, nodes, ports, waiting and latency stats —
 //!   the only module that talks to iceoryx2;
+//! * [`pso`]: the eq. 10 particle swarm both planners use;
 //! * [`rng`]: reproducible random streams.
 
+pub mod clock;
 pub mod domain;
 pub mod error;
 pub mod ipc;
@@ -17,6 +19,7 @@ pub mod limits;
 pub mod messages;
 pub mod mission;
 pub mod obstacle;
+pub mod pso;
 pub mod rng;
 pub mod scenario;
 

@@ -211,6 +211,11 @@ pub struct RoutePlannerConfig {
     pub inertia_start: f64,
     pub inertia_end: f64,
     pub priority_bound: f64,
+    /// Memetic step (local search on the task sequence, Lamarckian write-back, time fill);
+    /// false runs the paper's PSO verbatim.
+    pub memetic: bool,
+    /// Perturbation restarts per global-best improvement in the memetic step.
+    pub kicks: u32,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -9,12 +9,11 @@
 //! * Dead nodes (SIGKILLed processes) are detected through iceoryx2's liveness locks and their
 //!   stale resources removed by [`cleanup_dead_nodes`].
 
-mod clock;
 mod latency;
 mod topic;
 mod wait;
 
-pub use clock::monotonic_ns;
+pub use crate::clock::monotonic_ns;
 pub use latency::{LatencySummary, TopicLatency};
 pub use topic::{Publisher, Received, Subscriber, TopicQos};
 pub use wait::{WaitOutcome, Waiter};

@@ -1,0 +1,253 @@
+//! The waypoint graph as the route planner sees it (paper §2.1, eq. 1–2).
+//!
+//! Dense n×n matrices (n ≤ 64): edge time (∞ = no edge), task weight (0 = none). Re-planning
+//! removes visited edges, excludes visited waypoints and zeroes collected tasks; the
+//! shortest-time tables used for feasibility pruning are recomputed from what is left.
+
+use shared_types::Scenario;
+
+/// Internal waypoint index (0-based); external ids are index + 1.
+pub type Wp = usize;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RouteGraph {
+    n: usize,
+    /// Expected edge time t_ij (eq. 1) including the path allowance; ∞ where no edge.
+    time: Vec<f64>,
+    /// Task weight w_Tij; 0 where no (remaining) task.
+    weight: Vec<f64>,
+    /// Waypoints that may not be entered (visited earlier in the mission).
+    excluded: Vec<bool>,
+    /// Neighbours per waypoint, ascending.
+    adj: Vec<Vec<Wp>>,
+}
+
+impl RouteGraph {
+    /// Build from a scenario. `time_factor` = 1 + path allowance: the route planner expects
+    /// an edge to take its straight-line time times this factor (T_expected).
+    pub fn from_scenario(s: &Scenario, time_factor: f64) -> RouteGraph {
+        let n = s.waypoints.len();
+        let mut g = RouteGraph {
+            n,
+            time: vec![f64::INFINITY; n * n],
+            weight: vec![0.0; n * n],
+            excluded: vec![false; n],
+            adj: vec![Vec::new(); n],
+        };
+        for e in &s.edges {
+            let (a, b) = ((e.from - 1) as usize, (e.to - 1) as usize);
+            g.set_time(a, b, e.time_s * time_factor);
+        }
+        for t in &s.tasks {
+            let (a, b) = ((t.from - 1) as usize, (t.to - 1) as usize);
+            g.weight[a * n + b] = t.weight;
+            g.weight[b * n + a] = t.weight;
+        }
+        g.rebuild_adjacency();
+        g
+    }
+
+    /// A graph from explicit edges (tests and benchmarks): `(a, b, time, weight)`, 0-based.
+    pub fn from_edges(n: usize, edges: &[(Wp, Wp, f64, f64)]) -> RouteGraph {
+        let mut g = RouteGraph {
+            n,
+            time: vec![f64::INFINITY; n * n],
+            weight: vec![0.0; n * n],
+            excluded: vec![false; n],
+            adj: vec![Vec::new(); n],
+        };
+        for &(a, b, t, w) in edges {
+            g.set_time(a, b, t);
+            g.weight[a * n + b] = w;
+            g.weight[b * n + a] = w;
+        }
+        g.rebuild_adjacency();
+        g
+    }
+
+    fn set_time(&mut self, a: Wp, b: Wp, t: f64) {
+        self.time[a * self.n + b] = t;
+        self.time[b * self.n + a] = t;
+    }
+
+    fn rebuild_adjacency(&mut self) {
+        for a in 0..self.n {
+            self.adj[a] = (0..self.n)
+                .filter(|&b| b != a && self.time[a * self.n + b].is_finite() && !self.excluded[b])
+                .collect();
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.n
+    }
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+    #[inline]
+    pub fn time(&self, a: Wp, b: Wp) -> f64 {
+        self.time[a * self.n + b]
+    }
+    #[inline]
+    pub fn weight(&self, a: Wp, b: Wp) -> f64 {
+        self.weight[a * self.n + b]
+    }
+    pub fn has_edge(&self, a: Wp, b: Wp) -> bool {
+        a != b && self.time(a, b).is_finite()
+    }
+    /// Usable neighbours of `a` (existing edge, not excluded).
+    pub fn neighbours(&self, a: Wp) -> &[Wp] {
+        &self.adj[a]
+    }
+    pub fn is_excluded(&self, a: Wp) -> bool {
+        self.excluded[a]
+    }
+
+    /// Remove an edge (visited, or reported infeasible by the path planner).
+    pub fn remove_edge(&mut self, a: Wp, b: Wp) {
+        self.set_time(a, b, f64::INFINITY);
+        self.rebuild_adjacency();
+    }
+    /// Forbid entering a waypoint (already visited this mission).
+    pub fn exclude(&mut self, a: Wp) {
+        self.excluded[a] = true;
+        self.rebuild_adjacency();
+    }
+    /// A collected task is worth nothing from now on (§3.2.2).
+    pub fn zero_task(&mut self, a: Wp, b: Wp) {
+        self.weight[a * self.n + b] = 0.0;
+        self.weight[b * self.n + a] = 0.0;
+    }
+
+    /// Remaining tasks as (a, b, weight) with a < b.
+    pub fn tasks(&self) -> Vec<(Wp, Wp, f64)> {
+        let mut out = Vec::new();
+        for a in 0..self.n {
+            for b in a + 1..self.n {
+                let w = self.weight(a, b);
+                if w > 0.0 && self.has_edge(a, b) && !self.excluded[a] && !self.excluded[b] {
+                    out.push((a, b, w));
+                }
+            }
+        }
+        out
+    }
+
+    /// Shortest time from every waypoint to `dest` (Dijkstra on the usable graph; `dest`
+    /// may be entered, excluded waypoints may not). ∞ = unreachable.
+    pub fn shortest_to(&self, dest: Wp) -> Vec<f64> {
+        let n = self.n;
+        let mut dist = vec![f64::INFINITY; n];
+        let mut done = vec![false; n];
+        dist[dest] = 0.0;
+        for _ in 0..n {
+            let mut u = usize::MAX;
+            let mut best = f64::INFINITY;
+            for i in 0..n {
+                if !done[i] && dist[i] < best {
+                    best = dist[i];
+                    u = i;
+                }
+            }
+            if u == usize::MAX {
+                break;
+            }
+            done[u] = true;
+            // Paths may pass through u only if u can be entered.
+            if self.excluded[u] && u != dest {
+                continue;
+            }
+            for v in 0..n {
+                let t = self.time(u, v);
+                if t.is_finite() && dist[u] + t < dist[v] {
+                    dist[v] = dist[u] + t;
+                }
+            }
+        }
+        dist
+    }
+
+    /// All-pairs shortest times over usable waypoints (Floyd–Warshall), with successor
+    /// matrix for path reconstruction.
+    pub fn all_pairs(&self) -> AllPairs {
+        let n = self.n;
+        let mut d = vec![f64::INFINITY; n * n];
+        let mut next = vec![usize::MAX; n * n];
+        for a in 0..n {
+            d[a * n + a] = 0.0;
+            next[a * n + a] = a;
+            for b in 0..n {
+                if self.has_edge(a, b) {
+                    d[a * n + b] = self.time(a, b);
+                    next[a * n + b] = b;
+                }
+            }
+        }
+        for k in 0..n {
+            if self.excluded[k] {
+                continue;
+            }
+            for i in 0..n {
+                let dik = d[i * n + k];
+                if !dik.is_finite() {
+                    continue;
+                }
+                for j in 0..n {
+                    let alt = dik + d[k * n + j];
+                    if alt < d[i * n + j] {
+                        d[i * n + j] = alt;
+                        next[i * n + j] = next[i * n + k];
+                    }
+                }
+            }
+        }
+        AllPairs { n, d, next }
+    }
+
+    /// Time and collected weight of a route (each task counted once); `None` if it uses a
+    /// missing edge.
+    pub fn evaluate(&self, route: &[Wp]) -> Option<(f64, f64)> {
+        let mut t = 0.0;
+        let mut w = 0.0;
+        for pair in route.windows(2) {
+            let (a, b) = (pair[0], pair[1]);
+            if !self.has_edge(a, b) {
+                return None;
+            }
+            t += self.time(a, b);
+            w += self.weight(a, b);
+        }
+        Some((t, w))
+    }
+}
+
+/// Shortest times between all pairs and the paths that realise them.
+#[derive(Debug, Clone)]
+pub struct AllPairs {
+    n: usize,
+    d: Vec<f64>,
+    next: Vec<usize>,
+}
+
+impl AllPairs {
+    #[inline]
+    pub fn time(&self, a: Wp, b: Wp) -> f64 {
+        self.d[a * self.n + b]
+    }
+    /// Waypoints from `a` to `b` inclusive, or `None` when unreachable.
+    pub fn path(&self, a: Wp, b: Wp) -> Option<Vec<Wp>> {
+        if !self.time(a, b).is_finite() {
+            return None;
+        }
+        let mut p = vec![a];
+        let mut u = a;
+        while u != b {
+            u = self.next[u * self.n + b];
+            if u == usize::MAX || p.len() > self.n {
+                return None;
+            }
+            p.push(u);
+        }
+        Some(p)
+    }
+}

@@ -1,0 +1,287 @@
+//! The route planner's public API: plan (and re-plan) a route from a waypoint.
+//!
+//! Re-planning (paper §3.2.2) starts from the vehicle's current waypoint with the updated
+//! T_available; visited edges are removed from the graph, visited waypoints are excluded (so
+//! the executed mission stays one simple route, criterion [3] over the whole mission), edges
+//! the path planner reported infeasible are removed, and collected tasks are worth 0.
+
+use std::collections::BTreeSet;
+
+use shared_types::Mission;
+use shared_types::Scenario;
+use shared_types::clock::CpuTimer;
+use shared_types::domain::RoutePlan;
+use shared_types::mission::{RoutePlannerConfig, RouteSolver};
+use shared_types::rng::{Stream, stream};
+
+use crate::cost::RouteCost;
+use crate::decode::{Decoded, Decoder};
+use crate::exact::{ExactLimits, exact_route};
+use crate::feasibility::{Forbidden, violations};
+use crate::graph::RouteGraph;
+use crate::pso_router::{Memetic, pso_route};
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum RouteError {
+    #[error("waypoint {0} does not exist")]
+    UnknownWaypoint(u32),
+    #[error("T_available must be a finite number >= 0, got {0}")]
+    BadBudget(f64),
+    #[error("waypoint {dest} cannot be reached from waypoint {from} on the remaining graph")]
+    Unreachable { from: u32, dest: u32 },
+}
+
+/// One planning call's inputs.
+#[derive(Debug, Clone, Default)]
+pub struct RouteRequest {
+    /// Current waypoint (the route's start).
+    pub from: u32,
+    pub t_available_s: f64,
+    /// Waypoints visited so far this mission, in order (the current one last); their edges
+    /// are removed and the waypoints excluded.
+    pub visited: Vec<u32>,
+    /// Tasks already collected (worth 0 now).
+    pub collected: Vec<(u32, u32)>,
+    /// Edges the path planner reported infeasible.
+    pub blocked_edges: Vec<(u32, u32)>,
+    /// Route version this call will produce; seeds the PSO so a call is reproducible.
+    pub route_version: u32,
+}
+
+/// A planning call's outputs.
+#[derive(Debug, Clone)]
+pub struct RouteOutcome {
+    pub plan: RoutePlan,
+    /// Tasks (remaining, weight > 0) the route collects.
+    pub task_count: usize,
+    /// PSO: global-best cost per iteration (empty for the exact solver).
+    pub history: Vec<f64>,
+    /// Exact solver: the weight is proven optimal (None for PSO).
+    pub proven: Option<bool>,
+    /// Exact solver: upper bound from the relaxation.
+    pub upper_bound: Option<f64>,
+}
+
+/// The outer layer, configured for one mission.
+#[derive(Debug, Clone)]
+pub struct RoutePlanner {
+    scenario: Scenario,
+    base: RouteGraph,
+    cfg: RoutePlannerConfig,
+    seed: u64,
+    time_factor: f64,
+    exact_limits: ExactLimits,
+}
+
+impl RoutePlanner {
+    pub fn new(mission: &Mission, scenario: &Scenario) -> RoutePlanner {
+        let time_factor = 1.0 + mission.replan.path_time_allowance;
+        RoutePlanner {
+            base: RouteGraph::from_scenario(scenario, time_factor),
+            scenario: scenario.clone(),
+            cfg: mission.route_planner.clone(),
+            seed: mission.simulation.seed,
+            time_factor,
+            exact_limits: ExactLimits::default(),
+        }
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+    pub fn time_factor(&self) -> f64 {
+        self.time_factor
+    }
+    pub fn config(&self) -> &RoutePlannerConfig {
+        &self.cfg
+    }
+    pub fn with_config(mut self, cfg: RoutePlannerConfig) -> RoutePlanner {
+        self.cfg = cfg;
+        self
+    }
+
+    /// The expected time of edge a–b (T_expected), if it exists.
+    pub fn expected_time(&self, a: u32, b: u32) -> Option<f64> {
+        self.scenario
+            .edge(a, b)
+            .map(|e| e.time_s * self.time_factor)
+    }
+
+    /// What a request forbids, for the independent feasibility check.
+    pub fn forbidden(&self, req: &RouteRequest) -> Forbidden {
+        let mut f = Forbidden::default();
+        for pair in req.visited.windows(2) {
+            f.edges.insert((pair[0].min(pair[1]), pair[0].max(pair[1])));
+        }
+        for &(a, b) in &req.blocked_edges {
+            f.edges.insert((a.min(b), a.max(b)));
+        }
+        f.waypoints = req
+            .visited
+            .iter()
+            .copied()
+            .filter(|w| *w != req.from)
+            .collect::<BTreeSet<_>>();
+        f
+    }
+
+    /// The graph left for a request.
+    pub fn graph_for(&self, req: &RouteRequest) -> Result<RouteGraph, RouteError> {
+        let n = self.base.len() as u32;
+        let idx = |w: u32| -> Result<usize, RouteError> {
+            if (1..=n).contains(&w) {
+                Ok((w - 1) as usize)
+            } else {
+                Err(RouteError::UnknownWaypoint(w))
+            }
+        };
+        let mut g = self.base.clone();
+        idx(req.from)?;
+        for pair in req.visited.windows(2) {
+            g.remove_edge(idx(pair[0])?, idx(pair[1])?);
+        }
+        for &w in &req.visited {
+            if w != req.from {
+                g.exclude(idx(w)?);
+            }
+        }
+        for &(a, b) in &req.blocked_edges {
+            g.remove_edge(idx(a)?, idx(b)?);
+        }
+        for &(a, b) in &req.collected {
+            g.zero_task(idx(a)?, idx(b)?);
+        }
+        Ok(g)
+    }
+
+    /// Plan a route from `req.from` to the destination with `solver`.
+    ///
+    /// When no route fits T_available, returns the quickest route to the destination with
+    /// `feasible = false` (the vehicle must still head home).
+    pub fn plan(
+        &self,
+        req: &RouteRequest,
+        solver: RouteSolver,
+    ) -> Result<RouteOutcome, RouteError> {
+        if !req.t_available_s.is_finite() || req.t_available_s < 0.0 {
+            return Err(RouteError::BadBudget(req.t_available_s));
+        }
+        let started = CpuTimer::start();
+        let g = self.graph_for(req)?;
+        let start = (req.from - 1) as usize;
+        let dest = (self.scenario.destination - 1) as usize;
+        let weights: Vec<f64> = g.tasks().iter().map(|t| t.2).collect();
+        let cost = RouteCost::new(req.t_available_s, &weights);
+        let metric_complete = crate::exact::is_metric_complete(&g, &g.all_pairs());
+        let decoder = Decoder::new(&g, start, dest, req.t_available_s)
+            .focus_on_tasks(self.cfg.memetic && metric_complete);
+
+        let mut history = Vec::new();
+        let mut proven = None;
+        let mut upper_bound = None;
+        let found: Option<Decoded> = if start == dest {
+            Some(Decoded {
+                route: vec![start],
+                time: 0.0,
+                weight: 0.0,
+            })
+        } else if !decoder.has_feasible_route() {
+            None
+        } else {
+            match solver {
+                RouteSolver::Pso => {
+                    let mut rng = stream(
+                        self.seed,
+                        Stream::RoutePlanner,
+                        &[u64::from(req.route_version)],
+                    );
+                    pso_route(
+                        &decoder,
+                        &cost,
+                        &self.cfg.pso(),
+                        self.cfg.priority_bound,
+                        Memetic {
+                            enabled: self.cfg.memetic,
+                            kicks: self.cfg.kicks,
+                        },
+                        &mut rng,
+                    )
+                    .map(|o| {
+                        history = o.history;
+                        o.best
+                    })
+                }
+                RouteSolver::Exact => {
+                    exact_route(&g, start, dest, req.t_available_s, self.exact_limits).map(|o| {
+                        proven = Some(o.proven);
+                        upper_bound = Some(o.upper_bound);
+                        o.best
+                    })
+                }
+            }
+        };
+        let (decoded, feasible) = match found {
+            Some(d) => (d, true),
+            None => {
+                // Quickest way home, flagged infeasible.
+                let ap = g.all_pairs();
+                let path = ap.path(start, dest).ok_or(RouteError::Unreachable {
+                    from: req.from,
+                    dest: self.scenario.destination,
+                })?;
+                let (time, weight) = g.evaluate(&path).ok_or(RouteError::Unreachable {
+                    from: req.from,
+                    dest: self.scenario.destination,
+                })?;
+                (
+                    Decoded {
+                        route: path,
+                        time,
+                        weight,
+                    },
+                    false,
+                )
+            }
+        };
+        let waypoints: Vec<u32> = decoded.route.iter().map(|&i| i as u32 + 1).collect();
+        let edge_expected_s: Vec<f64> = decoded
+            .route
+            .windows(2)
+            .map(|p| g.time(p[0], p[1]))
+            .collect();
+        let task_count = decoded
+            .route
+            .windows(2)
+            .filter(|p| g.weight(p[0], p[1]) > 0.0)
+            .count();
+        let feasible = feasible
+            && violations(
+                &self.scenario,
+                &waypoints,
+                req.from,
+                self.scenario.destination,
+                req.t_available_s,
+                self.time_factor,
+                &self.forbidden(req),
+            )
+            .is_empty();
+        let plan = RoutePlan {
+            solver,
+            waypoints,
+            edge_expected_s,
+            weight: decoded.weight,
+            t_route_s: decoded.time,
+            t_available_s: req.t_available_s,
+            cost: cost.cost(decoded.time, decoded.weight),
+            cpu_ms: started.elapsed_ms(),
+            feasible,
+        };
+        Ok(RouteOutcome {
+            plan,
+            task_count,
+            history,
+            proven,
+            upper_bound,
+        })
+    }
+}

@@ -1,0 +1,387 @@
+//! Route planner properties: every decode is feasible, the exact solver equals brute force,
+//! re-planning removes what it must, results are reproducible.
+
+use rand::RngExt;
+use route_planner::decode::Decoder;
+use route_planner::exact::{ExactLimits, exact_route};
+use route_planner::feasibility::violations;
+use route_planner::graph::{RouteGraph, Wp};
+use route_planner::local_search::encode_route;
+use route_planner::{RoutePlanner, RouteRequest};
+use shared_types::mission::{Mission, RouteSolver, TaskSpec};
+use shared_types::rng::{Rng, Stream, stream};
+use shared_types::scenario::Scenario;
+
+/// Random Euclidean graph on `n` points; each pair present with probability `density`;
+/// `tasks` random task edges with integer weights 1..=9.
+fn random_graph(
+    rng: &mut Rng,
+    n: usize,
+    density: f64,
+    tasks: usize,
+) -> (RouteGraph, Vec<[f64; 2]>) {
+    let pts: Vec<[f64; 2]> = (0..n)
+        .map(|_| [rng.random::<f64>() * 1000.0, rng.random::<f64>() * 1000.0])
+        .collect();
+    let mut edges = Vec::new();
+    for a in 0..n {
+        for b in a + 1..n {
+            if rng.random::<f64>() < density {
+                let d = ((pts[a][0] - pts[b][0]).powi(2) + (pts[a][1] - pts[b][1]).powi(2)).sqrt();
+                edges.push((a, b, d, 0.0));
+            }
+        }
+    }
+    let mut idx: Vec<usize> = (0..edges.len()).collect();
+    for i in 0..idx.len() {
+        let j = rng.random_range(i..idx.len());
+        idx.swap(i, j);
+    }
+    for &i in idx.iter().take(tasks) {
+        edges[i].3 = f64::from(rng.random_range(1..=9u32));
+    }
+    (RouteGraph::from_edges(n, &edges), pts)
+}
+
+/// All five criteria, checked directly on the graph.
+fn assert_feasible(g: &RouteGraph, route: &[Wp], s: Wp, d: Wp, t: f64) {
+    assert_eq!(route.first(), Some(&s), "[1] start");
+    assert_eq!(route.last(), Some(&d), "[1] end");
+    let mut seen = std::collections::BTreeSet::new();
+    for w in route {
+        assert!(seen.insert(*w), "[3] waypoint {w} twice in {route:?}");
+        assert!(*w == s || !g.is_excluded(*w), "excluded waypoint {w}");
+    }
+    let mut edges = std::collections::BTreeSet::new();
+    for p in route.windows(2) {
+        assert!(g.has_edge(p[0], p[1]), "[2] missing edge {p:?}");
+        assert!(
+            edges.insert((p[0].min(p[1]), p[0].max(p[1]))),
+            "[4] edge twice"
+        );
+    }
+    let (time, _) = g.evaluate(route).unwrap();
+    assert!(time <= t + 1e-6, "[5] {time} > {t}");
+}
+
+#[test]
+fn every_decoded_route_is_feasible_on_random_graphs_and_priorities() {
+    let mut rng = stream(11, Stream::Bench, &[]);
+    let mut decoded = 0;
+    for case in 0..300 {
+        let n = rng.random_range(4..=20);
+        let density = if case % 3 == 0 {
+            1.0
+        } else {
+            rng.random_range(0.25..0.9)
+        };
+        let (g, _) = random_graph(&mut rng, n, density, n / 2);
+        let (s, d) = (0, n - 1);
+        let quickest = g.shortest_to(d)[s];
+        if !quickest.is_finite() {
+            continue;
+        }
+        let t = quickest * rng.random_range(1.0..4.0);
+        let dec = Decoder::new(&g, s, d, t);
+        for _ in 0..20 {
+            let p: Vec<f64> = (0..n).map(|_| rng.random_range(-100.0..100.0)).collect();
+            let r = dec
+                .decode(&p)
+                .expect("a feasible route exists, so decoding must find one");
+            assert_feasible(&g, &r.route, s, d, t);
+            decoded += 1;
+        }
+        // The focused decoder (memetic mode) too, on complete graphs.
+        if density == 1.0 {
+            let dec = Decoder::new(&g, s, d, t).focus_on_tasks(true);
+            let p: Vec<f64> = (0..n).map(|_| rng.random_range(-100.0..100.0)).collect();
+            let r = dec.decode(&p).unwrap();
+            assert_feasible(&g, &r.route, s, d, t);
+        }
+    }
+    assert!(decoded > 3000, "{decoded}");
+}
+
+/// Brute force: every simple path from s to d within t, maximum weight.
+fn brute_force(g: &RouteGraph, s: Wp, d: Wp, t: f64) -> f64 {
+    #[allow(clippy::too_many_arguments)]
+    fn go(
+        g: &RouteGraph,
+        u: Wp,
+        d: Wp,
+        t: f64,
+        time: f64,
+        w: f64,
+        seen: &mut Vec<bool>,
+        best: &mut f64,
+    ) {
+        if u == d {
+            *best = best.max(w);
+            return;
+        }
+        for &v in g.neighbours(u) {
+            let nt = time + g.time(u, v);
+            if !seen[v] && nt <= t + 1e-6 {
+                seen[v] = true;
+                go(g, v, d, t, nt, w + g.weight(u, v), seen, best);
+                seen[v] = false;
+            }
+        }
+    }
+    let mut seen = vec![false; g.len()];
+    seen[s] = true;
+    let mut best = f64::NEG_INFINITY;
+    go(g, s, d, t, 0.0, 0.0, &mut seen, &mut best);
+    best
+}
+
+#[test]
+fn exact_solver_equals_brute_force_on_small_graphs() {
+    let mut rng = stream(12, Stream::Bench, &[]);
+    let mut compared = 0;
+    let mut proven_complete = 0;
+    for case in 0..400 {
+        let n = rng.random_range(4..=9);
+        let complete = case % 2 == 0;
+        let density = if complete {
+            1.0
+        } else {
+            rng.random_range(0.4..0.9)
+        };
+        let tasks = rng.random_range(1..=n);
+        let (g, _) = random_graph(&mut rng, n, density, tasks);
+        let (s, d) = (0, n - 1);
+        let quickest = g.shortest_to(d)[s];
+        if !quickest.is_finite() {
+            continue;
+        }
+        let t = quickest * rng.random_range(1.0..3.5);
+        let truth = brute_force(&g, s, d, t);
+        let out = exact_route(&g, s, d, t, ExactLimits::default()).expect("feasible instance");
+        assert_feasible(&g, &out.best.route, s, d, t);
+        assert!(out.upper_bound + 1e-9 >= truth, "bound below the optimum");
+        if out.proven {
+            assert!(
+                (out.best.weight - truth).abs() < 1e-9,
+                "case {case}: exact {} vs brute force {truth} (route {:?})",
+                out.best.weight,
+                out.best.route
+            );
+        } else {
+            assert!(out.best.weight <= truth + 1e-9);
+        }
+        if complete {
+            assert!(out.proven, "complete Euclidean graphs are always proven");
+            proven_complete += 1;
+        }
+        compared += 1;
+    }
+    assert!(compared > 300 && proven_complete > 150);
+}
+
+#[test]
+fn encoded_routes_decode_back_to_themselves() {
+    let mut rng = stream(13, Stream::Bench, &[]);
+    for _ in 0..200 {
+        let n = rng.random_range(5..=15);
+        let (g, _) = random_graph(&mut rng, n, 1.0, n / 2);
+        let t = g.shortest_to(n - 1)[0] * 3.0;
+        let out = exact_route(&g, 0, n - 1, t, ExactLimits::default()).unwrap();
+        let p = encode_route(&out.best.route, n, 100.0);
+        let back = Decoder::new(&g, 0, n - 1, t).decode(&p).unwrap();
+        assert_eq!(back.route, out.best.route);
+    }
+}
+
+fn small_mission(seed: u64) -> (Mission, Scenario) {
+    let mut m = Mission::paper().unwrap().with_seed(Some(seed));
+    m.graph.waypoints = 9;
+    m.graph.destination = 9;
+    m.tasks = TaskSpec::Random {
+        count: 5,
+        weight_min: 1,
+        weight_max: 9,
+    };
+    m.budget.t_available_s = 6000.0;
+    let s = Scenario::generate(&m).unwrap();
+    (m, s)
+}
+
+#[test]
+fn pso_matches_exact_on_small_missions_and_is_always_feasible() {
+    for seed in 1..=20 {
+        let (m, s) = small_mission(seed);
+        let p = RoutePlanner::new(&m, &s);
+        let req = RouteRequest {
+            from: 1,
+            t_available_s: 6000.0,
+            visited: vec![1],
+            route_version: 1,
+            ..Default::default()
+        };
+        let pso = p.plan(&req, RouteSolver::Pso).unwrap();
+        let exact = p.plan(&req, RouteSolver::Exact).unwrap();
+        assert!(pso.plan.feasible && exact.plan.feasible);
+        assert_eq!(exact.proven, Some(true));
+        assert!(pso.plan.weight <= exact.plan.weight + 1e-9);
+        assert_eq!(pso.plan.weight, exact.plan.weight, "seed {seed}");
+        assert_eq!(pso.history.len(), m.route_planner.iterations as usize + 1);
+        assert!(
+            pso.history.windows(2).all(|w| w[1] <= w[0]),
+            "gbest never worsens"
+        );
+    }
+}
+
+#[test]
+fn paper_pso_without_memetic_step_is_feasible_but_weaker_or_equal() {
+    let (mut m, s) = small_mission(3);
+    m.route_planner.memetic = false;
+    let p = RoutePlanner::new(&m, &s);
+    let req = RouteRequest {
+        from: 1,
+        t_available_s: 6000.0,
+        visited: vec![1],
+        route_version: 1,
+        ..Default::default()
+    };
+    let pso = p.plan(&req, RouteSolver::Pso).unwrap();
+    let exact = p.plan(&req, RouteSolver::Exact).unwrap();
+    assert!(pso.plan.feasible);
+    assert!(pso.plan.weight <= exact.plan.weight + 1e-9);
+}
+
+#[test]
+fn replanning_removes_visited_edges_waypoints_and_collected_tasks() {
+    let m = Mission::paper().unwrap();
+    let s = Scenario::generate(&m).unwrap();
+    let p = RoutePlanner::new(&m, &s);
+    let first = p
+        .plan(
+            &RouteRequest {
+                from: 1,
+                t_available_s: 9000.0,
+                visited: vec![1],
+                route_version: 1,
+                ..Default::default()
+            },
+            RouteSolver::Exact,
+        )
+        .unwrap();
+    let r = &first.plan.waypoints;
+    // Drive the first two edges, then re-plan from the third waypoint.
+    let visited: Vec<u32> = r[..3].to_vec();
+    let here = r[2];
+    let spent: f64 = first.plan.edge_expected_s[..2].iter().sum();
+    let collected: Vec<(u32, u32)> = visited
+        .windows(2)
+        .filter(|w| s.task_weight(w[0], w[1]) > 0.0)
+        .map(|w| (w[0].min(w[1]), w[0].max(w[1])))
+        .collect();
+    let req = RouteRequest {
+        from: here,
+        t_available_s: 9000.0 - spent,
+        visited: visited.clone(),
+        collected: collected.clone(),
+        route_version: 2,
+        ..Default::default()
+    };
+    let g = p.graph_for(&req).unwrap();
+    for w in visited.windows(2) {
+        assert!(
+            !g.has_edge((w[0] - 1) as usize, (w[1] - 1) as usize),
+            "visited edge removed"
+        );
+    }
+    for &(a, b) in &collected {
+        assert_eq!(
+            g.weight((a - 1) as usize, (b - 1) as usize),
+            0.0,
+            "collected task worth 0"
+        );
+    }
+    for solver in [RouteSolver::Pso, RouteSolver::Exact] {
+        let again = p.plan(&req, solver).unwrap();
+        assert!(again.plan.feasible);
+        assert_eq!(again.plan.waypoints[0], here);
+        for w in &again.plan.waypoints[1..] {
+            assert!(!visited.contains(w), "{solver:?} revisits {w}");
+        }
+        let v = violations(
+            &s,
+            &again.plan.waypoints,
+            here,
+            s.destination,
+            req.t_available_s,
+            p.time_factor(),
+            &p.forbidden(&req),
+        );
+        assert!(v.is_empty(), "{v:?}");
+        // Weight counts only tasks not yet collected.
+        let fresh: f64 = again
+            .plan
+            .waypoints
+            .windows(2)
+            .map(|w| {
+                let key = (w[0].min(w[1]), w[0].max(w[1]));
+                if collected.contains(&key) {
+                    0.0
+                } else {
+                    s.task_weight(w[0], w[1])
+                }
+            })
+            .sum();
+        assert_eq!(again.plan.weight, fresh);
+    }
+}
+
+#[test]
+fn a_call_is_reproducible_and_seeded_by_route_version() {
+    let m = Mission::paper().unwrap();
+    let s = Scenario::generate(&m).unwrap();
+    let p = RoutePlanner::new(&m, &s);
+    let req = |v| RouteRequest {
+        from: 1,
+        t_available_s: 9000.0,
+        visited: vec![1],
+        route_version: v,
+        ..Default::default()
+    };
+    let a = p.plan(&req(1), RouteSolver::Pso).unwrap();
+    let b = p.plan(&req(1), RouteSolver::Pso).unwrap();
+    assert_eq!(a.plan.waypoints, b.plan.waypoints);
+    assert_eq!(a.history, b.history);
+    // Without the memetic step (which often reaches the optimum at once, flattening the
+    // history) the swarm's trajectory shows that another version draws another stream.
+    let mut cfg = p.config().clone();
+    cfg.memetic = false;
+    let pure = p.clone().with_config(cfg);
+    let x = pure.plan(&req(1), RouteSolver::Pso).unwrap();
+    let y = pure.plan(&req(1), RouteSolver::Pso).unwrap();
+    let z = pure.plan(&req(2), RouteSolver::Pso).unwrap();
+    assert_eq!(x.history, y.history);
+    assert_ne!(x.history, z.history, "another version draws another stream");
+}
+
+#[test]
+fn impossible_budget_returns_the_quickest_route_flagged_infeasible() {
+    let m = Mission::paper().unwrap();
+    let s = Scenario::generate(&m).unwrap();
+    let p = RoutePlanner::new(&m, &s);
+    let req = RouteRequest {
+        from: 1,
+        t_available_s: 10.0,
+        visited: vec![1],
+        route_version: 1,
+        ..Default::default()
+    };
+    for solver in [RouteSolver::Pso, RouteSolver::Exact] {
+        let out = p.plan(&req, solver).unwrap();
+        assert!(!out.plan.feasible);
+        assert_eq!(out.plan.waypoints, vec![1, 30]);
+    }
+    assert!(
+        p.plan(&RouteRequest { from: 99, ..req }, RouteSolver::Pso)
+            .is_err()
+    );
+}

@@ -1,0 +1,77 @@
+//! `plan-route` and `bench route` through the binary: JSON contracts.
+
+mod common;
+
+use std::time::Duration;
+
+use common::stack;
+
+const T: Duration = Duration::from_secs(120);
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = stack(args, T);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+#[test]
+fn plan_route_json_contract_for_both_solvers() {
+    let pso = json(&["plan-route", "--json"]);
+    assert_eq!(pso["solver"], "pso");
+    let route: Vec<u64> = pso["route"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(route.first(), Some(&1));
+    assert_eq!(route.last(), Some(&30));
+    assert_eq!(pso["feasible"], true);
+    assert!(pso["t_route_s"].as_f64().unwrap() <= pso["t_available_s"].as_f64().unwrap());
+    assert!(pso["cpu_ms"].as_f64().unwrap() > 0.0);
+    assert_eq!(pso["history"].as_array().unwrap().len(), 101);
+    assert!(pso["weight"].as_f64().unwrap() > 0.0);
+
+    let exact = json(&["plan-route", "--solver", "exact", "--json"]);
+    assert_eq!(exact["solver"], "exact");
+    assert_eq!(exact["proven"], true);
+    assert!(exact["weight"].as_f64().unwrap() >= pso["weight"].as_f64().unwrap());
+}
+
+#[test]
+fn plan_route_from_a_waypoint_with_a_budget() {
+    let v = json(&[
+        "plan-route",
+        "--from",
+        "12",
+        "--t-available",
+        "3000",
+        "--json",
+    ]);
+    assert_eq!(v["route"][0], 12);
+    assert_eq!(v["t_available_s"], 3000.0);
+    assert!(v["t_route_s"].as_f64().unwrap() <= 3000.0);
+    let out = stack(&["plan-route", "--from", "77"], T);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn bench_route_json_contract() {
+    let v = json(&["bench", "route", "--seeds", "1..3", "--json"]);
+    assert_eq!(v["seeds"], 3);
+    for k in ["cpu_ms_p50", "cpu_ms_p99", "mean_weight"] {
+        assert!(v["pso"][k].is_f64(), "pso.{k}");
+        assert!(v["exact"][k].is_f64(), "exact.{k}");
+    }
+    assert_eq!(v["exact"]["proven"], 3);
+    for k in ["mean_ratio", "worst_ratio", "feasible_rate"] {
+        assert!(v[k].is_f64(), "{k}");
+    }
+    assert_eq!(v["feasible_rate"], 1.0);
+    let bad = stack(&["bench", "route", "--seeds", "5..2"], T);
+    assert_eq!(bad.status.code(), Some(2));
+}
