@@ -73,6 +73,19 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Plan one local path with the inner layer for an edge, against its a-priori obstacles.
+    PlanPath {
+        #[command(flatten)]
+        mission: MissionArgs,
+        /// Edge start waypoint; the mission's start when omitted.
+        #[arg(long, value_name = "WP")]
+        from: Option<u32>,
+        /// Edge end waypoint; the mission's destination when omitted.
+        #[arg(long, value_name = "WP")]
+        to: Option<u32>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmarks (use --release).
     Bench {
         #[command(subcommand)]
@@ -108,6 +121,17 @@ impl From<SolverArg> for RouteSolver {
 
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
+    /// Path planner over many random edges with their generated obstacles.
+    /// (`--seed S`: the first scenario seed, default 1; 50 edges per scenario.)
+    Path {
+        #[command(flatten)]
+        mission: MissionArgs,
+        /// Number of edges.
+        #[arg(long, default_value_t = 1000)]
+        edges: usize,
+        #[arg(long)]
+        json: bool,
+    },
     /// PSO vs exact route planner over many seeds.
     Route {
         #[command(flatten)]
@@ -129,7 +153,21 @@ pub fn dispatch(cli: Cli) -> CmdResult {
             t_available,
             json,
         } => crate::plan::plan_route(&mission, solver.map(Into::into), from, t_available, json),
+        Command::PlanPath {
+            mission,
+            from,
+            to,
+            json,
+        } => crate::plan::plan_path(&mission, from, to, json),
         Command::Bench { what } => match what {
+            BenchCommand::Path {
+                mission,
+                edges,
+                json,
+            } => {
+                let seed = mission.seed.unwrap_or(1);
+                crate::bench::bench_path(&mission, edges, seed, json)
+            }
             BenchCommand::Route {
                 mission,
                 seeds,

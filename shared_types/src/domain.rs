@@ -149,8 +149,9 @@ pub struct ObstacleEstimate {
 }
 
 impl ObstacleEstimate {
-    /// The a-priori estimate of a scenario obstacle whose edge became active at `t0`.
-    pub fn from_spec(spec: &ObstacleSpec, t0: f64, current_sigma_mps: f64) -> ObstacleEstimate {
+    /// The a-priori estimate of a scenario obstacle whose edge became active at `t0`;
+    /// `sigma_growth` from [`crate::obstacle::drift_sigma_growth`].
+    pub fn from_spec(spec: &ObstacleSpec, t0: f64, sigma_growth: f64) -> ObstacleEstimate {
         ObstacleEstimate {
             id: spec.id,
             kind: spec.kind,
@@ -160,7 +161,7 @@ impl ObstacleEstimate {
             radius: spec.radius_bound,
             sigma_m: 0.0,
             sigma_growth: if spec.kind == ObstacleKind::Moving {
-                current_sigma_mps
+                sigma_growth
             } else {
                 0.0
             },

@@ -158,6 +158,15 @@ pub fn generate_edge_obstacles(
     out
 }
 
+/// σ growth per √s of a moving obstacle's position (see [`crate::domain::ObstacleEstimate`]).
+///
+/// The emulator moves a suspended obstacle by (V_c,mean + n)·dt each step with n ~ N(0, σ_c²)
+/// per axis, so after time T its displacement from the mean drift has variance
+/// σ_c²·dt·T per axis: σ(T) = σ_c·√dt·√T.
+pub fn drift_sigma_growth(current_sigma_mps: f64, dt_s: f64) -> f64 {
+    current_sigma_mps * dt_s.sqrt()
+}
+
 pub fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }

@@ -1,0 +1,135 @@
+//! Checks of a finished path, independent of the optimiser's own sampling.
+//!
+//! * [`dense_check`]: samples the B-spline itself every ≤ 0.5 m of arc length and measures
+//!   the clearance to every obstacle's modelled state at the time the vehicle is there
+//!   (static: its radius; uncertain: its bound; moving: the predicted centre, its radius).
+//!   No safety margin, no uncertainty inflation: this is the collision test of record for
+//!   tests and benchmarks.
+//! * [`still_valid`]: the microsecond check the stack runs on every new obstacle snapshot,
+//!   on the published samples of the remaining part of an active path.
+
+use crate::bspline::{BSpline, P3};
+use crate::model::{PlannedObstacle, SIGMA_FACTOR, dist, norm, point_segment, sub};
+
+/// Result of the dense check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DenseCheck {
+    pub collision_free: bool,
+    /// Smallest distance from the curve to an obstacle surface (negative inside).
+    pub min_clearance_m: f64,
+    pub worst_obstacle: Option<u32>,
+    pub samples: usize,
+}
+
+/// Dense independent collision check of `curve` flown from `depart` at `speed`.
+pub fn dense_check(
+    curve: &BSpline,
+    depart: f64,
+    speed: f64,
+    obstacles: &[PlannedObstacle],
+) -> DenseCheck {
+    // The largest coarse step bounds the parametric speed; refine so that no step exceeds
+    // 0.25 m (well inside the ≤ 1 m the check promises).
+    let coarse = 200 * curve.spans();
+    let mut prev = curve.eval(0.0).0;
+    let mut max_step: f64 = 0.0;
+    for k in 1..=coarse {
+        let p = curve.eval(k as f64 / coarse as f64).0;
+        max_step = max_step.max(norm(sub(p, prev)));
+        prev = p;
+    }
+    let n = ((max_step * coarse as f64 / 0.25).ceil() as usize).max(coarse);
+    let mut min_clear = f64::INFINITY;
+    let mut worst = None;
+    let mut s = 0.0;
+    let mut prev = curve.eval(0.0).0;
+    for k in 0..=n {
+        let p = curve.eval(k as f64 / n as f64).0;
+        s += norm(sub(p, prev));
+        prev = p;
+        let t = depart + s / speed;
+        for o in obstacles {
+            let c = dist(p, o.center_at(t)) - o.true_radius;
+            if c < min_clear {
+                min_clear = c;
+                worst = Some(o.id);
+            }
+        }
+    }
+    DenseCheck {
+        collision_free: min_clear > 0.0,
+        min_clearance_m: min_clear,
+        worst_obstacle: worst,
+        samples: n + 1,
+    }
+}
+
+/// Outcome of re-validating an active path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Validity {
+    Valid,
+    /// The path comes too close to `obstacle` at sim time `at_s`.
+    Conflict {
+        obstacle: u32,
+        at_s: f64,
+    },
+}
+
+/// Re-validate the part of a path still ahead (samples from `now` on) against obstacles.
+///
+/// An obstacle conflicts when the path passes closer than its radius + half the planner's
+/// safety margin + 3σ of its predicted position. The half margin is hysteresis: a plan made
+/// with the full margin is not re-planned for changes smaller than half of it.
+pub fn still_valid(
+    samples: &[(f64, P3)],
+    now: f64,
+    obstacles: &[PlannedObstacle],
+    safety_margin: f64,
+) -> Validity {
+    let first = samples
+        .iter()
+        .position(|(t, _)| *t >= now)
+        .map_or(samples.len(), |i| i.saturating_sub(1));
+    let ahead = &samples[first..];
+    if ahead.len() < 2 {
+        return Validity::Valid;
+    }
+    // Bounding box of what is ahead.
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for (_, p) in ahead {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let t_end = ahead[ahead.len() - 1].0;
+    for o in obstacles {
+        let r_max = radius(o, t_end, safety_margin);
+        let (ca, cb) = (o.center_at(now), o.center_at(t_end));
+        let outside =
+            (0..3).any(|a| ca[a].max(cb[a]) + r_max < lo[a] || ca[a].min(cb[a]) - r_max > hi[a]);
+        if outside {
+            continue;
+        }
+        for w in ahead.windows(2) {
+            let ((t0, a), (t1, b)) = (w[0], w[1]);
+            let tm = 0.5 * (t0.max(now) + t1);
+            let r = radius(o, t1, safety_margin);
+            let (d, _) = point_segment(o.center_at(tm), a, b);
+            if d < r {
+                return Validity::Conflict {
+                    obstacle: o.id,
+                    at_s: tm,
+                };
+            }
+        }
+    }
+    Validity::Valid
+}
+
+fn radius(o: &PlannedObstacle, t: f64, margin: f64) -> f64 {
+    let dt = (t - o.t0).max(0.0);
+    let var = o.sigma0 * o.sigma0 + o.sigma_growth * o.sigma_growth * dt;
+    o.true_radius + 0.5 * margin + SIGMA_FACTOR * var.sqrt()
+}

@@ -1,0 +1,275 @@
+//! The path planner's API: PSO over B-spline control points (paper §3.1, Fig. 2).
+//!
+//! Each particle holds the n interior control points as (along, cross, depth) triples in
+//! the edge's frame, initialised uniformly in the eq. 8 window; the curve's end points are
+//! the edge's start and end. Particle 0 starts on the straight segment (a clear straight line
+//! is then found at once). When the best path still collides or breaks the vehicle limits,
+//! the call is repeated (at most [`MAX_ATTEMPTS`] times) with a fresh stream and a window
+//! 1.5× wider; a path that is still infeasible is returned flagged, so the route planner can
+//! drop the edge.
+
+use shared_types::Mission;
+use shared_types::clock::CpuTimer;
+use shared_types::domain::{ObstacleEstimate, PathPlan};
+use shared_types::limits::MAX_PATH_SAMPLES;
+use shared_types::mission::PsoConfig;
+use shared_types::pso::Swarm;
+use shared_types::rng::{Stream, stream};
+
+use crate::bspline::{BSpline, BasisTable, P3};
+use crate::cost::{Breakdown, PathCost, SAMPLES_PER_SPAN, Scratch};
+use crate::model::{EdgeFrame, PlannedObstacle, dist, norm, sub};
+
+pub const MAX_ATTEMPTS: u32 = 3;
+/// Spacing of the published time-stamped samples (coarser only on very long edges, to fit
+/// the message capacity).
+pub const SAMPLE_SPACING_M: f64 = 20.0;
+
+/// One planning call's inputs.
+#[derive(Debug, Clone)]
+pub struct PathRequest {
+    pub from: u32,
+    pub to: u32,
+    pub start: P3,
+    pub end: P3,
+    /// Simulation time at which the vehicle leaves `start`.
+    pub depart_time_s: f64,
+    pub obstacles: Vec<ObstacleEstimate>,
+    /// Stream keys: (route version, edge index, path id) make a call reproducible.
+    pub keys: [u64; 3],
+}
+
+/// Best candidate after each PSO iteration (paper Fig. 7–9 b–d).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct IterationRecord {
+    pub cost: f64,
+    pub violation: f64,
+    pub t_path: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct PathOutcome {
+    pub plan: PathPlan,
+    pub spline: BSpline,
+    pub t_straight: f64,
+    pub history: Vec<IterationRecord>,
+    pub dynamics_excess: f64,
+    pub attempts: u32,
+    pub evaluations: u64,
+}
+
+/// Settings of the inner layer for one mission.
+#[derive(Debug, Clone)]
+pub struct PathPlanner {
+    pso: PsoConfig,
+    control_points: usize,
+    half_width: f64,
+    safety_margin: f64,
+    speed: f64,
+    depth_max: f64,
+    max_curvature: f64,
+    max_pitch: f64,
+    seed: u64,
+}
+
+impl PathPlanner {
+    pub fn new(m: &Mission) -> PathPlanner {
+        PathPlanner {
+            pso: m.path_planner.pso(),
+            control_points: m.path_planner.control_points as usize,
+            half_width: m.path_planner.window_half_width_m,
+            safety_margin: m.path_planner.safety_margin_m,
+            speed: m.vehicle.speed_mps,
+            depth_max: m.field.depth_m,
+            max_curvature: 1.0 / m.vehicle.min_turn_radius_m,
+            max_pitch: m.vehicle.max_pitch_deg.to_radians(),
+            seed: m.simulation.seed,
+        }
+    }
+
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+    pub fn safety_margin(&self) -> f64 {
+        self.safety_margin
+    }
+
+    /// Obstacles as the optimiser sees them.
+    pub fn planned_obstacles(&self, obs: &[ObstacleEstimate]) -> Vec<PlannedObstacle> {
+        obs.iter()
+            .map(|o| PlannedObstacle::from_estimate(o, self.safety_margin))
+            .collect()
+    }
+
+    pub fn plan(&self, req: &PathRequest) -> PathOutcome {
+        let timer = CpuTimer::start();
+        let t_straight = (dist(req.start, req.end) / self.speed).max(1e-6);
+        let frame = EdgeFrame::new(req.start, req.end, self.depth_max);
+        let obstacles = self.relevant_obstacles(&frame, req);
+        let m = self.control_points + 2;
+        let cost = PathCost {
+            table: BasisTable::new(m, SAMPLES_PER_SPAN),
+            obstacles,
+            speed: self.speed,
+            depart_time: req.depart_time_s,
+            t_straight,
+            max_curvature: self.max_curvature,
+            sin_max_pitch: self.max_pitch.sin(),
+        };
+        let mut best: Option<(Vec<P3>, Breakdown, Vec<IterationRecord>)> = None;
+        let mut evaluations = 0;
+        let mut attempts = 0;
+        for attempt in 0..MAX_ATTEMPTS {
+            attempts = attempt + 1;
+            let width = self.half_width * 1.5f64.powi(attempt as i32);
+            let (ctrl, b, hist, evals) = self.run_swarm(&frame, &cost, req, width, attempt);
+            evaluations += evals;
+            let better = best.as_ref().is_none_or(|(_, bb, _)| b.cost < bb.cost);
+            if better {
+                best = Some((ctrl, b, hist));
+            }
+            let clear = best
+                .as_ref()
+                .is_some_and(|(_, bb, _)| bb.violation == 0.0 && bb.dynamics_excess == 0.0);
+            if clear {
+                break;
+            }
+        }
+        // MAX_ATTEMPTS ≥ 1, so the loop ran and `best` is set.
+        let (ctrl, b, history) = best.expect("at least one attempt");
+        let spline = BSpline::clamped(4, ctrl);
+        let (samples, length) = sample_by_arc_length(&spline, req.depart_time_s, self.speed);
+        let plan = PathPlan {
+            from: req.from,
+            to: req.to,
+            control_points: spline.control.clone(),
+            samples,
+            depart_time_s: req.depart_time_s,
+            t_path_s: length / self.speed,
+            violation: b.violation,
+            cost: b.cost,
+            cpu_ms: timer.elapsed_ms(),
+            feasible: b.violation == 0.0 && b.dynamics_excess == 0.0,
+        };
+        PathOutcome {
+            plan,
+            spline,
+            t_straight,
+            history,
+            dynamics_excess: b.dynamics_excess,
+            attempts,
+            evaluations,
+        }
+    }
+
+    /// Obstacles that could matter: within reach of the widest window during the flight.
+    fn relevant_obstacles(&self, frame: &EdgeFrame, req: &PathRequest) -> Vec<PlannedObstacle> {
+        let reach = self.half_width * 1.5f64.powi(MAX_ATTEMPTS as i32 - 1);
+        let horizon = req.depart_time_s + 4.0 * (frame.length_h + 2.0 * reach) / self.speed;
+        self.planned_obstacles(&req.obstacles)
+            .into_iter()
+            .filter(|o| {
+                let r = o.radius_at(horizon) + o.speed() * (horizon - o.t0).max(0.0);
+                let (s, q) = frame.local(o.center0);
+                s > -reach - r && s < frame.length_h + reach + r && q.abs() < reach + r
+            })
+            .collect()
+    }
+
+    fn run_swarm(
+        &self,
+        frame: &EdgeFrame,
+        cost: &PathCost,
+        req: &PathRequest,
+        half_width: f64,
+        attempt: u32,
+    ) -> (Vec<P3>, Breakdown, Vec<IterationRecord>, u64) {
+        let n = self.control_points;
+        let mut rng = stream(
+            self.seed,
+            Stream::PathPlanner,
+            &[req.keys[0], req.keys[1], req.keys[2], u64::from(attempt)],
+        );
+        let (lo, hi) = frame.window(n, half_width);
+        let mut swarm = Swarm::new(&self.pso, lo, hi, 0.2, &mut rng);
+        swarm.set_position(0, &frame.straight(n));
+        let mut scratch = Scratch::default();
+        let mut ctrl = vec![[0.0; 3]; n + 2];
+        let mut evaluations = 0u64;
+        let mut f = |x: &[f64], bound: f64| -> f64 {
+            evaluations += 1;
+            control_points(frame, x, &mut ctrl);
+            cost.evaluate(&ctrl, bound, &mut scratch).cost
+        };
+        swarm.evaluate(&mut f);
+        let mut history = Vec::with_capacity(self.pso.iterations as usize + 1);
+        let record = |swarm: &Swarm, history: &mut Vec<IterationRecord>| {
+            let mut c = vec![[0.0; 3]; n + 2];
+            control_points(frame, swarm.best().0, &mut c);
+            let b = cost.evaluate(&c, f64::INFINITY, &mut Scratch::default());
+            history.push(IterationRecord {
+                cost: b.cost,
+                violation: b.violation,
+                t_path: b.t_path,
+            });
+        };
+        record(&swarm, &mut history);
+        for it in 0..self.pso.iterations {
+            swarm.step(&self.pso, it, &mut rng, &mut f);
+            record(&swarm, &mut history);
+        }
+        let mut best = vec![[0.0; 3]; n + 2];
+        control_points(frame, swarm.best().0, &mut best);
+        let b = cost.evaluate(&best, f64::INFINITY, &mut Scratch::default());
+        (best, b, history, evaluations)
+    }
+}
+
+/// All control points of a particle: start, the interior ones, end.
+pub fn control_points(frame: &EdgeFrame, x: &[f64], out: &mut [P3]) {
+    let n = x.len() / 3;
+    out[0] = frame.start;
+    for i in 0..n {
+        out[i + 1] = frame.world(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+    }
+    out[n + 1] = frame.end;
+}
+
+/// Time-stamped samples at (about) [`SAMPLE_SPACING_M`] along the curve, and its length.
+pub fn sample_by_arc_length(c: &BSpline, depart: f64, speed: f64) -> (Vec<(f64, P3)>, f64) {
+    let dense = 256 * c.spans();
+    let mut pts = Vec::with_capacity(dense + 1);
+    let mut cum = Vec::with_capacity(dense + 1);
+    let mut len = 0.0;
+    for k in 0..=dense {
+        let (p, _, _) = c.eval(k as f64 / dense as f64);
+        if let Some(&q) = pts.last() {
+            len += norm(sub(p, q));
+        }
+        pts.push(p);
+        cum.push(len);
+    }
+    let count = ((len / SAMPLE_SPACING_M).ceil() as usize + 1).clamp(2, MAX_PATH_SAMPLES);
+    let mut out = Vec::with_capacity(count);
+    let mut j = 0;
+    for i in 0..count {
+        let s = len * i as f64 / (count - 1) as f64;
+        while j + 1 < cum.len() - 1 && cum[j + 1] < s {
+            j += 1;
+        }
+        let seg = cum[j + 1] - cum[j];
+        let f = if seg > 0.0 {
+            ((s - cum[j]) / seg).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (a, b) = (pts[j], pts[j + 1]);
+        let p = [
+            a[0] + f * (b[0] - a[0]),
+            a[1] + f * (b[1] - a[1]),
+            a[2] + f * (b[2] - a[2]),
+        ];
+        out.push((depart + s / speed, p));
+    }
+    (out, len)
+}

@@ -1,0 +1,315 @@
+//! Path planner properties: obstacle avoidance, agreement of the optimiser's penalty with the
+//! independent dense check, moving-obstacle prediction, reproducibility.
+
+use path_planner::bspline::BasisTable;
+use path_planner::bspline::{BSpline, P3};
+use path_planner::checker::{Validity, dense_check, still_valid};
+use path_planner::cost::{PathCost, SAMPLES_PER_SPAN, Scratch};
+use path_planner::model::PlannedObstacle;
+use path_planner::{PathPlanner, PathRequest};
+use rand::RngExt;
+use shared_types::domain::ObstacleEstimate;
+use shared_types::mission::Mission;
+use shared_types::obstacle::ObstacleKind;
+use shared_types::rng::{Stream, stream};
+
+fn mission() -> Mission {
+    Mission::paper().unwrap()
+}
+
+fn obstacle(id: u32, kind: ObstacleKind, pos: P3, r: f64) -> ObstacleEstimate {
+    ObstacleEstimate {
+        id,
+        kind,
+        sensed: false,
+        position: pos,
+        velocity: [0.0; 3],
+        radius: r,
+        sigma_m: 0.0,
+        sigma_growth: 0.0,
+        observed_at_s: 0.0,
+    }
+}
+
+fn request(obstacles: Vec<ObstacleEstimate>) -> PathRequest {
+    PathRequest {
+        from: 1,
+        to: 2,
+        start: [1000.0, 1000.0, 50.0],
+        end: [4000.0, 1000.0, 50.0],
+        depart_time_s: 0.0,
+        obstacles,
+        keys: [1, 0, 0],
+    }
+}
+
+#[test]
+fn clear_edge_gives_the_straight_line() {
+    let planner = PathPlanner::new(&mission());
+    let out = planner.plan(&request(vec![]));
+    assert!(out.plan.feasible);
+    assert_eq!(out.plan.violation, 0.0);
+    assert!(
+        out.plan.t_path_s <= 1.0001 * out.t_straight,
+        "{} vs {}",
+        out.plan.t_path_s,
+        out.t_straight
+    );
+    assert_eq!(out.plan.samples.first().unwrap().1, [1000.0, 1000.0, 50.0]);
+    let last = out.plan.samples.last().unwrap();
+    assert!((last.1[0] - 4000.0).abs() < 1e-6);
+    assert!(
+        (last.0 - out.plan.t_path_s).abs() < 1e-6,
+        "last sample at arrival time"
+    );
+}
+
+#[test]
+fn goes_around_an_obstacle_on_the_straight_line() {
+    let planner = PathPlanner::new(&mission());
+    let rock = obstacle(7, ObstacleKind::Static, [2500.0, 1000.0, 50.0], 80.0);
+    let req = request(vec![rock]);
+    let out = planner.plan(&req);
+    assert!(out.plan.feasible, "violation {}", out.plan.violation);
+    let planned = planner.planned_obstacles(&req.obstacles);
+    let check = dense_check(&out.spline, 0.0, planner.speed(), &planned);
+    assert!(check.collision_free, "{check:?}");
+    assert!(
+        check.min_clearance_m >= planner.safety_margin() - 1e-6,
+        "keeps the safety margin"
+    );
+    // A detour, but a short one.
+    assert!(out.plan.t_path_s > out.t_straight);
+    assert!(out.plan.t_path_s < 1.05 * out.t_straight);
+    // History: violation ends at zero, cost never rises.
+    let h = &out.history;
+    assert_eq!(h.len(), 101);
+    assert_eq!(h.last().unwrap().violation, 0.0);
+    assert!(h.windows(2).all(|w| w[1].cost <= w[0].cost + 1e-12));
+}
+
+#[test]
+fn planning_is_reproducible_per_keys() {
+    let planner = PathPlanner::new(&mission());
+    let rock = obstacle(7, ObstacleKind::Static, [2500.0, 1000.0, 50.0], 80.0);
+    let a = planner.plan(&request(vec![rock]));
+    let b = planner.plan(&request(vec![rock]));
+    assert_eq!(a.plan.control_points, b.plan.control_points);
+    let mut r = request(vec![rock]);
+    r.keys = [2, 0, 0];
+    let c = planner.plan(&r);
+    assert_ne!(a.plan.control_points, c.plan.control_points);
+}
+
+#[test]
+fn moving_obstacle_is_avoided_where_it_will_be() {
+    // The obstacle starts 600 m north of the line and drifts south at 0.5 m/s: it reaches the
+    // line at x = 2500 after 1200 s, but the vehicle at 3 m/s passes x = 2500 after 500 s,
+    // when the obstacle is still 350 m north. No detour is needed…
+    let planner = PathPlanner::new(&mission());
+    let mut passing = obstacle(3, ObstacleKind::Moving, [2500.0, 1600.0, 50.0], 60.0);
+    passing.velocity = [0.0, -0.5, 0.0];
+    let out = planner.plan(&request(vec![passing]));
+    assert!(out.plan.feasible);
+    assert!(
+        out.plan.t_path_s < 1.001 * out.t_straight,
+        "no detour needed for an obstacle that passes later"
+    );
+    // …while one that reaches the line just when the vehicle does is avoided.
+    let mut arriving = passing;
+    arriving.position = [2500.0, 1250.0, 50.0]; // on the line at t = 500 s
+    let out = planner.plan(&request(vec![arriving]));
+    assert!(out.plan.feasible);
+    let planned = planner.planned_obstacles(&[arriving]);
+    let check = dense_check(&out.spline, 0.0, planner.speed(), &planned);
+    assert!(check.collision_free, "{check:?}");
+    assert!(
+        out.plan.t_path_s > 1.0005 * out.t_straight,
+        "detour around the arriving obstacle"
+    );
+    // The straight line would have hit it: the prediction is what made the detour.
+    let line = BSpline::clamped(
+        4,
+        vec![
+            [1000.0, 1000.0, 50.0],
+            [2000.0, 1000.0, 50.0],
+            [3000.0, 1000.0, 50.0],
+            [4000.0, 1000.0, 50.0],
+        ],
+    );
+    assert!(!dense_check(&line, 0.0, planner.speed(), &planned).collision_free);
+}
+
+/// Random curves and obstacles: the optimiser's penalty is zero exactly when the dense check
+/// finds the curve clear, up to the optimiser's stated tolerance on that curve: penalty 0 ⇒
+/// dense clear, always; dense clearance beyond the tolerance ⇒ penalty 0. For static
+/// obstacles the tolerance is the chord bound (metres); moving obstacles add how far they move
+/// in half a chord's time and in the timing lag.
+fn penalty_agrees_with_dense_check(moving_obstacles: bool) -> (usize, usize, f64) {
+    let mut rng = stream(5 + u64::from(moving_obstacles), Stream::Bench, &[]);
+    let table = BasisTable::new(8, SAMPLES_PER_SPAN);
+    let (mut clear, mut hit) = (0, 0);
+    let mut tolerances = Vec::new();
+    for _ in 0..400 {
+        let ctrl: Vec<P3> = (0..8)
+            .map(|i| {
+                [
+                    i as f64 * 400.0 + rng.random_range(-60.0..60.0),
+                    rng.random_range(-150.0..150.0),
+                    rng.random_range(0.0..100.0),
+                ]
+            })
+            .collect();
+        let mut obstacles = Vec::new();
+        for k in 0..6u32 {
+            let moving = moving_obstacles && k % 2 == 0;
+            let r = rng.random_range(10.0..100.0);
+            obstacles.push(PlannedObstacle {
+                id: k,
+                kind: if moving {
+                    ObstacleKind::Moving
+                } else {
+                    ObstacleKind::Static
+                },
+                center0: [
+                    rng.random_range(0.0..2800.0),
+                    rng.random_range(-200.0..200.0),
+                    rng.random_range(0.0..100.0),
+                ],
+                velocity: if moving {
+                    [
+                        rng.random_range(-0.3..0.3),
+                        rng.random_range(-0.3..0.3),
+                        0.0,
+                    ]
+                } else {
+                    [0.0; 3]
+                },
+                t0: 0.0,
+                radius: r,
+                true_radius: r,
+                sigma0: 0.0,
+                sigma_growth: 0.0,
+            });
+        }
+        let cost = PathCost {
+            table: table.clone(),
+            obstacles: obstacles.clone(),
+            speed: 3.0,
+            depart_time: 0.0,
+            t_straight: 1000.0,
+            max_curvature: 1e9,
+            sin_max_pitch: 1.0,
+        };
+        let mut scratch = Scratch::default();
+        let b = cost.evaluate(&ctrl, f64::INFINITY, &mut scratch);
+        let chord = scratch.chord.iter().copied().fold(0.0, f64::max);
+        let dt = scratch
+            .time
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(0.0, f64::max);
+        let v_max = obstacles.iter().map(|o| o.speed()).fold(0.0, f64::max);
+        let tolerance = chord + v_max * (0.5 * dt + scratch.lag);
+        tolerances.push(tolerance);
+        let curve = BSpline::clamped(4, ctrl);
+        let dense = dense_check(&curve, 0.0, 3.0, &obstacles);
+        if b.violation == 0.0 {
+            assert!(
+                dense.collision_free,
+                "penalty 0 but the curve collides: {dense:?}"
+            );
+            clear += 1;
+        }
+        if !dense.collision_free {
+            assert!(b.violation > 0.0);
+            hit += 1;
+        }
+        if dense.min_clearance_m > tolerance + 1e-6 {
+            assert_eq!(
+                b.violation, 0.0,
+                "clear by {} m (tolerance {tolerance} m) but penalised",
+                dense.min_clearance_m
+            );
+        }
+    }
+    let mean = tolerances.iter().sum::<f64>() / tolerances.len() as f64;
+    (clear, hit, mean)
+}
+
+#[test]
+fn penalty_is_zero_exactly_when_the_dense_check_is_clear() {
+    let (clear, hit, tolerance) = penalty_agrees_with_dense_check(false);
+    assert!(clear > 20 && hit > 20, "{clear} clear, {hit} hit");
+    assert!(
+        tolerance < 10.0,
+        "static obstacles: mean tolerance {tolerance} m"
+    );
+    let (clear, hit, _) = penalty_agrees_with_dense_check(true);
+    assert!(clear > 20 && hit > 20, "{clear} clear, {hit} hit");
+}
+
+#[test]
+fn revalidation_flags_an_obstacle_that_moved_onto_the_path() {
+    let planner = PathPlanner::new(&mission());
+    let out = planner.plan(&request(vec![]));
+    let samples = &out.plan.samples;
+    let near = obstacle(9, ObstacleKind::Moving, [3000.0, 1200.0, 50.0], 40.0);
+    let planned = planner.planned_obstacles(&[near]);
+    assert_eq!(
+        still_valid(samples, 0.0, &planned, planner.safety_margin()),
+        Validity::Valid
+    );
+    let mut onto = near;
+    onto.position = [3000.0, 1010.0, 50.0];
+    let planned = planner.planned_obstacles(&[onto]);
+    match still_valid(samples, 0.0, &planned, planner.safety_margin()) {
+        Validity::Conflict { obstacle, at_s } => {
+            assert_eq!(obstacle, 9);
+            assert!(
+                (at_s - 2000.0 / 3.0).abs() < 20.0,
+                "conflict where the path passes x = 3000"
+            );
+        }
+        v => panic!("expected a conflict, got {v:?}"),
+    }
+    // Behind the vehicle it no longer matters.
+    assert_eq!(
+        still_valid(samples, 800.0, &planned, planner.safety_margin()),
+        Validity::Valid
+    );
+}
+
+#[test]
+fn scenario_edges_are_planned_collision_free() {
+    let m = mission();
+    let s = shared_types::Scenario::generate(&m).unwrap();
+    let planner = PathPlanner::new(&m);
+    let growth = shared_types::obstacle::drift_sigma_growth(m.current.sigma_mps, m.simulation.dt_s);
+    for e in s.edges.iter().step_by(40) {
+        let obstacles: Vec<ObstacleEstimate> = s
+            .edge_obstacles(&m, e.from, e.to)
+            .iter()
+            .map(|o| ObstacleEstimate::from_spec(o, 0.0, growth))
+            .collect();
+        let req = PathRequest {
+            from: e.from,
+            to: e.to,
+            start: s.waypoint(e.from).unwrap().pos(),
+            end: s.waypoint(e.to).unwrap().pos(),
+            depart_time_s: 0.0,
+            obstacles,
+            keys: [1, 0, 0],
+        };
+        let out = planner.plan(&req);
+        let planned = planner.planned_obstacles(&req.obstacles);
+        let check = dense_check(&out.spline, 0.0, planner.speed(), &planned);
+        assert!(
+            out.plan.feasible && check.collision_free,
+            "edge {}-{}: {check:?}",
+            e.from,
+            e.to
+        );
+        assert!(out.plan.samples.len() >= 2 && out.plan.samples.len() <= 512);
+    }
+}

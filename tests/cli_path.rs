@@ -1,0 +1,72 @@
+//! `plan-path` and `bench path` through the binary: JSON contracts.
+
+mod common;
+
+use std::time::Duration;
+
+use common::stack;
+
+const T: Duration = Duration::from_secs(120);
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = stack(args, T);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+#[test]
+fn plan_path_json_contract() {
+    let v = json(&["plan-path", "--from", "1", "--to", "14", "--json"]);
+    assert_eq!(v["from"], 1);
+    assert_eq!(v["to"], 14);
+    let t_path = v["t_path_s"].as_f64().unwrap();
+    let t_straight = v["t_straight_s"].as_f64().unwrap();
+    assert!(t_path >= t_straight && t_path < 1.2 * t_straight);
+    assert_eq!(v["collision_free"], true);
+    assert_eq!(v["violation"], 0.0);
+    assert!(v["cpu_ms"].as_f64().unwrap() > 0.0);
+    let samples = v["samples"].as_array().unwrap();
+    assert!(samples.len() >= 2);
+    for k in ["t", "x", "y", "z"] {
+        assert!(samples[0][k].is_f64(), "sample key {k}");
+    }
+    let obstacles = v["obstacles"].as_array().unwrap();
+    assert_eq!(obstacles.len(), 14);
+    for o in obstacles {
+        assert!(["static", "uncertain", "moving"].contains(&o["kind"].as_str().unwrap()));
+        for k in ["x", "y", "z", "radius", "vx", "vy", "vz"] {
+            assert!(o[k].is_f64(), "obstacle key {k}");
+        }
+    }
+    let history = v["history"].as_array().unwrap();
+    assert_eq!(history.len(), 101);
+    assert!(history[0]["cost"].is_f64() && history[0]["violation"].is_f64());
+}
+
+#[test]
+fn plan_path_rejects_unknown_waypoints() {
+    let out = stack(&["plan-path", "--from", "1", "--to", "31"], T);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn bench_path_json_contract() {
+    let v = json(&["bench", "path", "--edges", "6", "--json"]);
+    assert_eq!(v["edges"], 6);
+    for k in [
+        "cpu_ms_p50",
+        "cpu_ms_p99",
+        "collision_free_rate",
+        "mean_time_ratio",
+        "worst_time_ratio",
+        "mean_violation",
+    ] {
+        assert!(v[k].is_f64(), "{k}");
+    }
+    assert!(v.get("clear_worst_time_ratio").is_some());
+    assert_eq!(v["collision_free_rate"], 1.0);
+}
