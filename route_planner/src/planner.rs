@@ -275,6 +275,7 @@ impl RoutePlanner {
             cost: cost.cost(decoded.time, decoded.weight),
             cpu_ms: started.elapsed_ms(),
             feasible,
+            task_count: task_count as u32,
         };
         Ok(RouteOutcome {
             plan,

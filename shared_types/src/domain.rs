@@ -27,6 +27,8 @@ pub struct RoutePlan {
     pub cost: f64,
     pub cpu_ms: f64,
     pub feasible: bool,
+    /// Tasks (not yet collected) the route traverses.
+    pub task_count: u32,
 }
 
 impl Route {
@@ -41,6 +43,7 @@ impl Route {
             RouteSolver::Exact => 2,
         };
         self.feasible = u32::from(plan.feasible);
+        self.task_count = plan.task_count;
         self.weight = plan.weight;
         self.t_route_s = plan.t_route_s;
         self.t_available_s = plan.t_available_s;
@@ -66,6 +69,7 @@ impl Route {
             cost: self.cost,
             cpu_ms: self.cpu_ms,
             feasible: self.feasible == 1,
+            task_count: self.task_count,
         })
     }
 }

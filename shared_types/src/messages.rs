@@ -405,6 +405,8 @@ pub enum RouteReason {
     EdgeInfeasible = 4,
     /// The mission is over; no more edges.
     Finished = 5,
+    /// No better route exists: fly the path planner's best effort on the next edge.
+    BestEffort = 6,
 }
 
 impl RouteReason {
@@ -416,6 +418,7 @@ impl RouteReason {
             3 => RouteReason::EdgeOverrun,
             4 => RouteReason::EdgeInfeasible,
             5 => RouteReason::Finished,
+            6 => RouteReason::BestEffort,
             _ => return None,
         })
     }
@@ -437,16 +440,23 @@ pub struct Route {
     pub version: u32,
     /// [`RouteReason`] code.
     pub reason: u32,
-    /// Sequence number of the MissionProgress this decision answers (0 = none).
-    pub progress_seq: u64,
+    /// `edges_done` of the MissionProgress this decision answers (a logical number that
+    /// survives process restarts, unlike the transport sequence number).
+    pub decision_for: u32,
+    /// 1 for the first decision at that point, 2, 3 … for later ones (after the path planner
+    /// reported the next edge infeasible).
+    pub decision_seq: u32,
+    /// Index in `waypoints` of the waypoint the vehicle is at (0 for a fresh route).
+    pub position_index: u32,
     /// Route-planner call number that produced this version (1-based).
     pub call_no: u32,
     /// 1 = pso, 2 = exact.
     pub solver: u32,
     /// 1 when the route passed the five feasibility criteria.
     pub feasible: u32,
-    /// Index into `waypoints` of the vehicle's current waypoint (the route's start).
-    pub _reserved: u32,
+    /// Tasks (not yet collected) the route traverses.
+    pub task_count: u32,
+    pub _pad: u32,
     pub waypoints: FixedVec<u32, MAX_ROUTE_LEN>,
     /// T_expected per edge (len = waypoints − 1).
     pub edge_expected_s: FixedVec<f64, MAX_ROUTE_LEN>,
@@ -562,8 +572,8 @@ pub struct LocalPath {
     pub feasible: u32,
     /// Path-planner call number (1-based, over the whole mission).
     pub call_no: u32,
-    /// Snapshot this plan was made against (0 = a-priori map only).
-    pub snapshot_seq: u64,
+    /// `snapshot_no` of the snapshot this plan was made against (0 = a-priori map only).
+    pub snapshot_no: u64,
     /// Simulation time at the path's first sample.
     pub depart_time_s: f64,
     /// Planned flight time of this path (eq. 12).
@@ -685,6 +695,8 @@ impl ObstacleObs {
 #[type_name("auv.ObstacleSnapshot")]
 pub struct ObstacleSnapshot {
     pub header: Header,
+    /// Logical snapshot number (1, 2, … over the mission; survives restarts).
+    pub snapshot_no: u64,
     /// Route version and edge the vehicle is on when the snapshot was taken.
     pub route_version: u32,
     pub edge_index: u32,
@@ -751,7 +763,8 @@ impl Message for ObstacleSnapshot {
 #[type_name("auv.PathAck")]
 pub struct PathAck {
     pub header: Header,
-    pub snapshot_seq: u64,
+    /// `snapshot_no` this answers.
+    pub snapshot_no: u64,
     pub route_version: u32,
     pub edge_index: u32,
     /// Path id now in force for the edge.
@@ -861,13 +874,13 @@ const _: () = {
             == 32 + 24 + 6 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
     );
     assert!(
-        size_of::<Route>() == 32 + 32 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 5 * 8
+        size_of::<Route>() == 32 + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 5 * 8
     );
     assert!(
         size_of::<LocalPath>()
             == 32 + 40 + 6 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
     );
-    assert!(size_of::<ObstacleSnapshot>() == 32 + 8 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES);
+    assert!(size_of::<ObstacleSnapshot>() == 32 + 8 + 8 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES);
     assert!(size_of::<PathAck>() == 32 + 24);
     assert!(size_of::<Heartbeat>() == 32 + 16);
     assert!(align_of::<LocalPath>() == 8 && align_of::<Route>() == 8);

@@ -56,7 +56,7 @@ pub struct ObstacleSpec {
     pub center: [f64; 3],
     /// Nominal radius Θ_r.
     pub radius: f64,
-    /// Largest radius the obstacle can take (uncertain: r + kσ; others: r).
+    /// Largest radius the obstacle can take (uncertain and moving: r + kσ_u; static: r).
     pub radius_bound: f64,
     /// σ of the radius draw (uncertain, eq. 5) or of the recursion noise (moving, eq. 6).
     pub radius_sigma: f64,
@@ -117,7 +117,12 @@ pub fn generate_edge_obstacles(
                 cfg.uncertain_radius_sigma_m,
                 radius + cfg.bound_sigmas * cfg.uncertain_radius_sigma_m,
             ),
-            ObstacleKind::Moving => (cfg.moving_radius_sigma_m, radius),
+            // The recursion of eq. 6 wanders; the emulator keeps it within the same a-priori
+            // bound as an uncertain obstacle's.
+            ObstacleKind::Moving => (
+                cfg.moving_radius_sigma_m,
+                radius + cfg.bound_sigmas * cfg.uncertain_radius_sigma_m,
+            ),
         };
         // σ² = Θ_r (eq. 4). Normal::new only fails for a non-finite σ, which the radius range
         // (validated positive and finite) excludes; fall back to no offset all the same.

@@ -25,6 +25,7 @@ fn good_route() -> Route {
         cost: 1.0,
         cpu_ms: 2.0,
         feasible: true,
+        task_count: 1,
     })
     .unwrap();
     r

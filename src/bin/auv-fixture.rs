@@ -38,6 +38,7 @@ fn fixture_plan() -> RoutePlan {
         cost: 2.2097,
         cpu_ms: 1.5,
         feasible: true,
+        task_count: 2,
     }
 }
 

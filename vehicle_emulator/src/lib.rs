@@ -1,1 +1,24 @@
-//! vehicle_emulator
+//! # vehicle_emulator — the REMUS-100 and the ocean
+//!
+//! Plays the vehicle and the world for the two planners; it takes local paths in and gives
+//! vehicle state, mission progress and sensed obstacles out, so a real vehicle interface can
+//! replace it.
+//!
+//! * [`kinematic`]: the paper-faithful constant-speed model with REMUS-100 turn/pitch limits;
+//! * [`guidance`]: line-of-sight following of the planner's samples, cross-track error;
+//! * [`ocean`]: uniform current plus the eq. 6 uncertainty;
+//! * [`obstacles`]: ground-truth obstacles evolving per eq. 4–6;
+//! * [`sonar`]: forward-looking sonar with measurement noise;
+//! * [`world`]: the deterministic simulation state machine (clock, mission bookkeeping);
+//! * [`checkpoint`]: atomic save and restore of the world.
+
+pub mod checkpoint;
+pub mod guidance;
+pub mod kinematic;
+pub mod obstacles;
+pub mod ocean;
+pub mod sonar;
+pub mod world;
+
+/// A point or vector (x, y, z), z = depth.
+pub type P3 = [f64; 3];

@@ -1,0 +1,722 @@
+//! The simulated world: vehicle, ocean, obstacles, sonar, sim clock and mission bookkeeping,
+//! as one deterministic state machine with no IPC inside.
+//!
+//! The node feeds it routes, paths and acknowledgements and publishes what it emits. The sim
+//! clock is an integer step count × dt. In lockstep mode [`World::advance`] stops whenever it
+//! needs an answer (a route decision at a waypoint, the path for the next edge, the path
+//! planner's verdict on a snapshot); in real-time mode it never stops: while it has no path
+//! the vehicle holds station and the time is spent.
+//!
+//! The whole state is serialisable ([`WorldState`]): a checkpoint restored into a new world
+//! continues bit for bit as the original would have.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use serde::{Deserialize, Serialize};
+use shared_types::domain::{ObstacleEstimate, PathPlan, ProgressReport};
+use shared_types::messages::{MissionStatus, RouteReason};
+use shared_types::mission::{ClockMode, Mission};
+use shared_types::obstacle::{ObstacleKind, drift_sigma_growth};
+use shared_types::rng::{Rng, Stream, stream};
+use shared_types::scenario::Scenario;
+
+use crate::P3;
+use crate::guidance::PathFollower;
+use crate::kinematic::{Command, KinematicVehicle};
+use crate::obstacles::TrueObstacle;
+use crate::ocean::Ocean;
+use crate::sonar::Sonar;
+
+/// Vehicle half-length: a collision is the vehicle's centre closer than this to an
+/// obstacle's surface (REMUS-100 is 1.6 m long).
+pub const VEHICLE_RADIUS_M: f64 = 0.8;
+/// LOS look-ahead distance along the path.
+pub const LOOKAHEAD_M: f64 = 30.0;
+
+/// A route decision as the world uses it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RouteIn {
+    pub version: u32,
+    pub reason: RouteReason,
+    pub decision_for: u32,
+    pub decision_seq: u32,
+    pub waypoints: Vec<u32>,
+    pub edge_expected_s: Vec<f64>,
+}
+
+/// A local path as the world uses it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathIn {
+    pub route_version: u32,
+    pub edge_index: u32,
+    pub path_id: u32,
+    pub t_expected_s: f64,
+    pub plan: PathPlan,
+}
+
+/// The path planner's verdict on a snapshot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AckIn {
+    pub snapshot_no: u64,
+    pub route_version: u32,
+    pub edge_index: u32,
+    pub path_id: u32,
+    pub still_valid: bool,
+}
+
+/// Mission progress to publish.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProgressOut {
+    pub report: ProgressReport,
+    pub status: MissionStatus,
+    pub edges_done: u32,
+    pub collisions: u32,
+    pub route_version: u32,
+    pub sim_time_s: f64,
+}
+
+/// An obstacle snapshot to publish.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SnapshotOut {
+    pub snapshot_no: u64,
+    pub sim_time_s: f64,
+    pub route_version: u32,
+    pub edge_index: u32,
+    pub vehicle_position: P3,
+    pub obstacles: Vec<ObstacleEstimate>,
+}
+
+/// Vehicle state to publish.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StateOut {
+    pub sim_time_s: f64,
+    pub position: P3,
+    pub attitude: P3,
+    pub velocity: P3,
+    pub cross_track_m: f64,
+    pub route_version: u32,
+    pub edge_index: u32,
+    pub from: u32,
+    pub to: u32,
+    pub path_id: u32,
+    pub following: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Output {
+    Progress(ProgressOut),
+    Snapshot(SnapshotOut),
+    State(StateOut),
+    Collision {
+        obstacle: u32,
+        sim_time_s: f64,
+        position: P3,
+    },
+}
+
+/// What the world waits for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Phase {
+    /// A route decision for the waypoint just reached (MissionProgress.edges_done).
+    AwaitDecision,
+    /// The path of this edge.
+    AwaitPath {
+        version: u32,
+        edge_index: u32,
+    },
+    Driving,
+    /// The path planner's verdict on this snapshot.
+    AwaitAck {
+        snapshot_no: u64,
+    },
+    Done,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct ActiveEdge {
+    edge_index: u32,
+    from: u32,
+    to: u32,
+    path_id: u32,
+    depart_time: f64,
+    t_expected: f64,
+    t_path: f64,
+    follower: PathFollower,
+    cross_track: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct LiveEdge {
+    key: (u32, u32),
+    obstacles: Vec<TrueObstacle>,
+}
+
+/// Everything that changes during a mission (the checkpoint).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldState {
+    pub step: u64,
+    pub phase: Phase,
+    pub status: MissionStatus,
+    vehicle: KinematicVehicle,
+    rng_ocean: Rng,
+    rng_sonar: Rng,
+    live: Vec<LiveEdge>,
+    /// The vehicle's knowledge of live obstacles (a-priori map refined by the sonar).
+    knowledge: BTreeMap<u32, ObstacleEstimate>,
+    route: Option<RouteIn>,
+    /// Index in the route of the waypoint the vehicle is at (or left last).
+    route_pos: u32,
+    edge: Option<ActiveEdge>,
+    pending: BTreeMap<(u32, u32), PathIn>,
+    last_decision_seq: u32,
+    /// After an infeasible path: fly it only once the route planner says so.
+    accept_infeasible: bool,
+    /// A replacement path the last acknowledgement announced.
+    needed_path_id: Option<u32>,
+    snapshot_no: u64,
+    edges_done: u32,
+    visited: Vec<u32>,
+    collected: Vec<(u32, u32)>,
+    collected_weight: f64,
+    collisions: u32,
+    in_contact: BTreeSet<u32>,
+    last_edge_actual: f64,
+    last_edge_t_path: f64,
+    last_edge_t_expected: f64,
+    pub distance_m: f64,
+    pub max_cross_track_m: f64,
+}
+
+/// Fixed per mission (not part of the checkpoint).
+#[derive(Debug, Clone)]
+pub struct WorldConfig {
+    pub scenario: Scenario,
+    pub mission: Mission,
+    pub dt: f64,
+    pub lockstep: bool,
+    state_every: u64,
+    snapshot_every: u64,
+    ocean: Ocean,
+    sonar: Sonar,
+    sigma_growth: f64,
+}
+
+impl WorldConfig {
+    pub fn new(mission: &Mission, scenario: &Scenario) -> WorldConfig {
+        let sim = &mission.simulation;
+        WorldConfig {
+            scenario: scenario.clone(),
+            mission: mission.clone(),
+            dt: sim.dt_s,
+            lockstep: sim.mode == ClockMode::Lockstep,
+            state_every: ((1.0 / sim.state_rate_hz) / sim.dt_s).round().max(1.0) as u64,
+            snapshot_every: (mission.sonar.period_s / sim.dt_s).round().max(1.0) as u64,
+            ocean: Ocean {
+                mean: mission.current.mean_mps,
+                sigma: mission.current.sigma_mps,
+            },
+            sonar: Sonar {
+                range: mission.sonar.range_m,
+                half_fov: 0.5 * mission.sonar.fov_deg.to_radians(),
+                noise_sigma: mission.sonar.noise_sigma_m,
+            },
+            sigma_growth: drift_sigma_growth(mission.current.sigma_mps, sim.dt_s),
+        }
+    }
+}
+
+pub struct World {
+    pub cfg: WorldConfig,
+    pub st: WorldState,
+}
+
+impl World {
+    pub fn new(cfg: WorldConfig) -> World {
+        let s = &cfg.scenario;
+        let start = s.waypoint(s.start).map_or([0.0; 3], |w| w.pos());
+        let seed = cfg.mission.simulation.seed;
+        let v = &cfg.mission.vehicle;
+        let st = WorldState {
+            step: 0,
+            phase: Phase::AwaitDecision,
+            status: MissionStatus::Running,
+            vehicle: KinematicVehicle::new(
+                start,
+                0.0,
+                v.speed_mps,
+                v.min_turn_radius_m,
+                v.max_pitch_deg.to_radians(),
+            ),
+            rng_ocean: stream(seed, Stream::Ocean, &[]),
+            rng_sonar: stream(seed, Stream::Sonar, &[]),
+            live: Vec::new(),
+            knowledge: BTreeMap::new(),
+            route: None,
+            route_pos: 0,
+            edge: None,
+            pending: BTreeMap::new(),
+            last_decision_seq: 0,
+            accept_infeasible: false,
+            needed_path_id: None,
+            snapshot_no: 0,
+            edges_done: 0,
+            visited: vec![s.start],
+            collected: Vec::new(),
+            collected_weight: 0.0,
+            collisions: 0,
+            in_contact: BTreeSet::new(),
+            last_edge_actual: 0.0,
+            last_edge_t_path: 0.0,
+            last_edge_t_expected: 0.0,
+            distance_m: 0.0,
+            max_cross_track_m: 0.0,
+        };
+        World { cfg, st }
+    }
+
+    /// Continue from a checkpoint.
+    pub fn restore(cfg: WorldConfig, st: WorldState) -> World {
+        World { cfg, st }
+    }
+
+    pub fn now(&self) -> f64 {
+        self.st.step as f64 * self.cfg.dt
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.st.phase
+    }
+
+    pub fn t_available_left(&self) -> f64 {
+        self.cfg.scenario.t_available_s - self.now()
+    }
+
+    pub fn current_waypoint(&self) -> u32 {
+        self.st
+            .visited
+            .last()
+            .copied()
+            .unwrap_or(self.cfg.scenario.start)
+    }
+
+    pub fn position(&self) -> P3 {
+        self.st.vehicle.position
+    }
+
+    /// The progress report for the current state (what the last waypoint published).
+    pub fn progress(&self) -> ProgressOut {
+        let st = &self.st;
+        ProgressOut {
+            report: ProgressReport {
+                current_waypoint: self.current_waypoint(),
+                previous_waypoint: if st.visited.len() >= 2 {
+                    Some(st.visited[st.visited.len() - 2])
+                } else {
+                    None
+                },
+                visited: st.visited.clone(),
+                collected_tasks: st.collected.clone(),
+                t_available_s: self.t_available_left(),
+                elapsed_s: self.now(),
+                edge_actual_s: st.last_edge_actual,
+                edge_t_path_s: st.last_edge_t_path,
+                edge_t_expected_s: st.last_edge_t_expected,
+                collected_weight: st.collected_weight,
+            },
+            status: st.status,
+            edges_done: st.edges_done,
+            collisions: st.collisions,
+            route_version: st.route.as_ref().map_or(0, |r| r.version),
+            sim_time_s: self.now(),
+        }
+    }
+
+    /// The mission's first output: progress at the start waypoint.
+    pub fn start(&mut self) -> Vec<Output> {
+        vec![Output::Progress(self.progress())]
+    }
+
+    /// A route decision. Returns whether it was applied.
+    pub fn on_route(&mut self, r: RouteIn) -> bool {
+        let st = &mut self.st;
+        if st.phase == Phase::Done
+            || r.decision_for != st.edges_done
+            || r.decision_seq <= st.last_decision_seq
+        {
+            return false;
+        }
+        let waiting = matches!(st.phase, Phase::AwaitDecision | Phase::AwaitPath { .. });
+        let same_version = st
+            .route
+            .as_ref()
+            .is_some_and(|cur| cur.version == r.version);
+        let here = st.visited.last().copied();
+        let starts_here = r.waypoints.first().copied() == here;
+        if !waiting || (!same_version && !starts_here && r.reason != RouteReason::Finished) {
+            return false;
+        }
+        st.last_decision_seq = r.decision_seq;
+        match r.reason {
+            RouteReason::Finished => return true,
+            RouteReason::BestEffort if same_version => {
+                st.accept_infeasible = true;
+            }
+            _ if same_version => {
+                st.phase = Phase::AwaitPath {
+                    version: r.version,
+                    edge_index: st.route_pos,
+                };
+            }
+            _ => {
+                st.route_pos = 0;
+                st.accept_infeasible = r.reason == RouteReason::BestEffort;
+                st.phase = Phase::AwaitPath {
+                    version: r.version,
+                    edge_index: 0,
+                };
+                st.route = Some(r);
+            }
+        }
+        self.try_start_edge();
+        true
+    }
+
+    /// A local path (the next edge's, a pipelined one, or a replacement for the active one).
+    pub fn on_path(&mut self, p: PathIn) {
+        if self.st.phase == Phase::Done {
+            return;
+        }
+        let key = (p.route_version, p.edge_index);
+        let newer = self
+            .st
+            .pending
+            .get(&key)
+            .is_none_or(|old| p.path_id > old.path_id);
+        if !newer {
+            return;
+        }
+        // A replacement for the edge being flown takes over from the vehicle's position.
+        let replaces_active = self.st.edge.as_ref().is_some_and(|e| {
+            self.st
+                .route
+                .as_ref()
+                .is_some_and(|r| r.version == p.route_version)
+                && e.edge_index == p.edge_index
+                && p.path_id > e.path_id
+        });
+        if replaces_active {
+            let now = self.now();
+            if let Some(e) = self.st.edge.as_mut() {
+                e.path_id = p.path_id;
+                e.t_path = (now - e.depart_time) + p.plan.t_path_s;
+                e.follower = follower_for(&p.plan, &self.cfg);
+            }
+            if let Some(need) = self.st.needed_path_id
+                && p.path_id >= need
+            {
+                self.st.needed_path_id = None;
+                if matches!(self.st.phase, Phase::AwaitAck { .. }) {
+                    self.st.phase = Phase::Driving;
+                }
+            }
+        }
+        self.st.pending.insert(key, p);
+        self.try_start_edge();
+    }
+
+    /// The path planner's verdict on a snapshot.
+    pub fn on_ack(&mut self, a: AckIn) {
+        let Phase::AwaitAck { snapshot_no } = self.st.phase else {
+            return;
+        };
+        if a.snapshot_no != snapshot_no {
+            return;
+        }
+        let active_id = self.st.edge.as_ref().map_or(0, |e| e.path_id);
+        if a.still_valid || active_id >= a.path_id {
+            self.st.phase = Phase::Driving;
+        } else {
+            self.st.needed_path_id = Some(a.path_id);
+        }
+    }
+
+    fn try_start_edge(&mut self) {
+        let Phase::AwaitPath {
+            version,
+            edge_index,
+        } = self.st.phase
+        else {
+            return;
+        };
+        let Some(p) = self.st.pending.get(&(version, edge_index)).cloned() else {
+            return;
+        };
+        if !p.plan.feasible && !self.st.accept_infeasible {
+            // Wait: the route planner sees the same report and decides (re-plan or fly it).
+            return;
+        }
+        let Some(route) = self.st.route.clone() else {
+            return;
+        };
+        let k = edge_index as usize;
+        let (Some(&from), Some(&to)) = (route.waypoints.get(k), route.waypoints.get(k + 1)) else {
+            return;
+        };
+        if from != self.current_waypoint() || p.plan.from != from || p.plan.to != to {
+            return;
+        }
+        let now = self.now();
+        self.activate_edge_obstacles(from, to, now);
+        // The path may have been planned for a predicted departure time: re-time it.
+        let mut plan = p.plan.clone();
+        let shift = now - plan.depart_time_s;
+        for s in &mut plan.samples {
+            s.0 += shift;
+        }
+        plan.depart_time_s = now;
+        self.st.edge = Some(ActiveEdge {
+            edge_index,
+            from,
+            to,
+            path_id: p.path_id,
+            depart_time: now,
+            t_expected: route
+                .edge_expected_s
+                .get(k)
+                .copied()
+                .unwrap_or(p.t_expected_s),
+            t_path: plan.t_path_s,
+            follower: follower_for(&plan, &self.cfg),
+            cross_track: 0.0,
+        });
+        self.st.accept_infeasible = false;
+        self.st.needed_path_id = None;
+        self.st.phase = Phase::Driving;
+    }
+
+    fn activate_edge_obstacles(&mut self, a: u32, b: u32, now: f64) {
+        let key = (a.min(b), a.max(b));
+        if self.st.live.iter().any(|e| e.key == key) {
+            return;
+        }
+        let specs = self.cfg.scenario.edge_obstacles(&self.cfg.mission, a, b);
+        for s in &specs {
+            self.st.knowledge.insert(
+                s.id,
+                ObstacleEstimate::from_spec(s, now, self.cfg.sigma_growth),
+            );
+        }
+        self.st.live.push(LiveEdge {
+            key,
+            obstacles: specs.into_iter().map(TrueObstacle::spawn).collect(),
+        });
+        // Keep the active edge's and the previous edge's obstacles.
+        while self.st.live.len() > 2 {
+            let old = self.st.live.remove(0);
+            for o in old.obstacles {
+                self.st.knowledge.remove(&o.spec.id);
+            }
+        }
+    }
+
+    /// Run up to `max_steps` steps. Lockstep: stops early when it needs an answer.
+    pub fn advance(&mut self, max_steps: u64) -> Vec<Output> {
+        let mut out = Vec::new();
+        for _ in 0..max_steps {
+            match self.st.phase {
+                Phase::Done => break,
+                Phase::Driving => {}
+                _ if self.cfg.lockstep => break,
+                _ => {}
+            }
+            self.step(&mut out);
+            let stop = matches!(self.st.phase, Phase::Done)
+                || (self.cfg.lockstep && self.st.phase != Phase::Driving)
+                || out.iter().any(|o| matches!(o, Output::Progress(_)));
+            if stop {
+                break;
+            }
+        }
+        out
+    }
+
+    fn step(&mut self, out: &mut Vec<Output>) {
+        let dt = self.cfg.dt;
+        let current = self.cfg.ocean.sample(&mut self.st.rng_ocean);
+        let speed = self.cfg.mission.vehicle.speed_mps;
+        let driving = self.st.phase == Phase::Driving;
+        let mut arrived = false;
+        let before = self.st.vehicle.position;
+        if driving {
+            if let Some(e) = self.st.edge.as_mut() {
+                let g = e
+                    .follower
+                    .update(self.st.vehicle.position, speed, self.cfg.ocean.mean);
+                e.cross_track = g.cross_track_m;
+                self.st.max_cross_track_m = self.st.max_cross_track_m.max(g.cross_track_m);
+                arrived = g.arrived;
+                if !arrived {
+                    self.st.vehicle.step(&g.command, current.velocity, dt);
+                }
+            }
+        } else {
+            // No path: hold station (the time is spent).
+            let hold = Command {
+                yaw: self.st.vehicle.yaw,
+                pitch: 0.0,
+                speed: 0.0,
+            };
+            self.st.vehicle.step(&hold, [0.0; 3], dt);
+        }
+        let after = self.st.vehicle.position;
+        self.st.distance_m += ((after[0] - before[0]).powi(2)
+            + (after[1] - before[1]).powi(2)
+            + (after[2] - before[2]).powi(2))
+        .sqrt();
+        let drift_sigma = self.cfg.mission.current.sigma_mps;
+        let k = self.cfg.mission.obstacles.bound_sigmas;
+        for edge in &mut self.st.live {
+            for o in &mut edge.obstacles {
+                o.step(&current, dt, drift_sigma, k, &mut self.st.rng_ocean);
+            }
+        }
+        self.st.step += 1;
+        let now = self.now();
+        // Ground-truth collisions: count each contact episode once.
+        for edge in &self.st.live {
+            for o in &edge.obstacles {
+                let id = o.spec.id;
+                if o.clearance(after) < VEHICLE_RADIUS_M {
+                    if self.st.in_contact.insert(id) {
+                        self.st.collisions += 1;
+                        out.push(Output::Collision {
+                            obstacle: id,
+                            sim_time_s: now,
+                            position: after,
+                        });
+                    }
+                } else {
+                    self.st.in_contact.remove(&id);
+                }
+            }
+        }
+        if self.st.step.is_multiple_of(self.cfg.state_every) {
+            out.push(Output::State(self.state_out()));
+        }
+        if arrived {
+            self.finish_edge(out);
+            return;
+        }
+        if now >= self.cfg.scenario.t_available_s {
+            self.st.status = MissionStatus::FailedTime;
+            self.st.phase = Phase::Done;
+            out.push(Output::Progress(self.progress()));
+            return;
+        }
+        if driving && self.st.step.is_multiple_of(self.cfg.snapshot_every) {
+            let snap = self.snapshot();
+            if self.cfg.lockstep {
+                self.st.phase = Phase::AwaitAck {
+                    snapshot_no: snap.snapshot_no,
+                };
+            }
+            out.push(Output::Snapshot(snap));
+        }
+    }
+
+    fn finish_edge(&mut self, out: &mut Vec<Output>) {
+        let Some(e) = self.st.edge.take() else { return };
+        let now = self.now();
+        self.st.last_edge_actual = now - e.depart_time;
+        self.st.last_edge_t_path = e.t_path;
+        self.st.last_edge_t_expected = e.t_expected;
+        self.st.visited.push(e.to);
+        self.st.edges_done += 1;
+        // Decision numbers count per waypoint.
+        self.st.last_decision_seq = 0;
+        self.st.route_pos = e.edge_index + 1;
+        let key = (e.from.min(e.to), e.from.max(e.to));
+        let w = self.cfg.scenario.task_weight(e.from, e.to);
+        if w > 0.0 && !self.st.collected.contains(&key) {
+            self.st.collected.push(key);
+            self.st.collected_weight += w;
+        }
+        self.st.pending.retain(|(v, k), _| {
+            self.st.route.as_ref().is_some_and(|r| r.version == *v) && *k > e.edge_index
+        });
+        if e.to == self.cfg.scenario.destination {
+            self.st.status = if self.st.collisions == 0 {
+                MissionStatus::Succeeded
+            } else {
+                MissionStatus::FailedCollision
+            };
+            self.st.phase = Phase::Done;
+        } else {
+            self.st.phase = Phase::AwaitDecision;
+        }
+        out.push(Output::Progress(self.progress()));
+    }
+
+    fn snapshot(&mut self) -> SnapshotOut {
+        self.st.snapshot_no += 1;
+        let now = self.now();
+        let pos = self.st.vehicle.position;
+        let yaw = self.st.vehicle.yaw;
+        let all: Vec<TrueObstacle> = self
+            .st
+            .live
+            .iter()
+            .flat_map(|e| e.obstacles.iter().cloned())
+            .collect();
+        let detections = self.cfg.sonar.scan(pos, yaw, &all, &mut self.st.rng_sonar);
+        for d in detections {
+            if let Some(k) = self.st.knowledge.get_mut(&d.id)
+                && k.kind == ObstacleKind::Moving
+            {
+                k.position = d.center;
+                k.sigma_m = self.cfg.sonar.noise_sigma;
+                k.observed_at_s = now;
+                k.sensed = true;
+            }
+        }
+        SnapshotOut {
+            snapshot_no: self.st.snapshot_no,
+            sim_time_s: now,
+            route_version: self.st.route.as_ref().map_or(0, |r| r.version),
+            edge_index: self.st.edge.as_ref().map_or(0, |e| e.edge_index),
+            vehicle_position: pos,
+            obstacles: self.st.knowledge.values().copied().collect(),
+        }
+    }
+
+    pub fn state_out(&self) -> StateOut {
+        let k = self.st.vehicle.kinematics();
+        let e = self.st.edge.as_ref();
+        StateOut {
+            sim_time_s: self.now(),
+            position: k.position,
+            attitude: k.attitude,
+            velocity: k.velocity,
+            cross_track_m: e.map_or(0.0, |e| e.cross_track),
+            route_version: self.st.route.as_ref().map_or(0, |r| r.version),
+            edge_index: e.map_or(0, |e| e.edge_index),
+            from: e.map_or(self.current_waypoint(), |e| e.from),
+            to: e.map_or(self.current_waypoint(), |e| e.to),
+            path_id: e.map_or(0, |e| e.path_id),
+            following: self.st.phase == Phase::Driving,
+        }
+    }
+
+    /// True obstacles alive now (for tests, logs and the bench).
+    pub fn live_obstacles(&self) -> impl Iterator<Item = &TrueObstacle> {
+        self.st.live.iter().flat_map(|e| e.obstacles.iter())
+    }
+}
+
+fn follower_for(plan: &PathPlan, cfg: &WorldConfig) -> PathFollower {
+    PathFollower::new(
+        plan.samples.iter().map(|s| s.1).collect(),
+        LOOKAHEAD_M,
+        cfg.mission.simulation.acceptance_radius_m,
+    )
+}

@@ -1,0 +1,350 @@
+//! The world driven by a scripted "planner": straight paths along a fixed route.
+
+use rand::RngExt;
+use shared_types::domain::PathPlan;
+use shared_types::messages::{MissionStatus, RouteReason};
+use shared_types::mission::Mission;
+use shared_types::obstacle::{ObstacleKind, ObstacleSpec};
+use shared_types::rng::{Stream, stream};
+use shared_types::scenario::Scenario;
+use vehicle_emulator::checkpoint::{self, Checkpoint};
+use vehicle_emulator::obstacles::{TrueObstacle, radius_recursion, uncertain_radius};
+use vehicle_emulator::ocean::CurrentSample;
+use vehicle_emulator::world::{AckIn, Output, PathIn, Phase, RouteIn, World, WorldConfig};
+
+fn straight(from: u32, to: u32, a: [f64; 3], b: [f64; 3], depart: f64, speed: f64) -> PathPlan {
+    let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
+    let n = ((len / 20.0).ceil() as usize).max(1);
+    let samples = (0..=n)
+        .map(|i| {
+            let f = i as f64 / n as f64;
+            (
+                depart + f * len / speed,
+                [
+                    a[0] + f * (b[0] - a[0]),
+                    a[1] + f * (b[1] - a[1]),
+                    a[2] + f * (b[2] - a[2]),
+                ],
+            )
+        })
+        .collect();
+    PathPlan {
+        from,
+        to,
+        control_points: vec![a, b],
+        samples,
+        depart_time_s: depart,
+        t_path_s: len / speed,
+        violation: 0.0,
+        cost: 1.0,
+        cpu_ms: 0.0,
+        feasible: true,
+    }
+}
+
+/// Drive the world along `route` with straight paths, acking every snapshot as valid.
+/// Stops after `max_edges` edges (or at the end). Returns every output.
+struct Script {
+    route: Vec<u32>,
+}
+
+impl Script {
+    fn serve(&self, w: &mut World, outs: &[Output]) {
+        let s = w.cfg.scenario.clone();
+        let speed = w.cfg.mission.vehicle.speed_mps;
+        for o in outs {
+            match o {
+                Output::Progress(p) if p.status == MissionStatus::Running => {
+                    let here = p.report.current_waypoint;
+                    let pos = self.route.iter().position(|w| *w == here).unwrap();
+                    let version = 1;
+                    let rest: Vec<u32> = self.route.clone();
+                    let expected: Vec<f64> = rest
+                        .windows(2)
+                        .map(|e| s.edge(e[0], e[1]).unwrap().time_s * 1.05)
+                        .collect();
+                    w.on_route(RouteIn {
+                        version,
+                        reason: if p.edges_done == 0 {
+                            RouteReason::Initial
+                        } else {
+                            RouteReason::Continue
+                        },
+                        decision_for: p.edges_done,
+                        decision_seq: 1,
+                        waypoints: rest,
+                        edge_expected_s: expected,
+                    });
+                    let (a, b) = (self.route[pos], self.route[pos + 1]);
+                    let plan = straight(
+                        a,
+                        b,
+                        s.waypoint(a).unwrap().pos(),
+                        s.waypoint(b).unwrap().pos(),
+                        p.sim_time_s,
+                        speed,
+                    );
+                    w.on_path(PathIn {
+                        route_version: version,
+                        edge_index: pos as u32,
+                        path_id: 0,
+                        t_expected_s: 0.0,
+                        plan,
+                    });
+                }
+                Output::Snapshot(sn) => w.on_ack(AckIn {
+                    snapshot_no: sn.snapshot_no,
+                    route_version: sn.route_version,
+                    edge_index: sn.edge_index,
+                    path_id: 0,
+                    still_valid: true,
+                }),
+                _ => {}
+            }
+        }
+    }
+}
+
+fn setup() -> (Mission, Scenario, Vec<u32>) {
+    let m = Mission::paper().unwrap();
+    let s = Scenario::generate(&m).unwrap();
+    // A route of short hops (nearest neighbours) that ends at the destination in time.
+    let route = vec![1, 24, 30];
+    (m, s, route)
+}
+
+fn run(w: &mut World, script: &Script, first: Vec<Output>, max_rounds: usize) -> Vec<Output> {
+    let mut all = first.clone();
+    script.serve(w, &first);
+    for _ in 0..max_rounds {
+        if w.phase() == Phase::Done {
+            break;
+        }
+        let outs = w.advance(1_000_000);
+        script.serve(w, &outs);
+        all.extend(outs);
+    }
+    all
+}
+
+#[test]
+fn straight_paths_through_obstacles_are_detected_as_collisions_and_the_mission_ends() {
+    let (m, s, route) = setup();
+    let mut w = World::new(WorldConfig::new(&m, &s));
+    let script = Script {
+        route: route.clone(),
+    };
+    let first = w.start();
+    let outs = run(&mut w, &script, first, 100_000);
+    assert_eq!(w.phase(), Phase::Done);
+    let last = outs
+        .iter()
+        .rev()
+        .find_map(|o| match o {
+            Output::Progress(p) => Some(p.clone()),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(last.report.visited, route);
+    // eq. 4 puts obstacles on the straight segment: driving it blindly collides.
+    let collisions = outs
+        .iter()
+        .filter(|o| matches!(o, Output::Collision { .. }))
+        .count();
+    assert!(collisions > 0);
+    assert_eq!(last.collisions as usize, collisions);
+    assert_eq!(last.status, MissionStatus::FailedCollision);
+    // Each collision happened inside an obstacle of a traversed edge.
+    assert!(
+        outs.iter()
+            .filter_map(|o| match o {
+                Output::Collision { obstacle, .. } => Some(*obstacle),
+                _ => None,
+            })
+            .all(|id| {
+                s.edge_obstacles(&m, 1, 24)
+                    .iter()
+                    .chain(s.edge_obstacles(&m, 24, 30).iter())
+                    .any(|o| o.id == id)
+            })
+    );
+    // Snapshots came at the sonar period and states at the state rate.
+    let states = outs
+        .iter()
+        .filter(|o| matches!(o, Output::State(_)))
+        .count();
+    let t = w.now();
+    assert!((states as f64 - t).abs() <= 2.0, "{states} states in {t} s");
+    // Elapsed time is the flight time plus the current's along-track effect (a few %).
+    let flown: f64 = route
+        .windows(2)
+        .map(|e| s.edge(e[0], e[1]).unwrap().length_m)
+        .sum::<f64>()
+        / 3.0;
+    assert!((t / flown - 1.0).abs() < 0.1, "{t} vs {flown}");
+}
+
+#[test]
+fn checkpoint_restore_continue_is_bit_identical() {
+    let (m, s, route) = setup();
+    let cfg = WorldConfig::new(&m, &s);
+    let script = Script { route };
+    // Uninterrupted run.
+    let mut a = World::new(cfg.clone());
+    let first = a.start();
+    let outs_a = run(&mut a, &script, first, 100_000);
+    // Run to the first waypoint, checkpoint to disk, restore into a new world, continue.
+    let mut b = World::new(cfg.clone());
+    let first = b.start();
+    script.serve(&mut b, &first);
+    let mut outs_b = first;
+    loop {
+        let outs = b.advance(1_000_000);
+        let at_waypoint = outs.iter().any(|o| matches!(o, Output::Progress(_)));
+        outs_b.extend(outs.clone());
+        if at_waypoint {
+            // Checkpoint at the waypoint, before answering it.
+            let dir = std::env::temp_dir().join(format!("auv-cp-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            checkpoint::write(
+                &dir,
+                &Checkpoint {
+                    seed: m.simulation.seed,
+                    mission_name: m.name.clone(),
+                    state: b.st.clone(),
+                },
+            )
+            .unwrap();
+            let cp = checkpoint::read(&dir, m.simulation.seed).unwrap().unwrap();
+            assert!(
+                checkpoint::read(&dir, 999).is_err(),
+                "another seed's checkpoint is refused"
+            );
+            let mut c = World::restore(cfg.clone(), cp.state);
+            assert_eq!(c.st, b.st);
+            script.serve(&mut c, &outs);
+            let rest = run(&mut c, &script, Vec::new(), 100_000);
+            outs_b.extend(rest);
+            assert_eq!(c.st, a.st, "final states are identical");
+            break;
+        }
+        script.serve(&mut b, &outs);
+    }
+    assert_eq!(
+        outs_a, outs_b,
+        "every output (trajectory, snapshots, progress) identical"
+    );
+}
+
+#[test]
+fn running_out_of_time_fails_the_mission() {
+    let (mut m, _, _) = setup();
+    m.budget.t_available_s = 2500.0;
+    let s = Scenario::generate(&m).unwrap();
+    let mut w = World::new(WorldConfig::new(&m, &s));
+    let script = Script {
+        route: vec![1, 24, 30],
+    };
+    let first = w.start();
+    let outs = run(&mut w, &script, first, 100_000);
+    let last = outs
+        .iter()
+        .rev()
+        .find_map(|o| match o {
+            Output::Progress(p) => Some(p.clone()),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(last.status, MissionStatus::FailedTime);
+    assert!((w.now() - 2500.0).abs() < 1.0);
+}
+
+#[test]
+fn uncertain_radius_follows_eq5() {
+    let mut rng = stream(3, Stream::Bench, &[]);
+    let (r, sigma, k) = (50.0, 4.0, 3.0);
+    let draws: Vec<f64> = (0..200_000)
+        .map(|_| uncertain_radius(r, sigma, k, &mut rng))
+        .collect();
+    let mean = draws.iter().sum::<f64>() / draws.len() as f64;
+    let var = draws.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / draws.len() as f64;
+    assert!((mean - r).abs() < 0.05, "mean {mean}");
+    // Truncation at ±3σ removes 0.27 % of the mass: variance ≈ 0.973 σ².
+    assert!((var / (sigma * sigma) - 0.973).abs() < 0.02, "var {var}");
+    assert!(
+        draws
+            .iter()
+            .all(|x| (r - k * sigma..=r + k * sigma).contains(x))
+    );
+    // Independent of the previous value: lag-1 correlation ≈ 0.
+    let cov = draws
+        .windows(2)
+        .map(|w| (w[0] - mean) * (w[1] - mean))
+        .sum::<f64>()
+        / (draws.len() - 1) as f64;
+    assert!((cov / var).abs() < 0.01);
+}
+
+#[test]
+fn moving_radius_recursion_follows_eq6() {
+    let mut rng = stream(4, Stream::Bench, &[]);
+    let sigma = 0.05;
+    let (u, rho) = (0.24, 1.5);
+    let n = 200_000;
+    let mut dr = Vec::with_capacity(n);
+    let mut drho = Vec::with_capacity(n);
+    let mut dbeta = Vec::with_capacity(n);
+    for _ in 0..n {
+        let s0 = [40.0, rho, 2.0];
+        let s1 = radius_recursion(s0, u, sigma, &mut rng);
+        dr.push(s1[0] - s0[0]);
+        drho.push(s1[1] - s0[1]);
+        dbeta.push(s1[2] - s0[2]);
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let var = |v: &[f64]| {
+        let m = mean(v);
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64
+    };
+    // B1: r ← r + U·ρ (deterministic given the state); B2: ρ, β get N(0, σ); B3: β gets U.
+    assert!(dr.iter().all(|d| (d - u * rho).abs() < 1e-12));
+    assert!(mean(&drho).abs() < 1e-3 && (var(&drho) / (sigma * sigma) - 1.0).abs() < 0.02);
+    assert!((mean(&dbeta) - u).abs() < 1e-3 && (var(&dbeta) / (sigma * sigma) - 1.0).abs() < 0.02);
+}
+
+#[test]
+fn moving_obstacles_drift_with_the_current_and_spread_as_predicted() {
+    let spec = ObstacleSpec {
+        id: 1,
+        kind: ObstacleKind::Moving,
+        center: [0.0, 0.0, 50.0],
+        radius: 30.0,
+        radius_bound: 42.0,
+        radius_sigma: 0.05,
+        velocity: [0.15, -0.1, 0.0],
+    };
+    let mut rng = stream(6, Stream::Bench, &[]);
+    let (dt, steps, sigma_c) = (0.5, 2000, 0.3);
+    let mut xs = Vec::new();
+    for _ in 0..400 {
+        let mut o = TrueObstacle::spawn(spec);
+        for _ in 0..steps {
+            let c = CurrentSample {
+                velocity: [0.15, -0.1, 0.0],
+                uncertainty: rng.random::<f64>() * 0.3,
+            };
+            o.step(&c, dt, sigma_c, 3.0, &mut rng);
+            assert!(o.radius >= 0.8 * 30.0 - 1e-9 && o.radius <= 42.0 + 1e-9);
+        }
+        xs.push(o.center[0]);
+    }
+    let t = dt * steps as f64;
+    let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+    let sd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64).sqrt();
+    assert!((mean - 0.15 * t).abs() < 2.0, "mean drift {mean}");
+    let predicted = shared_types::obstacle::drift_sigma_growth(sigma_c, dt) * t.sqrt();
+    assert!(
+        (sd / predicted - 1.0).abs() < 0.15,
+        "spread {sd} vs {predicted}"
+    );
+}
