@@ -57,6 +57,14 @@ pub enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Run a full mission: start the three processes, supervise them, report (Table 1).
+    Run(crate::launcher::RunArgs),
+    /// The outer layer's process (started by `run`, or by hand).
+    RoutePlanner(crate::roles::RoleArgs),
+    /// The inner layer's process (started by `run`, or by hand).
+    PathPlanner(crate::roles::RoleArgs),
+    /// The vehicle and ocean emulator's process (started by `run`, or by hand).
+    VehicleEmulator(crate::roles::RoleArgs),
     /// Plan one route with the outer layer (PSO or the exact solver).
     PlanRoute {
         #[command(flatten)]
@@ -145,7 +153,12 @@ pub enum BenchCommand {
 }
 
 pub fn dispatch(cli: Cli) -> CmdResult {
+    use shared_types::messages::Role;
     match cli.command {
+        Command::Run(args) => crate::launcher::run(&args),
+        Command::RoutePlanner(args) => crate::roles::run_role(Role::RoutePlanner, &args),
+        Command::PathPlanner(args) => crate::roles::run_role(Role::PathPlanner, &args),
+        Command::VehicleEmulator(args) => crate::roles::run_role(Role::VehicleEmulator, &args),
         Command::PlanRoute {
             mission,
             solver,

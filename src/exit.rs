@@ -1,6 +1,7 @@
 //! Mapping of failures to the documented exit codes.
 
 pub const SUCCESS: i32 = 0;
+pub const MISSION_FAILED: i32 = 1;
 pub const BAD_INPUT: i32 = 2;
 pub const INTERNAL: i32 = 3;
 

@@ -5,7 +5,10 @@
 mod bench;
 mod cli;
 mod exit;
+mod launcher;
 mod plan;
+mod report;
+mod roles;
 mod stats;
 
 use clap::Parser;

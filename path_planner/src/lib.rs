@@ -8,12 +8,14 @@
 //! * [`cost`]: flight time (eq. 11–12), collision penalty at the time of passage (eq. 13),
 //!   REMUS-100 curvature and pitch limits, with broad phase and early exit;
 //! * [`planner`]: the PSO (eq. 10, Fig. 2) and the API;
-//! * [`checker`]: the independent dense collision check and the fast re-validation.
+//! * [`checker`]: the independent dense collision check and the fast re-validation;
+//! * [`node`]: the process (iceoryx2 wiring).
 
 pub mod bspline;
 pub mod checker;
 pub mod cost;
 pub mod model;
+pub mod node;
 pub mod planner;
 
 pub use planner::{PathOutcome, PathPlanner, PathRequest};

@@ -18,6 +18,7 @@ pub mod exact;
 pub mod feasibility;
 pub mod graph;
 pub mod local_search;
+pub mod node;
 pub mod planner;
 pub mod pso_router;
 

@@ -11,7 +11,7 @@ use shared_types::Mission;
 use shared_types::Scenario;
 use shared_types::clock::CpuTimer;
 use shared_types::domain::RoutePlan;
-use shared_types::mission::{RoutePlannerConfig, RouteSolver};
+use shared_types::mission::{ReplanConfig, RoutePlannerConfig, RouteSolver};
 use shared_types::rng::{Stream, stream};
 
 use crate::cost::RouteCost;
@@ -68,6 +68,7 @@ pub struct RoutePlanner {
     scenario: Scenario,
     base: RouteGraph,
     cfg: RoutePlannerConfig,
+    replan: ReplanConfig,
     seed: u64,
     time_factor: f64,
     exact_limits: ExactLimits,
@@ -80,6 +81,7 @@ impl RoutePlanner {
             base: RouteGraph::from_scenario(scenario, time_factor),
             scenario: scenario.clone(),
             cfg: mission.route_planner.clone(),
+            replan: mission.replan.clone(),
             seed: mission.simulation.seed,
             time_factor,
             exact_limits: ExactLimits::default(),
@@ -94,6 +96,10 @@ impl RoutePlanner {
     }
     pub fn config(&self) -> &RoutePlannerConfig {
         &self.cfg
+    }
+    /// When the stack re-plans (the mission's `[replan]` section).
+    pub fn replan_policy(&self) -> &ReplanConfig {
+        &self.replan
     }
     pub fn with_config(mut self, cfg: RoutePlannerConfig) -> RoutePlanner {
         self.cfg = cfg;

@@ -9,6 +9,7 @@
 //! * [`ipc`]: service naming, per-run isolation, nodes, ports, waiting and latency stats —
 //!   the only module that talks to iceoryx2;
 //! * [`pso`]: the eq. 10 particle swarm both planners use;
+//! * [`node`]: what every role process shares (context, heartbeat, statistics file);
 //! * [`rng`]: reproducible random streams.
 
 pub mod clock;
@@ -18,6 +19,7 @@ pub mod ipc;
 pub mod limits;
 pub mod messages;
 pub mod mission;
+pub mod node;
 pub mod obstacle;
 pub mod pso;
 pub mod rng;

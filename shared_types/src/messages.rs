@@ -700,6 +700,10 @@ pub struct ObstacleSnapshot {
     /// Route version and edge the vehicle is on when the snapshot was taken.
     pub route_version: u32,
     pub edge_index: u32,
+    /// Path id the vehicle is flying on that edge, and when it actually set off on the edge.
+    pub path_id: u32,
+    pub _pad: u32,
+    pub depart_time_s: f64,
     /// Vehicle position when the snapshot was taken.
     pub vehicle_position: [f64; 3],
     pub obstacles: FixedVec<ObstacleObs, MAX_SNAPSHOT_OBSTACLES>,
@@ -880,7 +884,9 @@ const _: () = {
         size_of::<LocalPath>()
             == 32 + 40 + 6 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
     );
-    assert!(size_of::<ObstacleSnapshot>() == 32 + 8 + 8 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES);
+    assert!(
+        size_of::<ObstacleSnapshot>() == 32 + 8 + 8 + 16 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES
+    );
     assert!(size_of::<PathAck>() == 32 + 24);
     assert!(size_of::<Heartbeat>() == 32 + 16);
     assert!(align_of::<LocalPath>() == 8 && align_of::<Route>() == 8);

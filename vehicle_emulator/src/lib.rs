@@ -10,11 +10,13 @@
 //! * [`obstacles`]: ground-truth obstacles evolving per eq. 4–6;
 //! * [`sonar`]: forward-looking sonar with measurement noise;
 //! * [`world`]: the deterministic simulation state machine (clock, mission bookkeeping);
-//! * [`checkpoint`]: atomic save and restore of the world.
+//! * [`checkpoint`]: atomic save and restore of the world;
+//! * [`node`]: the process (iceoryx2 wiring).
 
 pub mod checkpoint;
 pub mod guidance;
 pub mod kinematic;
+pub mod node;
 pub mod obstacles;
 pub mod ocean;
 pub mod sonar;

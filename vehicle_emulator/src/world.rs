@@ -82,6 +82,8 @@ pub struct SnapshotOut {
     pub sim_time_s: f64,
     pub route_version: u32,
     pub edge_index: u32,
+    pub path_id: u32,
+    pub depart_time_s: f64,
     pub vehicle_position: P3,
     pub obstacles: Vec<ObstacleEstimate>,
 }
@@ -167,7 +169,8 @@ pub struct WorldState {
     /// Index in the route of the waypoint the vehicle is at (or left last).
     route_pos: u32,
     edge: Option<ActiveEdge>,
-    pending: BTreeMap<(u32, u32), PathIn>,
+    /// Paths received for edges not yet flown (latest path id per route version and edge).
+    pending: Vec<PathIn>,
     last_decision_seq: u32,
     /// After an infeasible path: fly it only once the route planner says so.
     accept_infeasible: bool,
@@ -254,7 +257,7 @@ impl World {
             route: None,
             route_pos: 0,
             edge: None,
-            pending: BTreeMap::new(),
+            pending: Vec::new(),
             last_decision_seq: 0,
             accept_infeasible: false,
             needed_path_id: None,
@@ -386,11 +389,12 @@ impl World {
         if self.st.phase == Phase::Done {
             return;
         }
-        let key = (p.route_version, p.edge_index);
+        let same = |q: &PathIn| q.route_version == p.route_version && q.edge_index == p.edge_index;
         let newer = self
             .st
             .pending
-            .get(&key)
+            .iter()
+            .find(|q| same(q))
             .is_none_or(|old| p.path_id > old.path_id);
         if !newer {
             return;
@@ -420,7 +424,8 @@ impl World {
                 }
             }
         }
-        self.st.pending.insert(key, p);
+        self.st.pending.retain(|q| !same(q));
+        self.st.pending.push(p);
         self.try_start_edge();
     }
 
@@ -448,7 +453,13 @@ impl World {
         else {
             return;
         };
-        let Some(p) = self.st.pending.get(&(version, edge_index)).cloned() else {
+        let Some(p) = self
+            .st
+            .pending
+            .iter()
+            .find(|q| q.route_version == version && q.edge_index == edge_index)
+            .cloned()
+        else {
             return;
         };
         if !p.plan.feasible && !self.st.accept_infeasible {
@@ -641,9 +652,10 @@ impl World {
             self.st.collected.push(key);
             self.st.collected_weight += w;
         }
-        self.st.pending.retain(|(v, k), _| {
-            self.st.route.as_ref().is_some_and(|r| r.version == *v) && *k > e.edge_index
-        });
+        let version = self.st.route.as_ref().map_or(0, |r| r.version);
+        self.st
+            .pending
+            .retain(|q| q.route_version == version && q.edge_index > e.edge_index);
         if e.to == self.cfg.scenario.destination {
             self.st.status = if self.st.collisions == 0 {
                 MissionStatus::Succeeded
@@ -684,6 +696,8 @@ impl World {
             sim_time_s: now,
             route_version: self.st.route.as_ref().map_or(0, |r| r.version),
             edge_index: self.st.edge.as_ref().map_or(0, |e| e.edge_index),
+            path_id: self.st.edge.as_ref().map_or(0, |e| e.path_id),
+            depart_time_s: self.st.edge.as_ref().map_or(now, |e| e.depart_time),
             vehicle_position: pos,
             obstacles: self.st.knowledge.values().copied().collect(),
         }

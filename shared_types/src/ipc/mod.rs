@@ -15,7 +15,7 @@ mod wait;
 
 pub use crate::clock::monotonic_ns;
 pub use latency::{LatencySummary, TopicLatency};
-pub use topic::{Publisher, Received, Subscriber, TopicQos};
+pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos};
 pub use wait::{WaitOutcome, Waiter};
 
 use iceoryx2::node::NodeView;

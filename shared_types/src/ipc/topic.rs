@@ -28,9 +28,11 @@ impl TopicQos {
     pub fn of(topic: &str) -> TopicQos {
         let (history, buffer) = match topic {
             // A late joiner needs the last value of these.
-            "route" | "mission_progress" | "obstacle_snapshot" | "local_path" => (1, 16),
-            "vehicle_state" => (0, 64),
-            _ => (0, 16),
+            "route" | "mission_progress" | "obstacle_snapshot" => (1, 64),
+            // The next edge's path and the pipelined one after it, plus re-plans.
+            "local_path" => (4, 64),
+            "vehicle_state" => (0, 256),
+            _ => (0, 64),
         };
         TopicQos {
             history,

@@ -1,0 +1,142 @@
+//! What every role process shares: its context (run, mission, scenario, run directory), its
+//! heartbeat, and the statistics file it leaves in the run directory when it stops.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use crate::ipc::{IoxNode, IpcError, LatencySummary, Publisher, RunId, TopicLatency};
+use crate::messages::{Heartbeat, IdRange, Role};
+use crate::{Mission, Scenario};
+
+/// Heartbeat period (wall clock).
+pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
+/// How long a role keeps its services up after the mission ended, so that late readers
+/// (the launcher, a tool) still get the last values from history.
+pub const LINGER: Duration = Duration::from_millis(1500);
+/// Longest a role blocks in one wait (it then refreshes connections and beats).
+pub const WAIT_SLICE: Duration = Duration::from_millis(20);
+
+/// Everything a role process is started with.
+#[derive(Debug, Clone)]
+pub struct RoleContext {
+    pub role: Role,
+    pub run: RunId,
+    pub mission: Mission,
+    pub scenario: Scenario,
+    /// Where checkpoints and the statistics file go (none when started by hand without one).
+    pub run_dir: Option<PathBuf>,
+    pub ids: IdRange,
+}
+
+impl RoleContext {
+    pub fn new(
+        role: Role,
+        run: RunId,
+        mission: Mission,
+        scenario: Scenario,
+        run_dir: Option<PathBuf>,
+    ) -> RoleContext {
+        let ids = IdRange {
+            waypoints: scenario.waypoints.len() as u32,
+        };
+        RoleContext {
+            role,
+            run,
+            mission,
+            scenario,
+            run_dir,
+            ids,
+        }
+    }
+}
+
+/// Publishes the role's heartbeat every [`HEARTBEAT_PERIOD`].
+pub struct Heartbeater {
+    publisher: Publisher<Heartbeat>,
+    role: Role,
+    last: Option<Instant>,
+}
+
+impl Heartbeater {
+    pub fn new(node: &IoxNode, ctx: &RoleContext) -> Result<Heartbeater, IpcError> {
+        Ok(Heartbeater {
+            publisher: Publisher::new(node, &ctx.run)?,
+            role: ctx.role,
+            last: None,
+        })
+    }
+
+    /// Beat if the period has passed.
+    pub fn tick(&mut self, sim_time_s: f64, rejected: u64) -> Result<(), IpcError> {
+        if self.last.is_some_and(|t| t.elapsed() < HEARTBEAT_PERIOD) {
+            return Ok(());
+        }
+        self.last = Some(Instant::now());
+        let role = self.role as u32;
+        let pid = std::process::id();
+        self.publisher.publish_copy(
+            sim_time_s,
+            &Heartbeat {
+                role,
+                pid,
+                rejected,
+                ..Default::default()
+            },
+        )?;
+        self.publisher.refresh();
+        Ok(())
+    }
+}
+
+/// Delivery statistics a role reports per subscribed topic.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct RoleStats {
+    pub role: String,
+    pub pid: u32,
+    pub topics: BTreeMap<String, LatencySummary>,
+    /// Rejected messages by "Type/kind".
+    pub rejected: BTreeMap<String, u64>,
+    /// Role-specific measurements (e.g. the emulator's re-plan reaction latency).
+    pub extra: BTreeMap<String, LatencySummary>,
+}
+
+impl RoleStats {
+    pub fn add_topic(
+        &mut self,
+        topic: &str,
+        message: &str,
+        stats: &TopicLatency,
+        rejected: &BTreeMap<String, u64>,
+    ) {
+        self.topics.insert(topic.to_string(), stats.summary());
+        for (kind, n) in rejected {
+            *self
+                .rejected
+                .entry(format!("{message}/{kind}"))
+                .or_insert(0) += n;
+        }
+    }
+}
+
+pub fn stats_path(run_dir: &Path, role: Role) -> PathBuf {
+    run_dir.join(format!(
+        "stats-{}-{}.json",
+        role.as_str(),
+        std::process::id()
+    ))
+}
+
+/// Write the role's statistics into the run directory (if any).
+pub fn write_stats(ctx: &RoleContext, stats: &RoleStats) -> std::io::Result<()> {
+    let Some(dir) = &ctx.run_dir else {
+        return Ok(());
+    };
+    let bytes = serde_json::to_vec_pretty(stats).map_err(std::io::Error::other)?;
+    let path = stats_path(dir, ctx.role);
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(tmp, path)
+}

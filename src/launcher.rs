@@ -1,0 +1,409 @@
+//! `auv-stack run`: start the three role processes, supervise them, follow the mission on
+//! the same iceoryx2 topics, and write the report.
+//!
+//! * The launcher writes the effective mission into the run directory and starts every role
+//!   with it, so all processes plan the same instance.
+//! * Children get a parent-death signal (SIGKILL), so they die with the launcher even if it is
+//!   SIGKILLed; the launcher reaps every child.
+//! * SIGINT/SIGTERM: the children get SIGTERM, then SIGKILL after a grace period.
+
+use std::collections::BTreeMap;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use shared_types::ipc::{
+    LatencySummary, RunId, Subscriber, TopicLatency, WaitOutcome, Waiter, create_node,
+};
+use shared_types::messages::{
+    Heartbeat, LocalPath, MissionProgress, MissionStatus, Role, Route, VehicleState,
+};
+use shared_types::node::RoleStats;
+
+use crate::cli::MissionArgs;
+use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
+use crate::report::Recorder;
+use crate::roles::ClockArgs;
+
+#[derive(Debug, Args, Clone)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    #[command(flatten)]
+    pub clock: ClockArgs,
+    /// Run directory (default `runs/<timestamp>-<seed>/`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Use this run id instead of a generated one.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Give up (exit 3) when the mission has not ended after this many wall seconds.
+    #[arg(long, default_value_t = 600.0, value_name = "S")]
+    pub timeout: f64,
+    /// No live progress lines on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Grace period between SIGTERM and SIGKILL.
+const GRACE: Duration = Duration::from_secs(3);
+
+struct Supervised {
+    role: Role,
+    child: Option<Child>,
+    exit: Option<std::process::ExitStatus>,
+}
+
+fn spawn_role(
+    role: Role,
+    run: &RunId,
+    mission_file: &Path,
+    run_dir: &Path,
+) -> anyhow::Result<Child> {
+    let exe = std::env::current_exe().context("cannot find the auv-stack executable")?;
+    let log = std::fs::File::create(run_dir.join(format!("{}.log", role.as_str())))
+        .context("cannot create the role's log file")?;
+    let mut cmd = Command::new(exe);
+    cmd.arg(role.as_str())
+        .arg("--run-id")
+        .arg(run.as_str())
+        .arg("--mission")
+        .arg(mission_file)
+        .arg("--run-dir")
+        .arg(run_dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::from(log));
+    // SAFETY: pre_exec runs between fork and exec; it only calls the async-signal-safe
+    // prctl(PR_SET_PDEATHSIG) through nix, allocating nothing.
+    unsafe {
+        cmd.pre_exec(|| {
+            nix::sys::prctl::set_pdeathsig(Signal::SIGKILL).map_err(std::io::Error::from)
+        });
+    }
+    cmd.spawn()
+        .with_context(|| format!("cannot start the {} process", role.as_str()))
+}
+
+fn signal_child(c: &Child, sig: Signal) {
+    if let Ok(pid) = i32::try_from(c.id()) {
+        let _ = kill(Pid::from_raw(pid), sig);
+    }
+}
+
+/// Stop every child: SIGTERM, wait up to the grace period, SIGKILL, reap.
+fn stop_all(children: &mut [Supervised]) {
+    for s in children.iter() {
+        if let Some(c) = &s.child {
+            signal_child(c, Signal::SIGTERM);
+        }
+    }
+    let deadline = Instant::now() + GRACE;
+    loop {
+        let mut alive = false;
+        for s in children.iter_mut() {
+            if let Some(c) = s.child.as_mut() {
+                match c.try_wait() {
+                    Ok(Some(status)) => {
+                        s.exit = Some(status);
+                        s.child = None;
+                    }
+                    _ => alive = true,
+                }
+            }
+        }
+        if !alive {
+            return;
+        }
+        if Instant::now() >= deadline {
+            for s in children.iter_mut() {
+                if let Some(mut c) = s.child.take() {
+                    let _ = c.kill();
+                    s.exit = c.wait().ok();
+                }
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn default_run_dir(seed: u64) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    PathBuf::from("runs").join(format!("{secs}-{seed}"))
+}
+
+pub fn run(args: &RunArgs) -> CmdResult {
+    let started = Instant::now();
+    let mut mission = args.mission.load()?;
+    args.clock.apply(&mut mission)?;
+    let scenario = shared_types::Scenario::generate(&mission)?;
+    let seed = mission.simulation.seed;
+    let run = match &args.run_id {
+        Some(id) => RunId::new(id).map_err(Failure::bad_input)?,
+        None => RunId::generate(seed),
+    };
+    let run_dir = args.out.clone().unwrap_or_else(|| default_run_dir(seed));
+    std::fs::create_dir_all(&run_dir)
+        .with_context(|| format!("cannot create run directory {}", run_dir.display()))
+        .map_err(Failure::bad_input)?;
+    let mission_file = run_dir.join("mission.toml");
+    let text = mission.to_toml_string()?;
+    std::fs::write(&mission_file, text)
+        .with_context(|| format!("cannot write {}", mission_file.display()))
+        .map_err(Failure::internal)?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .context("cannot install signal handlers")
+            .map_err(Failure::internal)?;
+    }
+
+    let removed = shared_types::ipc::cleanup_dead_nodes(&run).map_err(Failure::internal)?;
+    if removed > 0 && !args.quiet {
+        eprintln!("removed stale resources of {removed} dead node(s)");
+    }
+    let node = create_node(&run, "launcher", false).map_err(Failure::internal)?;
+    let ids = shared_types::messages::IdRange {
+        waypoints: scenario.waypoints.len() as u32,
+    };
+    let route_sub = Subscriber::<Route>::new(&node, &run, ids).map_err(Failure::internal)?;
+    let path_sub = Subscriber::<LocalPath>::new(&node, &run, ids).map_err(Failure::internal)?;
+    let progress_sub =
+        Subscriber::<MissionProgress>::new(&node, &run, ids).map_err(Failure::internal)?;
+    let state_sub = Subscriber::<VehicleState>::new(&node, &run, ids).map_err(Failure::internal)?;
+    let heartbeat_sub =
+        Subscriber::<Heartbeat>::new(&node, &run, ids).map_err(Failure::internal)?;
+    let waiter = Waiter::new(false).map_err(Failure::internal)?;
+    let _guards = waiter
+        .attach(&[
+            route_sub.listener(),
+            path_sub.listener(),
+            progress_sub.listener(),
+            state_sub.listener(),
+            heartbeat_sub.listener(),
+        ])
+        .map_err(Failure::internal)?;
+
+    if !args.quiet {
+        eprintln!(
+            "run {} (seed {seed}, {}), run directory {}",
+            run,
+            match mission.simulation.mode {
+                shared_types::mission::ClockMode::Lockstep => "lockstep".to_string(),
+                shared_types::mission::ClockMode::Realtime =>
+                    format!("real time x{}", mission.simulation.realtime_factor),
+            },
+            run_dir.display()
+        );
+    }
+    let mut children: Vec<Supervised> = Vec::new();
+    for role in Role::ALL {
+        match spawn_role(role, &run, &mission_file, &run_dir) {
+            Ok(child) => children.push(Supervised {
+                role,
+                child: Some(child),
+                exit: None,
+            }),
+            Err(e) => {
+                stop_all(&mut children);
+                return Err(Failure::internal(e));
+            }
+        }
+    }
+
+    let mode = match mission.simulation.mode {
+        shared_types::mission::ClockMode::Lockstep => "lockstep".to_string(),
+        shared_types::mission::ClockMode::Realtime => {
+            format!("realtime x{}", mission.simulation.realtime_factor)
+        }
+    };
+    let mut rec = Recorder::new(
+        run.as_str(),
+        seed,
+        &mission.name,
+        &mode,
+        scenario.t_available_s,
+    );
+    let deadline = started + Duration::from_secs_f64(args.timeout.max(1.0));
+    let mut over_at: Option<Instant> = None;
+    let mut failure: Option<String> = None;
+    loop {
+        for r in route_sub.collect().map_err(Failure::internal)? {
+            if rec.on_route(&r) && !args.quiet {
+                let c = rec.report.route_calls.last().cloned();
+                if let Some(c) = c {
+                    eprintln!(
+                        "[t={:>7.1} s] route v{} ({:?}): {} tasks, weight {}, T_route {:.0} of {:.0} s: {}",
+                        c.sim_time_s,
+                        c.version,
+                        c.reason,
+                        c.task_count,
+                        c.weight,
+                        c.t_route_s,
+                        c.t_available_s,
+                        c.sequence
+                            .iter()
+                            .map(|w| w.to_string())
+                            .collect::<Vec<_>>()
+                            .join("-")
+                    );
+                }
+            }
+        }
+        for p in path_sub.collect().map_err(Failure::internal)? {
+            rec.on_path(&p);
+        }
+        for p in progress_sub.collect().map_err(Failure::internal)? {
+            rec.on_progress(&p);
+            if !args.quiet && p.edges_done > 0 {
+                eprintln!(
+                    "[t={:>7.1} s] waypoint {} reached (edge {} of {}), T_available left {:.1} s, weight {}, re-plans {}",
+                    p.elapsed_s,
+                    p.current_waypoint,
+                    p.edges_done,
+                    p.edges_done as usize
+                        + rec.route_len.saturating_sub(1).saturating_sub(
+                            rec.report.route_calls.last().map_or(0, |c| {
+                                c.sequence
+                                    .iter()
+                                    .position(|w| *w == p.current_waypoint)
+                                    .unwrap_or(0)
+                            })
+                        ),
+                    p.t_available_s,
+                    p.collected_weight,
+                    rec.report.replans
+                );
+            }
+        }
+        let _ = state_sub.collect().map_err(Failure::internal)?;
+        let _ = heartbeat_sub.collect().map_err(Failure::internal)?;
+        if rec.is_over() && over_at.is_none() {
+            over_at = Some(Instant::now());
+        }
+        // Children: reap and notice unexpected exits.
+        for s in children.iter_mut() {
+            if let Some(c) = s.child.as_mut()
+                && let Ok(Some(status)) = c.try_wait()
+            {
+                s.exit = Some(status);
+                s.child = None;
+                if !rec.is_over() && failure.is_none() {
+                    failure = Some(format!(
+                        "the {} process exited before the mission ended ({status}); see {}",
+                        s.role.as_str(),
+                        run_dir.join(format!("{}.log", s.role.as_str())).display()
+                    ));
+                }
+            }
+        }
+        let all_exited = children.iter().all(|s| s.child.is_none());
+        if stop.load(Ordering::Relaxed) {
+            failure.get_or_insert_with(|| "interrupted".into());
+        }
+        if Instant::now() > deadline && !rec.is_over() {
+            failure
+                .get_or_insert_with(|| format!("mission not over after {} s wall", args.timeout));
+        }
+        if failure.is_some()
+            || (rec.is_over() && (all_exited || over_at.is_some_and(|t| t.elapsed() > GRACE)))
+        {
+            break;
+        }
+        if waiter
+            .wait(Duration::from_millis(20))
+            .map_err(Failure::internal)?
+            == WaitOutcome::Terminate
+        {
+            failure.get_or_insert_with(|| "interrupted".into());
+        }
+    }
+    stop_all(&mut children);
+
+    // Merge delivery statistics: the launcher's own and every role's.
+    let mut latency: BTreeMap<String, TopicLatency> = BTreeMap::new();
+    let mut merge = |name: &str, t: TopicLatency| {
+        latency.entry(name.to_string()).or_default().merge(&t);
+    };
+    merge("route", route_sub.stats());
+    merge("local_path", path_sub.stats());
+    merge("mission_progress", progress_sub.stats());
+    merge("vehicle_state", state_sub.stats());
+    merge("heartbeat", heartbeat_sub.stats());
+    let mut summaries: BTreeMap<String, LatencySummary> = latency
+        .iter()
+        .map(|(k, v)| (format!("launcher/{k}"), v.summary()))
+        .collect();
+    let role_stats = read_role_stats(&run_dir);
+    for s in &role_stats {
+        for (topic, sum) in &s.topics {
+            summaries.insert(format!("{}/{topic}", s.role), sum.clone());
+        }
+        for (name, sum) in &s.extra {
+            summaries.insert(name.clone(), sum.clone());
+        }
+        for (k, n) in &s.rejected {
+            *rec.report.rejected.entry(k.clone()).or_insert(0) += n;
+        }
+    }
+    rec.report.latency = summaries;
+    for role in Role::ALL {
+        rec.report.restarts.insert(role.as_str().into(), 0);
+    }
+    rec.report.wall_s = started.elapsed().as_secs_f64();
+    let report_path = run_dir.join("report.json");
+    let json = serde_json::to_string_pretty(&rec.report).map_err(Failure::internal)?;
+    std::fs::write(&report_path, json)
+        .with_context(|| format!("cannot write {}", report_path.display()))
+        .map_err(Failure::internal)?;
+    println!("{}", rec.report.table());
+    println!(
+        "wall time {:.2} s; report {}",
+        rec.report.wall_s,
+        report_path.display()
+    );
+    if let Some(f) = failure {
+        eprintln!("error: {f}");
+        return Ok(INTERNAL);
+    }
+    Ok(match rec.report.status {
+        Some(MissionStatus::Succeeded) => SUCCESS,
+        _ => MISSION_FAILED,
+    })
+}
+
+fn read_role_stats(dir: &Path) -> Vec<RoleStats> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return out;
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("stats-") && n.ends_with(".json"))
+        })
+        .collect();
+    paths.sort();
+    for p in paths {
+        if let Some(s) = std::fs::read(&p)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<RoleStats>(&b).ok())
+        {
+            out.push(s);
+        }
+    }
+    out
+}

@@ -1,0 +1,328 @@
+//! The mission report: paper Table 1 (A: route-planner calls, B: path-planner calls), the
+//! outcome, latency per topic, and `report.json`.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use shared_types::ipc::LatencySummary;
+use shared_types::messages::{
+    LocalPath, MissionProgress, MissionStatus, PathReason, Route, RouteReason,
+};
+
+/// One route-planner call (Table 1 A).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RouteCall {
+    pub call_no: u32,
+    pub version: u32,
+    pub reason: RouteReason,
+    pub wp_s: u32,
+    pub wp_d: u32,
+    pub task_count: u32,
+    pub weight: f64,
+    pub cost: f64,
+    pub cpu_ms: f64,
+    pub t_available_s: f64,
+    pub t_route_s: f64,
+    pub valid: bool,
+    pub sequence: Vec<u32>,
+    pub sim_time_s: f64,
+}
+
+/// One path-planner call (Table 1 B).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathCall {
+    pub call_no: u32,
+    /// Route version ("Route-k").
+    pub route_id: u32,
+    /// Call number within that route.
+    pub call_in_route: u32,
+    pub edge: String,
+    pub edge_index: u32,
+    pub path_id: u32,
+    pub reason: PathReason,
+    pub violation: f64,
+    pub cost: f64,
+    pub cpu_ms: f64,
+    pub t_path_s: f64,
+    pub t_expected_s: f64,
+    /// Mission time left when the path was planned.
+    pub t_available_s: f64,
+    /// T_path > T_expected (the paper's re-plan flag).
+    pub replan_flag: bool,
+    pub feasible: bool,
+    pub sim_time_s: f64,
+}
+
+/// One waypoint reached.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WaypointEvent {
+    pub waypoint: u32,
+    pub sim_time_s: f64,
+    pub edge_actual_s: f64,
+    pub edge_t_path_s: f64,
+    pub edge_t_expected_s: f64,
+    pub t_available_s: f64,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct Report {
+    pub run_id: String,
+    pub seed: u64,
+    pub mission: String,
+    pub mode: String,
+    pub success: bool,
+    pub status: Option<MissionStatus>,
+    pub collisions: u32,
+    pub route_calls: Vec<RouteCall>,
+    pub path_calls: Vec<PathCall>,
+    pub waypoints: Vec<WaypointEvent>,
+    pub final_route: Vec<u32>,
+    pub total_weight: f64,
+    pub collected_tasks: Vec<(u32, u32)>,
+    pub mission_time_s: f64,
+    pub t_available_s: f64,
+    pub t_remaining_s: f64,
+    pub replans: u32,
+    pub replan_reasons: BTreeMap<String, u32>,
+    pub latency: BTreeMap<String, LatencySummary>,
+    pub rejected: BTreeMap<String, u64>,
+    pub restarts: BTreeMap<String, u32>,
+    pub faults: Vec<serde_json::Value>,
+    pub wall_s: f64,
+}
+
+/// Builds the report from the messages the launcher sees.
+#[derive(Debug, Default)]
+pub struct Recorder {
+    pub report: Report,
+    last_version: u32,
+    calls_per_route: BTreeMap<u32, u32>,
+    pub last_progress: Option<MissionProgress>,
+    pub route_len: usize,
+    budget: f64,
+}
+
+fn reason_name(r: RouteReason) -> &'static str {
+    match r {
+        RouteReason::Initial => "initial",
+        RouteReason::Continue => "continue",
+        RouteReason::SlowPath => "slow_path",
+        RouteReason::EdgeOverrun => "edge_overrun",
+        RouteReason::EdgeInfeasible => "edge_infeasible",
+        RouteReason::Finished => "finished",
+        RouteReason::BestEffort => "best_effort",
+    }
+}
+
+impl Recorder {
+    pub fn new(run_id: &str, seed: u64, mission: &str, mode: &str, budget: f64) -> Recorder {
+        Recorder {
+            report: Report {
+                run_id: run_id.into(),
+                seed,
+                mission: mission.into(),
+                mode: mode.into(),
+                t_available_s: budget,
+                ..Default::default()
+            },
+            budget,
+            ..Default::default()
+        }
+    }
+
+    /// A Route message; returns true when it is a new route-planner call.
+    pub fn on_route(&mut self, r: &Route) -> bool {
+        if r.version <= self.last_version {
+            return false;
+        }
+        self.last_version = r.version;
+        let reason = r.route_reason().unwrap_or(RouteReason::Initial);
+        let seq = r.waypoints.as_slice().to_vec();
+        self.route_len = seq.len();
+        if reason.is_replan() {
+            self.report.replans += 1;
+            *self
+                .report
+                .replan_reasons
+                .entry(reason_name(reason).into())
+                .or_insert(0) += 1;
+        }
+        self.report.route_calls.push(RouteCall {
+            call_no: r.call_no,
+            version: r.version,
+            reason,
+            wp_s: seq.first().copied().unwrap_or(0),
+            wp_d: seq.last().copied().unwrap_or(0),
+            task_count: r.task_count,
+            weight: r.weight,
+            cost: r.cost,
+            cpu_ms: r.cpu_ms,
+            t_available_s: r.t_available_s,
+            t_route_s: r.t_route_s,
+            valid: r.feasible == 1,
+            sequence: seq,
+            sim_time_s: r.header.sim_time_s,
+        });
+        true
+    }
+
+    pub fn on_path(&mut self, p: &LocalPath) {
+        let n = self.calls_per_route.entry(p.route_version).or_insert(0);
+        *n += 1;
+        let sim = p.header.sim_time_s;
+        self.report.path_calls.push(PathCall {
+            call_no: p.call_no,
+            route_id: p.route_version,
+            call_in_route: *n,
+            edge: format!("{}-{}", p.from, p.to),
+            edge_index: p.edge_index,
+            path_id: p.path_id,
+            reason: if p.reason == 1 {
+                PathReason::ObstacleChange
+            } else {
+                PathReason::Initial
+            },
+            violation: p.violation,
+            cost: p.cost,
+            cpu_ms: p.cpu_ms,
+            t_path_s: p.t_path_s,
+            t_expected_s: p.t_expected_s,
+            t_available_s: self.budget - sim,
+            replan_flag: p.t_path_s > p.t_expected_s,
+            feasible: p.feasible == 1,
+            sim_time_s: sim,
+        });
+    }
+
+    pub fn on_progress(&mut self, p: &MissionProgress) {
+        if p.edges_done > 0
+            && self
+                .report
+                .waypoints
+                .last()
+                .is_none_or(|w| w.sim_time_s < p.elapsed_s || w.waypoint != p.current_waypoint)
+            && self.report.waypoints.len() < p.edges_done as usize
+        {
+            self.report.waypoints.push(WaypointEvent {
+                waypoint: p.current_waypoint,
+                sim_time_s: p.elapsed_s,
+                edge_actual_s: p.edge_actual_s,
+                edge_t_path_s: p.edge_t_path_s,
+                edge_t_expected_s: p.edge_t_expected_s,
+                t_available_s: p.t_available_s,
+            });
+        }
+        self.last_progress = Some(*p);
+        let r = &mut self.report;
+        r.final_route = p.visited.as_slice().to_vec();
+        r.total_weight = p.collected_weight;
+        r.collected_tasks = p
+            .collected_tasks
+            .as_slice()
+            .iter()
+            .map(|[a, b]| (*a, *b))
+            .collect();
+        r.mission_time_s = p.elapsed_s;
+        r.t_remaining_s = p.t_available_s;
+        r.collisions = p.collisions;
+        r.status = p.mission_status();
+        r.success = r.status == Some(MissionStatus::Succeeded);
+    }
+
+    pub fn is_over(&self) -> bool {
+        self.report.status.is_some_and(|s| s.is_final())
+    }
+}
+
+impl Report {
+    /// Paper Table 1 as text.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        s.push_str("Table 1 (A): global route planner\n");
+        s.push_str(&format!(
+            "{:>4} {:>5} {:>5} {:>5} {:>7} {:>9} {:>9} {:>9} {:>9} {:>6}  {:<15} sequence\n",
+            "call",
+            "WP_S",
+            "WP_D",
+            "tasks",
+            "weight",
+            "cost",
+            "CPU ms",
+            "T_avail",
+            "T_route",
+            "valid",
+            "reason"
+        ));
+        for c in &self.route_calls {
+            s.push_str(&format!(
+                "{:>4} {:>5} {:>5} {:>5} {:>7.1} {:>9.4} {:>9.2} {:>9.1} {:>9.1} {:>6}  {:<15} {}\n",
+                c.call_no,
+                c.wp_s,
+                c.wp_d,
+                c.task_count,
+                c.weight,
+                c.cost,
+                c.cpu_ms,
+                c.t_available_s,
+                c.t_route_s,
+                if c.valid { "yes" } else { "NO" },
+                reason_name(c.reason),
+                c.sequence.iter().map(|w| w.to_string()).collect::<Vec<_>>().join("-"),
+            ));
+        }
+        s.push_str("\nTable 1 (B): local path planner\n");
+        s.push_str(&format!(
+            "{:>8} {:>4} {:>7} {:>4} {:>10} {:>8} {:>8} {:>8} {:>10} {:>9} {:>7}  {}\n",
+            "route",
+            "call",
+            "edge",
+            "id",
+            "violation",
+            "cost",
+            "CPU ms",
+            "T_path",
+            "T_expected",
+            "T_avail",
+            "replan",
+            "reason"
+        ));
+        for c in &self.path_calls {
+            s.push_str(&format!(
+                "{:>8} {:>4} {:>7} {:>4} {:>10.5} {:>8.4} {:>8.2} {:>8.1} {:>10.1} {:>9.1} {:>7}  {}\n",
+                format!("Route-{}", c.route_id),
+                c.call_in_route,
+                c.edge,
+                c.path_id,
+                c.violation,
+                c.cost,
+                c.cpu_ms,
+                c.t_path_s,
+                c.t_expected_s,
+                c.t_available_s,
+                u8::from(c.replan_flag),
+                match c.reason {
+                    PathReason::Initial => "initial",
+                    PathReason::ObstacleChange => "obstacle change",
+                },
+            ));
+        }
+        s.push_str(&format!(
+            "\nfinal route {}\ntotal weight {}, mission time {:.1} s of {:.1} s, remaining {:.1} s, {} re-plans, {} collisions: {}\n",
+            self.final_route.iter().map(|w| w.to_string()).collect::<Vec<_>>().join("-"),
+            self.total_weight,
+            self.mission_time_s,
+            self.t_available_s,
+            self.t_remaining_s,
+            self.replans,
+            self.collisions,
+            match self.status {
+                Some(MissionStatus::Succeeded) => "SUCCESS",
+                Some(MissionStatus::FailedTime) => "FAILED (ran out of time)",
+                Some(MissionStatus::FailedCollision) => "FAILED (collision)",
+                Some(MissionStatus::Aborted) => "ABORTED",
+                Some(MissionStatus::Running) | None => "INCOMPLETE",
+            }
+        ));
+        s
+    }
+}
