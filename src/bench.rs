@@ -65,6 +65,7 @@ pub fn bench_route(args: &MissionArgs, seeds: (u64, u64), json: bool) -> CmdResu
                 scenario.destination,
                 scenario.t_available_s,
                 planner.time_factor(),
+                planner.current(),
                 &planner.forbidden(&req),
             );
             if v.is_empty() && plan.feasible {
@@ -180,8 +181,14 @@ pub fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> Cm
         let planner = path_planner::PathPlanner::new(m);
         let out = planner.plan(&req);
         let planned = planner.planned_obstacles(&req.obstacles);
-        let check = path_planner::checker::dense_check(&out.spline, 0.0, planner.speed(), &planned);
-        let straight_clear = straight_is_clear(&req, &planned, planner.speed());
+        let check = path_planner::checker::dense_check(
+            &out.spline,
+            0.0,
+            planner.speed(),
+            planner.current(),
+            &planned,
+        );
+        let straight_clear = straight_is_clear(&req, &planned, planner.speed(), planner.current());
         cpu.push(out.plan.cpu_ms);
         let ratio = out.plan.t_path_s / out.t_straight;
         ratios.push(ratio);
@@ -262,6 +269,7 @@ fn straight_is_clear(
     req: &path_planner::PathRequest,
     obstacles: &[path_planner::model::PlannedObstacle],
     speed: f64,
+    current: [f64; 3],
 ) -> bool {
     let (a, b) = (req.start, req.end);
     let ctrl: Vec<[f64; 3]> = (0..4)
@@ -275,5 +283,6 @@ fn straight_is_clear(
         })
         .collect();
     let line = path_planner::bspline::BSpline::clamped(4, ctrl);
-    path_planner::checker::dense_check(&line, req.depart_time_s, speed, obstacles).collision_free
+    path_planner::checker::dense_check(&line, req.depart_time_s, speed, current, obstacles)
+        .collision_free
 }

@@ -135,11 +135,33 @@ fn stop_all(children: &mut [Supervised]) {
     }
 }
 
+/// `runs/<timestamp>-<seed>/`, with `-2`, `-3`, … when that already exists.
 fn default_run_dir(seed: u64) -> PathBuf {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    PathBuf::from("runs").join(format!("{secs}-{seed}"))
+    let base = PathBuf::from("runs").join(format!("{secs}-{seed}"));
+    let mut dir = base.clone();
+    let mut k = 2;
+    while dir.exists() {
+        dir = PathBuf::from(format!("{}-{k}", base.display()));
+        k += 1;
+    }
+    dir
+}
+
+/// A run directory must not hold another run's results (they would be overwritten, and a
+/// stale checkpoint could be mistaken for this run's).
+fn check_run_dir_is_fresh(dir: &Path) -> Result<(), Failure> {
+    for name in ["report.json", vehicle_emulator::checkpoint::FILE_NAME] {
+        if dir.join(name).exists() {
+            return Err(Failure::bad_input(anyhow::anyhow!(
+                "--out {}: the directory already holds a run ({name}); choose another directory",
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 pub fn run(args: &RunArgs) -> CmdResult {
@@ -153,6 +175,7 @@ pub fn run(args: &RunArgs) -> CmdResult {
         None => RunId::generate(seed),
     };
     let run_dir = args.out.clone().unwrap_or_else(|| default_run_dir(seed));
+    check_run_dir_is_fresh(&run_dir)?;
     std::fs::create_dir_all(&run_dir)
         .with_context(|| format!("cannot create run directory {}", run_dir.display()))
         .map_err(Failure::bad_input)?;

@@ -131,6 +131,7 @@ pub fn plan_path(args: &MissionArgs, from: Option<u32>, to: Option<u32>, json: b
         &out.spline,
         req.depart_time_s,
         planner.speed(),
+        planner.current(),
         &planned,
     );
     let p = &out.plan;

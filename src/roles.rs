@@ -24,6 +24,9 @@ pub struct RoleArgs {
     /// Run directory for checkpoints and statistics (none when omitted).
     #[arg(long, value_name = "DIR")]
     pub run_dir: Option<PathBuf>,
+    /// Vehicle emulator: continue from the checkpoint in the run directory (a restart).
+    #[arg(long, requires = "run_dir")]
+    pub resume: bool,
 }
 
 /// Clock mode overrides.
@@ -64,7 +67,8 @@ pub fn run_role(role: Role, args: &RoleArgs) -> CmdResult {
         std::fs::create_dir_all(dir)
             .map_err(|e| Failure::bad_input(anyhow::anyhow!("--run-dir {}: {e}", dir.display())))?;
     }
-    let ctx = RoleContext::new(role, run, mission, scenario, args.run_dir.clone());
+    let mut ctx = RoleContext::new(role, run, mission, scenario, args.run_dir.clone());
+    ctx.resume = args.resume;
     let result = match role {
         Role::RoutePlanner => route_planner::node::run(ctx)
             .map(|_| ())

@@ -8,6 +8,8 @@
 //! * [`still_valid`]: the microsecond check the stack runs on every new obstacle snapshot,
 //!   on the published samples of the remaining part of an active path.
 
+use shared_types::motion::ground_speed;
+
 use crate::bspline::{BSpline, P3};
 use crate::model::{PlannedObstacle, SIGMA_FACTOR, dist, norm, point_segment, sub};
 
@@ -21,11 +23,13 @@ pub struct DenseCheck {
     pub samples: usize,
 }
 
-/// Dense independent collision check of `curve` flown from `depart` at `speed`.
+/// Dense independent collision check of `curve` flown from `depart` at `speed` through the
+/// water in the mean `current`.
 pub fn dense_check(
     curve: &BSpline,
     depart: f64,
     speed: f64,
+    current: P3,
     obstacles: &[PlannedObstacle],
 ) -> DenseCheck {
     // The largest coarse step bounds the parametric speed; refine so that no step exceeds
@@ -41,13 +45,17 @@ pub fn dense_check(
     let n = ((max_step * coarse as f64 / 0.25).ceil() as usize).max(coarse);
     let mut min_clear = f64::INFINITY;
     let mut worst = None;
-    let mut s = 0.0;
+    let mut flight = 0.0;
     let mut prev = curve.eval(0.0).0;
     for k in 0..=n {
         let p = curve.eval(k as f64 / n as f64).0;
-        s += norm(sub(p, prev));
+        let d = sub(p, prev);
+        let l = norm(d);
+        if l > 0.0 {
+            flight += l / ground_speed(speed, current, [d[0] / l, d[1] / l, d[2] / l]);
+        }
         prev = p;
-        let t = depart + s / speed;
+        let t = depart + flight;
         for o in obstacles {
             let c = dist(p, o.center_at(t)) - o.true_radius;
             if c < min_clear {

@@ -6,7 +6,8 @@
 //!      + DYNAMICS_STEP  · [excess > 0]    + DYNAMICS_WEIGHT  · excess   (REMUS-100 limits)
 //! ```
 //!
-//! * T_path is the length of the sampled curve (eq. 11) over V.
+//! * T_path is the flight time along the sampled curve (eq. 11–12): each chord's length over
+//!   the speed over ground along it (V through the water, crabbing in the mean current).
 //! * violation = Σ over obstacles of the deepest relative penetration max(0, 1 − d/R), where d
 //!   is the distance from the curve to the obstacle's centre **at the time the vehicle passes**
 //!   and R its planning radius then ([`crate::model::PlannedObstacle::radius_at`]).
@@ -25,6 +26,8 @@
 //! the particle's personal best.
 
 use crate::bspline::{Basis, BasisTable, P3, combine};
+use shared_types::motion::ground_speed;
+
 use crate::model::{PlannedObstacle, norm, sub};
 
 pub const COLLISION_STEP: f64 = 1.0;
@@ -50,7 +53,10 @@ pub struct Breakdown {
 pub struct PathCost {
     pub table: BasisTable,
     pub obstacles: Vec<PlannedObstacle>,
+    /// Speed through the water and the mean current: each chord is timed at the speed over
+    /// ground along it ([`shared_types::motion::ground_speed`]).
     pub speed: f64,
+    pub current: P3,
     pub depart_time: f64,
     pub t_straight: f64,
     pub max_curvature: f64,
@@ -69,6 +75,9 @@ pub struct Scratch {
     pub spans: Vec<SpanInfo>,
     /// Bound on how much later than its sample time the vehicle can pass a point.
     pub lag: f64,
+    /// (obstacle id, penetration) of every obstacle the candidate violates (complete
+    /// evaluations only).
+    pub conflicts: Vec<(u32, f64)>,
 }
 
 impl PathCost {
@@ -82,15 +91,21 @@ impl PathCost {
         // Stage 1: positions and length only (most candidates stop here once the swarm
         // has converged, since a longer path cannot beat the personal best).
         let mut length = 0.0;
+        let mut t_path = 0.0;
         for k in 0..n {
             let p = position(&t.basis[k], ctrl);
             if k > 0 {
-                length += norm(sub(p, s.pos[k - 1]));
+                let d = sub(p, s.pos[k - 1]);
+                let l = norm(d);
+                if l > 0.0 {
+                    let dir = [d[0] / l, d[1] / l, d[2] / l];
+                    t_path += l / ground_speed(self.speed, self.current, dir);
+                }
+                length += l;
             }
             s.pos[k] = p;
-            s.time[k] = self.depart_time + length / self.speed;
+            s.time[k] = self.depart_time + t_path;
         }
-        let t_path = length / self.speed;
         let mut b = Breakdown {
             cost: t_path / self.t_straight,
             t_path,
@@ -178,8 +193,10 @@ impl PathCost {
         // true time of passage is late by at most `lag`. A moving obstacle covers at most
         // speed · lag in that time.
         let polygon: f64 = ctrl.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
-        let lag = ((polygon - length) / self.speed).max(0.0);
+        let slowest = (self.speed - norm(self.current)).max(0.01 * self.speed);
+        let lag = ((polygon - length) / slowest).max(0.0);
         s.lag = lag;
+        s.conflicts.clear();
         let mut violation = 0.0;
         for o in &self.obstacles {
             let speed = o.speed();
@@ -202,6 +219,7 @@ impl PathCost {
                 }
             }
             if worst > 0.0 {
+                s.conflicts.push((o.id, worst));
                 if violation == 0.0 {
                     b.cost += COLLISION_STEP;
                 }

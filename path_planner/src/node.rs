@@ -151,6 +151,29 @@ impl Inner {
         };
         let out = self.planner.plan(&req);
         self.call_no += 1;
+        if !out.plan.feasible {
+            let detail: Vec<String> = out
+                .conflicts
+                .iter()
+                .map(|(id, pen)| {
+                    let o = req.obstacles.iter().find(|o| o.id == *id);
+                    format!(
+                        "obstacle {id} ({}, r {:.1} m, sensed {}, seen at t = {:.0} s) penetration {pen:.3}",
+                        o.map_or("?", |o| o.kind.as_str()),
+                        o.map_or(0.0, |o| o.radius),
+                        o.is_some_and(|o| o.sensed),
+                        o.map_or(0.0, |o| o.observed_at_s)
+                    )
+                })
+                .collect();
+            eprintln!(
+                "path-planner: edge {from}-{to} (route v{version}, edge {edge_index}, path {path_id}) infeasible after {} attempt(s): violation {:.4}, dynamics excess {:.4}; {}",
+                out.attempts,
+                out.plan.violation,
+                out.dynamics_excess,
+                detail.join("; ")
+            );
+        }
         self.paths.insert(
             (version, edge_index),
             Planned {

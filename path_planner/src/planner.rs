@@ -18,7 +18,9 @@ use shared_types::rng::{Stream, stream};
 
 use crate::bspline::{BSpline, BasisTable, P3};
 use crate::cost::{Breakdown, PathCost, SAMPLES_PER_SPAN, Scratch};
-use crate::model::{EdgeFrame, PlannedObstacle, dist, norm, sub};
+use shared_types::motion::{ground_speed, straight_time};
+
+use crate::model::{EdgeFrame, PlannedObstacle, norm, sub};
 
 pub const MAX_ATTEMPTS: u32 = 3;
 /// Spacing of the published time-stamped samples (coarser only on very long edges, to fit
@@ -54,6 +56,8 @@ pub struct PathOutcome {
     pub t_straight: f64,
     pub history: Vec<IterationRecord>,
     pub dynamics_excess: f64,
+    /// (obstacle id, penetration) the returned path still violates.
+    pub conflicts: Vec<(u32, f64)>,
     pub attempts: u32,
     pub evaluations: u64,
 }
@@ -66,6 +70,7 @@ pub struct PathPlanner {
     half_width: f64,
     safety_margin: f64,
     speed: f64,
+    current: P3,
     depth_max: f64,
     max_curvature: f64,
     max_pitch: f64,
@@ -80,6 +85,7 @@ impl PathPlanner {
             half_width: m.path_planner.window_half_width_m,
             safety_margin: m.path_planner.safety_margin_m,
             speed: m.vehicle.speed_mps,
+            current: m.current.mean_mps,
             depth_max: m.field.depth_m,
             max_curvature: 1.0 / m.vehicle.min_turn_radius_m,
             max_pitch: m.vehicle.max_pitch_deg.to_radians(),
@@ -89,6 +95,9 @@ impl PathPlanner {
 
     pub fn speed(&self) -> f64 {
         self.speed
+    }
+    pub fn current(&self) -> P3 {
+        self.current
     }
     pub fn safety_margin(&self) -> f64 {
         self.safety_margin
@@ -103,7 +112,7 @@ impl PathPlanner {
 
     pub fn plan(&self, req: &PathRequest) -> PathOutcome {
         let timer = CpuTimer::start();
-        let t_straight = (dist(req.start, req.end) / self.speed).max(1e-6);
+        let t_straight = straight_time(self.speed, self.current, req.start, req.end).max(1e-6);
         let frame = EdgeFrame::new(req.start, req.end, self.depth_max);
         let obstacles = self.relevant_obstacles(&frame, req);
         let m = self.control_points + 2;
@@ -111,6 +120,7 @@ impl PathPlanner {
             table: BasisTable::new(m, SAMPLES_PER_SPAN),
             obstacles,
             speed: self.speed,
+            current: self.current,
             depart_time: req.depart_time_s,
             t_straight,
             max_curvature: self.max_curvature,
@@ -137,15 +147,18 @@ impl PathPlanner {
         }
         // MAX_ATTEMPTS ≥ 1, so the loop ran and `best` is set.
         let (ctrl, b, history) = best.expect("at least one attempt");
+        let mut scratch = Scratch::default();
+        cost.evaluate(&ctrl, f64::INFINITY, &mut scratch);
         let spline = BSpline::clamped(4, ctrl);
-        let (samples, length) = sample_by_arc_length(&spline, req.depart_time_s, self.speed);
+        let (samples, flight) =
+            sample_by_arc_length(&spline, req.depart_time_s, self.speed, self.current);
         let plan = PathPlan {
             from: req.from,
             to: req.to,
             control_points: spline.control.clone(),
             samples,
             depart_time_s: req.depart_time_s,
-            t_path_s: length / self.speed,
+            t_path_s: flight,
             violation: b.violation,
             cost: b.cost,
             cpu_ms: timer.elapsed_ms(),
@@ -157,6 +170,7 @@ impl PathPlanner {
             t_straight,
             history,
             dynamics_excess: b.dynamics_excess,
+            conflicts: scratch.conflicts,
             attempts,
             evaluations,
         }
@@ -235,19 +249,33 @@ pub fn control_points(frame: &EdgeFrame, x: &[f64], out: &mut [P3]) {
     out[n + 1] = frame.end;
 }
 
-/// Time-stamped samples at (about) [`SAMPLE_SPACING_M`] along the curve, and its length.
-pub fn sample_by_arc_length(c: &BSpline, depart: f64, speed: f64) -> (Vec<(f64, P3)>, f64) {
+/// Time-stamped samples at (about) [`SAMPLE_SPACING_M`] along the curve, and the flight
+/// time of the whole curve (speed over ground in `current`).
+pub fn sample_by_arc_length(
+    c: &BSpline,
+    depart: f64,
+    speed: f64,
+    current: P3,
+) -> (Vec<(f64, P3)>, f64) {
     let dense = 256 * c.spans();
     let mut pts = Vec::with_capacity(dense + 1);
     let mut cum = Vec::with_capacity(dense + 1);
+    let mut times = Vec::with_capacity(dense + 1);
     let mut len = 0.0;
+    let mut time = 0.0;
     for k in 0..=dense {
         let (p, _, _) = c.eval(k as f64 / dense as f64);
         if let Some(&q) = pts.last() {
-            len += norm(sub(p, q));
+            let d = sub(p, q);
+            let l = norm(d);
+            if l > 0.0 {
+                time += l / ground_speed(speed, current, [d[0] / l, d[1] / l, d[2] / l]);
+            }
+            len += l;
         }
         pts.push(p);
         cum.push(len);
+        times.push(time);
     }
     let count = ((len / SAMPLE_SPACING_M).ceil() as usize + 1).clamp(2, MAX_PATH_SAMPLES);
     let mut out = Vec::with_capacity(count);
@@ -269,7 +297,7 @@ pub fn sample_by_arc_length(c: &BSpline, depart: f64, speed: f64) -> (Vec<(f64, 
             a[1] + f * (b[1] - a[1]),
             a[2] + f * (b[2] - a[2]),
         ];
-        out.push((depart + s / speed, p));
+        out.push((depart + times[j] + f * (times[j + 1] - times[j]), p));
     }
-    (out, len)
+    (out, time)
 }

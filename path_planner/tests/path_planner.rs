@@ -13,8 +13,11 @@ use shared_types::mission::Mission;
 use shared_types::obstacle::ObstacleKind;
 use shared_types::rng::{Stream, stream};
 
+/// The paper mission without mean current, so timings are distance / 3 m/s.
 fn mission() -> Mission {
-    Mission::paper().unwrap()
+    let mut m = Mission::paper().unwrap();
+    m.current.mean_mps = [0.0; 3];
+    m
 }
 
 fn obstacle(id: u32, kind: ObstacleKind, pos: P3, r: f64) -> ObstacleEstimate {
@@ -72,7 +75,13 @@ fn goes_around_an_obstacle_on_the_straight_line() {
     let out = planner.plan(&req);
     assert!(out.plan.feasible, "violation {}", out.plan.violation);
     let planned = planner.planned_obstacles(&req.obstacles);
-    let check = dense_check(&out.spline, 0.0, planner.speed(), &planned);
+    let check = dense_check(
+        &out.spline,
+        0.0,
+        planner.speed(),
+        planner.current(),
+        &planned,
+    );
     assert!(check.collision_free, "{check:?}");
     assert!(
         check.min_clearance_m >= planner.safety_margin() - 1e-6,
@@ -121,7 +130,13 @@ fn moving_obstacle_is_avoided_where_it_will_be() {
     let out = planner.plan(&request(vec![arriving]));
     assert!(out.plan.feasible);
     let planned = planner.planned_obstacles(&[arriving]);
-    let check = dense_check(&out.spline, 0.0, planner.speed(), &planned);
+    let check = dense_check(
+        &out.spline,
+        0.0,
+        planner.speed(),
+        planner.current(),
+        &planned,
+    );
     assert!(check.collision_free, "{check:?}");
     assert!(
         out.plan.t_path_s > 1.0005 * out.t_straight,
@@ -137,7 +152,7 @@ fn moving_obstacle_is_avoided_where_it_will_be() {
             [4000.0, 1000.0, 50.0],
         ],
     );
-    assert!(!dense_check(&line, 0.0, planner.speed(), &planned).collision_free);
+    assert!(!dense_check(&line, 0.0, planner.speed(), planner.current(), &planned).collision_free);
 }
 
 /// Random curves and obstacles: the optimiser's penalty is zero exactly when the dense check
@@ -196,6 +211,7 @@ fn penalty_agrees_with_dense_check(moving_obstacles: bool) -> (usize, usize, f64
             table: table.clone(),
             obstacles: obstacles.clone(),
             speed: 3.0,
+            current: [0.0; 3],
             depart_time: 0.0,
             t_straight: 1000.0,
             max_curvature: 1e9,
@@ -213,7 +229,7 @@ fn penalty_agrees_with_dense_check(moving_obstacles: bool) -> (usize, usize, f64
         let tolerance = chord + v_max * (0.5 * dt + scratch.lag);
         tolerances.push(tolerance);
         let curve = BSpline::clamped(4, ctrl);
-        let dense = dense_check(&curve, 0.0, 3.0, &obstacles);
+        let dense = dense_check(&curve, 0.0, 3.0, [0.0; 3], &obstacles);
         if b.violation == 0.0 {
             assert!(
                 dense.collision_free,
@@ -281,8 +297,25 @@ fn revalidation_flags_an_obstacle_that_moved_onto_the_path() {
 }
 
 #[test]
+fn path_time_accounts_for_the_current() {
+    let mut m = mission();
+    m.current.mean_mps = [0.5, 0.0, 0.0];
+    let planner = PathPlanner::new(&m);
+    let with = planner.plan(&request(vec![]));
+    assert!(
+        (with.plan.t_path_s - 3000.0 / 3.5).abs() < 0.5,
+        "{}",
+        with.plan.t_path_s
+    );
+    let mut back = request(vec![]);
+    std::mem::swap(&mut back.start, &mut back.end);
+    let against = planner.plan(&back);
+    assert!((against.plan.t_path_s - 3000.0 / 2.5).abs() < 0.5);
+}
+
+#[test]
 fn scenario_edges_are_planned_collision_free() {
-    let m = mission();
+    let m = Mission::paper().unwrap();
     let s = shared_types::Scenario::generate(&m).unwrap();
     let planner = PathPlanner::new(&m);
     let growth = shared_types::obstacle::drift_sigma_growth(m.current.sigma_mps, m.simulation.dt_s);
@@ -303,7 +336,13 @@ fn scenario_edges_are_planned_collision_free() {
         };
         let out = planner.plan(&req);
         let planned = planner.planned_obstacles(&req.obstacles);
-        let check = dense_check(&out.spline, 0.0, planner.speed(), &planned);
+        let check = dense_check(
+            &out.spline,
+            0.0,
+            planner.speed(),
+            planner.current(),
+            &planned,
+        );
         assert!(
             out.plan.feasible && check.collision_free,
             "edge {}-{}: {check:?}",

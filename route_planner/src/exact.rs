@@ -81,7 +81,7 @@ pub fn exact_route(
         for (en, ex) in [(a, b), (b, a)] {
             ends.entry.push(en);
             ends.exit.push(ex);
-            ends.tau.push(g.time(a, b));
+            ends.tau.push(g.time(en, ex));
             ends.task_of.push(k);
         }
     }

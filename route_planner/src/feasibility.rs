@@ -28,7 +28,9 @@ pub struct Forbidden {
     pub waypoints: BTreeSet<u32>,
 }
 
-/// Criteria `route` violates (empty = feasible). Times are straight-line edge times × `time_factor`.
+/// Criteria `route` violates (empty = feasible). Edge times are the straight-line times in
+/// the mean `current` × `time_factor`, as the route planner expects them.
+#[allow(clippy::too_many_arguments)]
 pub fn violations(
     s: &Scenario,
     route: &[u32],
@@ -36,6 +38,7 @@ pub fn violations(
     dest: u32,
     t_available: f64,
     time_factor: f64,
+    current: [f64; 3],
     forbidden: &Forbidden,
 ) -> Vec<Criterion> {
     let mut v = Vec::new();
@@ -50,7 +53,7 @@ pub fn violations(
         let key = (pair[0].min(pair[1]), pair[0].max(pair[1]));
         match s.edge(pair[0], pair[1]) {
             Some(e) if pair[0] != pair[1] && !forbidden.edges.contains(&key) => {
-                time += e.time_s * time_factor
+                time += s.ground_time(pair[0], pair[1], current).unwrap_or(e.time_s) * time_factor
             }
             _ => edges_ok = false,
         }

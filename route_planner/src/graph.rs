@@ -12,7 +12,8 @@ pub type Wp = usize;
 #[derive(Debug, Clone, PartialEq)]
 pub struct RouteGraph {
     n: usize,
-    /// Expected edge time t_ij (eq. 1) including the path allowance; ∞ where no edge.
+    /// Expected time of edge i → j (eq. 1 in the current, directed) including the path
+    /// allowance; ∞ where no edge.
     time: Vec<f64>,
     /// Task weight w_Tij; 0 where no (remaining) task.
     weight: Vec<f64>,
@@ -23,9 +24,10 @@ pub struct RouteGraph {
 }
 
 impl RouteGraph {
-    /// Build from a scenario. `time_factor` = 1 + path allowance: the route planner expects
-    /// an edge to take its straight-line time times this factor (T_expected).
-    pub fn from_scenario(s: &Scenario, time_factor: f64) -> RouteGraph {
+    /// Build from a scenario. An edge a → b is expected to take its straight-line time in the
+    /// mean `current` (so a → b and b → a differ) times `time_factor` = 1 + path allowance
+    /// (T_expected).
+    pub fn from_scenario(s: &Scenario, time_factor: f64, current: [f64; 3]) -> RouteGraph {
         let n = s.waypoints.len();
         let mut g = RouteGraph {
             n,
@@ -36,7 +38,10 @@ impl RouteGraph {
         };
         for e in &s.edges {
             let (a, b) = ((e.from - 1) as usize, (e.to - 1) as usize);
-            g.set_time(a, b, e.time_s * time_factor);
+            let ab = s.ground_time(e.from, e.to, current).unwrap_or(e.time_s);
+            let ba = s.ground_time(e.to, e.from, current).unwrap_or(e.time_s);
+            g.time[a * n + b] = ab * time_factor;
+            g.time[b * n + a] = ba * time_factor;
         }
         for t in &s.tasks {
             let (a, b) = ((t.from - 1) as usize, (t.to - 1) as usize);
@@ -158,7 +163,8 @@ impl RouteGraph {
                 continue;
             }
             for v in 0..n {
-                let t = self.time(u, v);
+                // Towards the destination: v reaches it through u.
+                let t = self.time(v, u);
                 if t.is_finite() && dist[u] + t < dist[v] {
                     dist[v] = dist[u] + t;
                 }

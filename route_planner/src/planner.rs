@@ -67,6 +67,7 @@ pub struct RouteOutcome {
 pub struct RoutePlanner {
     scenario: Scenario,
     base: RouteGraph,
+    current: [f64; 3],
     cfg: RoutePlannerConfig,
     replan: ReplanConfig,
     seed: u64,
@@ -77,8 +78,10 @@ pub struct RoutePlanner {
 impl RoutePlanner {
     pub fn new(mission: &Mission, scenario: &Scenario) -> RoutePlanner {
         let time_factor = 1.0 + mission.replan.path_time_allowance;
+        let current = mission.current.mean_mps;
         RoutePlanner {
-            base: RouteGraph::from_scenario(scenario, time_factor),
+            base: RouteGraph::from_scenario(scenario, time_factor, current),
+            current,
             scenario: scenario.clone(),
             cfg: mission.route_planner.clone(),
             replan: mission.replan.clone(),
@@ -106,11 +109,15 @@ impl RoutePlanner {
         self
     }
 
-    /// The expected time of edge a–b (T_expected), if it exists.
+    /// The expected time of edge a → b (T_expected), if it exists.
     pub fn expected_time(&self, a: u32, b: u32) -> Option<f64> {
-        self.scenario
-            .edge(a, b)
-            .map(|e| e.time_s * self.time_factor)
+        self.scenario.edge(a, b)?;
+        Some(self.scenario.ground_time(a, b, self.current)? * self.time_factor)
+    }
+
+    /// The mean current the expected times assume.
+    pub fn current(&self) -> [f64; 3] {
+        self.current
     }
 
     /// What a request forbids, for the independent feasibility check.
@@ -268,6 +275,7 @@ impl RoutePlanner {
                 self.scenario.destination,
                 req.t_available_s,
                 self.time_factor,
+                self.current,
                 &self.forbidden(req),
             )
             .is_empty();

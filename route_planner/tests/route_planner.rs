@@ -314,6 +314,7 @@ fn replanning_removes_visited_edges_waypoints_and_collected_tasks() {
             s.destination,
             req.t_available_s,
             p.time_factor(),
+            p.current(),
             &p.forbidden(&req),
         );
         assert!(v.is_empty(), "{v:?}");

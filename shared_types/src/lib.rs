@@ -8,6 +8,7 @@
 //! * [`domain`]: the rich types the algorithms use, converted to and from the payloads;
 //! * [`ipc`]: service naming, per-run isolation, nodes, ports, waiting and latency stats —
 //!   the only module that talks to iceoryx2;
+//! * [`motion`]: speed over ground in a current (for every time prediction);
 //! * [`pso`]: the eq. 10 particle swarm both planners use;
 //! * [`node`]: what every role process shares (context, heartbeat, statistics file);
 //! * [`rng`]: reproducible random streams.
@@ -19,6 +20,7 @@ pub mod ipc;
 pub mod limits;
 pub mod messages;
 pub mod mission;
+pub mod motion;
 pub mod node;
 pub mod obstacle;
 pub mod pso;

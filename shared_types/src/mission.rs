@@ -522,10 +522,20 @@ impl Mission {
         for (i, c) in self.current.mean_mps.iter().enumerate() {
             v.check(
                 &format!("current.mean_mps[{i}]"),
-                c.is_finite() && c.abs() < veh.speed_mps,
-                "must be finite and slower than vehicle.speed_mps".into(),
+                c.is_finite(),
+                "must be finite".into(),
             );
         }
+        let c = self.current.mean_mps;
+        let c_norm = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        v.check(
+            "current.mean_mps",
+            !c_norm.is_finite() || c_norm < 0.5 * veh.speed_mps,
+            format!(
+                "a {c_norm:.2} m/s current is too strong for a {} m/s vehicle (at most half its speed)",
+                veh.speed_mps
+            ),
+        );
         v.non_negative("current.sigma_mps", self.current.sigma_mps);
 
         let s = &self.sonar;

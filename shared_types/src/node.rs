@@ -28,6 +28,8 @@ pub struct RoleContext {
     pub scenario: Scenario,
     /// Where checkpoints and the statistics file go (none when started by hand without one).
     pub run_dir: Option<PathBuf>,
+    /// Continue from the role's saved state in the run directory (a restart).
+    pub resume: bool,
     pub ids: IdRange,
 }
 
@@ -48,6 +50,7 @@ impl RoleContext {
             mission,
             scenario,
             run_dir,
+            resume: false,
             ids,
         }
     }

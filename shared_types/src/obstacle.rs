@@ -70,23 +70,28 @@ pub fn obstacle_id(a: u32, b: u32, k: u32) -> u32 {
     ((lo * 64 + hi) << 5) | (k & 31)
 }
 
-/// Generate the obstacles of the undirected edge {a, b} between points `pa` and `pb`.
+/// Generate the obstacles of the undirected edge {a, b}; `waypoints[i]` is waypoint i + 1.
 ///
 /// eq. 4 places each obstacle about the segment: a point at a uniform fraction along it plus
 /// a Gaussian offset with variance σ² = Θ_r (the paper's "σ² ≈ Θ_r"). Obstacles that would
-/// swallow an end waypoint (closer than radius_bound + endpoint_clearance_m) are redrawn, and
-/// after 64 failed draws left out, so that every edge admits a path out of its waypoints.
-#[allow(clippy::too_many_arguments)]
+/// swallow a waypoint — any waypoint, since obstacles of every edge flown stay in the water —
+/// (closer than radius_bound + endpoint_clearance_m) are redrawn, and after 64 failed draws
+/// left out, so that every waypoint can be reached and left.
 pub fn generate_edge_obstacles(
     seed: u64,
     a: u32,
     b: u32,
-    pa: [f64; 3],
-    pb: [f64; 3],
+    waypoints: &[[f64; 3]],
     cfg: &ObstacleConfig,
     field: &Field,
     current_mean: [f64; 3],
 ) -> Vec<ObstacleSpec> {
+    let (Some(&pa), Some(&pb)) = (
+        a.checked_sub(1).and_then(|i| waypoints.get(i as usize)),
+        b.checked_sub(1).and_then(|i| waypoints.get(i as usize)),
+    ) else {
+        return Vec::new();
+    };
     // Orient by id so both travel directions see the same obstacles.
     let (lo, hi, plo, phi) = if a <= b {
         (a, b, pa, pb)
@@ -140,7 +145,7 @@ pub fn generate_edge_obstacles(
             c[1] = c[1].clamp(0.0, field.y_m);
             c[2] = c[2].clamp(0.0, field.depth_m);
             let clear = radius_bound + cfg.endpoint_clearance_m;
-            if dist(c, plo) >= clear && dist(c, phi) >= clear {
+            if waypoints.iter().all(|w| dist(c, *w) >= clear) {
                 placed = Some(c);
                 break;
             }

@@ -249,6 +249,18 @@ impl Scenario {
             .map(|i| &self.edges[i])
     }
 
+    /// Time to fly the straight edge a → b at the vehicle's speed through the water in the
+    /// mean `current` (direction matters); `None` for an unknown waypoint.
+    pub fn ground_time(&self, a: u32, b: u32, current: [f64; 3]) -> Option<f64> {
+        let (pa, pb) = (self.waypoint(a)?.pos(), self.waypoint(b)?.pos());
+        Some(crate::motion::straight_time(
+            self.speed_mps,
+            current,
+            pa,
+            pb,
+        ))
+    }
+
     pub fn task_weight(&self, a: u32, b: u32) -> f64 {
         let key = (a.min(b), a.max(b));
         self.tasks
@@ -259,19 +271,16 @@ impl Scenario {
 
     /// The a-priori obstacles of edge {a, b} (empty when either id is unknown).
     pub fn edge_obstacles(&self, mission: &Mission, a: u32, b: u32) -> Vec<ObstacleSpec> {
-        match (self.waypoint(a), self.waypoint(b)) {
-            (Some(pa), Some(pb)) => generate_edge_obstacles(
-                self.seed,
-                a,
-                b,
-                pa.pos(),
-                pb.pos(),
-                &mission.obstacles,
-                &mission.field,
-                mission.current.mean_mps,
-            ),
-            _ => Vec::new(),
-        }
+        let points: Vec<[f64; 3]> = self.waypoints.iter().map(|w| w.pos()).collect();
+        generate_edge_obstacles(
+            self.seed,
+            a,
+            b,
+            &points,
+            &mission.obstacles,
+            &mission.field,
+            mission.current.mean_mps,
+        )
     }
 
     /// Serialise for `auv-stack scenario --json`.

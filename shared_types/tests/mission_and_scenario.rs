@@ -194,14 +194,16 @@ fn edge_obstacles_follow_the_mission_counts_and_keep_waypoints_clear() {
         );
         assert!(obs.len() <= 14);
         total += obs.len();
-        let (a, b) = (
-            s.waypoint(e.from).unwrap().pos(),
-            s.waypoint(e.to).unwrap().pos(),
-        );
         for o in &obs {
-            let da = shared_types::obstacle::dist(o.center, a);
-            let db = shared_types::obstacle::dist(o.center, b);
-            assert!(da >= o.radius_bound + 150.0 && db >= o.radius_bound + 150.0);
+            for w in &s.waypoints {
+                let d = shared_types::obstacle::dist(o.center, w.pos());
+                assert!(
+                    d >= o.radius_bound + 150.0,
+                    "obstacle {} too close to waypoint {}",
+                    o.id,
+                    w.id
+                );
+            }
             assert!(o.radius > 0.0 && o.radius < 100.0);
             match o.kind {
                 ObstacleKind::Static => assert_eq!(o.radius_bound, o.radius),

@@ -9,8 +9,8 @@
 //! * Real time: sim time follows the wall clock × `realtime_factor`; without a path the vehicle
 //!   holds station and the time is spent.
 //!
-//! At every waypoint the world is checkpointed into the run directory; a restarted emulator
-//! resumes from it and re-announces the waypoint.
+//! At every waypoint the world is checkpointed into the run directory; an emulator started
+//! with `--resume` continues from it and re-announces the waypoint.
 
 use std::time::{Duration, Instant};
 
@@ -146,8 +146,8 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
     let cfg = WorldConfig::new(&ctx.mission, &ctx.scenario);
     let seed = ctx.mission.simulation.seed;
     let restored = match &ctx.run_dir {
-        Some(dir) => checkpoint::read(dir, seed)?,
-        None => None,
+        Some(dir) if ctx.resume => checkpoint::read(dir, seed)?,
+        _ => None,
     };
     let mut world = match restored {
         Some(cp) => {

@@ -14,6 +14,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ObstacleEstimate, PathPlan, ProgressReport};
+use shared_types::limits::MAX_SNAPSHOT_OBSTACLES;
 use shared_types::messages::{MissionStatus, RouteReason};
 use shared_types::mission::{ClockMode, Mission};
 use shared_types::obstacle::{ObstacleKind, drift_sigma_growth};
@@ -32,6 +33,24 @@ use crate::sonar::Sonar;
 pub const VEHICLE_RADIUS_M: f64 = 0.8;
 /// LOS look-ahead distance along the path.
 pub const LOOKAHEAD_M: f64 = 30.0;
+/// A snapshot covers obstacles within this distance of the edge being flown and the next.
+pub const SNAPSHOT_REACH_M: f64 = 1000.0;
+
+fn distance(a: P3, b: P3) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+fn point_segment_distance(c: P3, a: P3, b: P3) -> f64 {
+    let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+    let t = if len2 > 0.0 {
+        (((c[0] - a[0]) * ab[0] + (c[1] - a[1]) * ab[1] + (c[2] - a[2]) * ab[2]) / len2)
+            .clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    distance(c, [a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]])
+}
 
 /// A route decision as the world uses it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -517,17 +536,32 @@ impl World {
                 ObstacleEstimate::from_spec(s, now, self.cfg.sigma_growth),
             );
         }
+        // Once in the water, obstacles stay for the rest of the mission.
         self.st.live.push(LiveEdge {
             key,
             obstacles: specs.into_iter().map(TrueObstacle::spawn).collect(),
         });
-        // Keep the active edge's and the previous edge's obstacles.
-        while self.st.live.len() > 2 {
-            let old = self.st.live.remove(0);
-            for o in old.obstacles {
-                self.st.knowledge.remove(&o.spec.id);
+    }
+
+    /// The segments the snapshot must cover: the edge being flown and the next one.
+    fn relevant_segments(&self) -> Vec<(P3, P3)> {
+        let s = &self.cfg.scenario;
+        let mut segs = Vec::new();
+        if let Some(r) = &self.st.route {
+            let k = self
+                .st
+                .edge
+                .as_ref()
+                .map_or(self.st.route_pos, |e| e.edge_index) as usize;
+            for i in k..k + 2 {
+                if let (Some(a), Some(b)) = (r.waypoints.get(i), r.waypoints.get(i + 1))
+                    && let (Some(pa), Some(pb)) = (s.waypoint(*a), s.waypoint(*b))
+                {
+                    segs.push((pa.pos(), pb.pos()));
+                }
             }
         }
+        segs
     }
 
     /// Run up to `max_steps` steps. Lockstep: stops early when it needs an answer.
@@ -691,6 +725,28 @@ impl World {
                 k.sensed = true;
             }
         }
+        // What matters for the edge being flown and the next one, nearest first.
+        let segs = self.relevant_segments();
+        let mut relevant: Vec<(f64, ObstacleEstimate)> = self
+            .st
+            .knowledge
+            .values()
+            .filter_map(|k| {
+                let dt = (now - k.observed_at_s).max(0.0);
+                let c = [
+                    k.position[0] + k.velocity[0] * dt,
+                    k.position[1] + k.velocity[1] * dt,
+                    k.position[2] + k.velocity[2] * dt,
+                ];
+                let near = segs
+                    .iter()
+                    .map(|(a, b)| point_segment_distance(c, *a, *b))
+                    .fold(f64::INFINITY, f64::min);
+                (near <= SNAPSHOT_REACH_M + k.radius).then(|| (distance(c, pos), *k))
+            })
+            .collect();
+        relevant.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)));
+        relevant.truncate(MAX_SNAPSHOT_OBSTACLES);
         SnapshotOut {
             snapshot_no: self.st.snapshot_no,
             sim_time_s: now,
@@ -699,7 +755,7 @@ impl World {
             path_id: self.st.edge.as_ref().map_or(0, |e| e.path_id),
             depart_time_s: self.st.edge.as_ref().map_or(now, |e| e.depart_time),
             vehicle_position: pos,
-            obstacles: self.st.knowledge.values().copied().collect(),
+            obstacles: relevant.into_iter().map(|(_, k)| k).collect(),
         }
     }
 

@@ -1,0 +1,205 @@
+//! The full stack through the binary: a mission end to end, determinism in lockstep, and a
+//! manual launch of the three roles without the launcher, in reverse order.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use common::{ChildGuard, stack, stack_bin, unique_run_id};
+
+const T: Duration = Duration::from_secs(240);
+
+fn temp_dir(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(unique_run_id(tag));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run_mission(dir: &Path, seed: &str, run_id: &str) -> serde_json::Value {
+    let out = stack(
+        &[
+            "run",
+            "--seed",
+            seed,
+            "--lockstep",
+            "--quiet",
+            "--run-id",
+            run_id,
+            "--out",
+            dir.to_str().unwrap(),
+            "--timeout",
+            "200",
+        ],
+        T,
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(0) || out.status.code() == Some(1),
+        "exit {:?}\n{stdout}\n{stderr}",
+        out.status.code()
+    );
+    assert!(
+        stdout.contains("Table 1 (A)") && stdout.contains("Table 1 (B)"),
+        "{stdout}"
+    );
+    let report = std::fs::read(dir.join("report.json")).expect("report.json written");
+    serde_json::from_slice(&report).unwrap()
+}
+
+#[test]
+fn full_mission_succeeds_and_reports_the_contract_keys() {
+    let dir = temp_dir("e2e");
+    let r = run_mission(&dir, "1", &unique_run_id("e2e"));
+    for k in [
+        "run_id",
+        "seed",
+        "success",
+        "collisions",
+        "route_calls",
+        "path_calls",
+        "final_route",
+        "total_weight",
+        "mission_time_s",
+        "t_remaining_s",
+        "replans",
+        "latency",
+        "restarts",
+        "wall_s",
+    ] {
+        assert!(r.get(k).is_some(), "report.json lacks {k}");
+    }
+    assert_eq!(r["success"], true, "{r}");
+    assert_eq!(r["collisions"], 0);
+    let route: Vec<u64> = r["final_route"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(route.first(), Some(&1));
+    assert_eq!(route.last(), Some(&30));
+    let t = r["mission_time_s"].as_f64().unwrap();
+    let left = r["t_remaining_s"].as_f64().unwrap();
+    assert!(t <= 9000.0 && (t + left - 9000.0).abs() < 1e-6);
+    assert!(r["total_weight"].as_f64().unwrap() > 0.0);
+    assert!(!r["route_calls"].as_array().unwrap().is_empty());
+    assert!(r["path_calls"].as_array().unwrap().len() >= route.len() - 1);
+    let lat = r["latency"].as_object().unwrap();
+    let hop = &lat["launcher/mission_progress"];
+    for k in ["count", "p50_us", "p99_us", "p999_us", "max_us"] {
+        assert!(hop.get(k).is_some(), "latency entry lacks {k}");
+    }
+    assert!(hop["count"].as_u64().unwrap() >= route.len() as u64 - 1);
+    assert!(lat.contains_key("route-planner/mission_progress"));
+    assert!(lat.contains_key("vehicle-emulator/local_path"));
+    // Every role left its statistics and the emulator its checkpoint.
+    assert!(dir.join("emulator.checkpoint.json").exists());
+    // A second run into the same directory is refused (no overwritten results).
+    let again = stack(&["run", "--quiet", "--out", dir.to_str().unwrap()], T);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already holds a run"));
+}
+
+/// Fields that legitimately differ between two runs of the same seed.
+fn strip(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for k in ["wall_s", "cpu_ms", "latency", "run_id"] {
+                m.remove(k);
+            }
+            for (_, x) in m.iter_mut() {
+                strip(x);
+            }
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+        _ => {}
+    }
+}
+
+#[test]
+fn lockstep_runs_of_the_same_seed_give_identical_reports() {
+    let (a, b) = (temp_dir("det-a"), temp_dir("det-b"));
+    let mut ra = run_mission(&a, "3", &unique_run_id("det-a"));
+    let mut rb = run_mission(&b, "3", &unique_run_id("det-b"));
+    strip(&mut ra);
+    strip(&mut rb);
+    assert_eq!(ra, rb);
+    // The checkpoints (the emulator's whole final state) are identical too.
+    let ca = std::fs::read(a.join("emulator.checkpoint.json")).unwrap();
+    let cb = std::fs::read(b.join("emulator.checkpoint.json")).unwrap();
+    assert_eq!(ca, cb);
+}
+
+#[test]
+fn roles_started_by_hand_in_reverse_order_complete_a_mission() {
+    let run_id = unique_run_id("manual");
+    let dir = temp_dir("manual");
+    let role = |name: &str| {
+        let mut c = Command::new(stack_bin());
+        c.args([
+            name,
+            "--run-id",
+            &run_id,
+            "--seed",
+            "2",
+            "--run-dir",
+            dir.to_str().unwrap(),
+        ]);
+        c
+    };
+    // Reverse order, with pauses, no launcher.
+    let mut emulator = ChildGuard::spawn(&mut role("vehicle-emulator"));
+    std::thread::sleep(Duration::from_millis(300));
+    let mut path = ChildGuard::spawn(&mut role("path-planner"));
+    std::thread::sleep(Duration::from_millis(300));
+    let mut route = ChildGuard::spawn(&mut role("route-planner"));
+    // Each role ends by itself once the mission is over.
+    for (name, c) in [
+        ("emulator", &mut emulator),
+        ("path", &mut path),
+        ("route", &mut route),
+    ] {
+        let status = c
+            .wait_timeout(T)
+            .unwrap_or_else(|| panic!("{name} did not finish"));
+        assert!(status.success(), "{name}: {status}");
+    }
+    let cp: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("emulator.checkpoint.json")).unwrap())
+            .unwrap();
+    let visited = cp["state"]["visited"].as_array().unwrap();
+    assert_eq!(visited.first().unwrap(), 1);
+    assert_eq!(visited.last().unwrap(), 30, "reached the destination");
+    assert_eq!(cp["state"]["status"], "succeeded");
+}
+
+#[test]
+fn bad_mission_file_exits_2_before_starting_anything() {
+    let dir = temp_dir("bad");
+    let path = dir.join("bad.toml");
+    std::fs::write(
+        &path,
+        shared_types::mission::PAPER_MISSION_TOML.replacen(
+            "speed_mps = 3.0",
+            "speed_mps = -3.0",
+            1,
+        ),
+    )
+    .unwrap();
+    let out = stack(
+        &[
+            "run",
+            "--mission",
+            path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        T,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("vehicle.speed_mps"));
+    assert!(!dir.join("report.json").exists());
+}
