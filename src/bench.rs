@@ -7,6 +7,7 @@ use shared_types::mission::RouteSolver;
 use crate::cli::MissionArgs;
 use crate::exit::{CmdResult, Failure, SUCCESS};
 use crate::stats::{mean, percentile};
+use shared_types::ipc::TopicLatency;
 
 /// Parse `A..B` (inclusive) or a single seed.
 pub fn parse_seed_range(s: &str) -> Result<(u64, u64), String> {
@@ -285,4 +286,117 @@ fn straight_is_clear(
     let line = path_planner::bspline::BSpline::clamped(4, ctrl);
     path_planner::checker::dense_check(&line, req.depart_time_s, speed, current, obstacles)
         .collision_free
+}
+
+/// Drive the emulator alone (no IPC, no planning in the timed loop) for the paper mission's
+/// length: the exact solver's route flown on pre-planned local paths, missions repeated
+/// until `sim_s` simulated seconds have passed. Times every step.
+pub fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -> CmdResult {
+    use vehicle_emulator::world::{AckIn, Output, PathIn, Phase, RouteIn, World, WorldConfig};
+    if model != "kinematic" {
+        return Err(Failure::bad_input(anyhow::anyhow!(
+            "--model {model}: only the kinematic model is available in this build (the remus100 6-DOF model is not implemented yet)"
+        )));
+    }
+    let (mut mission, scenario) = args.load_scenario()?;
+    mission.simulation.mode = shared_types::mission::ClockMode::Lockstep;
+    let planner = route_planner::RoutePlanner::new(&mission, &scenario);
+    let req = route_planner::RouteRequest {
+        from: scenario.start,
+        t_available_s: scenario.t_available_s,
+        visited: vec![scenario.start],
+        route_version: 1,
+        ..Default::default()
+    };
+    let route = planner
+        .plan(&req, shared_types::mission::RouteSolver::Exact)
+        .map_err(Failure::internal)?
+        .plan;
+    let path_planner = path_planner::PathPlanner::new(&mission);
+    let mut paths = Vec::new();
+    for (k, w) in route.waypoints.windows(2).enumerate() {
+        let req = crate::plan::edge_request(&mission, &scenario, w[0], w[1], [1, k as u64, 0])?;
+        paths.push(path_planner.plan(&req).plan);
+    }
+    let mut steps = TopicLatency::new();
+    let mut simulated = 0.0;
+    let mut obstacles_max = 0usize;
+    let wall = std::time::Instant::now();
+    while simulated < sim_s {
+        let mut world = World::new(WorldConfig::new(&mission, &scenario));
+        let mut pending = world.start();
+        loop {
+            for o in &pending {
+                match o {
+                    Output::Progress(p)
+                        if p.status == shared_types::messages::MissionStatus::Running =>
+                    {
+                        world.on_route(RouteIn {
+                            version: 1,
+                            reason: shared_types::messages::RouteReason::Continue,
+                            decision_for: p.edges_done,
+                            decision_seq: 1,
+                            waypoints: route.waypoints.clone(),
+                            edge_expected_s: route.edge_expected_s.clone(),
+                        });
+                        let k = p.edges_done as usize;
+                        if let Some(plan) = paths.get(k) {
+                            world.on_path(PathIn {
+                                route_version: 1,
+                                edge_index: k as u32,
+                                path_id: 0,
+                                t_expected_s: route.edge_expected_s[k],
+                                plan: plan.clone(),
+                            });
+                        }
+                    }
+                    Output::Snapshot(s) => world.on_ack(AckIn {
+                        snapshot_no: s.snapshot_no,
+                        route_version: s.route_version,
+                        edge_index: s.edge_index,
+                        path_id: s.path_id,
+                        still_valid: true,
+                    }),
+                    _ => {}
+                }
+            }
+            if world.phase() == Phase::Done || world.now() + simulated >= sim_s {
+                break;
+            }
+            let t0 = shared_types::clock::monotonic_ns();
+            pending = world.advance(1);
+            steps.record_value_ns(shared_types::clock::monotonic_ns().saturating_sub(t0));
+            obstacles_max = obstacles_max.max(world.live_obstacles().count());
+        }
+        simulated += world.now();
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let s = steps.summary();
+    let out = serde_json::json!({
+        "model": model,
+        "sim_s": simulated,
+        "wall_s": wall_s,
+        "realtime_factor": simulated / wall_s,
+        "step_us_p50": s.p50_us,
+        "step_us_p99": s.p99_us,
+        "steps": s.count,
+        "dt_s": mission.simulation.dt_s,
+        "obstacles_alive_max": obstacles_max,
+    });
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&out).map_err(Failure::internal)?
+        );
+    } else {
+        println!(
+            "bench emulator ({model}): {simulated:.0} s simulated in {wall_s:.3} s wall = {:.0}x real time; step p50 {:.2} us, p99 {:.2} us over {} steps of {} s, up to {obstacles_max} obstacles alive",
+            simulated / wall_s,
+            s.p50_us,
+            s.p99_us,
+            s.count,
+            mission.simulation.dt_s
+        );
+    }
+    Ok(SUCCESS)
 }

@@ -140,6 +140,19 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The emulator alone: simulated seconds per wall second, wall time per step.
+    Emulator {
+        #[command(flatten)]
+        mission: MissionArgs,
+        /// Vehicle model: kinematic | remus100.
+        #[arg(long, default_value = "kinematic")]
+        model: String,
+        /// Simulated seconds (the paper mission's length by default).
+        #[arg(long, default_value_t = 9000.0)]
+        sim_s: f64,
+        #[arg(long)]
+        json: bool,
+    },
     /// PSO vs exact route planner over many seeds.
     Route {
         #[command(flatten)]
@@ -173,6 +186,12 @@ pub fn dispatch(cli: Cli) -> CmdResult {
             json,
         } => crate::plan::plan_path(&mission, from, to, json),
         Command::Bench { what } => match what {
+            BenchCommand::Emulator {
+                mission,
+                model,
+                sim_s,
+                json,
+            } => crate::bench::bench_emulator(&mission, &model, sim_s, json),
             BenchCommand::Path {
                 mission,
                 edges,

@@ -70,3 +70,21 @@ fn bench_path_json_contract() {
     assert!(v.get("clear_worst_time_ratio").is_some());
     assert_eq!(v["collision_free_rate"], 1.0);
 }
+
+#[test]
+fn bench_emulator_json_contract() {
+    let v = json(&["bench", "emulator", "--sim-s", "2000", "--json"]);
+    assert_eq!(v["model"], "kinematic");
+    for k in [
+        "sim_s",
+        "wall_s",
+        "realtime_factor",
+        "step_us_p50",
+        "step_us_p99",
+    ] {
+        assert!(v[k].is_f64(), "{k}");
+    }
+    assert!(v["sim_s"].as_f64().unwrap() >= 2000.0);
+    let other = stack(&["bench", "emulator", "--model", "submarine"], T);
+    assert_eq!(other.status.code(), Some(2));
+}
