@@ -8,17 +8,13 @@
 //! * SIGINT/SIGTERM: the children get SIGTERM, then SIGKILL after a grace period.
 
 use std::collections::BTreeMap;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Args;
-use nix::sys::signal::{Signal, kill};
-use nix::unistd::Pid;
 use shared_types::ipc::{
     LatencySummary, RunId, Subscriber, TopicLatency, WaitOutcome, Waiter, create_node,
 };
@@ -31,6 +27,7 @@ use crate::cli::MissionArgs;
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
 use crate::report::Recorder;
 use crate::roles::ClockArgs;
+use crate::supervisor::{FaultKind, FaultSpec, Observed, Supervisor};
 
 #[derive(Debug, Args, Clone)]
 pub struct RunArgs {
@@ -50,90 +47,23 @@ pub struct RunArgs {
     /// No live progress lines on stderr.
     #[arg(long)]
     pub quiet: bool,
+    /// Inject a SIGKILL: ROLE@SIMTIME, ROLE@waypoint:N, ROLE@route:N or ROLE@path:N
+    /// (repeatable).
+    #[arg(long, value_name = "ROLE@WHEN")]
+    pub kill: Vec<String>,
+    /// Inject a SIGSTOP (a hang), same forms as --kill (repeatable).
+    #[arg(long, value_name = "ROLE@WHEN")]
+    pub stop: Vec<String>,
+    /// Inject three random SIGKILL/SIGSTOP faults drawn from SEED.
+    #[arg(long, value_name = "SEED")]
+    pub chaos: Option<u64>,
+    /// Run PROGRAM instead of `auv-stack ROLE` for a role (test fixtures), ROLE=PROGRAM.
+    #[arg(long, value_name = "ROLE=PROGRAM", hide = true)]
+    pub exec: Vec<String>,
 }
 
 /// Grace period between SIGTERM and SIGKILL.
 const GRACE: Duration = Duration::from_secs(3);
-
-struct Supervised {
-    role: Role,
-    child: Option<Child>,
-    exit: Option<std::process::ExitStatus>,
-}
-
-fn spawn_role(
-    role: Role,
-    run: &RunId,
-    mission_file: &Path,
-    run_dir: &Path,
-) -> anyhow::Result<Child> {
-    let exe = std::env::current_exe().context("cannot find the auv-stack executable")?;
-    let log = std::fs::File::create(run_dir.join(format!("{}.log", role.as_str())))
-        .context("cannot create the role's log file")?;
-    let mut cmd = Command::new(exe);
-    cmd.arg(role.as_str())
-        .arg("--run-id")
-        .arg(run.as_str())
-        .arg("--mission")
-        .arg(mission_file)
-        .arg("--run-dir")
-        .arg(run_dir)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::from(log));
-    // SAFETY: pre_exec runs between fork and exec; it only calls the async-signal-safe
-    // prctl(PR_SET_PDEATHSIG) through nix, allocating nothing.
-    unsafe {
-        cmd.pre_exec(|| {
-            nix::sys::prctl::set_pdeathsig(Signal::SIGKILL).map_err(std::io::Error::from)
-        });
-    }
-    cmd.spawn()
-        .with_context(|| format!("cannot start the {} process", role.as_str()))
-}
-
-fn signal_child(c: &Child, sig: Signal) {
-    if let Ok(pid) = i32::try_from(c.id()) {
-        let _ = kill(Pid::from_raw(pid), sig);
-    }
-}
-
-/// Stop every child: SIGTERM, wait up to the grace period, SIGKILL, reap.
-fn stop_all(children: &mut [Supervised]) {
-    for s in children.iter() {
-        if let Some(c) = &s.child {
-            signal_child(c, Signal::SIGTERM);
-        }
-    }
-    let deadline = Instant::now() + GRACE;
-    loop {
-        let mut alive = false;
-        for s in children.iter_mut() {
-            if let Some(c) = s.child.as_mut() {
-                match c.try_wait() {
-                    Ok(Some(status)) => {
-                        s.exit = Some(status);
-                        s.child = None;
-                    }
-                    _ => alive = true,
-                }
-            }
-        }
-        if !alive {
-            return;
-        }
-        if Instant::now() >= deadline {
-            for s in children.iter_mut() {
-                if let Some(mut c) = s.child.take() {
-                    let _ = c.kill();
-                    s.exit = c.wait().ok();
-                }
-            }
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
 
 /// `runs/<timestamp>-<seed>/`, with `-2`, `-3`, … when that already exists.
 fn default_run_dir(seed: u64) -> PathBuf {
@@ -162,6 +92,20 @@ fn check_run_dir_is_fresh(dir: &Path) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+fn parse_overrides(list: &[String]) -> Result<Vec<(Role, PathBuf)>, Failure> {
+    list.iter()
+        .map(|s| {
+            let (role, prog) = s.split_once('=').ok_or_else(|| {
+                Failure::bad_input(anyhow::anyhow!("--exec {s:?}: expected ROLE=PROGRAM"))
+            })?;
+            let role = Role::parse(role).ok_or_else(|| {
+                Failure::bad_input(anyhow::anyhow!("--exec {s:?}: unknown role {role:?}"))
+            })?;
+            Ok((role, PathBuf::from(prog)))
+        })
+        .collect()
 }
 
 pub fn run(args: &RunArgs) -> CmdResult {
@@ -230,19 +174,35 @@ pub fn run(args: &RunArgs) -> CmdResult {
             run_dir.display()
         );
     }
-    let mut children: Vec<Supervised> = Vec::new();
-    for role in Role::ALL {
-        match spawn_role(role, &run, &mission_file, &run_dir) {
-            Ok(child) => children.push(Supervised {
-                role,
-                child: Some(child),
-                exit: None,
-            }),
-            Err(e) => {
-                stop_all(&mut children);
-                return Err(Failure::internal(e));
-            }
-        }
+    let mut faults = Vec::new();
+    for k in &args.kill {
+        faults.push(
+            FaultSpec::parse(FaultKind::Kill, k)
+                .map_err(|e| Failure::bad_input(anyhow::anyhow!("--kill {e}")))?,
+        );
+    }
+    for k in &args.stop {
+        faults.push(
+            FaultSpec::parse(FaultKind::Stop, k)
+                .map_err(|e| Failure::bad_input(anyhow::anyhow!("--stop {e}")))?,
+        );
+    }
+    if let Some(seed) = args.chaos {
+        faults.extend(crate::supervisor::chaos(seed, scenario.t_available_s));
+    }
+    let overrides = parse_overrides(&args.exec)?;
+    let mut sup = Supervisor::new(
+        run.clone(),
+        mission_file.clone(),
+        run_dir.clone(),
+        mission.supervision.clone(),
+        overrides,
+        faults,
+    )
+    .map_err(Failure::internal)?;
+    if let Err(e) = sup.start_all() {
+        sup.stop_all(GRACE);
+        return Err(Failure::internal(e));
     }
 
     let mode = match mission.simulation.mode {
@@ -261,11 +221,14 @@ pub fn run(args: &RunArgs) -> CmdResult {
     let deadline = started + Duration::from_secs_f64(args.timeout.max(1.0));
     let mut over_at: Option<Instant> = None;
     let mut failure: Option<String> = None;
+    let mut seen = Observed::default();
     loop {
         for r in route_sub.collect().map_err(Failure::internal)? {
-            if rec.on_route(&r) && !args.quiet {
-                let c = rec.report.route_calls.last().cloned();
-                if let Some(c) = c {
+            if rec.on_route(&r) {
+                seen.route_calls += 1;
+                if !args.quiet
+                    && let Some(c) = rec.report.route_calls.last()
+                {
                     eprintln!(
                         "[t={:>7.1} s] route v{} ({:?}): {} tasks, weight {}, T_route {:.0} of {:.0} s: {}",
                         c.sim_time_s,
@@ -285,53 +248,45 @@ pub fn run(args: &RunArgs) -> CmdResult {
             }
         }
         for p in path_sub.collect().map_err(Failure::internal)? {
-            rec.on_path(&p);
+            if rec.on_path(&p) {
+                seen.path_calls += 1;
+            }
         }
         for p in progress_sub.collect().map_err(Failure::internal)? {
+            let new_waypoint = p.edges_done > seen.waypoints;
             rec.on_progress(&p);
-            if !args.quiet && p.edges_done > 0 {
+            seen.sim_time = seen.sim_time.max(p.elapsed_s);
+            seen.waypoints = seen.waypoints.max(p.edges_done);
+            if !args.quiet && new_waypoint {
                 eprintln!(
-                    "[t={:>7.1} s] waypoint {} reached (edge {} of {}), T_available left {:.1} s, weight {}, re-plans {}",
+                    "[t={:>7.1} s] waypoint {} reached ({} edges flown), T_available left {:.1} s, weight {}, re-plans {}",
                     p.elapsed_s,
                     p.current_waypoint,
                     p.edges_done,
-                    p.edges_done as usize
-                        + rec.route_len.saturating_sub(1).saturating_sub(
-                            rec.report.route_calls.last().map_or(0, |c| {
-                                c.sequence
-                                    .iter()
-                                    .position(|w| *w == p.current_waypoint)
-                                    .unwrap_or(0)
-                            })
-                        ),
                     p.t_available_s,
                     p.collected_weight,
                     rec.report.replans
                 );
             }
         }
-        let _ = state_sub.collect().map_err(Failure::internal)?;
-        let _ = heartbeat_sub.collect().map_err(Failure::internal)?;
+        for v in state_sub.collect().map_err(Failure::internal)? {
+            seen.sim_time = seen.sim_time.max(v.header.sim_time_s);
+        }
+        for h in heartbeat_sub.collect().map_err(Failure::internal)? {
+            if let Some(role) = Role::from_code(h.role) {
+                sup.on_heartbeat(role, h.pid);
+            }
+        }
         if rec.is_over() && over_at.is_none() {
             over_at = Some(Instant::now());
         }
-        // Children: reap and notice unexpected exits.
-        for s in children.iter_mut() {
-            if let Some(c) = s.child.as_mut()
-                && let Ok(Some(status)) = c.try_wait()
-            {
-                s.exit = Some(status);
-                s.child = None;
-                if !rec.is_over() && failure.is_none() {
-                    failure = Some(format!(
-                        "the {} process exited before the mission ended ({status}); see {}",
-                        s.role.as_str(),
-                        run_dir.join(format!("{}.log", s.role.as_str())).display()
-                    ));
-                }
-            }
+        if !rec.is_over() {
+            sup.inject(&seen);
         }
-        let all_exited = children.iter().all(|s| s.child.is_none());
+        sup.poll(rec.is_over(), seen.sim_time);
+        if let Some(why) = &sup.gave_up {
+            failure.get_or_insert_with(|| why.clone());
+        }
         if stop.load(Ordering::Relaxed) {
             failure.get_or_insert_with(|| "interrupted".into());
         }
@@ -340,19 +295,19 @@ pub fn run(args: &RunArgs) -> CmdResult {
                 .get_or_insert_with(|| format!("mission not over after {} s wall", args.timeout));
         }
         if failure.is_some()
-            || (rec.is_over() && (all_exited || over_at.is_some_and(|t| t.elapsed() > GRACE)))
+            || (rec.is_over() && (sup.all_exited() || over_at.is_some_and(|t| t.elapsed() > GRACE)))
         {
             break;
         }
         if waiter
-            .wait(Duration::from_millis(20))
+            .wait(Duration::from_millis(10))
             .map_err(Failure::internal)?
             == WaitOutcome::Terminate
         {
             failure.get_or_insert_with(|| "interrupted".into());
         }
     }
-    stop_all(&mut children);
+    sup.stop_all(GRACE);
 
     // Merge delivery statistics: the launcher's own and every role's.
     let mut latency: BTreeMap<String, TopicLatency> = BTreeMap::new();
@@ -381,9 +336,14 @@ pub fn run(args: &RunArgs) -> CmdResult {
         }
     }
     rec.report.latency = summaries;
-    for role in Role::ALL {
-        rec.report.restarts.insert(role.as_str().into(), 0);
+    for (role, n) in sup.restarts() {
+        rec.report.restarts.insert(role.as_str().into(), n);
     }
+    rec.report.faults = sup
+        .faults
+        .iter()
+        .filter_map(|f| serde_json::to_value(f).ok())
+        .collect();
     rec.report.wall_s = started.elapsed().as_secs_f64();
     let report_path = run_dir.join("report.json");
     let json = serde_json::to_string_pretty(&rec.report).map_err(Failure::internal)?;
@@ -399,6 +359,18 @@ pub fn run(args: &RunArgs) -> CmdResult {
     if let Some(f) = failure {
         eprintln!("error: {f}");
         return Ok(INTERNAL);
+    }
+    for f in &sup.faults {
+        eprintln!(
+            "fault: {} {} ({}) at t = {:.1} s: detected by {} after {} ms, recovered after {} ms",
+            f.role,
+            f.kind,
+            f.trigger,
+            f.sim_time_s,
+            f.detected_by.as_deref().unwrap_or("-"),
+            f.detection_ms.map_or("-".into(), |v| format!("{v:.1}")),
+            f.recovery_ms.map_or("-".into(), |v| format!("{v:.1}"))
+        );
     }
     Ok(match rec.report.status {
         Some(MissionStatus::Succeeded) => SUCCESS,

@@ -10,10 +10,14 @@ mod plan;
 mod report;
 mod roles;
 mod stats;
+mod supervisor;
 
 use clap::Parser;
 
 fn main() {
+    // A run's shared memory and service files are for this user only: iceoryx2 creates some
+    // of its management files with mode 0666, which the umask turns into 0600.
+    nix::sys::stat::umask(nix::sys::stat::Mode::from_bits_truncate(0o077));
     let args = cli::Cli::parse();
     let code = match cli::dispatch(args) {
         Ok(code) => code,

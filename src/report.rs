@@ -97,6 +97,7 @@ pub struct Recorder {
     pub report: Report,
     last_version: u32,
     calls_per_route: BTreeMap<u32, u32>,
+    seen_paths: std::collections::BTreeSet<(u32, u32, u32)>,
     pub last_progress: Option<MissionProgress>,
     pub route_len: usize,
     budget: f64,
@@ -166,7 +167,13 @@ impl Recorder {
         true
     }
 
-    pub fn on_path(&mut self, p: &LocalPath) {
+    /// A LocalPath message; returns true when it is a new path-planner call (a restarted
+    /// path planner sends its paths again).
+    pub fn on_path(&mut self, p: &LocalPath) -> bool {
+        let key = (p.route_version, p.edge_index, p.path_id);
+        if !self.seen_paths.insert(key) {
+            return false;
+        }
         let n = self.calls_per_route.entry(p.route_version).or_insert(0);
         *n += 1;
         let sim = p.header.sim_time_s;
@@ -192,6 +199,7 @@ impl Recorder {
             feasible: p.feasible == 1,
             sim_time_s: sim,
         });
+        true
     }
 
     pub fn on_progress(&mut self, p: &MissionProgress) {

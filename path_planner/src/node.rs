@@ -7,17 +7,23 @@
 //!   one ahead of time (pipelined), for the departure time predicted from the first path.
 //! * A "continue" decision at a waypoint: make sure the edge about to start has a path and
 //!   pipeline the one after it.
-//! * Every obstacle snapshot: re-validate the path being flown against what the vehicle now
-//!   knows ([`crate::checker::still_valid`]); if it conflicts, re-plan from the vehicle's
-//!   position and publish the replacement before acknowledging. The emulator waits for the
-//!   acknowledgement in lockstep mode.
+//! * Every obstacle snapshot: re-validate the path being flown (the snapshot names it)
+//!   against what the vehicle now knows ([`crate::checker::still_valid`]); if it conflicts,
+//!   re-plan from the vehicle's position and publish the replacement before acknowledging.
+//!   The emulator waits for the acknowledgement in lockstep mode.
 //!
 //! Within one wake-up, routes are handled before snapshots, so a snapshot is always judged
 //! against the decision that preceded it.
+//!
+//! Its state (every path of the current route, what it knows of the obstacles, its verdicts)
+//! is saved in the run directory after every change; a restarted path planner (`--resume`)
+//! reloads it and publishes the current route's paths and its last verdict again (receivers
+//! ignore repeats). A snapshot judged before gets the same verdict again, so an emulator
+//! replaying an edge from its checkpoint sees exactly the answers of the first time.
 
-use std::collections::BTreeMap;
 use std::time::Instant;
 
+use serde::{Deserialize, Serialize};
 use shared_types::domain::{ObstacleEstimate, PathPlan};
 use shared_types::ipc::{
     IpcError, PublishError, Publisher, Subscriber, WaitOutcome, Waiter, create_node,
@@ -25,7 +31,9 @@ use shared_types::ipc::{
 use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, PathReason, Route, RouteReason,
 };
-use shared_types::node::{Heartbeater, LINGER, RoleContext, RoleStats, WAIT_SLICE, write_stats};
+use shared_types::node::{
+    Heartbeater, LINGER, RoleContext, RoleStats, WAIT_SLICE, load_state, save_state, write_stats,
+};
 use shared_types::obstacle::drift_sigma_growth;
 
 use crate::checker::{Validity, still_valid};
@@ -37,8 +45,8 @@ pub enum NodeError {
     Ipc(#[from] IpcError),
     #[error("cannot publish {0}: {1}")]
     Message(&'static str, String),
-    #[error("cannot write path-planner statistics: {0}")]
-    Stats(#[from] std::io::Error),
+    #[error("path-planner state or statistics file: {0}")]
+    Io(#[from] std::io::Error),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,21 +55,9 @@ pub enum Exit {
     Terminated,
 }
 
-#[derive(Debug, Clone)]
+/// A path as published.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct Planned {
-    plan: PathPlan,
-    path_id: u32,
-}
-
-#[derive(Debug, Clone)]
-struct RouteView {
-    version: u32,
-    waypoints: Vec<u32>,
-    expected: Vec<f64>,
-}
-
-/// A path to publish.
-struct Publish {
     version: u32,
     edge_index: u32,
     path_id: u32,
@@ -72,15 +68,50 @@ struct Publish {
     plan: PathPlan,
 }
 
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct RouteView {
+    version: u32,
+    waypoints: Vec<u32>,
+    expected: Vec<f64>,
+}
+
+/// Verdicts remembered for snapshots that may be asked about again.
+const ACK_MEMORY: usize = 512;
+
+/// Everything the path planner knows; saved after every change.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct PlannerState {
+    route: Option<RouteView>,
+    /// Every path of the current route version, in publication order.
+    paths: Vec<Planned>,
+    knowledge: Vec<ObstacleEstimate>,
+    snapshot_no: u64,
+    call_no: u32,
+    /// Verdicts given: (snapshot number, path id in force, still valid).
+    acks: Vec<(u64, u32, u32)>,
+    /// The last route decision handled: (route version, index of the vehicle's waypoint).
+    decided: Option<(u32, u32)>,
+}
+
+impl PlannerState {
+    fn path(&self, version: u32, edge_index: u32, path_id: u32) -> Option<&Planned> {
+        self.paths
+            .iter()
+            .find(|p| p.version == version && p.edge_index == edge_index && p.path_id == path_id)
+    }
+    fn latest(&self, version: u32, edge_index: u32) -> Option<&Planned> {
+        self.paths
+            .iter()
+            .filter(|p| p.version == version && p.edge_index == edge_index)
+            .max_by_key(|p| p.path_id)
+    }
+}
+
 struct Inner {
     ctx: RoleContext,
     planner: PathPlanner,
     growth: f64,
-    route: Option<RouteView>,
-    paths: BTreeMap<(u32, u32), Planned>,
-    knowledge: Vec<ObstacleEstimate>,
-    snapshot_no: u64,
-    call_no: u32,
+    st: PlannerState,
 }
 
 impl Inner {
@@ -95,24 +126,21 @@ impl Inner {
             .ctx
             .scenario
             .edge_obstacles(&self.ctx.mission, from, to);
+        let known = |id: u32| self.st.knowledge.iter().find(|k| k.id == id).copied();
         let mut out: Vec<ObstacleEstimate> = specs
             .iter()
             .map(|s| {
                 let prior = ObstacleEstimate::from_spec(s, depart, self.growth);
                 // On the edge being flown, what the vehicle has sensed replaces the map.
                 if mid_edge {
-                    self.knowledge
-                        .iter()
-                        .find(|k| k.id == s.id)
-                        .copied()
-                        .unwrap_or(prior)
+                    known(s.id).unwrap_or(prior)
                 } else {
                     prior
                 }
             })
             .collect();
-        // Obstacles of other live edges (e.g. the previous edge's drifting ones).
-        for k in &self.knowledge {
+        // Obstacles already in the water near this edge (e.g. an earlier edge's drifting ones).
+        for k in &self.st.knowledge {
             if !specs.iter().any(|s| s.id == k.id) {
                 out.push(*k);
             }
@@ -128,8 +156,11 @@ impl Inner {
         depart: f64,
         path_id: u32,
         reason: PathReason,
-    ) -> Option<Publish> {
-        let route = self.route.as_ref()?;
+    ) -> Option<Planned> {
+        if let Some(done) = self.st.path(version, edge_index, path_id) {
+            return Some(done.clone());
+        }
+        let route = self.st.route.as_ref()?;
         let k = edge_index as usize;
         let (from, to) = (*route.waypoints.get(k)?, *route.waypoints.get(k + 1)?);
         let t_expected = route.expected.get(k).copied().unwrap_or(0.0);
@@ -150,7 +181,7 @@ impl Inner {
             ],
         };
         let out = self.planner.plan(&req);
-        self.call_no += 1;
+        self.st.call_no += 1;
         if !out.plan.feasible {
             let detail: Vec<String> = out
                 .conflicts
@@ -174,29 +205,24 @@ impl Inner {
                 detail.join("; ")
             );
         }
-        self.paths.insert(
-            (version, edge_index),
-            Planned {
-                plan: out.plan.clone(),
-                path_id,
-            },
-        );
-        Some(Publish {
+        let planned = Planned {
             version,
             edge_index,
             path_id,
             reason,
             t_expected,
-            snapshot_no: self.snapshot_no,
-            call_no: self.call_no,
+            snapshot_no: self.st.snapshot_no,
+            call_no: self.st.call_no,
             plan: out.plan,
-        })
+        };
+        self.st.paths.push(planned.clone());
+        Some(planned)
     }
 
     /// Make sure edge `k` has a path, and pipeline edge `k + 1`.
-    fn prepare(&mut self, version: u32, k: u32, now: f64) -> Vec<Publish> {
+    fn prepare(&mut self, version: u32, k: u32, now: f64) -> Vec<Planned> {
         let mut out = Vec::new();
-        let depart_next = match self.paths.get(&(version, k)) {
+        let depart_next = match self.st.latest(version, k) {
             Some(p) => p.plan.depart_time_s + p.plan.t_path_s,
             None => match self.plan_edge(version, k, None, now, 0, PathReason::Initial) {
                 Some(p) => {
@@ -207,7 +233,7 @@ impl Inner {
                 None => return out,
             },
         };
-        if !self.paths.contains_key(&(version, k + 1))
+        if self.st.latest(version, k + 1).is_none()
             && let Some(p) =
                 self.plan_edge(version, k + 1, None, depart_next, 0, PathReason::Initial)
         {
@@ -216,39 +242,64 @@ impl Inner {
         out
     }
 
-    fn on_route(&mut self, r: &Route) -> Vec<Publish> {
-        let reason = r.route_reason();
-        if reason == Some(RouteReason::Finished) {
+    fn on_route(&mut self, r: &Route) -> Vec<Planned> {
+        if r.route_reason() == Some(RouteReason::Finished) {
             return Vec::new();
         }
         let now = r.header.sim_time_s;
         let newer = self
+            .st
             .route
             .as_ref()
             .is_none_or(|cur| r.version > cur.version);
         if newer {
-            self.route = Some(RouteView {
+            self.st.route = Some(RouteView {
                 version: r.version,
                 waypoints: r.waypoints.as_slice().to_vec(),
                 expected: r.edge_expected_s.as_slice().to_vec(),
             });
-            self.paths.retain(|(v, _), _| *v == r.version);
+            self.st.paths.retain(|p| p.version == r.version);
+            self.st.decided = Some((r.version, 0));
             return self.prepare(r.version, 0, now);
         }
         if self
+            .st
             .route
             .as_ref()
             .is_some_and(|cur| cur.version == r.version)
         {
-            return self.prepare(r.version, r.position_index, now);
+            let k = self.st.decided.map_or(0, |(_, k)| k).max(r.position_index);
+            self.st.decided = Some((r.version, k));
+            let fresh = self.prepare(r.version, r.position_index, now);
+            if !fresh.is_empty() {
+                return fresh;
+            }
+            // A decision seen before: the emulator may have restarted and lost the paths in
+            // flight, so send them again (it ignores paths it already has).
+            let k = r.position_index;
+            return [k, k + 1]
+                .iter()
+                .filter_map(|&e| self.st.latest(r.version, e).cloned())
+                .collect();
         }
         Vec::new()
     }
 
-    /// Judge the active path against a snapshot: (ack, replacement path).
-    fn on_snapshot(&mut self, s: &ObstacleSnapshot) -> (PathAck, Option<Publish>) {
-        self.snapshot_no = s.snapshot_no;
-        self.knowledge = s.to_estimates(&self.ctx.ids).unwrap_or_default();
+    /// A snapshot of an edge whose route decision has not arrived yet must wait for it: the
+    /// decision's pipelined planning has to use the knowledge from before this snapshot, as it
+    /// would have if the messages had arrived in the order they were sent.
+    fn ready_for(&self, s: &ObstacleSnapshot) -> bool {
+        if self.st.acks.iter().any(|a| a.0 == s.snapshot_no) {
+            return true;
+        }
+        match self.st.decided {
+            Some((v, k)) => (v, k) >= (s.route_version, s.edge_index),
+            None => false,
+        }
+    }
+
+    /// The verdict on a snapshot, and the replacement path if the active one conflicts.
+    fn on_snapshot(&mut self, s: &ObstacleSnapshot) -> (PathAck, Option<Planned>) {
         let mut ack = PathAck {
             snapshot_no: s.snapshot_no,
             route_version: s.route_version,
@@ -257,12 +308,43 @@ impl Inner {
             still_valid: 1,
             ..Default::default()
         };
-        let Some(active) = self.paths.get(&(s.route_version, s.edge_index)).cloned() else {
-            return (ack, None);
-        };
-        ack.path_id = active.path_id;
+        // Asked again (an emulator replaying from its checkpoint): the same verdict.
+        if let Some(&(_, path_id, valid)) = self.st.acks.iter().find(|a| a.0 == s.snapshot_no) {
+            ack.path_id = path_id;
+            ack.still_valid = valid;
+            let replacement = if valid == 0 {
+                self.st
+                    .path(s.route_version, s.edge_index, path_id)
+                    .cloned()
+            } else {
+                None
+            };
+            return (ack, replacement);
+        }
+        self.st.snapshot_no = s.snapshot_no;
+        self.st.knowledge = s.to_estimates(&self.ctx.ids).unwrap_or_default();
+        let replacement = self.judge(s);
+        if let Some(p) = &replacement {
+            ack.path_id = p.path_id;
+            ack.still_valid = 0;
+        }
+        self.st
+            .acks
+            .push((s.snapshot_no, ack.path_id, ack.still_valid));
+        if self.st.acks.len() > ACK_MEMORY {
+            self.st.acks.remove(0);
+        }
+        (ack, replacement)
+    }
+
+    /// Re-validate the path the vehicle is flying; re-plan from its position on a conflict.
+    fn judge(&mut self, s: &ObstacleSnapshot) -> Option<Planned> {
+        let active = self
+            .st
+            .path(s.route_version, s.edge_index, s.path_id)
+            .cloned()?;
         let now = s.header.sim_time_s;
-        // Samples as flown: the emulator re-timed them to the actual departure.
+        // Samples as flown: the emulator re-timed a pipelined path to the actual departure.
         let shift = if active.path_id == 0 {
             s.depart_time_s - active.plan.depart_time_s
         } else {
@@ -274,24 +356,17 @@ impl Inner {
             .iter()
             .map(|(t, p)| (t + shift, *p))
             .collect();
-        let obstacles = self.planner.planned_obstacles(&self.knowledge);
+        let obstacles = self.planner.planned_obstacles(&self.st.knowledge);
         match still_valid(&samples, now, &obstacles, self.planner.safety_margin()) {
-            Validity::Valid => (ack, None),
-            Validity::Conflict { .. } => {
-                let replacement = self.plan_edge(
-                    s.route_version,
-                    s.edge_index,
-                    Some(s.vehicle_position),
-                    now,
-                    active.path_id + 1,
-                    PathReason::ObstacleChange,
-                );
-                if let Some(p) = &replacement {
-                    ack.path_id = p.path_id;
-                    ack.still_valid = 0;
-                }
-                (ack, replacement)
-            }
+            Validity::Valid => None,
+            Validity::Conflict { .. } => self.plan_edge(
+                s.route_version,
+                s.edge_index,
+                Some(s.vehicle_position),
+                now,
+                active.path_id + 1,
+                PathReason::ObstacleChange,
+            ),
         }
     }
 }
@@ -315,26 +390,53 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         planner: PathPlanner::new(&ctx.mission),
         ctx: ctx.clone(),
         growth,
-        route: None,
-        paths: BTreeMap::new(),
-        knowledge: Vec::new(),
-        snapshot_no: 0,
-        call_no: 0,
+        st: load_state(&ctx)?.unwrap_or_default(),
     };
-    let mut finished_at: Option<Instant> = None;
     let mut sim_time = 0.0;
+    if inner.st.route.is_some() {
+        // Resumed: what was published before the crash may not have arrived.
+        eprintln!(
+            "path-planner: resuming with {} path(s)",
+            inner.st.paths.len()
+        );
+        for p in &inner.st.paths {
+            publish_path(&mut path_pub, p, p.plan.depart_time_s)?;
+        }
+        if let Some(&(snapshot_no, path_id, still_valid)) = inner.st.acks.last() {
+            let ack = PathAck {
+                snapshot_no,
+                path_id,
+                still_valid,
+                ..Default::default()
+            };
+            ack_pub.publish_copy(sim_time, &ack)?;
+        }
+    }
+    let mut finished_at: Option<Instant> = None;
+    // Snapshots waiting for the route decision of their edge.
+    let mut waiting: Vec<ObstacleSnapshot> = Vec::new();
     let exit = loop {
         for r in route_sub.collect()? {
             sim_time = r.header.sim_time_s;
-            for p in inner.on_route(&r) {
-                publish_path(&mut path_pub, &p, sim_time)?;
+            let new = inner.on_route(&r);
+            if !new.is_empty() {
+                save_state(&ctx, &inner.st)?;
+            }
+            for p in &new {
+                publish_path(&mut path_pub, p, sim_time)?;
             }
         }
-        for s in snapshot_sub.collect()? {
+        waiting.extend(snapshot_sub.collect()?);
+        while let Some(s) = waiting.first().copied() {
+            if !inner.ready_for(&s) {
+                break;
+            }
+            waiting.remove(0);
             sim_time = s.header.sim_time_s;
             let (ack, replacement) = inner.on_snapshot(&s);
-            if let Some(p) = replacement {
-                publish_path(&mut path_pub, &p, sim_time)?;
+            save_state(&ctx, &inner.st)?;
+            if let Some(p) = &replacement {
+                publish_path(&mut path_pub, p, sim_time)?;
             }
             ack_pub.publish_copy(sim_time, &ack)?;
         }
@@ -379,7 +481,7 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
 
 fn publish_path(
     publisher: &mut Publisher<LocalPath>,
-    p: &Publish,
+    p: &Planned,
     sim_time: f64,
 ) -> Result<(), NodeError> {
     publisher

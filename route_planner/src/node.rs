@@ -7,16 +7,23 @@
 //! finish. A path planner report that the edge the vehicle waits at is infeasible gets an
 //! immediate new decision. Decisions depend only on message contents, so lockstep runs are
 //! reproducible.
+//!
+//! Its whole decision state is saved in the run directory before every decision is
+//! published; a restarted route planner (`--resume`) reloads it, publishes its last decision
+//! again (receivers ignore repeats) and carries on from the emulator's MissionProgress.
 
 use std::collections::BTreeSet;
 use std::time::Instant;
 
-use shared_types::domain::RoutePlan;
+use serde::{Deserialize, Serialize};
+use shared_types::domain::{ProgressReport, RoutePlan};
 use shared_types::ipc::{
     IpcError, PublishError, Publisher, Subscriber, WaitOutcome, Waiter, create_node,
 };
 use shared_types::messages::{LocalPath, MissionProgress, MissionStatus, Route, RouteReason};
-use shared_types::node::{Heartbeater, LINGER, RoleContext, RoleStats, WAIT_SLICE, write_stats};
+use shared_types::node::{
+    Heartbeater, LINGER, RoleContext, RoleStats, WAIT_SLICE, load_state, save_state, write_stats,
+};
 
 use crate::planner::{RouteError, RoutePlanner, RouteRequest};
 
@@ -26,8 +33,8 @@ pub enum NodeError {
     Ipc(#[from] IpcError),
     #[error("route planning failed: {0}")]
     Plan(#[from] RouteError),
-    #[error("cannot write route-planner statistics: {0}")]
-    Stats(#[from] std::io::Error),
+    #[error("route-planner state or statistics file: {0}")]
+    Io(#[from] std::io::Error),
 }
 
 /// How a role run ended.
@@ -40,114 +47,144 @@ pub enum Exit {
 /// Times an infeasible next edge is re-planned around before the best effort is flown.
 const MAX_INFEASIBLE_REPLANS: u32 = 2;
 
-struct Decisions {
-    planner: RoutePlanner,
+/// Everything the route planner knows; saved before every decision.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct DecisionState {
     version: u32,
     call_no: u32,
     route: Option<RoutePlan>,
-    /// The last MissionProgress decided on: (edges_done, decision_seq).
-    decided: Option<(u32, u32)>,
-    progress: Option<MissionProgress>,
+    /// The last decision: (edges_done it answers, decision_seq, reason).
+    decided: Option<(u32, u32, RouteReason)>,
+    /// The MissionProgress decided on last: (edges_done, report).
+    progress: Option<(u32, ProgressReport)>,
     blocked: BTreeSet<(u32, u32)>,
+    /// Infeasible path reports already acted on: (route version, edge index, path id).
+    seen_infeasible: BTreeSet<(u32, u32, u32)>,
     infeasible_here: u32,
     position_index: u32,
+    sim_time: f64,
+}
+
+struct Decisions {
+    planner: RoutePlanner,
+    st: DecisionState,
 }
 
 impl Decisions {
-    fn request(&self, p: &MissionProgress) -> RouteRequest {
-        RouteRequest {
+    fn replan(&mut self, p: &ProgressReport) -> Result<(), RouteError> {
+        let req = RouteRequest {
             from: p.current_waypoint,
             t_available_s: p.t_available_s.max(0.0),
-            visited: p.visited.as_slice().to_vec(),
-            collected: p
-                .collected_tasks
-                .as_slice()
-                .iter()
-                .map(|[a, b]| (*a, *b))
-                .collect(),
-            blocked_edges: self.blocked.iter().copied().collect(),
-            route_version: self.version + 1,
-        }
-    }
-
-    fn replan(&mut self, p: &MissionProgress) -> Result<(), RouteError> {
-        let req = self.request(p);
+            visited: p.visited.clone(),
+            collected: p.collected_tasks.clone(),
+            blocked_edges: self.st.blocked.iter().copied().collect(),
+            route_version: self.st.version + 1,
+        };
         let out = self.planner.plan(&req, self.planner.config().solver)?;
-        self.version += 1;
-        self.call_no += 1;
-        self.position_index = 0;
-        self.route = Some(out.plan);
+        self.st.version += 1;
+        self.st.call_no += 1;
+        self.st.position_index = 0;
+        self.st.route = Some(out.plan);
         Ok(())
     }
 
-    /// The decision for a new MissionProgress, or None (duplicate, or mission over).
-    fn on_progress(&mut self, p: &MissionProgress) -> Result<Option<RouteReason>, RouteError> {
-        let status = p.mission_status().unwrap_or(MissionStatus::Running);
-        if status.is_final() {
+    /// The decision for a MissionProgress (repeated for one already decided), or None
+    /// (an older one, or the mission is over).
+    fn on_progress(
+        &mut self,
+        m: &MissionProgress,
+        ctx: &RoleContext,
+    ) -> Result<Option<RouteReason>, RouteError> {
+        if m.mission_status()
+            .unwrap_or(MissionStatus::Running)
+            .is_final()
+        {
             return Ok(None);
         }
-        if self.decided.is_some_and(|(d, _)| d == p.edges_done) {
-            return Ok(None);
+        if let Some((d, _, reason)) = self.st.decided {
+            if d == m.edges_done && self.st.route.is_some() {
+                // The emulator announces this waypoint again (it was restarted): repeat the
+                // decision; it ignores repeats it has already seen.
+                return Ok(Some(reason));
+            }
+            if d > m.edges_done {
+                return Ok(None);
+            }
         }
-        self.progress = Some(*p);
-        self.infeasible_here = 0;
+        let Ok(p) = m.to_report(&ctx.ids) else {
+            return Ok(None);
+        };
+        self.st.progress = Some((m.edges_done, p.clone()));
+        self.st.infeasible_here = 0;
+        self.st.sim_time = m.elapsed_s;
         let here = p.current_waypoint;
-        let replan = self.planner.replan_policy().clone();
-        let reason = match &self.route {
+        let policy = self.planner.replan_policy().clone();
+        let reason = match &self.st.route {
             None => RouteReason::Initial,
             Some(route) => {
                 let idx = route.waypoints.iter().position(|w| *w == here);
                 let next = idx.and_then(|i| route.waypoints.get(i + 1).map(|n| (here, *n)));
-                let eps = 1e-6;
                 if let Some(i) = idx {
-                    self.position_index = i as u32;
+                    self.st.position_index = i as u32;
                 }
-                if next.is_none() {
+                let eps = 1e-6;
+                match next {
                     // Off the route (cannot happen with a consistent emulator): plan anew.
-                    RouteReason::EdgeInfeasible
-                } else if next.is_some_and(|(a, b)| self.blocked.contains(&(a.min(b), a.max(b)))) {
-                    RouteReason::EdgeInfeasible
-                } else if replan.on_slow_path && p.edge_t_path_s > p.edge_t_expected_s + eps {
-                    RouteReason::SlowPath
-                } else if replan.on_edge_overrun && p.edge_actual_s > p.edge_t_expected_s + eps {
-                    RouteReason::EdgeOverrun
-                } else {
-                    RouteReason::Continue
+                    None => RouteReason::EdgeInfeasible,
+                    Some((a, b)) if self.st.blocked.contains(&(a.min(b), a.max(b))) => {
+                        RouteReason::EdgeInfeasible
+                    }
+                    _ if policy.on_slow_path && p.edge_t_path_s > p.edge_t_expected_s + eps => {
+                        RouteReason::SlowPath
+                    }
+                    _ if policy.on_edge_overrun && p.edge_actual_s > p.edge_t_expected_s + eps => {
+                        RouteReason::EdgeOverrun
+                    }
+                    _ => RouteReason::Continue,
                 }
             }
         };
         if reason != RouteReason::Continue {
-            self.replan(p)?;
+            self.replan(&p)?;
         }
-        self.decided = Some((p.edges_done, 1));
+        self.st.decided = Some((m.edges_done, 1, reason));
         Ok(Some(reason))
     }
 
     /// A path report: remember infeasible edges; if the vehicle waits at that edge, decide again.
     fn on_path(&mut self, lp: &LocalPath) -> Result<Option<RouteReason>, RouteError> {
-        if lp.feasible == 1 || lp.route_version != self.version {
+        if lp.feasible == 1 || lp.route_version != self.st.version {
             return Ok(None);
         }
-        self.blocked
+        self.st
+            .blocked
             .insert((lp.from.min(lp.to), lp.from.max(lp.to)));
-        let (Some(p), Some((d, seq))) = (self.progress, self.decided) else {
+        if !self
+            .st
+            .seen_infeasible
+            .insert((lp.route_version, lp.edge_index, lp.path_id))
+        {
+            return Ok(None);
+        }
+        let (Some((pd, p)), Some((d, seq, _))) = (self.st.progress.clone(), self.st.decided) else {
             return Ok(None);
         };
         let waiting_here = p.current_waypoint == lp.from
-            && lp.edge_index == self.position_index
+            && lp.edge_index == self.st.position_index
             && lp.path_id == 0
-            && p.edges_done == d;
+            && pd == d;
         if !waiting_here {
             return Ok(None);
         }
-        self.decided = Some((d, seq + 1));
-        if self.infeasible_here < MAX_INFEASIBLE_REPLANS {
-            self.infeasible_here += 1;
+        let reason = if self.st.infeasible_here < MAX_INFEASIBLE_REPLANS {
+            self.st.infeasible_here += 1;
             self.replan(&p)?;
-            Ok(Some(RouteReason::EdgeInfeasible))
+            RouteReason::EdgeInfeasible
         } else {
-            Ok(Some(RouteReason::BestEffort))
-        }
+            RouteReason::BestEffort
+        };
+        self.st.decided = Some((d, seq + 1, reason));
+        Ok(Some(reason))
     }
 }
 
@@ -162,39 +199,33 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
 
     let mut d = Decisions {
         planner: RoutePlanner::new(&ctx.mission, &ctx.scenario),
-        version: 0,
-        call_no: 0,
-        route: None,
-        decided: None,
-        progress: None,
-        blocked: BTreeSet::new(),
-        infeasible_here: 0,
-        position_index: 0,
+        st: load_state(&ctx)?.unwrap_or_default(),
     };
+    if let Some((_, _, reason)) = d.st.decided {
+        // Resumed: the decision may not have reached anyone before the crash.
+        eprintln!("route-planner: resuming at route version {}", d.st.version);
+        publish_decision(&mut route_pub, &d.st, reason)?;
+    }
     let mut finished_at: Option<Instant> = None;
-    let mut sim_time = 0.0;
     let exit = loop {
         // Path reports first: a decision at a waypoint must see every report sent before it.
-        let mut decisions = Vec::new();
         for lp in path_sub.collect()? {
             if let Some(reason) = d.on_path(&lp)? {
-                decisions.push(reason);
+                save_state(&ctx, &d.st)?;
+                publish_decision(&mut route_pub, &d.st, reason)?;
             }
         }
         for p in progress_sub.collect()? {
-            sim_time = p.elapsed_s;
             if p.mission_status().is_some_and(|s| s.is_final()) && finished_at.is_none() {
                 finished_at = Some(Instant::now());
             }
-            if let Some(reason) = d.on_progress(&p)? {
-                decisions.push(reason);
+            if let Some(reason) = d.on_progress(&p, &ctx)? {
+                save_state(&ctx, &d.st)?;
+                publish_decision(&mut route_pub, &d.st, reason)?;
             }
         }
-        for reason in decisions {
-            publish_decision(&mut route_pub, &d, reason, sim_time)?;
-        }
         let rejected = progress_sub.stats().rejected + path_sub.stats().rejected;
-        heartbeat.tick(sim_time, rejected)?;
+        heartbeat.tick(d.st.sim_time, rejected)?;
         route_pub.refresh();
         if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
             break Exit::MissionOver;
@@ -226,19 +257,15 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
 
 fn publish_decision(
     publisher: &mut Publisher<Route>,
-    d: &Decisions,
+    st: &DecisionState,
     reason: RouteReason,
-    sim_time: f64,
 ) -> Result<(), NodeError> {
-    let Some(route) = &d.route else {
+    let (Some(route), Some((decision_for, decision_seq, _))) = (&st.route, st.decided) else {
         return Ok(());
     };
-    let Some((decision_for, decision_seq)) = d.decided else {
-        return Ok(());
-    };
-    let (version, call_no, position_index) = (d.version, d.call_no, d.position_index);
+    let (version, call_no, position_index) = (st.version, st.call_no, st.position_index);
     publisher
-        .publish(sim_time, |r: &mut Route| {
+        .publish(st.sim_time, |r: &mut Route| {
             r.version = version;
             r.reason = reason as u32;
             r.decision_for = decision_for;

@@ -30,6 +30,9 @@ pub struct Mission {
     pub path_planner: PathPlannerConfig,
     pub simulation: SimulationConfig,
     pub replan: ReplanConfig,
+    /// How the launcher supervises the role processes (optional; defaults below).
+    #[serde(default)]
+    pub supervision: SupervisionConfig,
     /// Where the mission was read from, to point later (scenario-level) errors at lines.
     #[serde(skip)]
     pub provenance: Provenance,
@@ -282,6 +285,77 @@ pub struct ReplanConfig {
     pub path_time_allowance: f64,
     pub on_slow_path: bool,
     pub on_edge_overrun: bool,
+}
+
+/// When the launcher restarts a role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Never restart.
+    Never,
+    /// Restart when the process died, was killed, or exited with an error.
+    OnFailure,
+    /// Restart whenever it ends before the mission is over.
+    Always,
+}
+
+/// Restart policy of one role (dora-rs / ROS 2 launch respawn style).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoleRestart {
+    pub policy: RestartPolicy,
+    /// At most this many restarts within `window_s`; one more ends the run (exit code 3).
+    pub max_restarts: u32,
+    pub window_s: f64,
+    /// Delay before the n-th restart in the window: initial · 2^(n−1), capped.
+    pub backoff_initial_ms: u64,
+    pub backoff_max_ms: u64,
+}
+
+impl Default for RoleRestart {
+    fn default() -> Self {
+        RoleRestart {
+            policy: RestartPolicy::OnFailure,
+            max_restarts: 5,
+            window_s: 60.0,
+            backoff_initial_ms: 20,
+            backoff_max_ms: 2000,
+        }
+    }
+}
+
+impl RoleRestart {
+    /// Back-off before the n-th restart (n ≥ 1) in the window.
+    pub fn backoff(&self, n: u32) -> std::time::Duration {
+        let shift = n.saturating_sub(1).min(30);
+        let ms = self.backoff_initial_ms.saturating_mul(1u64 << shift);
+        std::time::Duration::from_millis(ms.min(self.backoff_max_ms))
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisionConfig {
+    /// A started role must beat its first heartbeat within this time.
+    pub startup_deadline_s: f64,
+    /// A running role that misses heartbeats for this long is declared hung, killed and
+    /// restarted (it must exceed the longest planning call).
+    pub liveness_deadline_s: f64,
+    pub route_planner: RoleRestart,
+    pub path_planner: RoleRestart,
+    pub vehicle_emulator: RoleRestart,
+}
+
+impl Default for SupervisionConfig {
+    fn default() -> Self {
+        SupervisionConfig {
+            startup_deadline_s: 10.0,
+            liveness_deadline_s: 1.0,
+            route_planner: RoleRestart::default(),
+            path_planner: RoleRestart::default(),
+            vehicle_emulator: RoleRestart::default(),
+        }
+    }
 }
 
 /// Where a mission came from, for error messages.
@@ -586,6 +660,27 @@ impl Mission {
             s.period_s >= sim.dt_s,
             "must be at least simulation.dt_s".into(),
         );
+
+        let sup = &self.supervision;
+        v.positive("supervision.startup_deadline_s", sup.startup_deadline_s);
+        v.positive("supervision.liveness_deadline_s", sup.liveness_deadline_s);
+        for (name, r) in [
+            ("route_planner", &sup.route_planner),
+            ("path_planner", &sup.path_planner),
+            ("vehicle_emulator", &sup.vehicle_emulator),
+        ] {
+            v.positive(&format!("supervision.{name}.window_s"), r.window_s);
+            v.check(
+                &format!("supervision.{name}.max_restarts"),
+                r.max_restarts <= 1000,
+                "must be at most 1000".into(),
+            );
+            v.check(
+                &format!("supervision.{name}.backoff_max_ms"),
+                r.backoff_max_ms >= r.backoff_initial_ms,
+                "must be at least backoff_initial_ms".into(),
+            );
+        }
 
         let r = &self.replan;
         v.check(

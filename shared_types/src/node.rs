@@ -15,7 +15,7 @@ use crate::{Mission, Scenario};
 pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
 /// How long a role keeps its services up after the mission ended, so that late readers
 /// (the launcher, a tool) still get the last values from history.
-pub const LINGER: Duration = Duration::from_millis(1500);
+pub const LINGER: Duration = Duration::from_millis(500);
 /// Longest a role blocks in one wait (it then refreshes connections and beats).
 pub const WAIT_SLICE: Duration = Duration::from_millis(20);
 
@@ -138,8 +138,45 @@ pub fn write_stats(ctx: &RoleContext, stats: &RoleStats) -> std::io::Result<()> 
         return Ok(());
     };
     let bytes = serde_json::to_vec_pretty(stats).map_err(std::io::Error::other)?;
-    let path = stats_path(dir, ctx.role);
+    write_atomic(&stats_path(dir, ctx.role), &bytes)
+}
+
+/// Write `bytes` to `path` atomically: a temporary file, fsync, rename. A crash leaves either
+/// the old file or the new one, never a torn one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes)?;
+    let mut f = std::fs::File::create(&tmp)?;
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    drop(f);
     std::fs::rename(tmp, path)
+}
+
+/// Where a role keeps the state it needs to resume after a restart.
+pub fn state_path(run_dir: &Path, role: Role) -> PathBuf {
+    run_dir.join(format!("{}.state.json", role.as_str()))
+}
+
+/// Persist the role's resumable state (no-op without a run directory).
+pub fn save_state<T: Serialize>(ctx: &RoleContext, state: &T) -> std::io::Result<()> {
+    let Some(dir) = &ctx.run_dir else {
+        return Ok(());
+    };
+    let bytes = serde_json::to_vec(state).map_err(std::io::Error::other)?;
+    write_atomic(&state_path(dir, ctx.role), &bytes)
+}
+
+/// The state saved by a previous incarnation of this role, when resuming.
+pub fn load_state<T: for<'de> Deserialize<'de>>(ctx: &RoleContext) -> std::io::Result<Option<T>> {
+    let Some(dir) = ctx.run_dir.as_ref().filter(|_| ctx.resume) else {
+        return Ok(None);
+    };
+    match std::fs::read(state_path(dir, ctx.role)) {
+        Ok(bytes) => serde_json::from_slice(&bytes)
+            .map(Some)
+            .map_err(std::io::Error::other),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(e),
+    }
 }

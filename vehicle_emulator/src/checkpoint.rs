@@ -1,7 +1,6 @@
-//! Checkpoints of the emulator's world, written atomically (write a temporary file, fsync,
-//! rename) so a crash never leaves a torn file.
+//! Checkpoints of the emulator's world, written atomically
+//! ([`shared_types::node::write_atomic`]) so a crash never leaves a torn file.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -42,21 +41,12 @@ pub fn path_in(dir: &Path) -> PathBuf {
 
 pub fn write(dir: &Path, cp: &Checkpoint) -> Result<(), CheckpointError> {
     let path = path_in(dir);
-    let tmp = dir.join(format!("{FILE_NAME}.tmp"));
-    let io = |source| CheckpointError::Io {
-        path: path.clone(),
-        source,
-    };
     let bytes = serde_json::to_vec(cp).map_err(|e| CheckpointError::Format {
         path: path.clone(),
         reason: e.to_string(),
     })?;
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(&bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, &path).map_err(io)?;
-    Ok(())
+    shared_types::node::write_atomic(&path, &bytes)
+        .map_err(|source| CheckpointError::Io { path, source })
 }
 
 /// Read the checkpoint in `dir`, if there is one.

@@ -239,9 +239,10 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         };
         let outs = world.advance(budget);
         for o in &outs {
-            publish(&mut pubs, o)?;
             if let Output::Progress(g) = o {
-                reaction.progress_sent = Some((g.edges_done, monotonic_ns()));
+                // Checkpoint first: a waypoint anyone has heard of must survive a crash, or
+                // a restarted emulator would announce an older one the planners have passed.
+                // `advance` stops at a waypoint, so the world is in exactly that state.
                 if let Some(dir) = &ctx.run_dir {
                     checkpoint::write(
                         dir,
@@ -252,7 +253,9 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
                         },
                     )?;
                 }
+                reaction.progress_sent = Some((g.edges_done, monotonic_ns()));
             }
+            publish(&mut pubs, o)?;
         }
         if world.phase() == Phase::Done && finished_at.is_none() {
             finished_at = Some(Instant::now());

@@ -188,7 +188,7 @@ pub struct WorldState {
     /// Index in the route of the waypoint the vehicle is at (or left last).
     route_pos: u32,
     edge: Option<ActiveEdge>,
-    /// Paths received for edges not yet flown (latest path id per route version and edge).
+    /// Paths received for the current route, by (version, edge, path id).
     pending: Vec<PathIn>,
     last_decision_seq: u32,
     /// After an infeasible path: fly it only once the route planner says so.
@@ -404,48 +404,55 @@ impl World {
     }
 
     /// A local path (the next edge's, a pipelined one, or a replacement for the active one).
+    /// A local path: an edge's first plan (possibly pipelined) or a replacement for the edge
+    /// being flown. Every path is kept by (route version, edge, path id). A replacement takes
+    /// over when the verdict on a snapshot names it (lockstep: at the snapshot's instant, so a
+    /// replayed edge switches exactly when the original did), or at once in real-time mode.
     pub fn on_path(&mut self, p: PathIn) {
         if self.st.phase == Phase::Done {
             return;
         }
-        let same = |q: &PathIn| q.route_version == p.route_version && q.edge_index == p.edge_index;
-        let newer = self
+        let key = (p.route_version, p.edge_index, p.path_id);
+        if self
             .st
             .pending
             .iter()
-            .find(|q| same(q))
-            .is_none_or(|old| p.path_id > old.path_id);
-        if !newer {
+            .any(|q| (q.route_version, q.edge_index, q.path_id) == key)
+        {
             return;
         }
-        // A replacement for the edge being flown takes over from the vehicle's position.
-        let replaces_active = self.st.edge.as_ref().is_some_and(|e| {
-            self.st
-                .route
-                .as_ref()
-                .is_some_and(|r| r.version == p.route_version)
-                && e.edge_index == p.edge_index
-                && p.path_id > e.path_id
-        });
-        if replaces_active {
-            let now = self.now();
-            if let Some(e) = self.st.edge.as_mut() {
-                e.path_id = p.path_id;
-                e.t_path = (now - e.depart_time) + p.plan.t_path_s;
-                e.follower = follower_for(&p.plan, &self.cfg);
-            }
-            if let Some(need) = self.st.needed_path_id
-                && p.path_id >= need
-            {
-                self.st.needed_path_id = None;
-                if matches!(self.st.phase, Phase::AwaitAck { .. }) {
-                    self.st.phase = Phase::Driving;
-                }
+        self.st.pending.push(p.clone());
+        let for_active = self.active_key() == Some((p.route_version, p.edge_index));
+        if for_active {
+            let active_id = self.st.edge.as_ref().map_or(0, |e| e.path_id);
+            let wanted = self.st.needed_path_id == Some(p.path_id);
+            if wanted || (!self.cfg.lockstep && p.path_id > active_id) {
+                self.switch_path(&p);
             }
         }
-        self.st.pending.retain(|q| !same(q));
-        self.st.pending.push(p);
         self.try_start_edge();
+    }
+
+    /// (route version, edge index) being flown.
+    fn active_key(&self) -> Option<(u32, u32)> {
+        let e = self.st.edge.as_ref()?;
+        Some((self.st.route.as_ref()?.version, e.edge_index))
+    }
+
+    /// Fly `p` from where the vehicle is.
+    fn switch_path(&mut self, p: &PathIn) {
+        let now = self.now();
+        if let Some(e) = self.st.edge.as_mut() {
+            e.path_id = p.path_id;
+            e.t_path = (now - e.depart_time) + p.plan.t_path_s;
+            e.follower = follower_for(&p.plan, &self.cfg);
+        }
+        if self.st.needed_path_id == Some(p.path_id) {
+            self.st.needed_path_id = None;
+            if matches!(self.st.phase, Phase::AwaitAck { .. }) {
+                self.st.phase = Phase::Driving;
+            }
+        }
     }
 
     /// The path planner's verdict on a snapshot.
@@ -459,8 +466,18 @@ impl World {
         let active_id = self.st.edge.as_ref().map_or(0, |e| e.path_id);
         if a.still_valid || active_id >= a.path_id {
             self.st.phase = Phase::Driving;
-        } else {
-            self.st.needed_path_id = Some(a.path_id);
+            return;
+        }
+        self.st.needed_path_id = Some(a.path_id);
+        let key = self.active_key();
+        let ready = self
+            .st
+            .pending
+            .iter()
+            .find(|q| Some((q.route_version, q.edge_index)) == key && q.path_id == a.path_id)
+            .cloned();
+        if let Some(p) = ready {
+            self.switch_path(&p);
         }
     }
 
@@ -472,11 +489,12 @@ impl World {
         else {
             return;
         };
+        // An edge starts on its first plan; replacements only come with snapshot verdicts.
         let Some(p) = self
             .st
             .pending
             .iter()
-            .find(|q| q.route_version == version && q.edge_index == edge_index)
+            .find(|q| q.route_version == version && q.edge_index == edge_index && q.path_id == 0)
             .cloned()
         else {
             return;

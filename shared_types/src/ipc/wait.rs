@@ -20,6 +20,7 @@ pub enum WaitOutcome {
 /// A WaitSet over the listeners of a process's subscribers.
 pub struct Waiter {
     waitset: WaitSet<Ipc>,
+    signals: bool,
 }
 
 impl Waiter {
@@ -33,7 +34,7 @@ impl Waiter {
             })
             .create::<Ipc>()
             .map_err(|e| IpcError::Wait(format!("create WaitSet: {e:?}")))?;
-        Ok(Waiter { waitset })
+        Ok(Waiter { waitset, signals })
     }
 
     /// Attach listeners; keep the returned guards alive as long as you wait.
@@ -57,9 +58,10 @@ impl Waiter {
             .waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
         {
-            Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => {
-                Ok(WaitOutcome::Terminate)
-            }
+            Ok(WaitSetRunResult::TerminationRequest) => Ok(WaitOutcome::Terminate),
+            // Without iceoryx2's signal handling an interrupted wait is just a wake-up (e.g.
+            // SIGCHLD in the launcher), not a request to stop.
+            Ok(WaitSetRunResult::Interrupt) if self.signals => Ok(WaitOutcome::Terminate),
             Ok(_) => Ok(WaitOutcome::Ready),
             Err(e) => Err(IpcError::Wait(format!("{e:?}"))),
         }

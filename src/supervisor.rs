@@ -1,0 +1,579 @@
+//! Supervision of the role processes: start, reap, detect hangs, restart with back-off, give
+//! up on crash loops, inject faults.
+//!
+//! Detection runs through two channels: the launcher reaps its children every loop turn
+//! (≤ 10 ms), and it tracks every role's heartbeat; a role that misses its heartbeat for the
+//! liveness deadline (or never beats within the start-up deadline) is declared hung, killed
+//! and restarted. Before a respawn the dead node's stale iceoryx2 resources are removed, and
+//! the new process is started with `--resume` so it reloads its saved state.
+
+use std::collections::VecDeque;
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use serde::Serialize;
+use shared_types::ipc::RunId;
+use shared_types::messages::Role;
+use shared_types::mission::{RestartPolicy, RoleRestart, SupervisionConfig};
+
+/// What triggers an injected fault.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Trigger {
+    /// Simulation time reached (seconds).
+    SimTime(f64),
+    /// The n-th waypoint reached (MissionProgress with edges_done = n).
+    Waypoint(u32),
+    /// The n-th route-planner call seen.
+    RouteCall(u32),
+    /// The n-th path-planner call seen.
+    PathCall(u32),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FaultKind {
+    /// SIGKILL.
+    Kill,
+    /// SIGSTOP (a hang).
+    Stop,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultSpec {
+    pub role: Role,
+    pub kind: FaultKind,
+    pub trigger: Trigger,
+}
+
+impl FaultSpec {
+    /// `ROLE@SIMTIME`, `ROLE@waypoint:N`, `ROLE@route:N` or `ROLE@path:N`.
+    pub fn parse(kind: FaultKind, s: &str) -> Result<FaultSpec, String> {
+        let (role, at) = s
+            .split_once('@')
+            .ok_or_else(|| format!("{s:?}: expected ROLE@SIMTIME or ROLE@EVENT:N"))?;
+        let role = Role::parse(role).ok_or_else(|| {
+            format!("{s:?}: unknown role {role:?} (route-planner, path-planner, vehicle-emulator)")
+        })?;
+        let trigger = match at.split_once(':') {
+            None => Trigger::SimTime(
+                at.parse::<f64>()
+                    .ok()
+                    .filter(|t| t.is_finite() && *t >= 0.0)
+                    .ok_or_else(|| format!("{s:?}: {at:?} is not a simulation time in seconds"))?,
+            ),
+            Some((event, n)) => {
+                let n: u32 = n
+                    .parse()
+                    .map_err(|_| format!("{s:?}: {n:?} is not a count"))?;
+                match event {
+                    "waypoint" => Trigger::Waypoint(n),
+                    "route" => Trigger::RouteCall(n),
+                    "path" => Trigger::PathCall(n),
+                    _ => {
+                        return Err(format!(
+                            "{s:?}: unknown event {event:?} (waypoint, route, path)"
+                        ));
+                    }
+                }
+            }
+        };
+        Ok(FaultSpec {
+            role,
+            kind,
+            trigger,
+        })
+    }
+
+    pub fn describe(&self) -> String {
+        match &self.trigger {
+            Trigger::SimTime(t) => format!("{}@{t}", self.role.as_str()),
+            Trigger::Waypoint(n) => format!("{}@waypoint:{n}", self.role.as_str()),
+            Trigger::RouteCall(n) => format!("{}@route:{n}", self.role.as_str()),
+            Trigger::PathCall(n) => format!("{}@path:{n}", self.role.as_str()),
+        }
+    }
+}
+
+/// What the launcher has observed so far, for triggers.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Observed {
+    pub sim_time: f64,
+    pub waypoints: u32,
+    pub route_calls: u32,
+    pub path_calls: u32,
+}
+
+/// A fault that happened (injected or not), as it appears in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct FaultRecord {
+    pub role: String,
+    pub kind: String,
+    pub trigger: String,
+    pub sim_time_s: f64,
+    /// How it was noticed: "reaped" (the process ended) or "heartbeat" (deadline missed).
+    pub detected_by: Option<String>,
+    /// Fault → detected, wall milliseconds.
+    pub detection_ms: Option<f64>,
+    /// Fault → the role's replacement beating again, wall milliseconds.
+    pub recovery_ms: Option<f64>,
+    #[serde(skip)]
+    at: Option<Instant>,
+    #[serde(skip)]
+    detected_at: Option<Instant>,
+}
+
+struct RoleProc {
+    role: Role,
+    policy: RoleRestart,
+    child: Option<Child>,
+    pid: Option<u32>,
+    started: Instant,
+    last_beat: Option<Instant>,
+    restarts: u32,
+    recent: VecDeque<Instant>,
+    respawn_at: Option<Instant>,
+    /// Index of the fault record waiting for this role's recovery.
+    open_fault: Option<usize>,
+}
+
+pub struct Supervisor {
+    run: RunId,
+    mission_file: PathBuf,
+    run_dir: PathBuf,
+    exe: PathBuf,
+    /// Replacement programs for roles (test fixtures), by role.
+    overrides: Vec<(Role, PathBuf)>,
+    cfg: SupervisionConfig,
+    procs: Vec<RoleProc>,
+    pub faults: Vec<FaultRecord>,
+    planned: Vec<(FaultSpec, bool)>,
+    pub gave_up: Option<String>,
+}
+
+fn signal(child: &Child, sig: Signal) {
+    if let Ok(pid) = i32::try_from(child.id()) {
+        let _ = kill(Pid::from_raw(pid), sig);
+    }
+}
+
+impl Supervisor {
+    pub fn new(
+        run: RunId,
+        mission_file: PathBuf,
+        run_dir: PathBuf,
+        cfg: SupervisionConfig,
+        overrides: Vec<(Role, PathBuf)>,
+        planned: Vec<FaultSpec>,
+    ) -> anyhow::Result<Supervisor> {
+        let exe = std::env::current_exe().context("cannot find the auv-stack executable")?;
+        let procs = Role::ALL
+            .iter()
+            .map(|&role| RoleProc {
+                role,
+                policy: match role {
+                    Role::RoutePlanner => cfg.route_planner.clone(),
+                    Role::PathPlanner => cfg.path_planner.clone(),
+                    Role::VehicleEmulator => cfg.vehicle_emulator.clone(),
+                },
+                child: None,
+                pid: None,
+                started: Instant::now(),
+                last_beat: None,
+                restarts: 0,
+                recent: VecDeque::new(),
+                respawn_at: None,
+                open_fault: None,
+            })
+            .collect();
+        Ok(Supervisor {
+            run,
+            mission_file,
+            run_dir,
+            exe,
+            overrides,
+            cfg,
+            procs,
+            faults: Vec::new(),
+            planned: planned.into_iter().map(|f| (f, false)).collect(),
+            gave_up: None,
+        })
+    }
+
+    pub fn log_path(&self, role: Role) -> PathBuf {
+        self.run_dir.join(format!("{}.log", role.as_str()))
+    }
+
+    fn spawn(&self, role: Role, resume: bool) -> anyhow::Result<Child> {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.log_path(role))
+            .context("cannot open the role's log file")?;
+        let program = self
+            .overrides
+            .iter()
+            .find(|(r, _)| *r == role)
+            .map_or(self.exe.clone(), |(_, p)| p.clone());
+        let mut cmd = Command::new(program);
+        cmd.arg(role.as_str())
+            .arg("--run-id")
+            .arg(self.run.as_str())
+            .arg("--mission")
+            .arg(&self.mission_file)
+            .arg("--run-dir")
+            .arg(&self.run_dir)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(log));
+        if resume {
+            cmd.arg("--resume");
+        }
+        // SAFETY: pre_exec runs between fork and exec; it only calls prctl(PR_SET_PDEATHSIG),
+        // which is async-signal-safe, and allocates nothing.
+        unsafe {
+            cmd.pre_exec(|| {
+                nix::sys::prctl::set_pdeathsig(Signal::SIGKILL).map_err(std::io::Error::from)
+            });
+        }
+        cmd.spawn()
+            .with_context(|| format!("cannot start the {} process", role.as_str()))
+    }
+
+    /// Start all three roles.
+    pub fn start_all(&mut self) -> anyhow::Result<()> {
+        for i in 0..self.procs.len() {
+            let child = self.spawn(self.procs[i].role, false)?;
+            let p = &mut self.procs[i];
+            p.pid = Some(child.id());
+            p.child = Some(child);
+            p.started = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// A heartbeat from `role` with `pid`.
+    pub fn on_heartbeat(&mut self, role: Role, pid: u32) {
+        let now = Instant::now();
+        let Some(p) = self.procs.iter_mut().find(|p| p.role == role) else {
+            return;
+        };
+        if p.pid != Some(pid) {
+            return;
+        }
+        p.last_beat = Some(now);
+        if let Some(i) = p.open_fault.take()
+            && let Some(f) = self.faults.get_mut(i)
+            && let Some(at) = f.at
+        {
+            f.recovery_ms = Some(now.duration_since(at).as_secs_f64() * 1e3);
+        }
+    }
+
+    fn record_fault(&mut self, role: Role, kind: &str, trigger: String, sim_time: f64) -> usize {
+        self.faults.push(FaultRecord {
+            role: role.as_str().into(),
+            kind: kind.into(),
+            trigger,
+            sim_time_s: sim_time,
+            detected_by: None,
+            detection_ms: None,
+            recovery_ms: None,
+            at: Some(Instant::now()),
+            detected_at: None,
+        });
+        self.faults.len() - 1
+    }
+
+    fn detected(&mut self, idx: usize, how: &str) {
+        let now = Instant::now();
+        if let Some(f) = self.faults.get_mut(idx)
+            && f.detected_at.is_none()
+        {
+            f.detected_at = Some(now);
+            f.detected_by = Some(how.into());
+            f.detection_ms = f.at.map(|at| now.duration_since(at).as_secs_f64() * 1e3);
+        }
+    }
+
+    /// Fire planned faults whose trigger has been reached.
+    pub fn inject(&mut self, seen: &Observed) {
+        for k in 0..self.planned.len() {
+            let (spec, fired) = &self.planned[k];
+            if *fired {
+                continue;
+            }
+            let due = match spec.trigger {
+                Trigger::SimTime(t) => seen.sim_time >= t,
+                Trigger::Waypoint(n) => seen.waypoints >= n,
+                Trigger::RouteCall(n) => seen.route_calls >= n,
+                Trigger::PathCall(n) => seen.path_calls >= n,
+            };
+            if !due {
+                continue;
+            }
+            let spec = spec.clone();
+            let Some(i) = self.procs.iter().position(|p| p.role == spec.role) else {
+                continue;
+            };
+            // A role that is down (restarting) is hit once it is back.
+            let Some(child) = self.procs[i].child.as_ref() else {
+                continue;
+            };
+            signal(
+                child,
+                match spec.kind {
+                    FaultKind::Kill => Signal::SIGKILL,
+                    FaultKind::Stop => Signal::SIGSTOP,
+                },
+            );
+            let kind = match spec.kind {
+                FaultKind::Kill => "sigkill",
+                FaultKind::Stop => "sigstop",
+            };
+            let idx = self.record_fault(spec.role, kind, spec.describe(), seen.sim_time);
+            self.procs[i].open_fault = Some(idx);
+            self.planned[k].1 = true;
+        }
+    }
+
+    /// Reap, check liveness, restart. `mission_over`: nothing is restarted any more.
+    pub fn poll(&mut self, mission_over: bool, sim_time: f64) {
+        let now = Instant::now();
+        let startup = Duration::from_secs_f64(self.cfg.startup_deadline_s);
+        let liveness = Duration::from_secs_f64(self.cfg.liveness_deadline_s);
+        for i in 0..self.procs.len() {
+            // Reap.
+            let exited = match self.procs[i].child.as_mut() {
+                Some(c) => match c.try_wait() {
+                    Ok(Some(status)) => Some(status),
+                    _ => None,
+                },
+                None => None,
+            };
+            if let Some(status) = exited {
+                let role = self.procs[i].role;
+                self.procs[i].child = None;
+                if mission_over {
+                    continue;
+                }
+                let idx = match self.procs[i].open_fault {
+                    Some(idx) => idx,
+                    None => {
+                        let kind = if status.success() { "exit" } else { "crash" };
+                        let idx = self.record_fault(role, kind, status.to_string(), sim_time);
+                        self.procs[i].open_fault = Some(idx);
+                        idx
+                    }
+                };
+                self.detected(idx, "reaped");
+                let failed = !status.success();
+                let restart = match self.procs[i].policy.policy {
+                    RestartPolicy::Never => false,
+                    RestartPolicy::OnFailure => failed,
+                    RestartPolicy::Always => true,
+                };
+                if !restart {
+                    self.gave_up = Some(format!(
+                        "the {} process ended before the mission was over ({status}) and its restart policy does not restart it; see {}",
+                        role.as_str(),
+                        self.log_path(role).display()
+                    ));
+                    continue;
+                }
+                let log = self.log_path(role);
+                let p = &mut self.procs[i];
+                let window = Duration::from_secs_f64(p.policy.window_s);
+                while p
+                    .recent
+                    .front()
+                    .is_some_and(|t| now.duration_since(*t) > window)
+                {
+                    p.recent.pop_front();
+                }
+                if p.recent.len() as u32 >= p.policy.max_restarts {
+                    self.gave_up = Some(format!(
+                        "the {} process keeps failing: {} restarts within {} s (last: {status}); giving up; see {}",
+                        role.as_str(),
+                        p.recent.len(),
+                        p.policy.window_s,
+                        log.display()
+                    ));
+                    continue;
+                }
+                p.recent.push_back(now);
+                let backoff = p.policy.backoff(p.recent.len() as u32);
+                p.respawn_at = Some(now + backoff);
+                continue;
+            }
+            // Liveness of a running child.
+            if self.procs[i].child.is_some() && !mission_over {
+                let p = &self.procs[i];
+                let hung = match p.last_beat {
+                    None => now.duration_since(p.started) > startup,
+                    Some(t) => now.duration_since(t) > liveness,
+                };
+                if hung {
+                    let role = p.role;
+                    let idx = match p.open_fault {
+                        Some(idx) => idx,
+                        None => {
+                            let idx = self.record_fault(
+                                role,
+                                "hang",
+                                "heartbeat deadline".into(),
+                                sim_time,
+                            );
+                            self.procs[i].open_fault = Some(idx);
+                            idx
+                        }
+                    };
+                    self.detected(idx, "heartbeat");
+                    if let Some(c) = &self.procs[i].child {
+                        signal(c, Signal::SIGKILL);
+                    }
+                    // Reaped (and restarted) on the next turn.
+                    self.procs[i].last_beat = Some(now);
+                }
+            }
+            // Respawn when due.
+            if let Some(at) = self.procs[i].respawn_at
+                && now >= at
+                && !mission_over
+            {
+                self.procs[i].respawn_at = None;
+                // Free the dead node's ports so the new process can open its services.
+                let _ = shared_types::ipc::cleanup_dead_nodes(&self.run);
+                let role = self.procs[i].role;
+                match self.spawn(role, true) {
+                    Ok(child) => {
+                        let p = &mut self.procs[i];
+                        p.pid = Some(child.id());
+                        p.child = Some(child);
+                        p.started = Instant::now();
+                        p.last_beat = None;
+                        p.restarts += 1;
+                    }
+                    Err(e) => self.gave_up = Some(format!("{e:#}")),
+                }
+            }
+        }
+    }
+
+    pub fn all_exited(&self) -> bool {
+        self.procs
+            .iter()
+            .all(|p| p.child.is_none() && p.respawn_at.is_none())
+    }
+
+    pub fn restarts(&self) -> Vec<(Role, u32)> {
+        self.procs.iter().map(|p| (p.role, p.restarts)).collect()
+    }
+
+    /// Stop every child: SIGCONT (a stopped one could not act on SIGTERM), SIGTERM, wait up to
+    /// `grace`, SIGKILL, reap.
+    pub fn stop_all(&mut self, grace: Duration) {
+        for p in &self.procs {
+            if let Some(c) = &p.child {
+                signal(c, Signal::SIGCONT);
+                signal(c, Signal::SIGTERM);
+            }
+        }
+        let deadline = Instant::now() + grace;
+        loop {
+            let mut alive = false;
+            for p in &mut self.procs {
+                p.respawn_at = None;
+                if let Some(c) = p.child.as_mut() {
+                    match c.try_wait() {
+                        Ok(Some(_)) => p.child = None,
+                        _ => alive = true,
+                    }
+                }
+            }
+            if !alive {
+                return;
+            }
+            if Instant::now() >= deadline {
+                for p in &mut self.procs {
+                    if let Some(mut c) = p.child.take() {
+                        let _ = c.kill();
+                        let _ = c.wait();
+                    }
+                }
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        // Never leave a child behind, whatever path the launcher took out.
+        for p in &mut self.procs {
+            if let Some(mut c) = p.child.take() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
+}
+
+/// Random faults for `--chaos SEED`: three faults on random roles at random times.
+pub fn chaos(seed: u64, t_available: f64) -> Vec<FaultSpec> {
+    use rand::RngExt;
+    let mut rng = shared_types::rng::stream(seed, shared_types::rng::Stream::Bench, &[7]);
+    (0..3)
+        .map(|_| FaultSpec {
+            role: Role::ALL[rng.random_range(0..3usize)],
+            kind: if rng.random::<f64>() < 0.7 {
+                FaultKind::Kill
+            } else {
+                FaultKind::Stop
+            },
+            trigger: Trigger::SimTime(rng.random_range(0.05..0.9) * t_available),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fault_specs_parse() {
+        let f = FaultSpec::parse(FaultKind::Kill, "path-planner@1234.5").unwrap();
+        assert_eq!(f.role, Role::PathPlanner);
+        assert_eq!(f.trigger, Trigger::SimTime(1234.5));
+        let f = FaultSpec::parse(FaultKind::Stop, "vehicle-emulator@waypoint:3").unwrap();
+        assert_eq!(f.trigger, Trigger::Waypoint(3));
+        assert_eq!(f.describe(), "vehicle-emulator@waypoint:3");
+        for bad in [
+            "planner@10",
+            "route-planner",
+            "route-planner@x",
+            "route-planner@lap:2",
+            "route-planner@-1",
+        ] {
+            assert!(FaultSpec::parse(FaultKind::Kill, bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn backoff_doubles_up_to_the_cap() {
+        let r = RoleRestart {
+            policy: RestartPolicy::OnFailure,
+            max_restarts: 5,
+            window_s: 60.0,
+            backoff_initial_ms: 20,
+            backoff_max_ms: 100,
+        };
+        let ms: Vec<u128> = (1..=5).map(|n| r.backoff(n).as_millis()).collect();
+        assert_eq!(ms, vec![20, 40, 80, 100, 100]);
+    }
+}

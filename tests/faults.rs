@@ -1,0 +1,367 @@
+//! Fault injection through the binary: kill or hang any role at any moment; the mission's
+//! report must equal the fault-free run's (lockstep), apart from wall-clock, CPU, latency,
+//! the restart counters and the fault list itself.
+
+mod common;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use common::{ChildGuard, fixture_bin, stack, stack_bin, unique_run_id};
+
+const T: Duration = Duration::from_secs(240);
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(unique_run_id(tag));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(dir: &Path, seed: u64, extra: &[&str]) -> (Option<i32>, serde_json::Value, String) {
+    let seed = seed.to_string();
+    let run_id = unique_run_id("fault");
+    let mut args = vec![
+        "run",
+        "--lockstep",
+        "--quiet",
+        "--seed",
+        &seed,
+        "--run-id",
+        &run_id,
+        "--out",
+        dir.to_str().unwrap(),
+        "--timeout",
+        "60",
+    ];
+    args.extend_from_slice(extra);
+    let out = stack(&args, T);
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let report = std::fs::read(dir.join("report.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or(serde_json::Value::Null);
+    (out.status.code(), report, stderr)
+}
+
+fn strip(v: &serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => serde_json::Value::Object(
+            m.iter()
+                .filter(|(k, _)| {
+                    ![
+                        "wall_s", "cpu_ms", "latency", "run_id", "restarts", "faults",
+                    ]
+                    .contains(&k.as_str())
+                })
+                .map(|(k, x)| (k.clone(), strip(x)))
+                .collect(),
+        ),
+        serde_json::Value::Array(a) => serde_json::Value::Array(a.iter().map(strip).collect()),
+        x => x.clone(),
+    }
+}
+
+/// Fault-free report per seed, computed once.
+fn baseline(seed: u64) -> serde_json::Value {
+    static CACHE: OnceLock<Mutex<HashMap<u64, serde_json::Value>>> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(r) = cache.lock().unwrap().get(&seed) {
+        return r.clone();
+    }
+    let (code, report, err) = run(&temp_dir("base"), seed, &[]);
+    assert_eq!(code, Some(0), "baseline seed {seed}: {err}");
+    cache.lock().unwrap().insert(seed, report.clone());
+    report
+}
+
+/// The five kill instants of the matrix, from the fault-free run of the seed.
+fn instants(base: &serde_json::Value) -> Vec<(String, &'static str)> {
+    let wps = base["waypoints"].as_array().unwrap();
+    let t1 = wps[0]["sim_time_s"].as_f64().unwrap();
+    let t2 = wps[1]["sim_time_s"].as_f64().unwrap();
+    // The waypoint whose decision was the first re-plan (or the last but one).
+    let replan_at = base["route_calls"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .skip(1)
+        .find_map(|c| {
+            let t = c["sim_time_s"].as_f64().unwrap();
+            wps.iter()
+                .position(|w| (w["sim_time_s"].as_f64().unwrap() - t).abs() < 1e-6)
+        })
+        .map_or(wps.len() - 1, |i| i + 1);
+    vec![
+        (format!("{}", (t1 + t2) / 2.0), "mid-edge"),
+        ("waypoint:2".into(), "at a waypoint"),
+        ("path:3".into(), "right after a publish"),
+        ("route:1".into(), "during planning"),
+        (format!("waypoint:{replan_at}"), "during re-planning"),
+    ]
+}
+
+fn kill_matrix(role: &str) {
+    for seed in [1, 2, 3] {
+        let base = baseline(seed);
+        for (when, what) in instants(&base) {
+            let spec = format!("{role}@{when}");
+            let (code, report, err) = run(&temp_dir("kill"), seed, &["--kill", &spec]);
+            assert_eq!(code, Some(0), "seed {seed}, kill {spec} ({what}): {err}");
+            let faults = report["faults"].as_array().unwrap();
+            assert_eq!(faults.len(), 1, "seed {seed} {spec}: {faults:?}");
+            let f = &faults[0];
+            assert_eq!(f["detected_by"], "reaped");
+            assert!(f["detection_ms"].as_f64().unwrap() < 50.0, "{f}");
+            assert!(f["recovery_ms"].as_f64().unwrap() < 500.0, "{f}");
+            assert_eq!(report["restarts"][role], 1);
+            assert_eq!(
+                strip(&report),
+                strip(&base),
+                "seed {seed}, kill {spec} ({what}): the report differs from the fault-free run"
+            );
+        }
+    }
+}
+
+#[test]
+fn killing_the_route_planner_anywhere_changes_nothing() {
+    kill_matrix("route-planner");
+}
+
+#[test]
+fn killing_the_path_planner_anywhere_changes_nothing() {
+    kill_matrix("path-planner");
+}
+
+#[test]
+fn killing_the_vehicle_emulator_anywhere_changes_nothing() {
+    kill_matrix("vehicle-emulator");
+}
+
+#[test]
+fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
+    let base = baseline(1);
+    for role in ["route-planner", "path-planner", "vehicle-emulator"] {
+        let spec = format!("{role}@waypoint:2");
+        let (code, report, err) = run(&temp_dir("stop"), 1, &["--stop", &spec]);
+        assert_eq!(code, Some(0), "{spec}: {err}");
+        let f = &report["faults"][0];
+        assert_eq!(f["kind"], "sigstop");
+        assert_eq!(f["detected_by"], "heartbeat");
+        // The liveness deadline is 1 s.
+        let d = f["detection_ms"].as_f64().unwrap();
+        assert!((900.0..2000.0).contains(&d), "{f}");
+        assert!(f["recovery_ms"].as_f64().unwrap() < d + 500.0, "{f}");
+        assert_eq!(strip(&report), strip(&base), "{spec}");
+    }
+}
+
+#[test]
+fn a_crash_loop_gives_up_with_exit_code_3() {
+    let dir = temp_dir("loop");
+    let fixture = format!("path-planner={}", fixture_bin().display());
+    let started = Instant::now();
+    let out = common::run_with_timeout(
+        Command::new(stack_bin())
+            .env("AUV_FIXTURE_MODE", "always-crash")
+            .args([
+                "run",
+                "--quiet",
+                "--out",
+                dir.to_str().unwrap(),
+                "--exec",
+                &fixture,
+            ]),
+        T,
+    );
+    assert_eq!(out.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("path-planner process keeps failing"), "{err}");
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "gave up promptly"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["restarts"]["path-planner"], 5);
+    assert_eq!(report["success"], false);
+}
+
+#[test]
+fn a_role_that_hangs_after_start_is_restarted_until_the_policy_gives_up() {
+    let dir = temp_dir("hang");
+    let fixture = format!("route-planner={}", fixture_bin().display());
+    let out = common::run_with_timeout(
+        Command::new(stack_bin())
+            .env("AUV_FIXTURE_MODE", "hang-after-init")
+            .args([
+                "run",
+                "--quiet",
+                "--out",
+                dir.to_str().unwrap(),
+                "--exec",
+                &fixture,
+            ]),
+        T,
+    );
+    assert_eq!(out.status.code(), Some(3));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let faults = report["faults"].as_array().unwrap();
+    assert!(
+        faults
+            .iter()
+            .all(|f| f["detected_by"] == "heartbeat" || f["detected_by"] == "reaped")
+    );
+    assert!(faults.iter().any(|f| f["detected_by"] == "heartbeat"));
+}
+
+fn pid_alive(pid: i32) -> bool {
+    // A zombie (reparented, not yet reaped by init) no longer runs.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| {
+            let state = s
+                .rsplit(')')
+                .next()
+                .unwrap_or("")
+                .split_whitespace()
+                .next()
+                .unwrap_or("");
+            state != "Z" && state != "X"
+        })
+        .unwrap_or(false)
+}
+
+fn children_of(pid: u32) -> Vec<i32> {
+    std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children"))
+        .unwrap_or_default()
+        .split_whitespace()
+        .filter_map(|p| p.parse().ok())
+        .collect()
+}
+
+#[test]
+fn a_killed_launcher_leaves_no_orphans_and_the_next_run_starts_cleanly() {
+    let dir = temp_dir("orphans");
+    let mut launcher = ChildGuard::spawn(Command::new(stack_bin()).args([
+        "run",
+        "--quiet",
+        "--realtime",
+        "20",
+        "--out",
+        dir.to_str().unwrap(),
+    ]));
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut kids = Vec::new();
+    while kids.len() < 3 && Instant::now() < deadline {
+        kids = children_of(launcher.pid());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(kids.len(), 3, "the launcher started three roles");
+    std::thread::sleep(Duration::from_millis(500));
+    let pid = nix::unistd::Pid::from_raw(launcher.pid() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL).unwrap();
+    assert!(launcher.wait_timeout(Duration::from_secs(10)).is_some());
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while kids.iter().any(|k| pid_alive(*k)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for k in &kids {
+        assert!(!pid_alive(*k), "child {k} outlived the launcher");
+    }
+    let (code, report, err) = run(&temp_dir("after"), 1, &[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(report["success"], true);
+}
+
+#[test]
+fn malformed_messages_from_a_rogue_process_are_rejected_and_the_mission_completes() {
+    let base = baseline(2);
+    let run_id = unique_run_id("rogue");
+    let dir = temp_dir("rogue");
+    // Start the rogue first so it floods the topics from the beginning.
+    let mut rogue = ChildGuard::spawn(
+        Command::new(fixture_bin()).args(["rogue", "--run-id", &run_id, "--for-ms", "4000"]),
+    );
+    std::thread::sleep(Duration::from_millis(200));
+    let out = stack(
+        &[
+            "run",
+            "--lockstep",
+            "--quiet",
+            "--seed",
+            "2",
+            "--run-id",
+            &run_id,
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        T,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = rogue.wait_timeout(Duration::from_secs(10));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let rejected = report["rejected"].as_object().unwrap();
+    let total: u64 = rejected.values().map(|v| v.as_u64().unwrap()).sum();
+    assert!(total > 0, "{rejected:?}");
+    for k in [
+        "Route/",
+        "LocalPath/",
+        "MissionProgress/",
+        "ObstacleSnapshot/",
+        "PathAck/",
+    ] {
+        assert!(
+            rejected.keys().any(|r| r.starts_with(k)),
+            "no {k} rejections: {rejected:?}"
+        );
+    }
+    // The mission itself is the fault-free one.
+    let mut a = strip(&report);
+    let mut b = strip(&base);
+    a.as_object_mut().unwrap().remove("rejected");
+    b.as_object_mut().unwrap().remove("rejected");
+    assert_eq!(a, b);
+    // Each kind was logged once, not once per message.
+    let log = std::fs::read_to_string(dir.join("route-planner.log")).unwrap_or_default();
+    assert!(log.lines().filter(|l| l.contains("rejected Route")).count() <= 1);
+}
+
+#[test]
+fn a_process_with_the_wrong_payload_type_gets_a_clear_error() {
+    let run_id = unique_run_id("types");
+    let dir = temp_dir("types");
+    let mut launcher = ChildGuard::spawn(
+        Command::new(stack_bin())
+            .args([
+                "run",
+                "--quiet",
+                "--realtime",
+                "200",
+                "--run-id",
+                &run_id,
+                "--out",
+                dir.to_str().unwrap(),
+            ])
+            .stdout(std::process::Stdio::null()),
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    let out = common::run_with_timeout(
+        Command::new(fixture_bin()).args(["wrong-type", "--run-id", &run_id]),
+        Duration::from_secs(30),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("IncompatibleTypes"), "{err}");
+    let status = launcher.wait_timeout(T).expect("mission ends");
+    assert!(status.success(), "the stack is unaffected");
+}
