@@ -360,6 +360,24 @@ pub fn run(args: &RunArgs) -> CmdResult {
         eprintln!("error: {f}");
         return Ok(INTERNAL);
     }
+    if !sup.faults.is_empty() {
+        let worst = |by: &str, pick: fn(&crate::supervisor::FaultRecord) -> Option<f64>| {
+            sup.faults
+                .iter()
+                .filter(|f| f.detected_by.as_deref() == Some(by))
+                .filter_map(pick)
+                .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
+        };
+        let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} ms"));
+        eprintln!(
+            "faults: {} injected or seen; process ends detected within {}, recovered within {}; hangs detected within {}, recovered within {}",
+            sup.faults.len(),
+            show(worst("reaped", |f| f.detection_ms)),
+            show(worst("reaped", |f| f.recovery_ms)),
+            show(worst("heartbeat", |f| f.detection_ms)),
+            show(worst("heartbeat", |f| f.recovery_ms)),
+        );
+    }
     for f in &sup.faults {
         eprintln!(
             "fault: {} {} ({}) at t = {:.1} s: detected by {} after {} ms, recovered after {} ms",

@@ -115,7 +115,8 @@ pub struct FaultRecord {
     pub kind: String,
     pub trigger: String,
     pub sim_time_s: f64,
-    /// How it was noticed: "reaped" (the process ended) or "heartbeat" (deadline missed).
+    /// How it was noticed: "reaped" (the process ended), "heartbeat" (deadline missed), or
+    /// "superseded" (another fault hit the role before this one was noticed).
     pub detected_by: Option<String>,
     /// Fault → detected, wall milliseconds.
     pub detection_ms: Option<f64>,
@@ -335,6 +336,13 @@ impl Supervisor {
                 FaultKind::Kill => "sigkill",
                 FaultKind::Stop => "sigstop",
             };
+            // A fault on a role still down from an earlier one supersedes it.
+            if let Some(prev) = self.procs[i].open_fault
+                && let Some(f) = self.faults.get_mut(prev)
+                && f.detected_by.is_none()
+            {
+                f.detected_by = Some("superseded".into());
+            }
             let idx = self.record_fault(spec.role, kind, spec.describe(), seen.sim_time);
             self.procs[i].open_fault = Some(idx);
             self.planned[k].1 = true;
