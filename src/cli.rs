@@ -94,6 +94,9 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The peer process of `bench ipc` (started by it).
+    #[command(hide = true)]
+    BenchIpcPeer(crate::bench_ipc::PeerArgs),
     /// Benchmarks (use --release).
     Bench {
         #[command(subcommand)]
@@ -140,6 +143,9 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// IPC latency between two processes: iceoryx2 (the stack's wait strategies) vs a Unix
+    /// domain socket with serde.
+    Ipc(crate::bench_ipc::IpcArgs),
     /// The emulator alone: simulated seconds per wall second, wall time per step.
     Emulator {
         #[command(flatten)]
@@ -185,7 +191,9 @@ pub fn dispatch(cli: Cli) -> CmdResult {
             to,
             json,
         } => crate::plan::plan_path(&mission, from, to, json),
+        Command::BenchIpcPeer(args) => crate::bench_ipc::peer(&args),
         Command::Bench { what } => match what {
+            BenchCommand::Ipc(args) => crate::bench_ipc::bench_ipc(&args),
             BenchCommand::Emulator {
                 mission,
                 model,

@@ -3,6 +3,7 @@
 //! Exit codes: 0 success, 1 mission failure, 2 bad input, 3 internal or IPC failure.
 
 mod bench;
+mod bench_ipc;
 mod cli;
 mod exit;
 mod launcher;

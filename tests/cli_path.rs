@@ -88,3 +88,30 @@ fn bench_emulator_json_contract() {
     let other = stack(&["bench", "emulator", "--model", "submarine"], T);
     assert_eq!(other.status.code(), Some(2));
 }
+
+#[test]
+fn bench_ipc_json_contract_on_a_small_run() {
+    let v = json(&[
+        "bench",
+        "ipc",
+        "--payload",
+        "64,65536",
+        "--samples",
+        "300",
+        "--cells",
+        "iceoryx2-waitset,iceoryx2-hybrid,uds",
+        "--json",
+    ]);
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 6);
+    for r in results {
+        for k in ["p50_us", "p99_us", "p999_us", "max_us", "cpu_us_per_msg"] {
+            assert!(r[k].as_f64().unwrap() > 0.0, "{k} in {r}");
+        }
+        assert_eq!(r["pattern"], "pingpong");
+        assert_eq!(r["samples"], 300);
+        assert!(["iceoryx2", "uds"].contains(&r["transport"].as_str().unwrap()));
+    }
+    let bad = stack(&["bench", "ipc", "--pattern", "sometimes"], T);
+    assert_eq!(bad.status.code(), Some(2));
+}

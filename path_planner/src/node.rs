@@ -65,6 +65,9 @@ struct Planned {
     t_expected: f64,
     snapshot_no: u64,
     call_no: u32,
+    /// Simulation time of the message that caused this plan (the publish stamp; the same
+    /// when the path is sent again after a restart).
+    sim_time: f64,
     plan: PathPlan,
 }
 
@@ -73,6 +76,19 @@ struct RouteView {
     version: u32,
     waypoints: Vec<u32>,
     expected: Vec<f64>,
+}
+
+/// One planning call: which path, from where, for when.
+struct Job {
+    version: u32,
+    edge_index: u32,
+    /// Mid-edge re-plan from the vehicle's position; `None` = from the edge's waypoint.
+    start: Option<[f64; 3]>,
+    depart: f64,
+    path_id: u32,
+    reason: PathReason,
+    /// Simulation time of the message that caused the call.
+    sim_time: f64,
 }
 
 /// Verdicts remembered for snapshots that may be asked about again.
@@ -91,6 +107,8 @@ struct PlannerState {
     acks: Vec<(u64, u32, u32)>,
     /// The last route decision handled: (route version, index of the vehicle's waypoint).
     decided: Option<(u32, u32)>,
+    /// Edge still to pipeline: (route version, edge index, predicted departure, decision time).
+    next: Option<(u32, u32, f64, f64)>,
 }
 
 impl PlannerState {
@@ -148,15 +166,16 @@ impl Inner {
         out
     }
 
-    fn plan_edge(
-        &mut self,
-        version: u32,
-        edge_index: u32,
-        start: Option<[f64; 3]>,
-        depart: f64,
-        path_id: u32,
-        reason: PathReason,
-    ) -> Option<Planned> {
+    fn plan_edge(&mut self, job: Job) -> Option<Planned> {
+        let Job {
+            version,
+            edge_index,
+            start,
+            depart,
+            path_id,
+            reason,
+            sim_time,
+        } = job;
         if let Some(done) = self.st.path(version, edge_index, path_id) {
             return Some(done.clone());
         }
@@ -213,18 +232,28 @@ impl Inner {
             t_expected,
             snapshot_no: self.st.snapshot_no,
             call_no: self.st.call_no,
+            sim_time,
             plan: out.plan,
         };
         self.st.paths.push(planned.clone());
         Some(planned)
     }
 
-    /// Make sure edge `k` has a path, and pipeline edge `k + 1`.
+    /// Make sure edge `k` has a path, and note that edge `k + 1` is to be pipelined (by
+    /// [`Inner::pipeline`], once edge `k`'s path is out: the vehicle waits for that one).
     fn prepare(&mut self, version: u32, k: u32, now: f64) -> Vec<Planned> {
         let mut out = Vec::new();
         let depart_next = match self.st.latest(version, k) {
             Some(p) => p.plan.depart_time_s + p.plan.t_path_s,
-            None => match self.plan_edge(version, k, None, now, 0, PathReason::Initial) {
+            None => match self.plan_edge(Job {
+                version,
+                edge_index: k,
+                start: None,
+                depart: now,
+                path_id: 0,
+                reason: PathReason::Initial,
+                sim_time: now,
+            }) {
                 Some(p) => {
                     let t = p.plan.depart_time_s + p.plan.t_path_s;
                     out.push(p);
@@ -233,13 +262,27 @@ impl Inner {
                 None => return out,
             },
         };
-        if self.st.latest(version, k + 1).is_none()
-            && let Some(p) =
-                self.plan_edge(version, k + 1, None, depart_next, 0, PathReason::Initial)
-        {
-            out.push(p);
+        if self.st.latest(version, k + 1).is_none() {
+            self.st.next = Some((version, k + 1, depart_next, now));
         }
         out
+    }
+
+    /// Plan the edge after the next one, for its predicted departure.
+    fn pipeline(&mut self) -> Option<Planned> {
+        let (version, k, depart, sim_time) = self.st.next.take()?;
+        if self.st.latest(version, k).is_some() {
+            return None;
+        }
+        self.plan_edge(Job {
+            version,
+            edge_index: k,
+            start: None,
+            depart,
+            path_id: 0,
+            reason: PathReason::Initial,
+            sim_time,
+        })
     }
 
     fn on_route(&mut self, r: &Route) -> Vec<Planned> {
@@ -359,14 +402,15 @@ impl Inner {
         let obstacles = self.planner.planned_obstacles(&self.st.knowledge);
         match still_valid(&samples, now, &obstacles, self.planner.safety_margin()) {
             Validity::Valid => None,
-            Validity::Conflict { .. } => self.plan_edge(
-                s.route_version,
-                s.edge_index,
-                Some(s.vehicle_position),
-                now,
-                active.path_id + 1,
-                PathReason::ObstacleChange,
-            ),
+            Validity::Conflict { .. } => self.plan_edge(Job {
+                version: s.route_version,
+                edge_index: s.edge_index,
+                start: Some(s.vehicle_position),
+                depart: now,
+                path_id: active.path_id + 1,
+                reason: PathReason::ObstacleChange,
+                sim_time: now,
+            }),
         }
     }
 }
@@ -400,7 +444,11 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
             inner.st.paths.len()
         );
         for p in &inner.st.paths {
-            publish_path(&mut path_pub, p, p.plan.depart_time_s)?;
+            publish_path(&mut path_pub, p)?;
+        }
+        if let Some(p) = inner.pipeline() {
+            save_state(&ctx, &inner.st)?;
+            publish_path(&mut path_pub, &p)?;
         }
         if let Some(&(snapshot_no, path_id, still_valid)) = inner.st.acks.last() {
             let ack = PathAck {
@@ -423,7 +471,11 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
                 save_state(&ctx, &inner.st)?;
             }
             for p in &new {
-                publish_path(&mut path_pub, p, sim_time)?;
+                publish_path(&mut path_pub, p)?;
+            }
+            if let Some(p) = inner.pipeline() {
+                save_state(&ctx, &inner.st)?;
+                publish_path(&mut path_pub, &p)?;
             }
         }
         waiting.extend(snapshot_sub.collect()?);
@@ -436,7 +488,7 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
             let (ack, replacement) = inner.on_snapshot(&s);
             save_state(&ctx, &inner.st)?;
             if let Some(p) = &replacement {
-                publish_path(&mut path_pub, p, sim_time)?;
+                publish_path(&mut path_pub, p)?;
             }
             ack_pub.publish_copy(sim_time, &ack)?;
         }
@@ -453,7 +505,9 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
             break Exit::MissionOver;
         }
-        if waiter.wait(WAIT_SLICE)? == WaitOutcome::Terminate {
+        let ready =
+            || route_sub.has_samples() || snapshot_sub.has_samples() || progress_sub.has_samples();
+        if waiter.wait_hybrid(WAIT_SLICE, ready)? == WaitOutcome::Terminate {
             break Exit::Terminated;
         }
     };
@@ -479,13 +533,9 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
     Ok(exit)
 }
 
-fn publish_path(
-    publisher: &mut Publisher<LocalPath>,
-    p: &Planned,
-    sim_time: f64,
-) -> Result<(), NodeError> {
+fn publish_path(publisher: &mut Publisher<LocalPath>, p: &Planned) -> Result<(), NodeError> {
     publisher
-        .publish(sim_time, |m: &mut LocalPath| {
+        .publish(p.sim_time, |m: &mut LocalPath| {
             m.route_version = p.version;
             m.edge_index = p.edge_index;
             m.path_id = p.path_id;

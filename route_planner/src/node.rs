@@ -230,7 +230,8 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
             break Exit::MissionOver;
         }
-        if waiter.wait(WAIT_SLICE)? == WaitOutcome::Terminate {
+        let ready = || progress_sub.has_samples() || path_sub.has_samples();
+        if waiter.wait_hybrid(WAIT_SLICE, ready)? == WaitOutcome::Terminate {
             break Exit::Terminated;
         }
     };

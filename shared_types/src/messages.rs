@@ -146,6 +146,9 @@ pub struct Header {
     pub sim_time_s: f64,
     /// Hash of the run id, so a sample from another run is recognised.
     pub run_id: u64,
+    /// Identifies the publisher (sequence numbers count per publisher; several processes
+    /// publish heartbeats, and a restarted one starts again at 1).
+    pub publisher_id: u64,
 }
 
 /// Common behaviour of all payloads.
@@ -868,26 +871,26 @@ impl Message for Heartbeat {
 // Layout guards: a change here changes the wire contract between processes.
 const _: () = {
     use core::mem::{align_of, size_of};
-    assert!(size_of::<Header>() == 32);
+    assert!(size_of::<Header>() == 40);
     assert!(align_of::<Header>() == 8);
-    assert!(size_of::<VehicleState>() == 32 + 10 * 8 + 6 * 4);
+    assert!(size_of::<VehicleState>() == 40 + 10 * 8 + 6 * 4);
     assert!(size_of::<PathSample>() == 32);
     assert!(size_of::<ObstacleObs>() == 16 + 10 * 8);
     assert!(
         size_of::<MissionProgress>()
-            == 32 + 24 + 6 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
+            == 40 + 24 + 6 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
     );
     assert!(
-        size_of::<Route>() == 32 + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 5 * 8
+        size_of::<Route>() == 40 + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 5 * 8
     );
     assert!(
         size_of::<LocalPath>()
-            == 32 + 40 + 6 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
+            == 40 + 40 + 6 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
     );
     assert!(
-        size_of::<ObstacleSnapshot>() == 32 + 8 + 8 + 16 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES
+        size_of::<ObstacleSnapshot>() == 40 + 8 + 8 + 16 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES
     );
-    assert!(size_of::<PathAck>() == 32 + 24);
-    assert!(size_of::<Heartbeat>() == 32 + 16);
+    assert!(size_of::<PathAck>() == 40 + 24);
+    assert!(size_of::<Heartbeat>() == 40 + 16);
     assert!(align_of::<LocalPath>() == 8 && align_of::<Route>() == 8);
 };

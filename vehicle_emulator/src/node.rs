@@ -279,7 +279,8 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
             // Real time: wake for the next step.
             Duration::from_secs_f64((world.cfg.dt / factor).min(WAIT_SLICE.as_secs_f64()))
         };
-        if waiter.wait(timeout)? == WaitOutcome::Terminate {
+        let ready = || route_sub.has_samples() || path_sub.has_samples() || ack_sub.has_samples();
+        if waiter.wait_hybrid(timeout, ready)? == WaitOutcome::Terminate {
             break Exit::Terminated;
         }
     };

@@ -7,7 +7,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone)]
 pub struct TopicLatency {
     hist: Histogram<u64>,
-    last_seq: u64,
+    /// Last sequence number per publisher.
+    last_seq: std::collections::BTreeMap<u64, u64>,
     pub received: u64,
     pub lost: u64,
     pub out_of_order: u64,
@@ -40,7 +41,7 @@ impl TopicLatency {
             // significant digits, the only conditions under which construction can fail.
             hist: Histogram::new_with_bounds(1, 100_000_000_000, 3)
                 .expect("valid histogram bounds"),
-            last_seq: 0,
+            last_seq: std::collections::BTreeMap::new(),
             received: 0,
             lost: 0,
             out_of_order: 0,
@@ -48,26 +49,25 @@ impl TopicLatency {
         }
     }
 
-    /// Record one delivery: `seq` from the header, latency in ns (0 = unknown).
-    ///
-    /// A sequence number of 1 after a higher one means the publisher restarted; it is not
-    /// counted as out of order.
-    pub fn record(&mut self, seq: u64, latency_ns: u64) {
+    /// Record one delivery from `publisher`: `seq` from the header, latency in ns (0 =
+    /// unknown). Gaps in a publisher's sequence count as lost, steps back as out of order.
+    pub fn record(&mut self, publisher: u64, seq: u64, latency_ns: u64) {
         self.received += 1;
         if latency_ns > 0 {
             self.hist.saturating_record(latency_ns);
         }
-        if self.last_seq != 0 && seq != 0 {
-            if seq == self.last_seq + 1 || seq == 1 {
-                // in order, or a restarted publisher
-            } else if seq > self.last_seq {
-                self.lost += seq - self.last_seq - 1;
+        let last = self.last_seq.entry(publisher).or_insert(0);
+        if *last != 0 && seq != 0 {
+            if seq == *last + 1 {
+                // in order
+            } else if seq > *last {
+                self.lost += seq - *last - 1;
             } else {
                 self.out_of_order += 1;
                 return;
             }
         }
-        self.last_seq = seq;
+        *last = seq;
     }
 
     pub fn reject(&mut self) {
@@ -109,18 +109,19 @@ mod tests {
     #[test]
     fn counts_losses_and_reordering() {
         let mut t = TopicLatency::new();
-        t.record(1, 1000);
-        t.record(2, 2000);
-        t.record(5, 3000); // 3, 4 lost
-        t.record(4, 3000); // out of order
-        t.record(6, 3000);
-        t.record(1, 3000); // restarted publisher
-        t.record(2, 3000);
+        t.record(7, 1, 1000);
+        t.record(7, 2, 2000);
+        t.record(7, 5, 3000); // 3, 4 lost
+        t.record(7, 4, 3000); // out of order
+        t.record(7, 6, 3000);
+        t.record(8, 1, 3000); // another (e.g. restarted) publisher counts on its own
+        t.record(8, 2, 3000);
+        t.record(7, 7, 3000);
         assert_eq!(t.lost, 2);
         assert_eq!(t.out_of_order, 1);
-        assert_eq!(t.received, 7);
+        assert_eq!(t.received, 8);
         let s = t.summary();
-        assert_eq!(s.count, 7);
+        assert_eq!(s.count, 8);
         assert!(s.p50_us >= 2.9 && s.p50_us <= 3.1, "{s:?}");
     }
 }

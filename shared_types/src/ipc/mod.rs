@@ -10,13 +10,15 @@
 //!   stale resources removed by [`cleanup_dead_nodes`].
 
 mod latency;
+mod raw;
 mod topic;
 mod wait;
 
 pub use crate::clock::monotonic_ns;
 pub use latency::{LatencySummary, TopicLatency};
+pub use raw::{BenchTopic, RawPublisher, RawSubscriber, WaitStrategy};
 pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos};
-pub use wait::{WaitOutcome, Waiter};
+pub use wait::{HYBRID_SPIN, WaitOutcome, Waiter};
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;

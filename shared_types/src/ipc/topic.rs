@@ -99,6 +99,7 @@ pub struct Publisher<T: Message> {
     publisher: iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
     notifier: Notifier<Ipc>,
     run_hash: u64,
+    id: u64,
     seq: u64,
 }
 
@@ -121,11 +122,16 @@ impl<T: Message> Publisher<T> {
                 port: "notifier",
                 reason: format!("{e:?}"),
             })?;
+        // Unique across processes and restarts: pid, clock, and a per-process counter.
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let id = crate::rng::mix64((u64::from(std::process::id()) << 32) ^ monotonic_ns() ^ n);
         Ok(Publisher {
             service,
             publisher,
             notifier,
             run_hash: run.hash(),
+            id,
             seq: 0,
         })
     }
@@ -156,6 +162,7 @@ impl<T: Message> Publisher<T> {
             h.seq = self.seq;
             h.sim_time_s = sim_time_s;
             h.run_id = self.run_hash;
+            h.publisher_id = self.id;
             h.publish_ns = monotonic_ns();
         }
         sample
@@ -256,6 +263,11 @@ impl<T: Message> Subscriber<T> {
         })
     }
 
+    /// Whether a sample is waiting (cheap: reads shared memory, no system call).
+    pub fn has_samples(&self) -> bool {
+        self.subscriber.has_samples().unwrap_or(false)
+    }
+
     /// The event listener, to attach to a [`super::Waiter`].
     pub fn listener(&self) -> &Listener<Ipc> {
         &self.listener
@@ -290,7 +302,9 @@ impl<T: Message> Subscriber<T> {
             } else {
                 0
             };
-            self.stats.borrow_mut().record(h.seq, latency_ns);
+            self.stats
+                .borrow_mut()
+                .record(h.publisher_id, h.seq, latency_ns);
             n += 1;
             f(
                 msg,

@@ -8,6 +8,9 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use super::{Ipc, IpcError};
 
+/// How long [`Waiter::wait_hybrid`] polls before it blocks.
+pub const HYBRID_SPIN: Duration = Duration::from_micros(50);
+
 /// Why a wait returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WaitOutcome {
@@ -50,6 +53,26 @@ impl Waiter {
                     .map_err(|e| IpcError::Wait(format!("attach: {e:?}")))
             })
             .collect()
+    }
+
+    /// The stack's default wait: poll `ready` (e.g. "a subscriber has samples") for up to
+    /// [`HYBRID_SPIN`], then block like [`Waiter::wait`]. In a burst of messages (a lockstep
+    /// handshake) the answer usually comes within the spin and costs no wake-up (a few µs
+    /// instead of tens); when traffic is sparse the spin costs at most 50 µs of CPU per wait.
+    /// `bench ipc` measures both strategies.
+    pub fn wait_hybrid(
+        &self,
+        timeout: Duration,
+        ready: impl Fn() -> bool,
+    ) -> Result<WaitOutcome, IpcError> {
+        let until = std::time::Instant::now() + HYBRID_SPIN.min(timeout);
+        while std::time::Instant::now() < until {
+            if ready() {
+                return Ok(WaitOutcome::Ready);
+            }
+            std::hint::spin_loop();
+        }
+        self.wait(timeout)
     }
 
     /// Block until an attached listener fires or `timeout` passes.
