@@ -43,6 +43,11 @@ impl MissionArgs {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Read a run's mission.mcap back and check every message against its schema.
+    CheckLog {
+        /// The MCAP file (or a run directory holding mission.mcap).
+        path: PathBuf,
+    },
     /// Show the embedded default mission (the paper's scenario).
     Mission {
         /// Print the mission file to stdout.
@@ -175,6 +180,24 @@ pub fn dispatch(cli: Cli) -> CmdResult {
     use shared_types::messages::Role;
     match cli.command {
         Command::Run(args) => crate::launcher::run(&args),
+        Command::CheckLog { path } => {
+            let file = if path.is_dir() {
+                path.join("mission.mcap")
+            } else {
+                path
+            };
+            let counts = crate::mcap_log::check(&file)
+                .map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
+            let total: u64 = counts.values().sum();
+            for (topic, n) in &counts {
+                println!("{topic:<20} {n:>7} messages");
+            }
+            println!(
+                "{}: {total} messages, all valid against their schemas",
+                file.display()
+            );
+            Ok(SUCCESS)
+        }
         Command::RoutePlanner(args) => crate::roles::run_role(Role::RoutePlanner, &args),
         Command::PathPlanner(args) => crate::roles::run_role(Role::PathPlanner, &args),
         Command::VehicleEmulator(args) => crate::roles::run_role(Role::VehicleEmulator, &args),

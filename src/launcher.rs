@@ -19,12 +19,14 @@ use shared_types::ipc::{
     LatencySummary, RunId, Subscriber, TopicLatency, WaitOutcome, Waiter, create_node,
 };
 use shared_types::messages::{
-    Heartbeat, LocalPath, MissionProgress, MissionStatus, Role, Route, VehicleState,
+    Heartbeat, LocalPath, MissionProgress, MissionStatus, ObstacleSnapshot, Role, Route,
+    VehicleState,
 };
 use shared_types::node::RoleStats;
 
 use crate::cli::MissionArgs;
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
+use crate::mcap_log::MissionLog;
 use crate::report::Recorder;
 use crate::roles::ClockArgs;
 use crate::supervisor::{FaultKind, FaultSpec, Observed, Supervisor};
@@ -151,6 +153,8 @@ pub fn run(args: &RunArgs) -> CmdResult {
     let state_sub = Subscriber::<VehicleState>::new(&node, &run, ids).map_err(Failure::internal)?;
     let heartbeat_sub =
         Subscriber::<Heartbeat>::new(&node, &run, ids).map_err(Failure::internal)?;
+    let snapshot_sub =
+        Subscriber::<ObstacleSnapshot>::new(&node, &run, ids).map_err(Failure::internal)?;
     let waiter = Waiter::new(false).map_err(Failure::internal)?;
     let _guards = waiter
         .attach(&[
@@ -159,6 +163,7 @@ pub fn run(args: &RunArgs) -> CmdResult {
             progress_sub.listener(),
             state_sub.listener(),
             heartbeat_sub.listener(),
+            snapshot_sub.listener(),
         ])
         .map_err(Failure::internal)?;
 
@@ -218,6 +223,8 @@ pub fn run(args: &RunArgs) -> CmdResult {
         &mode,
         scenario.t_available_s,
     );
+    let log_path = run_dir.join("mission.mcap");
+    let mut log = MissionLog::create(&log_path, &scenario).map_err(Failure::internal)?;
     let deadline = started + Duration::from_secs_f64(args.timeout.max(1.0));
     let mut over_at: Option<Instant> = None;
     let mut failure: Option<String> = None;
@@ -225,6 +232,7 @@ pub fn run(args: &RunArgs) -> CmdResult {
     loop {
         for r in route_sub.collect().map_err(Failure::internal)? {
             if rec.on_route(&r) {
+                log.route(&r, &scenario).map_err(Failure::internal)?;
                 seen.route_calls += 1;
                 if !args.quiet
                     && let Some(c) = rec.report.route_calls.last()
@@ -249,12 +257,14 @@ pub fn run(args: &RunArgs) -> CmdResult {
         }
         for p in path_sub.collect().map_err(Failure::internal)? {
             if rec.on_path(&p) {
+                log.path(&p).map_err(Failure::internal)?;
                 seen.path_calls += 1;
             }
         }
         for p in progress_sub.collect().map_err(Failure::internal)? {
             let new_waypoint = p.edges_done > seen.waypoints;
             rec.on_progress(&p);
+            log.progress(&p).map_err(Failure::internal)?;
             seen.sim_time = seen.sim_time.max(p.elapsed_s);
             seen.waypoints = seen.waypoints.max(p.edges_done);
             if !args.quiet && new_waypoint {
@@ -271,6 +281,10 @@ pub fn run(args: &RunArgs) -> CmdResult {
         }
         for v in state_sub.collect().map_err(Failure::internal)? {
             seen.sim_time = seen.sim_time.max(v.header.sim_time_s);
+            log.state(&v).map_err(Failure::internal)?;
+        }
+        for o in snapshot_sub.collect().map_err(Failure::internal)? {
+            log.snapshot(&o).map_err(Failure::internal)?;
         }
         for h in heartbeat_sub.collect().map_err(Failure::internal)? {
             if let Some(role) = Role::from_code(h.role) {
@@ -344,6 +358,10 @@ pub fn run(args: &RunArgs) -> CmdResult {
         .iter()
         .filter_map(|f| serde_json::to_value(f).ok())
         .collect();
+    for f in &rec.report.faults {
+        log.fault(f).map_err(Failure::internal)?;
+    }
+    log.finish().map_err(Failure::internal)?;
     rec.report.wall_s = started.elapsed().as_secs_f64();
     let report_path = run_dir.join("report.json");
     let json = serde_json::to_string_pretty(&rec.report).map_err(Failure::internal)?;

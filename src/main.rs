@@ -7,6 +7,7 @@ mod bench_ipc;
 mod cli;
 mod exit;
 mod launcher;
+mod mcap_log;
 mod plan;
 mod report;
 mod roles;

@@ -97,6 +97,27 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     assert!(lat.contains_key("vehicle-emulator/local_path"));
     // Every role left its statistics and the emulator its checkpoint.
     assert!(dir.join("emulator.checkpoint.json").exists());
+    // The MCAP log reads back, every message valid against its channel's schema.
+    let check = stack(&["check-log", dir.to_str().unwrap()], T);
+    let text = String::from_utf8_lossy(&check.stdout);
+    assert!(
+        check.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    for topic in [
+        "/scene/graph",
+        "/scene/route",
+        "/scene/path",
+        "/vehicle/pose",
+        "/trajectory",
+        "/mission_progress",
+    ] {
+        assert!(
+            text.lines().any(|l| l.starts_with(topic)),
+            "no {topic} in the log: {text}"
+        );
+    }
     // A second run into the same directory is refused (no overwritten results).
     let again = stack(&["run", "--quiet", "--out", dir.to_str().unwrap()], T);
     assert_eq!(again.status.code(), Some(2));
