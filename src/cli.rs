@@ -43,6 +43,13 @@ impl MissionArgs {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Many missions over a seed range, J at a time; summary.json, summary.md and figures.
+    Batch(crate::batch::BatchArgs),
+    /// Write a run directory's plots (SVG and PNG): map, depth, path calls, time budget.
+    Plot {
+        /// The run directory.
+        run_dir: PathBuf,
+    },
     /// Read a run's mission.mcap back and check every message against its schema.
     CheckLog {
         /// The MCAP file (or a run directory holding mission.mcap).
@@ -180,6 +187,16 @@ pub fn dispatch(cli: Cli) -> CmdResult {
     use shared_types::messages::Role;
     match cli.command {
         Command::Run(args) => crate::launcher::run(&args),
+        Command::Batch(args) => crate::batch::batch(&args),
+        Command::Plot { run_dir } => {
+            let written = crate::plots::run_plots(&run_dir).map_err(Failure::bad_input)?;
+            println!(
+                "wrote {} (SVG and PNG) in {}",
+                written.join(", "),
+                run_dir.display()
+            );
+            Ok(SUCCESS)
+        }
         Command::CheckLog { path } => {
             let file = if path.is_dir() {
                 path.join("mission.mcap")

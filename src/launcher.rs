@@ -59,6 +59,12 @@ pub struct RunArgs {
     /// Inject three random SIGKILL/SIGSTOP faults drawn from SEED.
     #[arg(long, value_name = "SEED")]
     pub chaos: Option<u64>,
+    /// No plots at the end.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No mission.mcap.
+    #[arg(long)]
+    pub no_mcap: bool,
     /// Run PROGRAM instead of `auv-stack ROLE` for a role (test fixtures), ROLE=PROGRAM.
     #[arg(long, value_name = "ROLE=PROGRAM", hide = true)]
     pub exec: Vec<String>,
@@ -224,11 +230,16 @@ pub fn run(args: &RunArgs) -> CmdResult {
         scenario.t_available_s,
     );
     let log_path = run_dir.join("mission.mcap");
-    let mut log = MissionLog::create(&log_path, &scenario).map_err(Failure::internal)?;
+    let mut log = if args.no_mcap {
+        MissionLog::off()
+    } else {
+        MissionLog::create(&log_path, &scenario).map_err(Failure::internal)?
+    };
     let deadline = started + Duration::from_secs_f64(args.timeout.max(1.0));
     let mut over_at: Option<Instant> = None;
     let mut failure: Option<String> = None;
     let mut seen = Observed::default();
+    let mut trajectory: Vec<[f64; 4]> = Vec::new();
     loop {
         for r in route_sub.collect().map_err(Failure::internal)? {
             if rec.on_route(&r) {
@@ -282,6 +293,17 @@ pub fn run(args: &RunArgs) -> CmdResult {
         for v in state_sub.collect().map_err(Failure::internal)? {
             seen.sim_time = seen.sim_time.max(v.header.sim_time_s);
             log.state(&v).map_err(Failure::internal)?;
+            if trajectory
+                .last()
+                .is_none_or(|last: &[f64; 4]| v.header.sim_time_s - last[0] >= 2.0)
+            {
+                trajectory.push([
+                    v.header.sim_time_s,
+                    v.position[0],
+                    v.position[1],
+                    v.position[2],
+                ]);
+            }
         }
         for o in snapshot_sub.collect().map_err(Failure::internal)? {
             log.snapshot(&o).map_err(Failure::internal)?;
@@ -362,12 +384,26 @@ pub fn run(args: &RunArgs) -> CmdResult {
         log.fault(f).map_err(Failure::internal)?;
     }
     log.finish().map_err(Failure::internal)?;
+    let csv: String = std::iter::once("t,x,y,z\n".to_string())
+        .chain(
+            trajectory
+                .iter()
+                .map(|p| format!("{},{},{},{}\n", p[0], p[1], p[2], p[3])),
+        )
+        .collect();
+    std::fs::write(run_dir.join("trajectory.csv"), csv).map_err(Failure::internal)?;
     rec.report.wall_s = started.elapsed().as_secs_f64();
     let report_path = run_dir.join("report.json");
     let json = serde_json::to_string_pretty(&rec.report).map_err(Failure::internal)?;
     std::fs::write(&report_path, json)
         .with_context(|| format!("cannot write {}", report_path.display()))
         .map_err(Failure::internal)?;
+    if !args.no_plots
+        && rec.report.status.is_some()
+        && let Err(e) = crate::plots::run_plots(&run_dir)
+    {
+        eprintln!("warning: plots not written: {e:#}");
+    }
     println!("{}", rec.report.table());
     println!(
         "wall time {:.2} s; report {}",

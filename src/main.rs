@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 1 mission failure, 2 bad input, 3 internal or IPC failure.
 
+mod batch;
 mod bench;
 mod bench_ipc;
 mod cli;
@@ -9,6 +10,7 @@ mod exit;
 mod launcher;
 mod mcap_log;
 mod plan;
+mod plots;
 mod report;
 mod roles;
 mod stats;

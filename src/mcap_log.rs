@@ -180,6 +180,20 @@ impl MissionLog {
         Ok(log)
     }
 
+    /// A log that writes nothing (`run --no-mcap`).
+    pub fn off() -> MissionLog {
+        MissionLog {
+            path: String::new(),
+            writer: None,
+            ids: BTreeMap::new(),
+            seq: 0,
+            trajectory: Vec::new(),
+            snapshots: 0,
+            last_t: 0.0,
+            last_state: None,
+        }
+    }
+
     fn write(&mut self, topic: &'static str, t: f64, v: &Value) -> Result<(), LogError> {
         let Some(&channel_id) = self.ids.get(topic) else {
             return Ok(());

@@ -118,6 +118,14 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
             "no {topic} in the log: {text}"
         );
     }
+    // Plots, as SVG and PNG, non-trivial.
+    for name in ["map", "path_calls", "time_budget"] {
+        for ext in ["svg", "png"] {
+            let f = dir.join(format!("{name}.{ext}"));
+            let len = std::fs::metadata(&f).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 10_000, "{} is {len} bytes", f.display());
+        }
+    }
     // A second run into the same directory is refused (no overwritten results).
     let again = stack(&["run", "--quiet", "--out", dir.to_str().unwrap()], T);
     assert_eq!(again.status.code(), Some(2));
@@ -223,4 +231,62 @@ fn bad_mission_file_exits_2_before_starting_anything() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("vehicle.speed_mps"));
     assert!(!dir.join("report.json").exists());
+}
+
+#[test]
+fn a_batch_summarises_its_missions() {
+    let dir = temp_dir("batch");
+    let out = stack(
+        &[
+            "batch",
+            "--seeds",
+            "4..5",
+            "--jobs",
+            "2",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        T,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["runs"], 2);
+    for k in [
+        "success_rate",
+        "collisions",
+        "mean_mission_time_ratio",
+        "mean_total_weight",
+        "mean_weight_ratio_to_initial_optimum",
+        "mean_replans",
+        "route_cpu_ms_p50",
+        "path_cpu_ms_p99",
+        "restarts",
+    ] {
+        assert!(!s[k].is_null(), "summary lacks {k}");
+    }
+    let runs = s["per_run"].as_array().unwrap();
+    assert_eq!(runs[0]["seed"], 4);
+    assert!(
+        runs.iter()
+            .all(|r| r["initial_optimum"].as_f64().unwrap() > 0.0)
+    );
+    let md = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    assert!(md.contains("| 4 |") && md.contains("| 5 |"), "{md}");
+    for f in [
+        "fig10_mission_time.png",
+        "fig11_cost_weight.svg",
+        "fig12_cpu.png",
+    ] {
+        assert!(
+            std::fs::metadata(dir.join(f)).map(|m| m.len()).unwrap_or(0) > 5_000,
+            "{f}"
+        );
+    }
+    // Each mission is an ordinary run, isolated in its own directory.
+    assert!(dir.join("seed-4/report.json").exists() && dir.join("seed-5/report.json").exists());
 }

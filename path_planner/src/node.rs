@@ -201,6 +201,7 @@ impl Inner {
         };
         let out = self.planner.plan(&req);
         self.st.call_no += 1;
+        self.log_history(version, edge_index, path_id, from, to, &out.history);
         if !out.plan.feasible {
             let detail: Vec<String> = out
                 .conflicts
@@ -237,6 +238,36 @@ impl Inner {
         };
         self.st.paths.push(planned.clone());
         Some(planned)
+    }
+
+    /// Append the call's per-iteration history (paper Fig. 7–9) to the run directory's
+    /// `path-history.jsonl`, for `auv-stack plot`. Best effort: plotting data only.
+    fn log_history(
+        &self,
+        version: u32,
+        edge_index: u32,
+        path_id: u32,
+        from: u32,
+        to: u32,
+        history: &[crate::planner::IterationRecord],
+    ) {
+        use std::io::Write;
+        let Some(dir) = &self.ctx.run_dir else { return };
+        let line = serde_json::json!({
+            "call_no": self.st.call_no,
+            "route_version": version,
+            "edge_index": edge_index,
+            "path_id": path_id,
+            "edge": format!("{from}-{to}"),
+            "history": history,
+        });
+        if let Ok(mut f) = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(dir.join("path-history.jsonl"))
+        {
+            let _ = writeln!(f, "{line}");
+        }
     }
 
     /// Make sure edge `k` has a path, and note that edge `k + 1` is to be pipelined (by
