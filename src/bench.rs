@@ -292,13 +292,25 @@ fn straight_is_clear(
 /// length: the exact solver's route flown on pre-planned local paths, missions repeated
 /// until `sim_s` simulated seconds have passed. Times every step.
 pub fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -> CmdResult {
+    use shared_types::mission::VehicleModelKind;
     use vehicle_emulator::world::{AckIn, Output, PathIn, Phase, RouteIn, World, WorldConfig};
-    if model != "kinematic" {
-        return Err(Failure::bad_input(anyhow::anyhow!(
-            "--model {model}: only the kinematic model is available in this build (the remus100 6-DOF model is not implemented yet)"
-        )));
+    let kind = match model {
+        "kinematic" => VehicleModelKind::Kinematic,
+        "remus100" => VehicleModelKind::Remus100,
+        other => {
+            return Err(Failure::bad_input(anyhow::anyhow!(
+                "--model {other}: expected kinematic or remus100"
+            )));
+        }
+    };
+    let mut mission = args.load()?;
+    mission.vehicle.model = kind;
+    if kind == VehicleModelKind::Remus100 {
+        // The paper's 3 m/s is beyond the REMUS-100's top speed; cruise at 80 % of it.
+        let cruise = 0.8 * shared_types::limits::REMUS100_MAX_SPEED_MPS;
+        mission.vehicle.speed_mps = mission.vehicle.speed_mps.min(cruise);
     }
-    let (mut mission, scenario) = args.load_scenario()?;
+    let scenario = shared_types::scenario::Scenario::generate(&mission)?;
     mission.simulation.mode = shared_types::mission::ClockMode::Lockstep;
     let planner = route_planner::RoutePlanner::new(&mission, &scenario);
     let req = route_planner::RouteRequest {
@@ -374,6 +386,7 @@ pub fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -
     let s = steps.summary();
     let out = serde_json::json!({
         "model": model,
+        "speed_mps": mission.vehicle.speed_mps,
         "sim_s": simulated,
         "wall_s": wall_s,
         "realtime_factor": simulated / wall_s,

@@ -85,6 +85,12 @@ fn bench_emulator_json_contract() {
         assert!(v[k].is_f64(), "{k}");
     }
     assert!(v["sim_s"].as_f64().unwrap() >= 2000.0);
+    let remus = json(&[
+        "bench", "emulator", "--model", "remus100", "--sim-s", "2000", "--json",
+    ]);
+    assert_eq!(remus["model"], "remus100");
+    assert!(remus["speed_mps"].as_f64().unwrap() <= 2.5);
+    assert!(remus["sim_s"].as_f64().unwrap() >= 2000.0);
     let other = stack(&["bench", "emulator", "--model", "submarine"], T);
     assert_eq!(other.status.code(), Some(2));
 }

@@ -290,3 +290,56 @@ fn a_batch_summarises_its_missions() {
     // Each mission is an ordinary run, isolated in its own directory.
     assert!(dir.join("seed-4/report.json").exists() && dir.join("seed-5/report.json").exists());
 }
+
+#[test]
+fn a_mission_flown_on_the_remus100_model_keeps_to_its_planned_edge_times() {
+    let dir = temp_dir("remus");
+    let mission = dir.join("remus.toml");
+    let text = String::from_utf8(stack(&["mission", "--print"], T).stdout).unwrap();
+    let text = text
+        .replace("model = \"kinematic\"", "model = \"remus100\"")
+        .replace("speed_mps = 3.0", "speed_mps = 2.0");
+    assert!(text.contains("model = \"remus100\"") && text.contains("speed_mps = 2.0"));
+    std::fs::write(&mission, text).unwrap();
+    let out_dir = dir.join("run");
+    let out = stack(
+        &[
+            "run",
+            "--mission",
+            mission.to_str().unwrap(),
+            "--seed",
+            "1",
+            "--lockstep",
+            "--quiet",
+            "--no-plots",
+            "--run-id",
+            &unique_run_id("remus"),
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--timeout",
+            "200",
+        ],
+        T,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["collisions"], 0);
+    let edges = r["waypoints"].as_array().unwrap();
+    assert!(edges.len() >= 2);
+    // The 6-DOF vehicle with its autopilots flies each local path in about the time the
+    // path planner predicted for it (the last edge ends inside the acceptance radius).
+    for w in &edges[..edges.len() - 1] {
+        let ratio = w["edge_actual_s"].as_f64().unwrap() / w["edge_t_path_s"].as_f64().unwrap();
+        assert!(
+            (0.97..1.03).contains(&ratio),
+            "edge to {}: actual/planned {ratio}",
+            w["waypoint"]
+        );
+    }
+}

@@ -5,6 +5,8 @@
 //! replace it.
 //!
 //! * [`kinematic`]: the paper-faithful constant-speed model with REMUS-100 turn/pitch limits;
+//! * [`remus100`]: Prestero's 6-DOF REMUS-100 dynamics with heading, pitch and speed autopilots;
+//! * [`vehicle`]: the model the mission selects;
 //! * [`guidance`]: line-of-sight following of the planner's samples, cross-track error;
 //! * [`ocean`]: uniform current plus the eq. 6 uncertainty;
 //! * [`obstacles`]: ground-truth obstacles evolving per eq. 4–6;
@@ -19,7 +21,9 @@ pub mod kinematic;
 pub mod node;
 pub mod obstacles;
 pub mod ocean;
+pub mod remus100;
 pub mod sonar;
+pub mod vehicle;
 pub mod world;
 
 /// A point or vector (x, y, z), z = depth.

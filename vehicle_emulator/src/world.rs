@@ -23,10 +23,11 @@ use shared_types::scenario::Scenario;
 
 use crate::P3;
 use crate::guidance::PathFollower;
-use crate::kinematic::{Command, KinematicVehicle};
+use crate::kinematic::Command;
 use crate::obstacles::TrueObstacle;
 use crate::ocean::Ocean;
 use crate::sonar::Sonar;
+use crate::vehicle::Vehicle;
 
 /// Vehicle half-length: a collision is the vehicle's centre closer than this to an
 /// obstacle's surface (REMUS-100 is 1.6 m long).
@@ -178,7 +179,7 @@ pub struct WorldState {
     pub step: u64,
     pub phase: Phase,
     pub status: MissionStatus,
-    vehicle: KinematicVehicle,
+    vehicle: Vehicle,
     rng_ocean: Rng,
     rng_sonar: Rng,
     live: Vec<LiveEdge>,
@@ -262,13 +263,7 @@ impl World {
             step: 0,
             phase: Phase::AwaitDecision,
             status: MissionStatus::Running,
-            vehicle: KinematicVehicle::new(
-                start,
-                0.0,
-                v.speed_mps,
-                v.min_turn_radius_m,
-                v.max_pitch_deg.to_radians(),
-            ),
+            vehicle: Vehicle::new(v, start, 0.0),
             rng_ocean: stream(seed, Stream::Ocean, &[]),
             rng_sonar: stream(seed, Stream::Sonar, &[]),
             live: Vec::new(),
@@ -322,7 +317,7 @@ impl World {
     }
 
     pub fn position(&self) -> P3 {
-        self.st.vehicle.position
+        self.st.vehicle.position()
     }
 
     /// The progress report for the current state (what the last waypoint published).
@@ -609,12 +604,12 @@ impl World {
         let speed = self.cfg.mission.vehicle.speed_mps;
         let driving = self.st.phase == Phase::Driving;
         let mut arrived = false;
-        let before = self.st.vehicle.position;
+        let before = self.st.vehicle.position();
         if driving {
             if let Some(e) = self.st.edge.as_mut() {
                 let g = e
                     .follower
-                    .update(self.st.vehicle.position, speed, self.cfg.ocean.mean);
+                    .update(self.st.vehicle.position(), speed, self.cfg.ocean.mean);
                 e.cross_track = g.cross_track_m;
                 self.st.max_cross_track_m = self.st.max_cross_track_m.max(g.cross_track_m);
                 arrived = g.arrived;
@@ -625,13 +620,13 @@ impl World {
         } else {
             // No path: hold station (the time is spent).
             let hold = Command {
-                yaw: self.st.vehicle.yaw,
+                yaw: self.st.vehicle.yaw(),
                 pitch: 0.0,
                 speed: 0.0,
             };
             self.st.vehicle.step(&hold, [0.0; 3], dt);
         }
-        let after = self.st.vehicle.position;
+        let after = self.st.vehicle.position();
         self.st.distance_m += ((after[0] - before[0]).powi(2)
             + (after[1] - before[1]).powi(2)
             + (after[2] - before[2]).powi(2))
@@ -724,8 +719,8 @@ impl World {
     fn snapshot(&mut self) -> SnapshotOut {
         self.st.snapshot_no += 1;
         let now = self.now();
-        let pos = self.st.vehicle.position;
-        let yaw = self.st.vehicle.yaw;
+        let pos = self.st.vehicle.position();
+        let yaw = self.st.vehicle.yaw();
         let all: Vec<TrueObstacle> = self
             .st
             .live
