@@ -156,9 +156,12 @@ fn row(args: &BatchArgs, seed: u64, code: Option<i32>) -> Result<RunRow, Failure
         seed,
         exit_code: code,
         success: report.success,
+        // The same spelling as report.json's "status".
         status: report
             .status
-            .map_or("no report".into(), |s| format!("{s:?}").to_lowercase()),
+            .and_then(|s| serde_json::to_value(s).ok())
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_else(|| "no report".into()),
         collisions: report.collisions,
         total_weight: report.total_weight,
         initial_optimum,

@@ -118,6 +118,8 @@ impl Figure for Lines {
             .build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .x_desc(self.x_label.as_str())
             .y_desc(self.y_label.as_str())
             .label_style(("sans-serif", 14))
@@ -289,6 +291,8 @@ where
         .build_cartesian_2d(0.0..f.x_m, 0.0..f.y_m)?;
     chart
         .configure_mesh()
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .x_desc("x (m)")
         .y_desc("y (m)")
         .label_style(("sans-serif", 13))
@@ -371,6 +375,8 @@ where
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..t_max, f.depth_m..0.0)?;
     dc.configure_mesh()
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .x_desc("time (s)")
         .y_desc("depth (m)")
         .label_style(("sans-serif", 12))
@@ -541,4 +547,14 @@ pub fn batch_plots(s: &Summary, dir: &Path) -> anyhow::Result<()> {
         },
     )?;
     Ok(())
+}
+
+/// Axis tick text: whole numbers without a decimal point, others to 3 decimals at most.
+fn tick(v: &f64) -> String {
+    if v.fract() == 0.0 || v.abs() >= 100.0 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    }
 }

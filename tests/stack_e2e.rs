@@ -288,7 +288,15 @@ fn a_batch_summarises_its_missions() {
         );
     }
     // Each mission is an ordinary run, isolated in its own directory.
-    assert!(dir.join("seed-4/report.json").exists() && dir.join("seed-5/report.json").exists());
+    for r in runs {
+        let seed = r["seed"].as_u64().unwrap();
+        let report: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(dir.join(format!("seed-{seed}/report.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(r["status"], report["status"], "seed {seed}");
+        assert_eq!(r["total_weight"], report["total_weight"], "seed {seed}");
+    }
 }
 
 #[test]
