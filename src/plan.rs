@@ -161,6 +161,7 @@ pub fn plan_path(args: &MissionArgs, from: Option<u32>, to: Option<u32>, json: b
             "t_path_s": p.t_path_s,
             "t_straight_s": out.t_straight,
             "violation": p.violation,
+            "dynamics_excess": out.dynamics_excess,
             "feasible": p.feasible,
             "collision_free": check.collision_free,
             "min_clearance_m": check.min_clearance_m,

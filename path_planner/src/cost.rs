@@ -26,7 +26,7 @@
 //! the particle's personal best.
 
 use crate::bspline::{Basis, BasisTable, P3, combine};
-use shared_types::motion::ground_speed;
+use shared_types::motion::ChordTimer;
 
 use crate::model::{PlannedObstacle, norm, sub};
 
@@ -90,21 +90,24 @@ impl PathCost {
         s.time.resize(n, 0.0);
         // Stage 1: positions and length only (most candidates stop here once the swarm
         // has converged, since a longer path cannot beat the personal best).
-        let mut length = 0.0;
+        let timer = ChordTimer::new(self.speed, self.current);
         let mut t_path = 0.0;
         for k in 0..n {
             let p = position(&t.basis[k], ctrl);
             if k > 0 {
-                let d = sub(p, s.pos[k - 1]);
-                let l = norm(d);
-                if l > 0.0 {
-                    let dir = [d[0] / l, d[1] / l, d[2] / l];
-                    t_path += l / ground_speed(self.speed, self.current, dir);
-                }
-                length += l;
+                t_path += timer.time(sub(p, s.pos[k - 1]));
             }
             s.pos[k] = p;
             s.time[k] = self.depart_time + t_path;
+            // The rest of the curve only adds time: once the partial time alone reaches the
+            // bound the candidate cannot win, whatever its penalties.
+            if k % 16 == 15 && t_path >= bound * self.t_straight {
+                return Breakdown {
+                    cost: t_path / self.t_straight,
+                    t_path,
+                    ..Default::default()
+                };
+            }
         }
         let mut b = Breakdown {
             cost: t_path / self.t_straight,
@@ -121,13 +124,16 @@ impl PathCost {
             s.d2[k] = d2;
         }
 
-        // REMUS-100 limits: curvature and pitch at every sample.
+        // REMUS-100 limits: curvature and pitch at every sample, compared squared (a root and
+        // a division only where a limit is exceeded).
+        let max_curv2 = self.max_curvature * self.max_curvature;
+        let sin_max2 = self.sin_max_pitch * self.sin_max_pitch;
         let mut excess = 0.0;
         for k in 0..n {
             let d1 = s.d1[k];
             let d2 = s.d2[k];
-            let sp = norm(d1);
-            if sp < 1e-9 {
+            let sp2 = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2];
+            if sp2 < 1e-18 {
                 continue;
             }
             let cross = [
@@ -135,13 +141,15 @@ impl PathCost {
                 d1[2] * d2[0] - d1[0] * d2[2],
                 d1[0] * d2[1] - d1[1] * d2[0],
             ];
-            let kappa = norm(cross) / (sp * sp * sp);
-            if kappa > self.max_curvature {
+            let cross2 = cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2];
+            // κ = |d1 × d2| / |d1|³.
+            if cross2 > max_curv2 * sp2 * sp2 * sp2 {
+                let kappa = cross2.sqrt() / (sp2 * sp2.sqrt());
                 excess += kappa / self.max_curvature - 1.0;
             }
-            // Compare sines (monotone on [0, 90°]) rather than take an arcsine per sample.
-            let sin_pitch = d1[2].abs() / sp;
-            if sin_pitch > self.sin_max_pitch {
+            // sin(pitch) = |d1_z| / |d1|.
+            if d1[2] * d1[2] > sin_max2 * sp2 {
+                let sin_pitch = d1[2].abs() / sp2.sqrt();
                 excess += (sin_pitch - self.sin_max_pitch) / self.sin_max_pitch;
             }
         }
@@ -159,8 +167,11 @@ impl PathCost {
         let h = 1.0 / (spans * SAMPLES_PER_SPAN) as f64;
         let chord_factor = h * h / 8.0;
         s.chord.resize(n, 0.0);
+        let mut prev = norm(s.d2[0]);
         for k in 0..n - 1 {
-            s.chord[k] = chord_factor * norm(s.d2[k]).max(norm(s.d2[k + 1]));
+            let next = norm(s.d2[k + 1]);
+            s.chord[k] = chord_factor * prev.max(next);
+            prev = next;
         }
         s.spans.clear();
         for j in 0..spans {
@@ -193,6 +204,7 @@ impl PathCost {
         // true time of passage is late by at most `lag`. A moving obstacle covers at most
         // speed · lag in that time.
         let polygon: f64 = ctrl.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
+        let length: f64 = s.pos.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
         let slowest = (self.speed - norm(self.current)).max(0.01 * self.speed);
         let lag = ((polygon - length) / slowest).max(0.0);
         s.lag = lag;

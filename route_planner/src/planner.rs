@@ -72,6 +72,7 @@ pub struct RoutePlanner {
     replan: ReplanConfig,
     seed: u64,
     time_factor: f64,
+    reserve_s: f64,
     exact_limits: ExactLimits,
 }
 
@@ -87,6 +88,7 @@ impl RoutePlanner {
             replan: mission.replan.clone(),
             seed: mission.simulation.seed,
             time_factor,
+            reserve_s: mission.budget.reserve_s,
             exact_limits: ExactLimits::default(),
         }
     }
@@ -169,6 +171,8 @@ impl RoutePlanner {
 
     /// Plan a route from `req.from` to the destination with `solver`.
     ///
+    /// Routes are planned to fit T_available − `budget.reserve_s`; when none does, to fit
+    /// T_available (the reserve is kept when possible, never at the price of a route home).
     /// When no route fits T_available, returns the quickest route to the destination with
     /// `feasible = false` (the vehicle must still head home).
     pub fn plan(
@@ -179,14 +183,30 @@ impl RoutePlanner {
         if !req.t_available_s.is_finite() || req.t_available_s < 0.0 {
             return Err(RouteError::BadBudget(req.t_available_s));
         }
+        if self.reserve_s > 0.0 {
+            let kept =
+                self.plan_within(req, solver, (req.t_available_s - self.reserve_s).max(0.0))?;
+            if kept.plan.feasible {
+                return Ok(kept);
+            }
+        }
+        self.plan_within(req, solver, req.t_available_s)
+    }
+
+    fn plan_within(
+        &self,
+        req: &RouteRequest,
+        solver: RouteSolver,
+        budget_s: f64,
+    ) -> Result<RouteOutcome, RouteError> {
         let started = CpuTimer::start();
         let g = self.graph_for(req)?;
         let start = (req.from - 1) as usize;
         let dest = (self.scenario.destination - 1) as usize;
         let weights: Vec<f64> = g.tasks().iter().map(|t| t.2).collect();
-        let cost = RouteCost::new(req.t_available_s, &weights);
+        let cost = RouteCost::new(budget_s, &weights);
         let metric_complete = crate::exact::is_metric_complete(&g, &g.all_pairs());
-        let decoder = Decoder::new(&g, start, dest, req.t_available_s)
+        let decoder = Decoder::new(&g, start, dest, budget_s)
             .focus_on_tasks(self.cfg.memetic && metric_complete);
 
         let mut history = Vec::new();
@@ -224,13 +244,12 @@ impl RoutePlanner {
                         o.best
                     })
                 }
-                RouteSolver::Exact => {
-                    exact_route(&g, start, dest, req.t_available_s, self.exact_limits).map(|o| {
+                RouteSolver::Exact => exact_route(&g, start, dest, budget_s, self.exact_limits)
+                    .map(|o| {
                         proven = Some(o.proven);
                         upper_bound = Some(o.upper_bound);
                         o.best
-                    })
-                }
+                    }),
             }
         };
         let (decoded, feasible) = match found {
@@ -273,7 +292,7 @@ impl RoutePlanner {
                 &waypoints,
                 req.from,
                 self.scenario.destination,
-                req.t_available_s,
+                budget_s,
                 self.time_factor,
                 self.current,
                 &self.forbidden(req),

@@ -386,3 +386,55 @@ fn impossible_budget_returns_the_quickest_route_flagged_infeasible() {
             .is_err()
     );
 }
+
+#[test]
+fn a_reserve_is_kept_when_a_route_fits_and_given_up_when_none_would() {
+    let m = Mission::paper().unwrap();
+    let s = Scenario::generate(&m).unwrap();
+    let req = RouteRequest {
+        from: 1,
+        t_available_s: m.budget.t_available_s,
+        visited: vec![1],
+        route_version: 1,
+        ..Default::default()
+    };
+    let plain = RoutePlanner::new(&m, &s)
+        .plan(&req, RouteSolver::Exact)
+        .unwrap()
+        .plan;
+    let mut reserved = m.clone();
+    reserved.budget.reserve_s = 1000.0;
+    let p = RoutePlanner::new(&reserved, &s);
+    for solver in [RouteSolver::Exact, RouteSolver::Pso] {
+        let kept = p.plan(&req, solver).unwrap().plan;
+        assert!(kept.feasible);
+        assert!(
+            kept.t_route_s <= m.budget.t_available_s - 1000.0 + 1e-9,
+            "{solver:?}: {} s",
+            kept.t_route_s
+        );
+        assert!(kept.weight <= plain.weight);
+        assert_eq!(kept.t_available_s, m.budget.t_available_s, "reported as is");
+    }
+    // The direct edge home takes longer than T_available − reserve: the reserve is given up.
+    let direct = plain.t_route_s.min(
+        RoutePlanner::new(&m, &s)
+            .plan(
+                &RouteRequest {
+                    t_available_s: 1.0,
+                    ..req.clone()
+                },
+                RouteSolver::Exact,
+            )
+            .unwrap()
+            .plan
+            .t_route_s,
+    );
+    let tight = RouteRequest {
+        t_available_s: direct + 500.0,
+        ..req
+    };
+    let out = p.plan(&tight, RouteSolver::Exact).unwrap().plan;
+    assert!(out.feasible, "fits T_available without the reserve");
+    assert!(out.t_route_s > tight.t_available_s - 1000.0);
+}

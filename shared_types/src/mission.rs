@@ -110,6 +110,10 @@ pub struct TaskEntry {
 #[serde(deny_unknown_fields)]
 pub struct Budget {
     pub t_available_s: f64,
+    /// Time the route planner keeps in hand for surprises (late obstacles, detours): routes
+    /// are planned to fit T_available − reserve_s when any does. 0 = the paper's behaviour.
+    #[serde(default)]
+    pub reserve_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -545,6 +549,12 @@ impl Mission {
         }
 
         v.positive("budget.t_available_s", self.budget.t_available_s);
+        v.non_negative("budget.reserve_s", self.budget.reserve_s);
+        v.check(
+            "budget.reserve_s",
+            self.budget.reserve_s < self.budget.t_available_s || self.budget.reserve_s.is_nan(),
+            "must be less than budget.t_available_s".to_string(),
+        );
 
         let veh = &self.vehicle;
         v.check(

@@ -16,6 +16,46 @@ pub fn ground_speed(speed: f64, current: [f64; 3], dir: [f64; 3]) -> f64 {
     v.max(0.01 * speed).max(speed - c2.sqrt())
 }
 
+/// Flight time of chords `d` at speed `speed` through the water in `current`, without a
+/// per-chord normalisation: with a = c·d, k = V² − |c|², the ground speed along d is
+/// (a + √(a² + k|d|²))/|d|, so the time is |d|²/(a + √(a² + k|d|²)) = (√(a² + k|d|²) − a)/k
+/// — one square root, no division. Equal to `|d| / ground_speed(..)` whenever |c| < V (the
+/// lower clamps of [`ground_speed`] only act when the current is as fast as the vehicle).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChordTimer {
+    speed: f64,
+    current: [f64; 3],
+    k: f64,
+    inv_k: f64,
+}
+
+impl ChordTimer {
+    pub fn new(speed: f64, current: [f64; 3]) -> ChordTimer {
+        let c2 = current[0] * current[0] + current[1] * current[1] + current[2] * current[2];
+        let k = speed * speed - c2;
+        ChordTimer {
+            speed,
+            current,
+            k,
+            inv_k: if k > 0.0 { 1.0 / k } else { 0.0 },
+        }
+    }
+
+    #[inline]
+    pub fn time(&self, d: [f64; 3]) -> f64 {
+        let l2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        if self.k > 0.0 {
+            let a = self.current[0] * d[0] + self.current[1] * d[1] + self.current[2] * d[2];
+            ((a * a + self.k * l2).sqrt() - a) * self.inv_k
+        } else if l2 > 0.0 {
+            let l = l2.sqrt();
+            l / ground_speed(self.speed, self.current, [d[0] / l, d[1] / l, d[2] / l])
+        } else {
+            0.0
+        }
+    }
+}
+
 /// Time to fly the straight segment `a` → `b`.
 pub fn straight_time(speed: f64, current: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
     let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
@@ -29,6 +69,37 @@ pub fn straight_time(speed: f64, current: [f64; 3], a: [f64; 3], b: [f64; 3]) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_chord_timer_equals_length_over_ground_speed() {
+        for c in [
+            [0.0, 0.0, 0.0],
+            [0.15, -0.1, 0.0],
+            [0.9, 0.4, -0.2],
+            [-2.0, 1.0, 0.0],
+        ] {
+            let timer = ChordTimer::new(3.0, c);
+            for d in [
+                [10.0, 0.0, 0.0],
+                [-3.0, 4.0, 1.0],
+                [0.1, -0.2, 5.0],
+                [-7.0, -7.0, -7.0],
+            ] {
+                let l: f64 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let l = l.sqrt();
+                let want = l / ground_speed(3.0, c, [d[0] / l, d[1] / l, d[2] / l]);
+                let got = timer.time(d);
+                assert!(
+                    (got - want).abs() < 1e-12 * want.max(1.0),
+                    "{c:?} {d:?}: {got} vs {want}"
+                );
+            }
+            assert_eq!(timer.time([0.0; 3]), 0.0);
+        }
+        // A current as fast as the vehicle: the clamped formula.
+        let t = ChordTimer::new(1.0, [1.0, 0.0, 0.0]).time([-1.0, 0.0, 0.0]);
+        assert!((t - 1.0 / ground_speed(1.0, [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0])).abs() < 1e-12);
+    }
 
     #[test]
     fn with_against_and_across_the_current() {

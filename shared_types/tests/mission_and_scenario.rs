@@ -78,6 +78,8 @@ fn range_errors_name_the_field() {
         "budget.t_available_s",
     );
     expect_field_error("speed_mps = 3.0", "speed_mps = 0.0", "vehicle.speed_mps");
+    expect_field_error("reserve_s = 0.0", "reserve_s = 9000.0", "budget.reserve_s");
+    expect_field_error("reserve_s = 0.0", "reserve_s = -5.0", "budget.reserve_s");
     expect_field_error("particles = 80", "particles = 1", "route_planner.particles");
     expect_field_error("dt_s = 0.5", "dt_s = 0.0", "simulation.dt_s");
     expect_field_error(
