@@ -182,9 +182,9 @@ pub fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> Cm
         let planner = path_planner::PathPlanner::new(m);
         let out = planner.plan(&req);
         let planned = planner.planned_obstacles(&req.obstacles);
-        let check = path_planner::checker::dense_check(
+        let check = path_planner::checker::dense_check_plan(
+            &out.plan,
             &out.spline,
-            0.0,
             planner.speed(),
             planner.current(),
             &planned,

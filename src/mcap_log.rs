@@ -285,7 +285,7 @@ impl MissionLog {
         let raw = json!({
             "route_version": p.route_version, "edge_index": p.edge_index, "from": p.from, "to": p.to,
             "path_id": p.path_id, "reason": p.reason, "feasible": p.feasible == 1,
-            "t_path_s": p.t_path_s, "t_expected_s": p.t_expected_s, "violation": p.violation,
+            "t_path_s": p.t_path_s, "hold_s": p.hold_s, "t_expected_s": p.t_expected_s, "violation": p.violation,
             "cost": p.cost, "cpu_ms": p.cpu_ms, "samples": samples,
         });
         self.write("/local_path", t, &raw)
@@ -508,6 +508,7 @@ fn local_path_schema() -> Value {
         ("reason", int()),
         ("feasible", json!({"type": "boolean"})),
         ("t_path_s", num()),
+        ("hold_s", num()),
         ("t_expected_s", num()),
         ("violation", num()),
         ("cost", num()),

@@ -127,9 +127,9 @@ pub fn plan_path(args: &MissionArgs, from: Option<u32>, to: Option<u32>, json: b
     let planner = path_planner::PathPlanner::new(&mission);
     let out = planner.plan(&req);
     let planned = planner.planned_obstacles(&req.obstacles);
-    let check = path_planner::checker::dense_check(
+    let check = path_planner::checker::dense_check_plan(
+        &out.plan,
         &out.spline,
-        req.depart_time_s,
         planner.speed(),
         planner.current(),
         &planned,
@@ -159,6 +159,7 @@ pub fn plan_path(args: &MissionArgs, from: Option<u32>, to: Option<u32>, json: b
             "to": to,
             "seed": scenario.seed,
             "t_path_s": p.t_path_s,
+            "hold_s": p.hold_s,
             "t_straight_s": out.t_straight,
             "violation": p.violation,
             "dynamics_excess": out.dynamics_excess,
@@ -180,8 +181,9 @@ pub fn plan_path(args: &MissionArgs, from: Option<u32>, to: Option<u32>, json: b
         );
     } else {
         println!(
-            "path {from}->{to}: T_path {:.1} s (straight {:.1} s, x{:.4}), violation {:.5}, {} (dense check: min clearance {:.1} m), {} obstacles, CPU {:.2} ms, {} attempt(s)",
+            "path {from}->{to}: T_path {:.1} s (hold {:.1} s; straight {:.1} s, x{:.4}), violation {:.5}, {} (dense check: min clearance {:.1} m), {} obstacles, CPU {:.2} ms, {} attempt(s)",
             p.t_path_s,
+            p.hold_s,
             out.t_straight,
             p.t_path_s / out.t_straight,
             p.violation,

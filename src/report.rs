@@ -44,6 +44,9 @@ pub struct PathCall {
     pub cost: f64,
     pub cpu_ms: f64,
     pub t_path_s: f64,
+    /// Loiter before the curve (part of `t_path_s`); 0 = none.
+    #[serde(default)]
+    pub hold_s: f64,
     pub t_expected_s: f64,
     /// Mission time left when the path was planned.
     pub t_available_s: f64,
@@ -193,6 +196,7 @@ impl Recorder {
             cost: p.cost,
             cpu_ms: p.cpu_ms,
             t_path_s: p.t_path_s,
+            hold_s: p.hold_s,
             t_expected_s: p.t_expected_s,
             t_available_s: self.budget - sim,
             replan_flag: p.t_path_s > p.t_expected_s,
@@ -280,7 +284,7 @@ impl Report {
         }
         s.push_str("\nTable 1 (B): local path planner\n");
         s.push_str(&format!(
-            "{:>8} {:>4} {:>7} {:>4} {:>10} {:>8} {:>8} {:>8} {:>10} {:>9} {:>7}  {}\n",
+            "{:>8} {:>4} {:>7} {:>4} {:>10} {:>8} {:>8} {:>8} {:>6} {:>10} {:>9} {:>7}  {}\n",
             "route",
             "call",
             "edge",
@@ -289,6 +293,7 @@ impl Report {
             "cost",
             "CPU ms",
             "T_path",
+            "hold",
             "T_expected",
             "T_avail",
             "replan",
@@ -296,7 +301,7 @@ impl Report {
         ));
         for c in &self.path_calls {
             s.push_str(&format!(
-                "{:>8} {:>4} {:>7} {:>4} {:>10.5} {:>8.4} {:>8.2} {:>8.1} {:>10.1} {:>9.1} {:>7}  {}\n",
+                "{:>8} {:>4} {:>7} {:>4} {:>10.5} {:>8.4} {:>8.2} {:>8.1} {:>6.0} {:>10.1} {:>9.1} {:>7}  {}\n",
                 format!("Route-{}", c.route_id),
                 c.call_in_route,
                 c.edge,
@@ -305,6 +310,7 @@ impl Report {
                 c.cost,
                 c.cpu_ms,
                 c.t_path_s,
+                c.hold_s,
                 c.t_expected_s,
                 c.t_available_s,
                 u8::from(c.replan_flag),

@@ -5,10 +5,13 @@
 //!   (static: its radius; uncertain: its bound; moving: the predicted centre, its radius).
 //!   No safety margin, no uncertainty inflation: this is the collision test of record for
 //!   tests and benchmarks.
+//! * [`dense_check_plan`]: the same for a whole plan, its loiter (if it holds) included.
 //! * [`still_valid`]: the microsecond check the stack runs on every new obstacle snapshot,
 //!   on the published samples of the remaining part of an active path.
 
 use shared_types::motion::ground_speed;
+
+use shared_types::domain::PathPlan;
 
 use crate::bspline::{BSpline, P3};
 use crate::model::{PlannedObstacle, SIGMA_FACTOR, dist, norm, point_segment, sub};
@@ -70,6 +73,51 @@ pub fn dense_check(
         worst_obstacle: worst,
         samples: n + 1,
     }
+}
+
+/// [`dense_check`] of a plan's curve (leaving after the hold) and of its loiter samples,
+/// each chord walked in steps ≤ 0.25 m at linearly interpolated times.
+pub fn dense_check_plan(
+    plan: &PathPlan,
+    curve: &BSpline,
+    speed: f64,
+    current: P3,
+    obstacles: &[PlannedObstacle],
+) -> DenseCheck {
+    let leave = plan.depart_time_s + plan.hold_s;
+    let mut check = dense_check(curve, leave, speed, current, obstacles);
+    if plan.hold_s <= 0.0 {
+        return check;
+    }
+    let loiter: Vec<(f64, P3)> = plan
+        .samples
+        .iter()
+        .copied()
+        .take_while(|(t, _)| *t <= leave + 1e-9)
+        .collect();
+    for w in loiter.windows(2) {
+        let ((t0, a), (t1, b)) = (w[0], w[1]);
+        let steps = ((dist(a, b) / 0.25).ceil() as usize).max(1);
+        for k in 0..=steps {
+            let f = k as f64 / steps as f64;
+            let p = [
+                a[0] + f * (b[0] - a[0]),
+                a[1] + f * (b[1] - a[1]),
+                a[2] + f * (b[2] - a[2]),
+            ];
+            let t = t0 + f * (t1 - t0);
+            for o in obstacles {
+                let c = dist(p, o.center_at(t)) - o.true_radius;
+                if c < check.min_clearance_m {
+                    check.min_clearance_m = c;
+                    check.worst_obstacle = Some(o.id);
+                }
+            }
+        }
+        check.samples += steps + 1;
+    }
+    check.collision_free = check.min_clearance_m > 0.0;
+    check
 }
 
 /// Outcome of re-validating an active path.

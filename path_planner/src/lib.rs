@@ -8,12 +8,14 @@
 //! * [`cost`]: flight time (eq. 11–12), collision penalty at the time of passage (eq. 13),
 //!   REMUS-100 curvature and pitch limits, with broad phase and early exit;
 //! * [`planner`]: the PSO (eq. 10, Fig. 2) and the API;
+//! * [`loiter`]: the holding pattern flown while a moving obstacle blocks the edge;
 //! * [`checker`]: the independent dense collision check and the fast re-validation;
 //! * [`node`]: the process (iceoryx2 wiring).
 
 pub mod bspline;
 pub mod checker;
 pub mod cost;
+pub mod loiter;
 pub mod model;
 pub mod node;
 pub mod planner;

@@ -225,6 +225,12 @@ impl Inner {
                 detail.join("; ")
             );
         }
+        if out.plan.hold_s > 0.0 {
+            eprintln!(
+                "path-planner: edge {from}-{to} (route v{version}, edge {edge_index}, path {path_id}) holds {:.0} s on a loiter circle until a moving obstacle has passed",
+                out.plan.hold_s
+            );
+        }
         let planned = Planned {
             version,
             edge_index,

@@ -5,8 +5,10 @@
 //! the edge's start and end. Particle 0 starts on the straight segment (a clear straight line
 //! is then found at once). When the best path still collides or breaks the vehicle limits,
 //! the call is repeated (at most [`MAX_ATTEMPTS`] times) with a fresh stream and a window
-//! 1.5× wider; a path that is still infeasible is returned flagged, so the route planner can
-//! drop the edge.
+//! 1.5× wider. When the best path is still blocked by a moving obstacle (only timing can
+//! help), holds of [`HOLD_LAPS`] loiter laps before the curve are tried, shortest first
+//! (not in the paper, see docs/ARCHITECTURE.md). A path that is still infeasible is returned
+//! flagged, so the route planner can drop the edge.
 
 use shared_types::Mission;
 use shared_types::clock::CpuTimer;
@@ -20,9 +22,17 @@ use crate::bspline::{BSpline, BasisTable, P3};
 use crate::cost::{Breakdown, PathCost, SAMPLES_PER_SPAN, Scratch};
 use shared_types::motion::{ground_speed, straight_time};
 
+use crate::loiter::{LOITER_RADIUS_M, Loiter, is_clear as loiter_is_clear, loiter};
 use crate::model::{EdgeFrame, PlannedObstacle, norm, sub};
+use shared_types::obstacle::ObstacleKind;
 
 pub const MAX_ATTEMPTS: u32 = 3;
+/// Holds tried, in loiter laps, when every path found conflicts with a moving obstacle: the
+/// first hold after which a clear curve exists is flown ([`crate::loiter`]). A lap of the
+/// 50 m circle takes ≈ 105 s at 3 m/s, so the longest hold is ≈ 14 min.
+pub const HOLD_LAPS: [u32; 5] = [1, 2, 3, 5, 8];
+/// Samples kept for the curve after a loiter (≤ 20 m apart up to 1.3 km of curve).
+const MIN_CURVE_SAMPLES: usize = 64;
 /// Spacing of the published time-stamped samples (coarser only on very long edges, to fit
 /// the message capacity).
 pub const SAMPLE_SPACING_M: f64 = 20.0;
@@ -60,6 +70,23 @@ pub struct PathOutcome {
     pub conflicts: Vec<(u32, f64)>,
     pub attempts: u32,
     pub evaluations: u64,
+}
+
+/// What one [`PathPlanner::optimise`] found.
+#[derive(Debug, Clone)]
+struct Optimised {
+    control: Vec<P3>,
+    breakdown: Breakdown,
+    history: Vec<IterationRecord>,
+    conflicts: Vec<(u32, f64)>,
+    attempts: u32,
+    evaluations: u64,
+}
+
+impl Optimised {
+    fn feasible(&self) -> bool {
+        self.breakdown.violation == 0.0 && self.breakdown.dynamics_excess == 0.0
+    }
 }
 
 /// Settings of the inner layer for one mission.
@@ -114,14 +141,111 @@ impl PathPlanner {
         let timer = CpuTimer::start();
         let t_straight = straight_time(self.speed, self.current, req.start, req.end).max(1e-6);
         let frame = EdgeFrame::new(req.start, req.end, self.depth_max);
-        let obstacles = self.relevant_obstacles(&frame, req);
+        let mut run = self.optimise(&frame, req, req.depart_time_s, t_straight, 0);
+        let mut evaluations = run.evaluations;
+        let mut attempts = run.attempts;
+        let mut hold: Option<Loiter> = None;
+        let blocked_by_moving = run.conflicts.iter().any(|(id, _)| {
+            req.obstacles
+                .iter()
+                .any(|o| o.id == *id && o.kind == ObstacleKind::Moving)
+        });
+        if !run.feasible() && run.breakdown.dynamics_excess == 0.0 && blocked_by_moving {
+            let all = self.planned_obstacles(&req.obstacles);
+            let radius = LOITER_RADIUS_M.max(2.0 / self.max_curvature);
+            // Shortest total time wins; a hold alone longer than the best total so far
+            // (minus the straight-line time, a lower bound on any curve) cannot win.
+            let mut best_total = f64::INFINITY;
+            for (i, &laps) in HOLD_LAPS.iter().enumerate() {
+                let l = loiter(
+                    req.start,
+                    frame.along,
+                    radius,
+                    laps,
+                    req.depart_time_s,
+                    self.speed,
+                    self.current,
+                );
+                // Longer holds cannot win, or would not leave room in the message for the
+                // curve's samples.
+                let room = MAX_PATH_SAMPLES.saturating_sub(l.samples.len());
+                if l.duration_s + t_straight >= best_total || room < MIN_CURVE_SAMPLES {
+                    break;
+                }
+                if !loiter_is_clear(&l.samples, &all) {
+                    continue;
+                }
+                let depart = req.depart_time_s + l.duration_s;
+                let held = self.optimise(&frame, req, depart, t_straight, i as u32 + 1);
+                evaluations += held.evaluations;
+                attempts += held.attempts;
+                let total = l.duration_s + held.breakdown.t_path;
+                if held.feasible() && total < best_total {
+                    best_total = total;
+                    run = held;
+                    hold = Some(l);
+                }
+            }
+        }
+        let b = run.breakdown;
+        let spline = BSpline::clamped(4, run.control);
+        let hold_s = hold.as_ref().map_or(0.0, |l| l.duration_s);
+        let mut samples = hold.map_or_else(Vec::new, |l| l.samples);
+        let room = MAX_PATH_SAMPLES - samples.len();
+        let (curve, flight) = sample_by_arc_length(
+            &spline,
+            req.depart_time_s + hold_s,
+            self.speed,
+            self.current,
+            room,
+        );
+        // The loiter ends where the curve starts.
+        let skip = usize::from(!samples.is_empty());
+        samples.extend(curve.into_iter().skip(skip));
+        let plan = PathPlan {
+            from: req.from,
+            to: req.to,
+            control_points: spline.control.clone(),
+            samples,
+            depart_time_s: req.depart_time_s,
+            t_path_s: hold_s + flight,
+            violation: b.violation,
+            // The cost is normalised time (eq. 12) plus penalties: the hold is time too.
+            cost: b.cost + hold_s / t_straight,
+            cpu_ms: timer.elapsed_ms(),
+            feasible: b.violation == 0.0 && b.dynamics_excess == 0.0,
+            hold_s,
+        };
+        PathOutcome {
+            plan,
+            spline,
+            t_straight,
+            history: run.history,
+            dynamics_excess: b.dynamics_excess,
+            conflicts: run.conflicts,
+            attempts,
+            evaluations,
+        }
+    }
+
+    /// The swarm, repeated with wider windows until the best path is clear, for the curve
+    /// leaving `req.start` at `depart`. `hold_index` keys the random streams of each hold.
+    fn optimise(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        depart: f64,
+        t_straight: f64,
+        hold_index: u32,
+    ) -> Optimised {
+        let obstacles = self.relevant_obstacles(frame, req, depart);
         let m = self.control_points + 2;
         let cost = PathCost {
             table: BasisTable::new(m, SAMPLES_PER_SPAN),
             obstacles,
             speed: self.speed,
             current: self.current,
-            depart_time: req.depart_time_s,
+            depart_time: depart,
             t_straight,
             max_curvature: self.max_curvature,
             sin_max_pitch: self.max_pitch.sin(),
@@ -132,7 +256,8 @@ impl PathPlanner {
         for attempt in 0..MAX_ATTEMPTS {
             attempts = attempt + 1;
             let width = self.half_width * 1.5f64.powi(attempt as i32);
-            let (ctrl, b, hist, evals) = self.run_swarm(&frame, &cost, req, width, attempt);
+            let key = hold_index * MAX_ATTEMPTS + attempt;
+            let (ctrl, b, hist, evals) = self.run_swarm(frame, &cost, req, width, key);
             evaluations += evals;
             let better = best.as_ref().is_none_or(|(_, bb, _)| b.cost < bb.cost);
             if better {
@@ -146,30 +271,13 @@ impl PathPlanner {
             }
         }
         // MAX_ATTEMPTS ≥ 1, so the loop ran and `best` is set.
-        let (ctrl, b, history) = best.expect("at least one attempt");
+        let (control, breakdown, history) = best.expect("at least one attempt");
         let mut scratch = Scratch::default();
-        cost.evaluate(&ctrl, f64::INFINITY, &mut scratch);
-        let spline = BSpline::clamped(4, ctrl);
-        let (samples, flight) =
-            sample_by_arc_length(&spline, req.depart_time_s, self.speed, self.current);
-        let plan = PathPlan {
-            from: req.from,
-            to: req.to,
-            control_points: spline.control.clone(),
-            samples,
-            depart_time_s: req.depart_time_s,
-            t_path_s: flight,
-            violation: b.violation,
-            cost: b.cost,
-            cpu_ms: timer.elapsed_ms(),
-            feasible: b.violation == 0.0 && b.dynamics_excess == 0.0,
-        };
-        PathOutcome {
-            plan,
-            spline,
-            t_straight,
+        cost.evaluate(&control, f64::INFINITY, &mut scratch);
+        Optimised {
+            control,
+            breakdown,
             history,
-            dynamics_excess: b.dynamics_excess,
             conflicts: scratch.conflicts,
             attempts,
             evaluations,
@@ -177,9 +285,14 @@ impl PathPlanner {
     }
 
     /// Obstacles that could matter: within reach of the widest window during the flight.
-    fn relevant_obstacles(&self, frame: &EdgeFrame, req: &PathRequest) -> Vec<PlannedObstacle> {
+    fn relevant_obstacles(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        depart: f64,
+    ) -> Vec<PlannedObstacle> {
         let reach = self.half_width * 1.5f64.powi(MAX_ATTEMPTS as i32 - 1);
-        let horizon = req.depart_time_s + 4.0 * (frame.length_h + 2.0 * reach) / self.speed;
+        let horizon = depart + 4.0 * (frame.length_h + 2.0 * reach) / self.speed;
         self.planned_obstacles(&req.obstacles)
             .into_iter()
             .filter(|o| {
@@ -196,13 +309,13 @@ impl PathPlanner {
         cost: &PathCost,
         req: &PathRequest,
         half_width: f64,
-        attempt: u32,
+        stream_key: u32,
     ) -> (Vec<P3>, Breakdown, Vec<IterationRecord>, u64) {
         let n = self.control_points;
         let mut rng = stream(
             self.seed,
             Stream::PathPlanner,
-            &[req.keys[0], req.keys[1], req.keys[2], u64::from(attempt)],
+            &[req.keys[0], req.keys[1], req.keys[2], u64::from(stream_key)],
         );
         let (lo, hi) = frame.window(n, half_width);
         let mut swarm = Swarm::new(&self.pso, lo, hi, 0.2, &mut rng);
@@ -249,13 +362,15 @@ pub fn control_points(frame: &EdgeFrame, x: &[f64], out: &mut [P3]) {
     out[n + 1] = frame.end;
 }
 
-/// Time-stamped samples at (about) [`SAMPLE_SPACING_M`] along the curve, and the flight
-/// time of the whole curve (speed over ground in `current`).
+/// Time-stamped samples at (about) [`SAMPLE_SPACING_M`] along the curve, at most
+/// `max_samples` (≥ 2) of them, and the flight time of the whole curve (speed over ground in
+/// `current`).
 pub fn sample_by_arc_length(
     c: &BSpline,
     depart: f64,
     speed: f64,
     current: P3,
+    max_samples: usize,
 ) -> (Vec<(f64, P3)>, f64) {
     let dense = 256 * c.spans();
     let mut pts = Vec::with_capacity(dense + 1);
@@ -277,7 +392,7 @@ pub fn sample_by_arc_length(
         cum.push(len);
         times.push(time);
     }
-    let count = ((len / SAMPLE_SPACING_M).ceil() as usize + 1).clamp(2, MAX_PATH_SAMPLES);
+    let count = ((len / SAMPLE_SPACING_M).ceil() as usize + 1).clamp(2, max_samples.max(2));
     let mut out = Vec::with_capacity(count);
     let mut j = 0;
     for i in 0..count {

@@ -26,6 +26,7 @@ fn plan() -> PathPlan {
         cost: 1.0,
         cpu_ms: 1.0,
         feasible: true,
+        hold_s: 0.0,
     }
 }
 

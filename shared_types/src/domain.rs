@@ -89,6 +89,9 @@ pub struct PathPlan {
     pub cost: f64,
     pub cpu_ms: f64,
     pub feasible: bool,
+    /// Loiter before the curve (s), part of `t_path_s` and of `samples`.
+    #[serde(default)]
+    pub hold_s: f64,
 }
 
 impl LocalPath {
@@ -109,6 +112,7 @@ impl LocalPath {
         self.cost = plan.cost;
         self.cpu_ms = plan.cpu_ms;
         self.feasible = u32::from(plan.feasible);
+        self.hold_s = plan.hold_s;
         Ok(())
     }
 
@@ -130,6 +134,7 @@ impl LocalPath {
             cost: self.cost,
             cpu_ms: self.cpu_ms,
             feasible: self.feasible == 1,
+            hold_s: self.hold_s,
         })
     }
 }

@@ -588,6 +588,10 @@ pub struct LocalPath {
     /// Path cost (normalised: T_path / T_straight + penalties).
     pub cost: f64,
     pub cpu_ms: f64,
+    /// Seconds spent loitering on a circle through the first sample before the curve
+    /// starts (a hold until a moving obstacle has passed); 0 = none. Included in
+    /// `t_path_s`; the loiter is part of `samples`.
+    pub hold_s: f64,
     pub control_points: FixedVec<[f64; 3], MAX_CONTROL_POINTS>,
     pub samples: FixedVec<PathSample, MAX_PATH_SAMPLES>,
 }
@@ -641,6 +645,14 @@ impl Message for LocalPath {
         }
         in_range(n, "depart_time_s", self.depart_time_s, 0.0, 1e9, "[0, 1e9]")?;
         in_range(n, "t_path_s", self.t_path_s, 0.0, 1e9, "[0, 1e9]")?;
+        in_range(
+            n,
+            "hold_s",
+            self.hold_s,
+            0.0,
+            self.t_path_s,
+            "[0, t_path_s]",
+        )?;
         finite(n, "t_expected_s", self.t_expected_s)?;
         in_range(n, "violation", self.violation, 0.0, f64::MAX, ">= 0")?;
         finite(n, "cost", self.cost)?;
@@ -885,7 +897,7 @@ const _: () = {
     );
     assert!(
         size_of::<LocalPath>()
-            == 40 + 40 + 6 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
+            == 40 + 40 + 7 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
     );
     assert!(
         size_of::<ObstacleSnapshot>() == 40 + 8 + 8 + 16 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES

@@ -44,6 +44,7 @@ fn good_path() -> LocalPath {
         cost: 1.0,
         cpu_ms: 1.0,
         feasible: true,
+        hold_s: 0.0,
     })
     .unwrap();
     p

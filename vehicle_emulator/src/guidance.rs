@@ -21,7 +21,16 @@ pub struct PathFollower {
     seg: usize,
     pub lookahead: f64,
     pub acceptance_radius: f64,
+    /// Points `0..=hold_end` are a loiter (a hold before the curve), followed with
+    /// [`LOITER_LOOKAHEAD_M`]: the LOS law flies a circle of radius R at R·cos(L/R), so the
+    /// path's lookahead (L = 30 m) would cut a 50 m loiter to 41 m and every lap would end
+    /// 17 % early; 8 m keeps it within 1.3 %.
+    #[serde(default)]
+    pub hold_end: usize,
 }
+
+/// Lookahead on a loiter (see [`PathFollower::hold_end`]).
+pub const LOITER_LOOKAHEAD_M: f64 = 8.0;
 
 /// One guidance update.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,7 +66,14 @@ impl PathFollower {
             seg: 0,
             lookahead,
             acceptance_radius,
+            hold_end: 0,
         }
+    }
+
+    /// The first `hold_end + 1` points are a loiter.
+    pub fn with_hold(mut self, hold_end: usize) -> PathFollower {
+        self.hold_end = hold_end.min(self.points.len().saturating_sub(1));
+        self
     }
 
     pub fn length(&self) -> f64 {
@@ -132,7 +148,12 @@ impl PathFollower {
         let passed_end = seg == n - 2 && t >= 1.0 - 1e-12;
         let arrived = to_end <= self.acceptance_radius
             || (passed_end && to_end <= 3.0 * self.acceptance_radius);
-        let target = self.point_at(progress + self.lookahead);
+        let lookahead = if seg < self.hold_end {
+            LOITER_LOOKAHEAD_M.min(self.lookahead)
+        } else {
+            self.lookahead
+        };
+        let target = self.point_at(progress + lookahead);
         let d = sub(target, pos);
         let dh = (d[0] * d[0] + d[1] * d[1]).sqrt();
         // Crab angle: choose the water heading u so that V·u + c (horizontal) points along d.

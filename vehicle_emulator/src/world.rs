@@ -797,9 +797,20 @@ impl World {
 }
 
 fn follower_for(plan: &PathPlan, cfg: &WorldConfig) -> PathFollower {
+    let leave = plan.depart_time_s + plan.hold_s;
+    let hold_end = if plan.hold_s > 0.0 {
+        plan.samples
+            .iter()
+            .take_while(|s| s.0 <= leave + 1e-9)
+            .count()
+            .saturating_sub(1)
+    } else {
+        0
+    };
     PathFollower::new(
         plan.samples.iter().map(|s| s.1).collect(),
         LOOKAHEAD_M,
         cfg.mission.simulation.acceptance_radius_m,
     )
+    .with_hold(hold_end)
 }

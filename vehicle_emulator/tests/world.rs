@@ -39,6 +39,7 @@ fn straight(from: u32, to: u32, a: [f64; 3], b: [f64; 3], depart: f64, speed: f6
         cost: 1.0,
         cpu_ms: 0.0,
         feasible: true,
+        hold_s: 0.0,
     }
 }
 

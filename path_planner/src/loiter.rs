@@ -1,0 +1,139 @@
+//! Holding pattern: loiter laps on a horizontal circle behind the edge's start.
+//!
+//! When every path into an edge conflicts with a moving obstacle (one drifting across the
+//! goal waypoint, say), waiting is the only way through: an AUV cannot hover, so it flies
+//! laps of a circle until the obstacle has passed, then the edge's curve. The circle passes
+//! through the start with its centre one radius *behind* it (against the edge direction), so
+//! the loiter never comes closer to the goal than the start is, and the vehicle leaves it
+//! heading across the edge.
+
+use shared_types::motion::ground_speed;
+
+use crate::bspline::P3;
+use crate::model::{PlannedObstacle, norm, point_segment, sub};
+
+/// Loiter circle radius; at least twice the vehicle's minimum turn radius is used.
+pub const LOITER_RADIUS_M: f64 = 50.0;
+/// Chord length of the published loiter samples. A lap must have more segments than the
+/// path follower searches ahead (12), or it could skip a lap.
+pub const LOITER_SPACING_M: f64 = 10.0;
+
+/// A holding pattern as time-stamped samples (first = last = the start).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Loiter {
+    pub samples: Vec<(f64, P3)>,
+    /// Seconds from the first sample to the last.
+    pub duration_s: f64,
+}
+
+/// `laps` laps on a circle of `radius` through `start`, centre `radius` behind it along the
+/// horizontal unit vector `along`, flown anticlockwise from `depart` at `speed` through the
+/// water in `current`.
+pub fn loiter(
+    start: P3,
+    along: [f64; 2],
+    radius: f64,
+    laps: u32,
+    depart: f64,
+    speed: f64,
+    current: P3,
+) -> Loiter {
+    let centre = [start[0] - radius * along[0], start[1] - radius * along[1]];
+    let cross = [-along[1], along[0]];
+    let per_lap = ((std::f64::consts::TAU * radius / LOITER_SPACING_M).ceil() as usize).max(16);
+    let total = per_lap * laps as usize;
+    let mut samples = Vec::with_capacity(total + 1);
+    samples.push((depart, start));
+    let mut t = depart;
+    let mut prev = start;
+    for k in 1..=total {
+        let p = if k % per_lap == 0 {
+            // Close every lap exactly on the start.
+            start
+        } else {
+            let a = std::f64::consts::TAU * (k % per_lap) as f64 / per_lap as f64;
+            let (s, c) = a.sin_cos();
+            [
+                centre[0] + radius * (c * along[0] + s * cross[0]),
+                centre[1] + radius * (c * along[1] + s * cross[1]),
+                start[2],
+            ]
+        };
+        let d = sub(p, prev);
+        let l = norm(d);
+        if l > 0.0 {
+            t += l / ground_speed(speed, current, [d[0] / l, d[1] / l, d[2] / l]);
+        }
+        samples.push((t, p));
+        prev = p;
+    }
+    Loiter {
+        samples,
+        duration_s: t - depart,
+    }
+}
+
+/// Whether the loiter keeps clear of every obstacle's planning sphere (radius + margin + 3σ
+/// at the time) on every chord.
+pub fn is_clear(samples: &[(f64, P3)], obstacles: &[PlannedObstacle]) -> bool {
+    samples.windows(2).all(|w| {
+        let ((t0, a), (t1, b)) = (w[0], w[1]);
+        let tm = 0.5 * (t0 + t1);
+        obstacles.iter().all(|o| {
+            // The obstacle moves during the chord: allow for half of that travel.
+            let drift = 0.5 * o.speed() * (t1 - t0);
+            point_segment(o.center_at(tm), a, b).0 >= o.radius_at(t1) + drift
+        })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::dist;
+    use shared_types::obstacle::ObstacleKind;
+
+    #[test]
+    fn laps_close_on_the_start_and_take_circumference_over_speed() {
+        let start = [100.0, 200.0, 30.0];
+        let l = loiter(start, [0.0, 1.0], 50.0, 3, 10.0, 2.0, [0.0; 3]);
+        assert_eq!(l.samples[0], (10.0, start));
+        assert_eq!(l.samples.last().unwrap().1, start);
+        let per_lap = (l.samples.len() - 1) / 3;
+        assert_eq!(l.samples[per_lap].1, start);
+        // Chords of a regular polygon: n·2R·sin(π/n) per lap.
+        let n = per_lap as f64;
+        let lap = n * 100.0 * (std::f64::consts::PI / n).sin();
+        assert!((l.duration_s - 3.0 * lap / 2.0).abs() < 1e-9);
+        // Centre behind the start: every point within 2R of the start, none ahead of it.
+        for (_, p) in &l.samples {
+            assert!(p[1] <= start[1] + 1e-9 && dist(*p, start) <= 100.0 + 1e-9);
+            assert_eq!(p[2], 30.0);
+        }
+        assert!(l.samples.windows(2).all(|w| w[1].0 > w[0].0));
+    }
+
+    #[test]
+    fn a_moving_obstacle_crossing_the_circle_blocks_it_only_while_there() {
+        let l = loiter([0.0, 0.0, 50.0], [1.0, 0.0], 50.0, 1, 0.0, 3.0, [0.0; 3]);
+        let mut o = PlannedObstacle {
+            id: 1,
+            kind: ObstacleKind::Moving,
+            center0: [-50.0, 0.0, 50.0],
+            velocity: [0.0; 3],
+            t0: 0.0,
+            radius: 20.0,
+            true_radius: 15.0,
+            sigma0: 0.0,
+            sigma_growth: 0.0,
+        };
+        // Sitting in the middle of the circle, 50 m from every point: clear.
+        assert!(is_clear(&l.samples, &[o]));
+        o.radius = 55.0;
+        assert!(!is_clear(&l.samples, &[o]));
+        // Far away and moving away: clear.
+        o.center0 = [-500.0, 0.0, 50.0];
+        o.velocity = [-0.5, 0.0, 0.0];
+        assert!(is_clear(&l.samples, &[o]));
+    }
+}
