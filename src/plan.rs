@@ -116,6 +116,7 @@ pub fn edge_request(
         depart_time_s: 0.0,
         obstacles,
         keys,
+        hold_budget_s: f64::INFINITY,
     })
 }
 

@@ -51,6 +51,7 @@ fn request(o: ObstacleEstimate) -> PathRequest {
         depart_time_s: 0.0,
         obstacles: vec![o],
         keys: [1, 0, 0],
+        hold_budget_s: f64::INFINITY,
     }
 }
 
@@ -167,4 +168,21 @@ fn the_vehicle_flies_the_loiter_and_arrives_on_time_and_clear() {
     );
     // ... and never touched the obstacle.
     assert!(min_clearance > 0.0, "min clearance {min_clearance} m");
+}
+
+#[test]
+fn no_hold_longer_than_the_mission_can_afford() {
+    let planner = PathPlanner::new(&mission());
+    let mut req = request(drifting_over_goal(ObstacleKind::Moving));
+    let free = planner.plan(&req);
+    assert!(free.plan.hold_s > 0.0);
+    // Budget just short of the hold found without a limit: a shorter hold, or none.
+    req.hold_budget_s = free.plan.t_path_s - 1.0;
+    let capped = planner.plan(&req);
+    assert!(capped.plan.t_path_s <= req.hold_budget_s || capped.plan.hold_s == 0.0);
+    // Budget below any hold: the best unheld path, flagged for the router.
+    req.hold_budget_s = free.t_straight + 60.0;
+    let none = planner.plan(&req);
+    assert_eq!(none.plan.hold_s, 0.0);
+    assert!(!none.plan.feasible);
 }

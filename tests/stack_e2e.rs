@@ -351,3 +351,34 @@ fn a_mission_flown_on_the_remus100_model_keeps_to_its_planned_edge_times() {
         );
     }
 }
+
+#[test]
+fn a_hold_for_a_moving_obstacle_is_flown_for_its_planned_time() {
+    // Seed 86: a moving obstacle lies across the first edge, 1-8, when the vehicle would
+    // pass; the path planner holds on a loiter before it (found in `batch --seeds 1..100`).
+    let dir = temp_dir("hold");
+    let r = run_mission(&dir, "86", &unique_run_id("hold"));
+    assert_eq!(r["status"], "succeeded", "{r}");
+    assert_eq!(r["collisions"], 0);
+    let calls = r["path_calls"].as_array().unwrap();
+    let held: Vec<_> = calls
+        .iter()
+        .filter(|c| c["hold_s"].as_f64().unwrap() > 0.0)
+        .collect();
+    assert!(!held.is_empty(), "no path held: {calls:?}");
+    for c in &held {
+        assert_eq!(c["feasible"], true);
+        assert!(c["t_path_s"].as_f64().unwrap() > c["hold_s"].as_f64().unwrap());
+    }
+    // The edge the last hold belongs to was flown in its planned time, the hold included.
+    let edge = held[held.len() - 1]["edge"].as_str().unwrap();
+    let to: u64 = edge.rsplit('-').next().unwrap().parse().unwrap();
+    let w = r["waypoints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|w| w["waypoint"].as_u64() == Some(to))
+        .expect("the held edge's waypoint was reached");
+    let ratio = w["edge_actual_s"].as_f64().unwrap() / w["edge_t_path_s"].as_f64().unwrap();
+    assert!((0.97..1.03).contains(&ratio), "actual/planned {ratio}");
+}

@@ -31,6 +31,7 @@ use shared_types::ipc::{
 use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, PathReason, Route, RouteReason,
 };
+use shared_types::motion::straight_time;
 use shared_types::node::{
     Heartbeater, LINGER, RoleContext, RoleStats, WAIT_SLICE, load_state, save_state, write_stats,
 };
@@ -54,6 +55,11 @@ pub enum Exit {
     MissionOver,
     Terminated,
 }
+
+/// How often a hold being flown is reviewed (simulation seconds).
+const HOLD_REVIEW_S: f64 = 60.0;
+/// A review replaces the hold only by a path at least this much faster.
+const HOLD_REVIEW_GAIN_S: f64 = 30.0;
 
 /// A path as published.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -89,6 +95,8 @@ struct Job {
     reason: PathReason,
     /// Simulation time of the message that caused the call.
     sim_time: f64,
+    /// Publish only a clear path faster than this (s); `None` = publish whatever is found.
+    only_if_faster: Option<f64>,
 }
 
 /// Verdicts remembered for snapshots that may be asked about again.
@@ -109,6 +117,9 @@ struct PlannerState {
     decided: Option<(u32, u32)>,
     /// Edge still to pipeline: (route version, edge index, predicted departure, decision time).
     next: Option<(u32, u32, f64, f64)>,
+    /// Simulation time of the last review of a hold being flown ([`HOLD_REVIEW_S`]).
+    #[serde(default)]
+    hold_reviewed_at: Option<f64>,
 }
 
 impl PlannerState {
@@ -175,6 +186,7 @@ impl Inner {
             path_id,
             reason,
             sim_time,
+            only_if_faster: _,
         } = job;
         if let Some(done) = self.st.path(version, edge_index, path_id) {
             return Some(done.clone());
@@ -186,6 +198,14 @@ impl Inner {
         let s = &self.ctx.scenario;
         let start_pos = start.or_else(|| s.waypoint(from).map(|w| w.pos()))?;
         let end_pos = s.waypoint(to)?.pos();
+        // A hold may use what is left once the vehicle has flown home straight from `to`
+        // (as expected, with the allowance): the router then drops tasks to make room, and
+        // losing tasks beats a collision.
+        let home = s.waypoint(s.destination)?.pos();
+        let m = &self.ctx.mission;
+        let home_s = straight_time(m.vehicle.speed_mps, m.current.mean_mps, end_pos, home)
+            * (1.0 + m.replan.path_time_allowance);
+        let hold_budget_s = s.t_available_s - depart - home_s;
         let req = PathRequest {
             from,
             to,
@@ -198,8 +218,14 @@ impl Inner {
                 u64::from(edge_index),
                 u64::from(path_id),
             ],
+            hold_budget_s,
         };
         let out = self.planner.plan(&req);
+        if let Some(bound) = job.only_if_faster
+            && !(out.plan.feasible && out.plan.t_path_s < bound)
+        {
+            return None;
+        }
         self.st.call_no += 1;
         self.log_history(version, edge_index, path_id, from, to, &out.history);
         if !out.plan.feasible {
@@ -290,6 +316,7 @@ impl Inner {
                 path_id: 0,
                 reason: PathReason::Initial,
                 sim_time: now,
+                only_if_faster: None,
             }) {
                 Some(p) => {
                     let t = p.plan.depart_time_s + p.plan.t_path_s;
@@ -319,6 +346,7 @@ impl Inner {
             path_id: 0,
             reason: PathReason::Initial,
             sim_time,
+            only_if_faster: None,
         })
     }
 
@@ -437,17 +465,33 @@ impl Inner {
             .map(|(t, p)| (t + shift, *p))
             .collect();
         let obstacles = self.planner.planned_obstacles(&self.st.knowledge);
+        let replan = |only_if_faster| Job {
+            version: s.route_version,
+            edge_index: s.edge_index,
+            start: Some(s.vehicle_position),
+            depart: now,
+            path_id: active.path_id + 1,
+            reason: PathReason::ObstacleChange,
+            sim_time: now,
+            only_if_faster,
+        };
         match still_valid(&samples, now, &obstacles, self.planner.safety_margin()) {
-            Validity::Valid => None,
-            Validity::Conflict { .. } => self.plan_edge(Job {
-                version: s.route_version,
-                edge_index: s.edge_index,
-                start: Some(s.vehicle_position),
-                depart: now,
-                path_id: active.path_id + 1,
-                reason: PathReason::ObstacleChange,
-                sim_time: now,
-            }),
+            Validity::Conflict { .. } => self.plan_edge(replan(None)),
+            Validity::Valid => {
+                // On a loiter: the obstacle waited for may clear sooner than predicted when
+                // the hold was planned (its uncertainty grew with the horizon then).
+                let leave = active.plan.depart_time_s + shift + active.plan.hold_s;
+                let due = self
+                    .st
+                    .hold_reviewed_at
+                    .is_none_or(|t| now - t >= HOLD_REVIEW_S || now < t);
+                if active.plan.hold_s <= 0.0 || now >= leave || !due {
+                    return None;
+                }
+                self.st.hold_reviewed_at = Some(now);
+                let remaining = samples.last().map_or(0.0, |l| l.0 - now);
+                self.plan_edge(replan(Some(remaining - HOLD_REVIEW_GAIN_S)))
+            }
         }
     }
 }

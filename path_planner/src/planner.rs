@@ -49,6 +49,10 @@ pub struct PathRequest {
     pub obstacles: Vec<ObstacleEstimate>,
     /// Stream keys: (route version, edge index, path id) make a call reproducible.
     pub keys: [u64; 3],
+    /// Longest path time (s) a plan with a hold may take: holding past what the mission can
+    /// afford only trades a predicted collision for a certain failure. `f64::INFINITY` =
+    /// no limit.
+    pub hold_budget_s: f64,
 }
 
 /// Best candidate after each PSO iteration (paper Fig. 7–9 b–d).
@@ -169,7 +173,8 @@ impl PathPlanner {
                 // Longer holds cannot win, or would not leave room in the message for the
                 // curve's samples.
                 let room = MAX_PATH_SAMPLES.saturating_sub(l.samples.len());
-                if l.duration_s + t_straight >= best_total || room < MIN_CURVE_SAMPLES {
+                let bound = best_total.min(req.hold_budget_s);
+                if l.duration_s + t_straight >= bound || room < MIN_CURVE_SAMPLES {
                     break;
                 }
                 if !loiter_is_clear(&l.samples, &all) {
@@ -180,7 +185,7 @@ impl PathPlanner {
                 evaluations += held.evaluations;
                 attempts += held.attempts;
                 let total = l.duration_s + held.breakdown.t_path;
-                if held.feasible() && total < best_total {
+                if held.feasible() && total < best_total && total <= req.hold_budget_s {
                     best_total = total;
                     run = held;
                     hold = Some(l);

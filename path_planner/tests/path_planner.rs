@@ -43,6 +43,7 @@ fn request(obstacles: Vec<ObstacleEstimate>) -> PathRequest {
         depart_time_s: 0.0,
         obstacles,
         keys: [1, 0, 0],
+        hold_budget_s: f64::INFINITY,
     }
 }
 
@@ -333,6 +334,7 @@ fn scenario_edges_are_planned_collision_free() {
             depart_time_s: 0.0,
             obstacles,
             keys: [1, 0, 0],
+            hold_budget_s: f64::INFINITY,
         };
         let out = planner.plan(&req);
         let planned = planner.planned_obstacles(&req.obstacles);

@@ -552,7 +552,8 @@ pub struct PathSample {
 pub enum PathReason {
     /// The edge's first plan (possibly pipelined ahead of arrival).
     Initial = 0,
-    /// Re-plan from the vehicle's position: a snapshot invalidated the active path.
+    /// Re-plan from the vehicle's position: a snapshot invalidated the active path, or a
+    /// hold being flown can be cut short (the obstacle waited for clears sooner).
     ObstacleChange = 1,
 }
 
