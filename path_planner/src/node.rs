@@ -57,7 +57,7 @@ pub enum Exit {
 }
 
 /// How often a hold being flown is reviewed (simulation seconds).
-const HOLD_REVIEW_S: f64 = 60.0;
+const HOLD_REVIEW_S: f64 = 90.0;
 /// A review replaces the hold only by a path at least this much faster.
 const HOLD_REVIEW_GAIN_S: f64 = 30.0;
 
@@ -205,7 +205,8 @@ impl Inner {
         let m = &self.ctx.mission;
         let home_s = straight_time(m.vehicle.speed_mps, m.current.mean_mps, end_pos, home)
             * (1.0 + m.replan.path_time_allowance);
-        let hold_budget_s = s.t_available_s - depart - home_s;
+        let hold_budget_s =
+            (s.t_available_s - depart - home_s).min(job.only_if_faster.unwrap_or(f64::INFINITY));
         let req = PathRequest {
             from,
             to,

@@ -31,6 +31,8 @@ pub const MAX_ATTEMPTS: u32 = 3;
 /// first hold after which a clear curve exists is flown ([`crate::loiter`]). A lap of the
 /// 50 m circle takes ≈ 105 s at 3 m/s, so the longest hold is ≈ 14 min.
 pub const HOLD_LAPS: [u32; 5] = [1, 2, 3, 5, 8];
+/// Arrival times screened per hold, over one to two straight-line times.
+const ARRIVAL_SCREEN_STEPS: usize = 32;
 /// Samples kept for the curve after a loiter (≤ 20 m apart up to 1.3 km of curve).
 const MIN_CURVE_SAMPLES: usize = 64;
 /// Spacing of the published time-stamped samples (coarser only on very long edges, to fit
@@ -177,10 +179,22 @@ impl PathPlanner {
                 if l.duration_s + t_straight >= bound || room < MIN_CURVE_SAMPLES {
                     break;
                 }
-                if !loiter_is_clear(&l.samples, &all) {
+                let depart = req.depart_time_s + l.duration_s;
+                // Cheap screens before a swarm: the loiter is clear, the start is outside
+                // every obstacle at departure, and the goal is outside them at some time a
+                // curve up to twice the straight line's time could arrive.
+                let blocked = |p: P3, t: f64| {
+                    all.iter()
+                        .any(|o| norm(sub(p, o.center_at(t))) < o.radius_at(t))
+                };
+                let arrivals = (0..=ARRIVAL_SCREEN_STEPS)
+                    .map(|k| depart + t_straight * (1.0 + k as f64 / ARRIVAL_SCREEN_STEPS as f64));
+                if blocked(req.start, depart)
+                    || arrivals.into_iter().all(|t| blocked(req.end, t))
+                    || !loiter_is_clear(&l.samples, &all)
+                {
                     continue;
                 }
-                let depart = req.depart_time_s + l.duration_s;
                 let held = self.optimise(&frame, req, depart, t_straight, i as u32 + 1);
                 evaluations += held.evaluations;
                 attempts += held.attempts;
@@ -234,7 +248,8 @@ impl PathPlanner {
     }
 
     /// The swarm, repeated with wider windows until the best path is clear, for the curve
-    /// leaving `req.start` at `depart`. `hold_index` keys the random streams of each hold.
+    /// leaving `req.start` at `depart`. `hold_index` keys the random streams of each hold
+    /// (0 = no hold).
     fn optimise(
         &self,
         frame: &EdgeFrame,
@@ -258,7 +273,10 @@ impl PathPlanner {
         let mut best: Option<(Vec<P3>, Breakdown, Vec<IterationRecord>)> = None;
         let mut evaluations = 0;
         let mut attempts = 0;
-        for attempt in 0..MAX_ATTEMPTS {
+        // A hold is only tried once the widening attempts failed without one: a held curve
+        // gets the widest window at once.
+        let first = if hold_index == 0 { 0 } else { MAX_ATTEMPTS - 1 };
+        for attempt in first..MAX_ATTEMPTS {
             attempts = attempt + 1;
             let width = self.half_width * 1.5f64.powi(attempt as i32);
             let key = hold_index * MAX_ATTEMPTS + attempt;
