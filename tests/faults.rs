@@ -142,6 +142,31 @@ fn killing_the_vehicle_emulator_anywhere_changes_nothing() {
 }
 
 #[test]
+fn killing_any_role_during_a_hold_changes_nothing() {
+    // Seed 86 starts with a hold of ≈ 839 s on a loiter before its first edge, reviewed
+    // every 90 s (tests/stack_e2e.rs); kill each role in the middle of it.
+    let seed = 86;
+    let base = baseline(seed);
+    let held = base["path_calls"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|c| c["hold_s"].as_f64().unwrap() > 400.0);
+    assert!(held, "seed {seed} no longer starts with a hold");
+    for role in ["route-planner", "path-planner", "vehicle-emulator"] {
+        let spec = format!("{role}@400");
+        let (code, report, err) = run(&temp_dir("hold-kill"), seed, &["--kill", &spec]);
+        assert_eq!(code, Some(0), "kill {spec}: {err}");
+        assert_eq!(report["restarts"][role], 1);
+        assert_eq!(
+            strip(&report),
+            strip(&base),
+            "kill {spec} during the hold: the report differs from the fault-free run"
+        );
+    }
+}
+
+#[test]
 fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
     let base = baseline(1);
     for role in ["route-planner", "path-planner", "vehicle-emulator"] {
