@@ -384,7 +384,22 @@ pub fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let s = steps.summary();
-    let out = serde_json::json!({
+    // The turning-circle manoeuvre at full rpm (the figures docs/ARCHITECTURE.md compares
+    // with Fossen's reference simulation).
+    let turns: Vec<vehicle_emulator::remus100::SteadyTurn> = if kind == VehicleModelKind::Remus100 {
+        [5.0f64, 10.0, 13.6]
+            .iter()
+            .map(|d| {
+                vehicle_emulator::remus100::steady_turn(
+                    -d.to_radians(),
+                    vehicle_emulator::remus100::MAX_RPM,
+                )
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut out = serde_json::json!({
         "model": model,
         "speed_mps": mission.vehicle.speed_mps,
         "sim_s": simulated,
@@ -396,6 +411,9 @@ pub fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -
         "dt_s": mission.simulation.dt_s,
         "obstacles_alive_max": obstacles_max,
     });
+    if !turns.is_empty() {
+        out["steady_turns"] = serde_json::to_value(&turns).map_err(Failure::internal)?;
+    }
     if json {
         println!(
             "{}",
@@ -410,6 +428,17 @@ pub fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -
             s.count,
             mission.simulation.dt_s
         );
+        for t in &turns {
+            println!(
+                "  turning circle, rudder {:.1} deg at {:.0} rpm, level: diameter {:.2} m, yaw rate {:.2} deg/s, speed {:.2} m/s, roll {:.1} deg",
+                t.rudder_deg.abs(),
+                t.rpm,
+                t.diameter_m,
+                t.yaw_rate_deg_s,
+                t.speed_mps,
+                t.roll_deg
+            );
+        }
     }
     Ok(SUCCESS)
 }

@@ -330,18 +330,13 @@ impl Remus100 {
 
     /// Heading PD → rudder, pitch PD → stern planes, speed feed-forward + PI → rpm.
     fn autopilot(&mut self, cmd: &Command, h: f64) {
-        let [u, _, _, _, q, r] = self.nu;
+        let [u, _, _, _, _, r] = self.nu;
         let e_psi = wrap(cmd.yaw - self.eta[5]);
         // N_uudr < 0: a negative rudder turns to starboard (ψ increasing).
         self.heading_integral =
             (self.heading_integral + e_psi * h).clamp(-FIN_INTEGRAL_LIMIT, FIN_INTEGRAL_LIMIT);
         let rudder = -(KP_PSI * e_psi + KI_PSI * self.heading_integral - KD_PSI * r);
-        let target_pitch = cmd.pitch.clamp(-0.6, 0.6);
-        let e_theta = target_pitch - self.eta[4];
-        // M_uuds < 0: a negative stern plane pitches the nose up.
-        self.pitch_integral =
-            (self.pitch_integral + e_theta * h).clamp(-FIN_INTEGRAL_LIMIT, FIN_INTEGRAL_LIMIT);
-        let stern = -(KP_THETA * e_theta + KI_THETA * self.pitch_integral - KD_THETA * q);
+        let stern = self.pitch_fin(cmd.pitch, h);
         let target = cmd.speed.clamp(0.0, REMUS100_MAX_SPEED_MPS);
         let e_u = target - u;
         self.speed_integral = (self.speed_integral + e_u * h).clamp(-2.0, 2.0);
@@ -358,12 +353,76 @@ impl Remus100 {
         };
     }
 
+    /// Pitch PID → stern planes (unclamped) for `pitch` (rad), integrating over `h`.
+    fn pitch_fin(&mut self, pitch: f64, h: f64) -> f64 {
+        let e_theta = pitch.clamp(-0.6, 0.6) - self.eta[4];
+        // M_uuds < 0: a negative stern plane pitches the nose up.
+        self.pitch_integral =
+            (self.pitch_integral + e_theta * h).clamp(-FIN_INTEGRAL_LIMIT, FIN_INTEGRAL_LIMIT);
+        -(KP_THETA * e_theta + KI_THETA * self.pitch_integral - KD_THETA * self.nu[4])
+    }
+
     pub fn kinematics(&self) -> Kinematics {
         Kinematics {
             position: [self.eta[0], self.eta[1], self.eta[2]],
             attitude: [self.eta[3], self.eta[4], self.eta[5]],
             velocity: self.velocity,
         }
+    }
+}
+
+/// A steady turn at a fixed rudder (see [`steady_turn`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SteadyTurn {
+    pub rudder_deg: f64,
+    pub rpm: f64,
+    /// Yaw rate (deg/s; positive = to starboard).
+    pub yaw_rate_deg_s: f64,
+    /// Horizontal speed through the water (m/s).
+    pub speed_mps: f64,
+    /// Turning diameter 2U/|r| (m).
+    pub diameter_m: f64,
+    pub roll_deg: f64,
+    /// Largest deviation of the yaw rate from its mean over the last lap window (deg/s).
+    pub yaw_rate_spread_deg_s: f64,
+}
+
+/// The classic turning-circle manoeuvre: straight and level at `rpm` for 100 s, then the
+/// rudder fixed at `rudder` (rad; negative = to starboard, as in Prestero) while the pitch
+/// autopilot keeps the hull level; measured over the last 100 s of 300 s in the turn.
+pub fn steady_turn(rudder: f64, rpm: f64) -> SteadyTurn {
+    let mut v = Remus100::new([0.0, 0.0, 50.0], 0.0);
+    v.actuators.rpm = rpm;
+    let minv = mass_inverse();
+    let (settle, turn, window) = (100.0, 300.0, 100.0);
+    let n = ((settle + turn) / SUBSTEP).round() as usize;
+    let mut rates = Vec::new();
+    let mut speed = 0.0;
+    for k in 0..n {
+        let t = k as f64 * SUBSTEP;
+        let stern = v.pitch_fin(0.0, SUBSTEP);
+        v.actuators.stern = stern.clamp(-MAX_FIN, MAX_FIN);
+        if t >= settle {
+            v.actuators.rudder = rudder.clamp(-MAX_FIN, MAX_FIN);
+        }
+        v.rk4(SUBSTEP, [0.0; 3], &minv);
+        if t >= settle + turn - window {
+            rates.push(v.nu[5]);
+            speed += v.nu[0].hypot(v.nu[1]);
+        }
+    }
+    let count = rates.len().max(1) as f64;
+    let mean = rates.iter().sum::<f64>() / count;
+    let spread = rates.iter().fold(0.0f64, |m, r| m.max((r - mean).abs()));
+    let speed = speed / count;
+    SteadyTurn {
+        rudder_deg: rudder.clamp(-MAX_FIN, MAX_FIN).to_degrees(),
+        rpm,
+        yaw_rate_deg_s: mean.to_degrees(),
+        speed_mps: speed,
+        diameter_m: 2.0 * speed / mean.abs().max(1e-9),
+        roll_deg: v.eta[3].to_degrees(),
+        yaw_rate_spread_deg_s: spread.to_degrees(),
     }
 }
 

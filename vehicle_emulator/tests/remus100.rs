@@ -164,3 +164,32 @@ fn follows_a_3d_path_in_a_current() {
     assert!(arrived);
     assert!(worst < 10.0, "cross-track error {worst} m");
 }
+
+#[test]
+fn the_turning_circle_is_steady_level_and_tighter_with_more_rudder() {
+    use vehicle_emulator::remus100::steady_turn;
+    let mut last = f64::INFINITY;
+    for deg in [5.0f64, 10.0, 13.6] {
+        let t = steady_turn(-deg.to_radians(), MAX_RPM);
+        assert!(
+            t.yaw_rate_deg_s > 0.0,
+            "{t:?}: a negative rudder turns to starboard"
+        );
+        assert!(
+            t.yaw_rate_spread_deg_s < 0.01 * t.yaw_rate_deg_s,
+            "not steady: {t:?}"
+        );
+        assert!(t.diameter_m < last, "{t:?} after {last} m");
+        // Speed is lost to the turn's drag: below the 2.5 m/s of straight flight at 1525 rpm.
+        assert!(t.speed_mps < 2.5 && t.speed_mps > 1.5, "{t:?}");
+        last = t.diameter_m;
+    }
+    // The port turn mirrors it, but for the propeller torque's roll (a few per cent).
+    let s = steady_turn(-10f64.to_radians(), MAX_RPM);
+    let p = steady_turn(10f64.to_radians(), MAX_RPM);
+    assert!(p.yaw_rate_deg_s < 0.0);
+    assert!(
+        ((p.diameter_m - s.diameter_m) / s.diameter_m).abs() < 0.15,
+        "{s:?} {p:?}"
+    );
+}
