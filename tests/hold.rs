@@ -186,3 +186,75 @@ fn no_hold_longer_than_the_mission_can_afford() {
     assert_eq!(none.plan.hold_s, 0.0);
     assert!(!none.plan.feasible);
 }
+
+#[test]
+fn an_edge_too_steep_for_the_pitch_limit_is_climbed_on_a_helix_first() {
+    // A window of ±5 m (±11 m at the widest attempt): no room to lengthen the curve in it.
+    let mut m = mission();
+    m.path_planner.window_half_width_m = 5.0;
+    let planner = PathPlanner::new(&m);
+    let max_pitch = m.vehicle.max_pitch_deg.to_radians();
+    // 40 m across, 30 m up: 37° straight, beyond the 25° limit.
+    let req = PathRequest {
+        from: 1,
+        to: 2,
+        start: [500.0, 500.0, 60.0],
+        end: [540.0, 500.0, 30.0],
+        depart_time_s: 0.0,
+        obstacles: vec![],
+        keys: [1, 0, 0],
+        hold_budget_s: f64::INFINITY,
+    };
+    assert!((30.0f64 / 40.0).atan() > max_pitch);
+    let out = planner.plan(&req);
+    let p = &out.plan;
+    assert!(p.feasible, "{p:?}");
+    assert!(p.hold_s > 0.0);
+    // Every chord of the published samples within the pitch limit.
+    for w in p.samples.windows(2) {
+        let d = [
+            w[1].1[0] - w[0].1[0],
+            w[1].1[1] - w[0].1[1],
+            w[1].1[2] - w[0].1[2],
+        ];
+        let pitch = d[2].abs().atan2(d[0].hypot(d[1]));
+        assert!(
+            pitch <= max_pitch + 1e-6,
+            "chord pitch {}°",
+            pitch.to_degrees()
+        );
+    }
+    // The kinematic vehicle (pitch-limited) flies it and arrives at the goal's depth.
+    let hold_end = p
+        .samples
+        .iter()
+        .position(|s| s.0 >= p.hold_s - 1e-9)
+        .unwrap();
+    let points = p.samples.iter().map(|s| s.1).collect();
+    let mut follower =
+        PathFollower::new(points, 30.0, m.simulation.acceptance_radius_m).with_hold(hold_end);
+    let v = &m.vehicle;
+    let mut vehicle =
+        KinematicVehicle::new(req.start, 0.0, v.speed_mps, v.min_turn_radius_m, max_pitch);
+    let dt = 0.5;
+    let arrived_at = (0..4000)
+        .find(|_| {
+            let g = follower.update(vehicle.position, v.speed_mps, [0.0; 3]);
+            if !g.arrived {
+                vehicle.step(&g.command, [0.0; 3], dt);
+            }
+            g.arrived
+        })
+        .map(|k| k as f64 * dt)
+        .expect("arrives");
+    assert!(
+        (vehicle.position[2] - req.end[2]).abs() < m.simulation.acceptance_radius_m,
+        "depth {}",
+        vehicle.position[2]
+    );
+    assert!(
+        (arrived_at - p.t_path_s).abs() < 0.05 * p.t_path_s,
+        "arrived at {arrived_at} s, planned {} s",
+        p.t_path_s
+    );
+}

@@ -5,7 +5,8 @@
 //! laps of a circle until the obstacle has passed, then the edge's curve. The circle passes
 //! through the start with its centre one radius *behind* it (against the edge direction), so
 //! the loiter never comes closer to the goal than the start is, and the vehicle leaves it
-//! heading across the edge.
+//! heading across the edge. A [`helix`] is the same circle flown while climbing or diving:
+//! the way up or down a short edge steeper than the pitch limit.
 
 use shared_types::motion::ground_speed;
 
@@ -38,6 +39,22 @@ pub fn loiter(
     speed: f64,
     current: P3,
 ) -> Loiter {
+    helix(start, along, radius, laps, start[2], depart, speed, current)
+}
+
+/// A [`loiter`] whose depth changes at a constant rate from `start`'s to `end_depth`: the
+/// way to climb or dive more than the pitch limit allows over a short edge.
+#[allow(clippy::too_many_arguments)]
+pub fn helix(
+    start: P3,
+    along: [f64; 2],
+    radius: f64,
+    laps: u32,
+    end_depth: f64,
+    depart: f64,
+    speed: f64,
+    current: P3,
+) -> Loiter {
     let centre = [start[0] - radius * along[0], start[1] - radius * along[1]];
     let cross = [-along[1], along[0]];
     let per_lap = ((std::f64::consts::TAU * radius / LOITER_SPACING_M).ceil() as usize).max(16);
@@ -47,16 +64,17 @@ pub fn loiter(
     let mut t = depart;
     let mut prev = start;
     for k in 1..=total {
+        let z = start[2] + (end_depth - start[2]) * k as f64 / total as f64;
         let p = if k % per_lap == 0 {
-            // Close every lap exactly on the start.
-            start
+            // Close every lap exactly over the start.
+            [start[0], start[1], z]
         } else {
             let a = std::f64::consts::TAU * (k % per_lap) as f64 / per_lap as f64;
             let (s, c) = a.sin_cos();
             [
                 centre[0] + radius * (c * along[0] + s * cross[0]),
                 centre[1] + radius * (c * along[1] + s * cross[1]),
-                start[2],
+                z,
             ]
         };
         let d = sub(p, prev);
@@ -111,6 +129,23 @@ mod tests {
             assert_eq!(p[2], 30.0);
         }
         assert!(l.samples.windows(2).all(|w| w[1].0 > w[0].0));
+    }
+
+    #[test]
+    fn a_helix_changes_depth_evenly_and_ends_over_the_start() {
+        let start = [0.0, 0.0, 60.0];
+        let l = helix(start, [1.0, 0.0], 50.0, 2, 30.0, 0.0, 2.0, [0.0; 3]);
+        let last = l.samples.last().unwrap().1;
+        assert_eq!(last, [0.0, 0.0, 30.0]);
+        let dz: Vec<f64> = l
+            .samples
+            .windows(2)
+            .map(|w| w[1].1[2] - w[0].1[2])
+            .collect();
+        assert!(dz.iter().all(|d| (d - dz[0]).abs() < 1e-9 && *d < 0.0));
+        // Pitch of the climb: 30 m over two laps of ≈ 314 m.
+        let pitch = (30.0f64 / (2.0 * std::f64::consts::TAU * 50.0)).atan();
+        assert!(pitch.to_degrees() < 3.0);
     }
 
     #[test]

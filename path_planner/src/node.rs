@@ -253,8 +253,22 @@ impl Inner {
             );
         }
         if out.plan.hold_s > 0.0 {
+            let leave = out.plan.depart_time_s + out.plan.hold_s;
+            let first = out.plan.samples.first().map_or(0.0, |s| s.1[2]);
+            let top = out
+                .plan
+                .samples
+                .iter()
+                .take_while(|s| s.0 <= leave + 1e-9)
+                .last()
+                .map_or(first, |s| s.1[2]);
+            let why = if (top - first).abs() > 1.0 {
+                format!("a helix from {first:.0} m to {top:.0} m depth, the edge being too steep")
+            } else {
+                "a hold until a moving obstacle has passed".to_string()
+            };
             eprintln!(
-                "path-planner: edge {from}-{to} (route v{version}, edge {edge_index}, path {path_id}) holds {:.0} s on a loiter circle until a moving obstacle has passed",
+                "path-planner: edge {from}-{to} (route v{version}, edge {edge_index}, path {path_id}) loiters {:.0} s first: {why}",
                 out.plan.hold_s
             );
         }

@@ -7,7 +7,8 @@
 //! the call is repeated (at most [`MAX_ATTEMPTS`] times) with a fresh stream and a window
 //! 1.5× wider. When the best path is still blocked by a moving obstacle (only timing can
 //! help), holds of [`HOLD_LAPS`] loiter laps before the curve are tried, shortest first
-//! (not in the paper, see docs/ARCHITECTURE.md). A path that is still infeasible is returned
+//! (not in the paper, see docs/ARCHITECTURE.md); an edge too steep for the pitch limit gets a
+//! climbing or diving helix over its start first. A path that is still infeasible is returned
 //! flagged, so the route planner can drop the edge.
 
 use shared_types::Mission;
@@ -22,7 +23,7 @@ use crate::bspline::{BSpline, BasisTable, P3};
 use crate::cost::{Breakdown, PathCost, SAMPLES_PER_SPAN, Scratch};
 use shared_types::motion::{ground_speed, straight_time};
 
-use crate::loiter::{LOITER_RADIUS_M, Loiter, is_clear as loiter_is_clear, loiter};
+use crate::loiter::{LOITER_RADIUS_M, Loiter, helix, is_clear as loiter_is_clear, loiter};
 use crate::model::{EdgeFrame, PlannedObstacle, norm, sub};
 use shared_types::obstacle::ObstacleKind;
 
@@ -33,6 +34,8 @@ pub const MAX_ATTEMPTS: u32 = 3;
 pub const HOLD_LAPS: [u32; 5] = [1, 2, 3, 5, 8];
 /// Arrival times screened per hold, over one to two straight-line times.
 const ARRIVAL_SCREEN_STEPS: usize = 32;
+/// Share of the pitch limit a helix and the curve after it are planned to use.
+const HELIX_PITCH_SHARE: f64 = 0.5;
 /// Samples kept for the curve after a loiter (≤ 20 m apart up to 1.3 km of curve).
 const MIN_CURVE_SAMPLES: usize = 64;
 /// Spacing of the published time-stamped samples (coarser only on very long edges, to fit
@@ -206,6 +209,15 @@ impl PathPlanner {
                 }
             }
         }
+        if !run.feasible()
+            && run.breakdown.dynamics_excess > 0.0
+            && let Some((l, held)) = self.climb_first(&frame, req)
+        {
+            evaluations += held.evaluations;
+            attempts += held.attempts;
+            run = held;
+            hold = Some(l);
+        }
         let b = run.breakdown;
         let spline = BSpline::clamped(4, run.control);
         let hold_s = hold.as_ref().map_or(0.0, |l| l.duration_s);
@@ -245,6 +257,48 @@ impl PathPlanner {
             attempts,
             evaluations,
         }
+    }
+
+    /// For an edge too steep for the pitch limit: a [`helix`] over the start to a depth from
+    /// which the curve needs at most [`HELIX_PITCH_SHARE`] of the limit, then the curve.
+    /// `None` when the edge is not steep, or no clear and feasible curve follows the helix.
+    fn climb_first(&self, frame: &EdgeFrame, req: &PathRequest) -> Option<(Loiter, Optimised)> {
+        let tan_max = self.max_pitch.tan();
+        let dz = req.end[2] - req.start[2];
+        let curve_dz = HELIX_PITCH_SHARE * frame.length_h * tan_max;
+        if dz.abs() <= curve_dz {
+            return None;
+        }
+        let end_depth = req.end[2] - dz.signum() * curve_dz;
+        let radius = LOITER_RADIUS_M.max(2.0 / self.max_curvature);
+        let per_lap = HELIX_PITCH_SHARE * std::f64::consts::TAU * radius * tan_max;
+        let laps = ((end_depth - req.start[2]).abs() / per_lap).ceil().max(1.0) as u32;
+        let l = helix(
+            req.start,
+            frame.along,
+            radius,
+            laps,
+            end_depth,
+            req.depart_time_s,
+            self.speed,
+            self.current,
+        );
+        let room = MAX_PATH_SAMPLES.saturating_sub(l.samples.len());
+        let all = self.planned_obstacles(&req.obstacles);
+        if room < MIN_CURVE_SAMPLES || !loiter_is_clear(&l.samples, &all) {
+            return None;
+        }
+        let top = PathRequest {
+            start: [req.start[0], req.start[1], end_depth],
+            ..req.clone()
+        };
+        let frame = EdgeFrame::new(top.start, top.end, self.depth_max);
+        let t_straight = straight_time(self.speed, self.current, top.start, top.end).max(1e-6);
+        let depart = req.depart_time_s + l.duration_s;
+        let key = HOLD_LAPS.len() as u32 + 1;
+        let run = self.optimise(&frame, &top, depart, t_straight, key);
+        let total = l.duration_s + run.breakdown.t_path;
+        (run.feasible() && total <= req.hold_budget_s).then_some((l, run))
     }
 
     /// The swarm, repeated with wider windows until the best path is clear, for the curve

@@ -590,8 +590,9 @@ pub struct LocalPath {
     pub cost: f64,
     pub cpu_ms: f64,
     /// Seconds spent loitering on a circle through the first sample before the curve
-    /// starts (a hold until a moving obstacle has passed); 0 = none. Included in
-    /// `t_path_s`; the loiter is part of `samples`.
+    /// starts (a hold until a moving obstacle has passed, or a helix up or down an edge
+    /// steeper than the pitch limit); 0 = none. Included in `t_path_s`; the loiter is part
+    /// of `samples`.
     pub hold_s: f64,
     pub control_points: FixedVec<[f64; 3], MAX_CONTROL_POINTS>,
     pub samples: FixedVec<PathSample, MAX_PATH_SAMPLES>,
