@@ -19,6 +19,39 @@ fn json(args: &[&str]) -> serde_json::Value {
 }
 
 #[test]
+fn plan_path_reports_a_hold_for_a_moving_obstacle_across_the_goal() {
+    // Seed 15, edge 6→30: a moving obstacle lies across waypoint 30 when the vehicle would
+    // arrive (the one edge of `bench path --edges 1000` that collided before holds existed).
+    let v = json(&[
+        "plan-path",
+        "--seed",
+        "15",
+        "--from",
+        "6",
+        "--to",
+        "30",
+        "--json",
+    ]);
+    let hold = v["hold_s"].as_f64().unwrap();
+    assert!(hold > 0.0, "no hold: {}", v["hold_s"]);
+    assert!(v["t_path_s"].as_f64().unwrap() > hold + v["t_straight_s"].as_f64().unwrap());
+    assert_eq!(v["feasible"], true);
+    assert_eq!(v["collision_free"], true);
+    // The loiter comes first: the samples up to the hold stay within a lap's diameter of
+    // the start.
+    let samples = v["samples"].as_array().unwrap();
+    let p = |s: &serde_json::Value| [s["x"].as_f64().unwrap(), s["y"].as_f64().unwrap()];
+    let (start, t0) = (p(&samples[0]), samples[0]["t"].as_f64().unwrap());
+    for s in samples
+        .iter()
+        .take_while(|s| s["t"].as_f64().unwrap() <= t0 + hold)
+    {
+        let q = p(s);
+        assert!((q[0] - start[0]).hypot(q[1] - start[1]) <= 100.0 + 1e-6);
+    }
+}
+
+#[test]
 fn plan_path_json_contract() {
     let v = json(&["plan-path", "--from", "1", "--to", "14", "--json"]);
     assert_eq!(v["from"], 1);
@@ -28,6 +61,7 @@ fn plan_path_json_contract() {
     assert!(t_path >= t_straight && t_path < 1.2 * t_straight);
     assert_eq!(v["collision_free"], true);
     assert_eq!(v["violation"], 0.0);
+    assert_eq!(v["hold_s"], 0.0);
     assert!(v["cpu_ms"].as_f64().unwrap() > 0.0);
     let samples = v["samples"].as_array().unwrap();
     assert!(samples.len() >= 2);
