@@ -21,3 +21,8 @@ pub const MAX_SNAPSHOT_OBSTACLES: usize = 3 * MAX_OBSTACLES_PER_EDGE;
 /// Top speed of the 6-DOF REMUS-100 model at full propeller rpm (Prestero 2001 quotes a
 /// maximum of about 5 knots). The emulator's tests check the model against this figure.
 pub const REMUS100_MAX_SPEED_MPS: f64 = 2.5;
+
+/// Tightest steady turn of the 6-DOF REMUS-100 model: radius at full rudder (±13.6°), level,
+/// the same at every speed (fin and hull forces all scale with u²). The emulator's tests
+/// check the model against this figure (`remus100::steady_turn`).
+pub const REMUS100_MIN_TURN_RADIUS_M: f64 = 6.1;

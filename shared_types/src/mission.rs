@@ -574,6 +574,18 @@ impl Mission {
             );
         }
         v.positive("vehicle.min_turn_radius_m", veh.min_turn_radius_m);
+        if veh.model == VehicleModelKind::Remus100 {
+            v.check(
+                "vehicle.min_turn_radius_m",
+                veh.min_turn_radius_m >= limits::REMUS100_MIN_TURN_RADIUS_M
+                    || veh.min_turn_radius_m.is_nan(),
+                format!(
+                    "the remus100 model cannot turn tighter than a {} m radius (full rudder); paths planned for {} m could not be flown",
+                    limits::REMUS100_MIN_TURN_RADIUS_M,
+                    veh.min_turn_radius_m
+                ),
+            );
+        }
         v.check(
             "vehicle.max_pitch_deg",
             veh.max_pitch_deg.is_finite() && veh.max_pitch_deg > 0.0 && veh.max_pitch_deg < 90.0,

@@ -193,3 +193,17 @@ fn the_turning_circle_is_steady_level_and_tighter_with_more_rudder() {
         "{s:?} {p:?}"
     );
 }
+
+#[test]
+fn the_tightest_turn_is_the_radius_mission_validation_allows_at_every_speed() {
+    use shared_types::limits::REMUS100_MIN_TURN_RADIUS_M;
+    use vehicle_emulator::remus100::steady_turn;
+    for rpm in [500.0, 1000.0, MAX_RPM] {
+        let t = steady_turn(-MAX_FIN, rpm);
+        let radius = t.diameter_m / 2.0;
+        assert!(
+            (radius - REMUS100_MIN_TURN_RADIUS_M).abs() < 0.1,
+            "{rpm} rpm: {radius} m vs {REMUS100_MIN_TURN_RADIUS_M} m"
+        );
+    }
+}
