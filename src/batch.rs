@@ -52,6 +52,8 @@ pub struct RunRow {
     pub replans: u32,
     pub route_calls: usize,
     pub path_calls: usize,
+    /// Path calls whose plan starts with a loiter (a hold or a helix; flown or not).
+    pub loiter_plans: usize,
     pub restarts: u32,
     pub wall_s: f64,
     /// Mean route-planner cost over the mission's calls (paper Fig. 11).
@@ -81,6 +83,8 @@ pub struct Summary {
     pub route_cpu_ms_p99: f64,
     pub path_cpu_ms_p50: f64,
     pub path_cpu_ms_p99: f64,
+    /// Missions with at least one loiter plan.
+    pub missions_with_loiter_plans: usize,
     pub restarts: u32,
     pub wall_s: f64,
     pub per_run: Vec<RunRow>,
@@ -171,6 +175,7 @@ fn row(args: &BatchArgs, seed: u64, code: Option<i32>) -> Result<RunRow, Failure
         replans: report.replans,
         route_calls: report.route_calls.len(),
         path_calls: report.path_calls.len(),
+        loiter_plans: report.path_calls.iter().filter(|c| c.hold_s > 0.0).count(),
         restarts: report.restarts.values().sum(),
         wall_s: report.wall_s,
         mean_route_cost: mean(&costs),
@@ -269,6 +274,7 @@ pub fn batch(args: &BatchArgs) -> CmdResult {
         route_cpu_ms_p99: percentile(&route_cpu, 0.99),
         path_cpu_ms_p50: percentile(&path_cpu, 0.5),
         path_cpu_ms_p99: percentile(&path_cpu, 0.99),
+        missions_with_loiter_plans: rows.iter().filter(|r| r.loiter_plans > 0).count(),
         restarts: rows.iter().map(|r| r.restarts).sum(),
         wall_s: started.elapsed().as_secs_f64(),
         per_run: rows,
@@ -286,7 +292,7 @@ pub fn batch(args: &BatchArgs) -> CmdResult {
 
 fn markdown_head(s: &Summary) -> String {
     format!(
-        "{} missions: {} succeeded ({:.1} %), {} collisions; mission time / T_available {:.3} (T_remaining {:.1} % on average, at most {:.1} %); total weight {:.2} on average, {:.3} of the initial plan's optimum (worst {:.3}); {:.2} re-plans per mission; route-planner CPU p50 {:.2} ms / p99 {:.2} ms, path-planner CPU p50 {:.2} ms / p99 {:.2} ms; {} restarts; {:.0} s wall",
+        "{} missions: {} succeeded ({:.1} %), {} collisions; mission time / T_available {:.3} (T_remaining {:.1} % on average, at most {:.1} %); total weight {:.2} on average, {:.3} of the initial plan's optimum (worst {:.3}); {:.2} re-plans per mission; route-planner CPU p50 {:.2} ms / p99 {:.2} ms, path-planner CPU p50 {:.2} ms / p99 {:.2} ms; {} missions planned a loiter; {} restarts; {:.0} s wall",
         s.runs,
         s.succeeded,
         100.0 * s.success_rate,
@@ -302,6 +308,7 @@ fn markdown_head(s: &Summary) -> String {
         s.route_cpu_ms_p99,
         s.path_cpu_ms_p50,
         s.path_cpu_ms_p99,
+        s.missions_with_loiter_plans,
         s.restarts,
         s.wall_s
     )
@@ -310,10 +317,10 @@ fn markdown_head(s: &Summary) -> String {
 fn markdown(s: &Summary) -> String {
     let mut m = String::from("# Batch summary\n\n");
     m.push_str(&markdown_head(s));
-    m.push_str("\n\n| seed | status | collisions | weight | optimum (initial plan) | mission time s | T_remaining s | re-plans | route calls | path calls | restarts |\n|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    m.push_str("\n\n| seed | status | collisions | weight | optimum (initial plan) | mission time s | T_remaining s | re-plans | route calls | path calls | loiter plans | restarts |\n|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for r in &s.per_run {
         m.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} |\n",
             r.seed,
             r.status,
             r.collisions,
@@ -324,6 +331,7 @@ fn markdown(s: &Summary) -> String {
             r.replans,
             r.route_calls,
             r.path_calls,
+            r.loiter_plans,
             r.restarts
         ));
     }

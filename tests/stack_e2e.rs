@@ -265,6 +265,7 @@ fn a_batch_summarises_its_missions() {
         "mean_replans",
         "route_cpu_ms_p50",
         "path_cpu_ms_p99",
+        "missions_with_loiter_plans",
         "restarts",
     ] {
         assert!(!s[k].is_null(), "summary lacks {k}");
@@ -296,6 +297,13 @@ fn a_batch_summarises_its_missions() {
         .unwrap();
         assert_eq!(r["status"], report["status"], "seed {seed}");
         assert_eq!(r["total_weight"], report["total_weight"], "seed {seed}");
+        let loiters = report["path_calls"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|c| c["hold_s"].as_f64().unwrap() > 0.0)
+            .count();
+        assert_eq!(r["loiter_plans"], loiters, "seed {seed}");
     }
 }
 
