@@ -86,15 +86,10 @@ pub fn dense_check_plan(
 ) -> DenseCheck {
     let leave = plan.depart_time_s + plan.hold_s;
     let mut check = dense_check(curve, leave, speed, current, obstacles);
-    if plan.hold_s <= 0.0 {
+    let loiter = plan.loiter_samples();
+    if loiter.is_empty() {
         return check;
     }
-    let loiter: Vec<(f64, P3)> = plan
-        .samples
-        .iter()
-        .copied()
-        .take_while(|(t, _)| *t <= leave + 1e-9)
-        .collect();
     for w in loiter.windows(2) {
         let ((t0, a), (t1, b)) = (w[0], w[1]);
         let steps = ((dist(a, b) / 0.25).ceil() as usize).max(1);

@@ -253,15 +253,9 @@ impl Inner {
             );
         }
         if out.plan.hold_s > 0.0 {
-            let leave = out.plan.depart_time_s + out.plan.hold_s;
-            let first = out.plan.samples.first().map_or(0.0, |s| s.1[2]);
-            let top = out
-                .plan
-                .samples
-                .iter()
-                .take_while(|s| s.0 <= leave + 1e-9)
-                .last()
-                .map_or(first, |s| s.1[2]);
+            let loiter = out.plan.loiter_samples();
+            let first = loiter.first().map_or(0.0, |s| s.1[2]);
+            let top = loiter.last().map_or(first, |s| s.1[2]);
             let why = if (top - first).abs() > 1.0 {
                 format!("a helix from {first:.0} m to {top:.0} m depth, the edge being too steep")
             } else {

@@ -24,7 +24,7 @@ use crate::cost::{Breakdown, PathCost, SAMPLES_PER_SPAN, Scratch};
 use shared_types::motion::{ground_speed, straight_time};
 
 use crate::loiter::{LOITER_RADIUS_M, Loiter, helix, is_clear as loiter_is_clear, loiter};
-use crate::model::{EdgeFrame, PlannedObstacle, norm, sub};
+use crate::model::{EdgeFrame, PlannedObstacle, dist, norm, sub};
 use shared_types::obstacle::ObstacleKind;
 
 pub const MAX_ATTEMPTS: u32 = 3;
@@ -139,6 +139,12 @@ impl PathPlanner {
         self.safety_margin
     }
 
+    /// Radius of the loiter circle: [`LOITER_RADIUS_M`], or twice the minimum turn radius
+    /// if that is larger.
+    fn loiter_radius(&self) -> f64 {
+        LOITER_RADIUS_M.max(2.0 / self.max_curvature)
+    }
+
     /// Obstacles as the optimiser sees them.
     pub fn planned_obstacles(&self, obs: &[ObstacleEstimate]) -> Vec<PlannedObstacle> {
         obs.iter()
@@ -161,7 +167,9 @@ impl PathPlanner {
         });
         if !run.feasible() && run.breakdown.dynamics_excess == 0.0 && blocked_by_moving {
             let all = self.planned_obstacles(&req.obstacles);
-            let radius = LOITER_RADIUS_M.max(2.0 / self.max_curvature);
+            let radius = self.loiter_radius();
+            let blocked =
+                |p: P3, t: f64| all.iter().any(|o| dist(p, o.center_at(t)) < o.radius_at(t));
             // Shortest total time wins; a hold alone longer than the best total so far
             // (minus the straight-line time, a lower bound on any curve) cannot win.
             let mut best_total = f64::INFINITY;
@@ -186,10 +194,6 @@ impl PathPlanner {
                 // Cheap screens before a swarm: the loiter is clear, the start is outside
                 // every obstacle at departure, and the goal is outside them at some time a
                 // curve up to twice the straight line's time could arrive.
-                let blocked = |p: P3, t: f64| {
-                    all.iter()
-                        .any(|o| norm(sub(p, o.center_at(t))) < o.radius_at(t))
-                };
                 let arrivals = (0..=ARRIVAL_SCREEN_STEPS)
                     .map(|k| depart + t_straight * (1.0 + k as f64 / ARRIVAL_SCREEN_STEPS as f64));
                 if blocked(req.start, depart)
@@ -270,7 +274,7 @@ impl PathPlanner {
             return None;
         }
         let end_depth = req.end[2] - dz.signum() * curve_dz;
-        let radius = LOITER_RADIUS_M.max(2.0 / self.max_curvature);
+        let radius = self.loiter_radius();
         let per_lap = HELIX_PITCH_SHARE * std::f64::consts::TAU * radius * tan_max;
         let laps = ((end_depth - req.start[2]).abs() / per_lap).ceil().max(1.0) as u32;
         let l = helix(

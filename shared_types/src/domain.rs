@@ -94,6 +94,19 @@ pub struct PathPlan {
     pub hold_s: f64,
 }
 
+impl PathPlan {
+    /// The samples of the loiter that precedes the curve, its last one (where the curve
+    /// starts) included; empty without a hold.
+    pub fn loiter_samples(&self) -> &[(f64, [f64; 3])] {
+        if self.hold_s <= 0.0 {
+            return &[];
+        }
+        let leave = self.depart_time_s + self.hold_s + 1e-9;
+        let n = self.samples.iter().take_while(|s| s.0 <= leave).count();
+        &self.samples[..n]
+    }
+}
+
 impl LocalPath {
     pub fn write_plan(&mut self, plan: &PathPlan) -> Result<(), MessageError> {
         self.control_points

@@ -797,16 +797,7 @@ impl World {
 }
 
 fn follower_for(plan: &PathPlan, cfg: &WorldConfig) -> PathFollower {
-    let leave = plan.depart_time_s + plan.hold_s;
-    let hold_end = if plan.hold_s > 0.0 {
-        plan.samples
-            .iter()
-            .take_while(|s| s.0 <= leave + 1e-9)
-            .count()
-            .saturating_sub(1)
-    } else {
-        0
-    };
+    let hold_end = plan.loiter_samples().len().saturating_sub(1);
     PathFollower::new(
         plan.samples.iter().map(|s| s.1).collect(),
         LOOKAHEAD_M,
