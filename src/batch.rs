@@ -144,13 +144,7 @@ fn row(args: &BatchArgs, seed: u64, code: Option<i32>) -> Result<RunRow, Failure
     let mission = args.mission.load()?.with_seed(Some(seed));
     let scenario = shared_types::Scenario::generate(&mission)?;
     let planner = route_planner::RoutePlanner::new(&mission, &scenario);
-    let req = route_planner::RouteRequest {
-        from: scenario.start,
-        t_available_s: scenario.t_available_s,
-        visited: vec![scenario.start],
-        route_version: 1,
-        ..Default::default()
-    };
+    let req = route_planner::RouteRequest::mission_start(&scenario);
     let initial_optimum = planner
         .plan(&req, shared_types::mission::RouteSolver::Exact)
         .map(|o| o.plan.weight)

@@ -44,13 +44,7 @@ pub fn bench_route(args: &MissionArgs, seeds: (u64, u64), json: bool) -> CmdResu
         let mission = base.clone().with_seed(Some(seed));
         let scenario = shared_types::Scenario::generate(&mission)?;
         let planner = RoutePlanner::new(&mission, &scenario);
-        let req = RouteRequest {
-            from: scenario.start,
-            t_available_s: scenario.t_available_s,
-            visited: vec![scenario.start],
-            route_version: 1,
-            ..Default::default()
-        };
+        let req = RouteRequest::mission_start(&scenario);
         let p = planner
             .plan(&req, RouteSolver::Pso)
             .map_err(Failure::internal)?;
@@ -114,10 +108,7 @@ pub fn bench_route(args: &MissionArgs, seeds: (u64, u64), json: bool) -> CmdResu
         "feasible_rate": feasible as f64 / checked.max(1) as f64,
     });
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&out).map_err(Failure::internal)?
-        );
+        crate::exit::print_json(&out)?;
     } else {
         println!(
             "bench route over seeds {}..{} ({n} seeds)",
@@ -229,10 +220,7 @@ pub fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> Cm
         "failures": failures,
     });
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&out).map_err(Failure::internal)?
-        );
+        crate::exit::print_json(&out)?;
     } else {
         println!(
             "bench path over {edges} random edges (scenario seeds from {seed}, {per_scenario} edges each)"
@@ -313,13 +301,7 @@ pub fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -
     let scenario = shared_types::scenario::Scenario::generate(&mission)?;
     mission.simulation.mode = shared_types::mission::ClockMode::Lockstep;
     let planner = route_planner::RoutePlanner::new(&mission, &scenario);
-    let req = route_planner::RouteRequest {
-        from: scenario.start,
-        t_available_s: scenario.t_available_s,
-        visited: vec![scenario.start],
-        route_version: 1,
-        ..Default::default()
-    };
+    let req = route_planner::RouteRequest::mission_start(&scenario);
     let route = planner
         .plan(&req, shared_types::mission::RouteSolver::Exact)
         .map_err(Failure::internal)?
@@ -415,10 +397,7 @@ pub fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -
         out["steady_turns"] = serde_json::to_value(&turns).map_err(Failure::internal)?;
     }
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&out).map_err(Failure::internal)?
-        );
+        crate::exit::print_json(&out)?;
     } else {
         println!(
             "bench emulator ({model}): {simulated:.0} s simulated in {wall_s:.3} s wall = {:.0}x real time; step p50 {:.2} us, p99 {:.2} us over {} steps of {} s, up to {obstacles_max} obstacles alive",

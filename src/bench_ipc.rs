@@ -480,10 +480,7 @@ pub fn bench_ipc(args: &IpcArgs) -> CmdResult {
     }
     if args.json {
         let v = serde_json::json!({ "results": results });
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&v).map_err(Failure::internal)?
-        );
+        crate::exit::print_json(&v)?;
     }
     Ok(SUCCESS)
 }

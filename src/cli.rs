@@ -315,10 +315,7 @@ pub fn dispatch(cli: Cli) -> CmdResult {
                         .collect();
                     v["edge_obstacles"] = serde_json::Value::Array(per_edge);
                 }
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&v).map_err(Failure::internal)?
-                );
+                crate::exit::print_json(&v)?;
             } else {
                 print_scenario(&s);
             }

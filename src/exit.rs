@@ -27,6 +27,15 @@ impl Failure {
     }
 }
 
+/// `v` as pretty JSON on stdout (the `--json` output of every command).
+pub fn print_json(v: &impl serde::Serialize) -> Result<(), Failure> {
+    println!(
+        "{}",
+        serde_json::to_string_pretty(v).map_err(Failure::internal)?
+    );
+    Ok(())
+}
+
 /// Anything not classified explicitly is an internal failure.
 impl From<anyhow::Error> for Failure {
     fn from(error: anyhow::Error) -> Failure {

@@ -49,10 +49,7 @@ pub fn plan_route(
             v["proven"] = serde_json::json!(proven);
             v["upper_bound"] = serde_json::json!(out.upper_bound);
         }
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&v).map_err(Failure::internal)?
-        );
+        crate::exit::print_json(&v)?;
     } else {
         println!(
             "{} route {}: {} tasks, weight {}, T_route {:.1} s of {:.1} s, cost {:.4}, {} , CPU {:.2} ms{}",
@@ -176,10 +173,7 @@ pub fn plan_path(args: &MissionArgs, from: Option<u32>, to: Option<u32>, json: b
             "obstacles": obstacles,
             "history": out.history,
         });
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&v).map_err(Failure::internal)?
-        );
+        crate::exit::print_json(&v)?;
     } else {
         println!(
             "path {from}->{to}: T_path {:.1} s (hold {:.1} s; straight {:.1} s, x{:.4}), violation {:.5}, {} (dense check: min clearance {:.1} m), {} obstacles, CPU {:.2} ms, {} attempt(s)",

@@ -601,24 +601,10 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
             break Exit::Terminated;
         }
     };
-    let mut stats = RoleStats {
-        role: ctx.role.as_str().into(),
-        pid: std::process::id(),
-        ..Default::default()
-    };
-    stats.add_topic("route", "Route", &route_sub.stats(), &route_sub.rejected());
-    stats.add_topic(
-        "obstacle_snapshot",
-        "ObstacleSnapshot",
-        &snapshot_sub.stats(),
-        &snapshot_sub.rejected(),
-    );
-    stats.add_topic(
-        "mission_progress",
-        "MissionProgress",
-        &progress_sub.stats(),
-        &progress_sub.rejected(),
-    );
+    let mut stats = RoleStats::for_role(&ctx);
+    stats.add_subscriber(&route_sub);
+    stats.add_subscriber(&snapshot_sub);
+    stats.add_subscriber(&progress_sub);
     write_stats(&ctx, &stats)?;
     Ok(exit)
 }

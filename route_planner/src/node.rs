@@ -235,23 +235,9 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
             break Exit::Terminated;
         }
     };
-    let mut stats = RoleStats {
-        role: ctx.role.as_str().into(),
-        pid: std::process::id(),
-        ..Default::default()
-    };
-    stats.add_topic(
-        "mission_progress",
-        "MissionProgress",
-        &progress_sub.stats(),
-        &progress_sub.rejected(),
-    );
-    stats.add_topic(
-        "local_path",
-        "LocalPath",
-        &path_sub.stats(),
-        &path_sub.rejected(),
-    );
+    let mut stats = RoleStats::for_role(&ctx);
+    stats.add_subscriber(&progress_sub);
+    stats.add_subscriber(&path_sub);
     write_stats(&ctx, &stats)?;
     Ok(exit)
 }

@@ -48,6 +48,19 @@ pub struct RouteRequest {
     pub route_version: u32,
 }
 
+impl RouteRequest {
+    /// The mission's first call: from the start, the whole budget, nothing visited yet.
+    pub fn mission_start(scenario: &Scenario) -> RouteRequest {
+        RouteRequest {
+            from: scenario.start,
+            t_available_s: scenario.t_available_s,
+            visited: vec![scenario.start],
+            route_version: 1,
+            ..Default::default()
+        }
+    }
+}
+
 /// A planning call's outputs.
 #[derive(Debug, Clone)]
 pub struct RouteOutcome {

@@ -7,8 +7,8 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::ipc::{IoxNode, IpcError, LatencySummary, Publisher, RunId, TopicLatency};
-use crate::messages::{Heartbeat, IdRange, Role};
+use crate::ipc::{IoxNode, IpcError, LatencySummary, Publisher, RunId, Subscriber};
+use crate::messages::{Heartbeat, IdRange, Message, Role};
 use crate::{Mission, Scenario};
 
 /// Heartbeat period (wall clock).
@@ -107,18 +107,23 @@ pub struct RoleStats {
 }
 
 impl RoleStats {
-    pub fn add_topic(
-        &mut self,
-        topic: &str,
-        message: &str,
-        stats: &TopicLatency,
-        rejected: &BTreeMap<String, u64>,
-    ) {
-        self.topics.insert(topic.to_string(), stats.summary());
-        for (kind, n) in rejected {
+    /// Empty statistics of this process in `ctx`'s role.
+    pub fn for_role(ctx: &RoleContext) -> RoleStats {
+        RoleStats {
+            role: ctx.role.as_str().into(),
+            pid: std::process::id(),
+            ..Default::default()
+        }
+    }
+
+    /// What `sub` received (latency) and rejected, under its topic and message names.
+    pub fn add_subscriber<T: Message>(&mut self, sub: &Subscriber<T>) {
+        self.topics
+            .insert(T::TOPIC.to_string(), sub.stats().summary());
+        for (kind, n) in sub.rejected() {
             *self
                 .rejected
-                .entry(format!("{message}/{kind}"))
+                .entry(format!("{}/{kind}", T::NAME))
                 .or_insert(0) += n;
         }
     }

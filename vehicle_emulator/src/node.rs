@@ -284,19 +284,10 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
             break Exit::Terminated;
         }
     };
-    let mut stats = RoleStats {
-        role: ctx.role.as_str().into(),
-        pid: std::process::id(),
-        ..Default::default()
-    };
-    stats.add_topic("route", "Route", &route_sub.stats(), &route_sub.rejected());
-    stats.add_topic(
-        "local_path",
-        "LocalPath",
-        &path_sub.stats(),
-        &path_sub.rejected(),
-    );
-    stats.add_topic("path_ack", "PathAck", &ack_sub.stats(), &ack_sub.rejected());
+    let mut stats = RoleStats::for_role(&ctx);
+    stats.add_subscriber(&route_sub);
+    stats.add_subscriber(&path_sub);
+    stats.add_subscriber(&ack_sub);
     stats
         .extra
         .insert("replan_reaction".into(), reaction.hist.summary());
