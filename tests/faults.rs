@@ -184,14 +184,12 @@ fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
     }
 }
 
-#[test]
-fn a_crash_loop_gives_up_with_exit_code_3() {
-    let dir = temp_dir("loop");
-    let fixture = format!("path-planner={}", fixture_bin().display());
-    let started = Instant::now();
-    let out = common::run_with_timeout(
+/// A mission whose `role` is the fixture process in `mode` (src/bin/auv-fixture.rs).
+fn run_with_fixture(dir: &Path, role: &str, mode: &str) -> std::process::Output {
+    let fixture = format!("{role}={}", fixture_bin().display());
+    common::run_with_timeout(
         Command::new(stack_bin())
-            .env("AUV_FIXTURE_MODE", "always-crash")
+            .env("AUV_FIXTURE_MODE", mode)
             .args([
                 "run",
                 "--quiet",
@@ -201,7 +199,14 @@ fn a_crash_loop_gives_up_with_exit_code_3() {
                 &fixture,
             ]),
         T,
-    );
+    )
+}
+
+#[test]
+fn a_crash_loop_gives_up_with_exit_code_3() {
+    let dir = temp_dir("loop");
+    let started = Instant::now();
+    let out = run_with_fixture(&dir, "path-planner", "always-crash");
     assert_eq!(out.status.code(), Some(3));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("path-planner process keeps failing"), "{err}");
@@ -218,20 +223,7 @@ fn a_crash_loop_gives_up_with_exit_code_3() {
 #[test]
 fn a_role_that_hangs_after_start_is_restarted_until_the_policy_gives_up() {
     let dir = temp_dir("hang");
-    let fixture = format!("route-planner={}", fixture_bin().display());
-    let out = common::run_with_timeout(
-        Command::new(stack_bin())
-            .env("AUV_FIXTURE_MODE", "hang-after-init")
-            .args([
-                "run",
-                "--quiet",
-                "--out",
-                dir.to_str().unwrap(),
-                "--exec",
-                &fixture,
-            ]),
-        T,
-    );
+    let out = run_with_fixture(&dir, "route-planner", "hang-after-init");
     assert_eq!(out.status.code(), Some(3));
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
