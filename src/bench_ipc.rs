@@ -315,6 +315,41 @@ impl Drop for PeerProc {
     }
 }
 
+/// `samples` round trips after [`WARMUP`] unrecorded ones; `round_trip(i, t0)` sends the
+/// ping stamped `t0` and waits for the pong. Records half the round trip.
+fn ping_pong(
+    samples: usize,
+    hist: &mut TopicLatency,
+    mut round_trip: impl FnMut(u64, u64) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    for i in 0..samples + WARMUP {
+        let t0 = monotonic_ns();
+        round_trip(i as u64, t0)?;
+        if i >= WARMUP {
+            hist.record_value_ns((monotonic_ns() - t0) / 2);
+        }
+    }
+    Ok(())
+}
+
+/// `send(i)` for `samples` messages at `hz`, each at its due time (no drift).
+fn paced(
+    hz: f64,
+    samples: usize,
+    mut send: impl FnMut(u64) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let period = Duration::from_secs_f64(1.0 / hz);
+    let start = Instant::now();
+    for i in 0..samples {
+        let due = start + period.mul_f64(i as f64);
+        if let Some(d) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+        send(i as u64)?;
+    }
+    Ok(())
+}
+
 fn run_cell(cell: &str, payload: usize, samples: usize, pattern_s: &str) -> anyhow::Result<Cell> {
     let pattern = parse_pattern(pattern_s).map_err(ipc_err)?;
     let run = RunId::generate(payload as u64);
@@ -338,29 +373,17 @@ fn run_cell(cell: &str, payload: usize, samples: usize, pattern_s: &str) -> anyh
         // Let the peer's ports connect before the first sample.
         std::thread::sleep(Duration::from_millis(100));
         match pattern {
-            Pattern::PingPong => {
-                for i in 0..samples + WARMUP {
-                    let t0 = monotonic_ns();
-                    publ.send(t0).map_err(ipc_err)?;
-                    sub.next(RECV_TIMEOUT)
-                        .map_err(ipc_err)?
-                        .ok_or_else(|| anyhow::anyhow!("no pong for 10 s"))?;
-                    if i >= WARMUP {
-                        hist.record_value_ns((monotonic_ns() - t0) / 2);
-                    }
-                }
-            }
-            Pattern::Periodic(hz) => {
-                let period = Duration::from_secs_f64(1.0 / hz);
-                let start = Instant::now();
-                for i in 0..samples {
-                    let due = start + period.mul_f64(i as f64);
-                    if let Some(d) = due.checked_duration_since(Instant::now()) {
-                        std::thread::sleep(d);
-                    }
-                    publ.send(0).map_err(ipc_err)?;
-                }
-            }
+            Pattern::PingPong => ping_pong(samples, &mut hist, |_, t0| {
+                publ.send(t0).map_err(ipc_err)?;
+                sub.next(RECV_TIMEOUT)
+                    .map_err(ipc_err)?
+                    .ok_or_else(|| anyhow::anyhow!("no pong for 10 s"))?;
+                Ok(())
+            })?,
+            Pattern::Periodic(hz) => paced(hz, samples, |_| {
+                publ.send(0).map_err(ipc_err)?;
+                Ok(())
+            })?,
         }
         peer_report = peer.finish()?;
     } else {
@@ -373,27 +396,15 @@ fn run_cell(cell: &str, payload: usize, samples: usize, pattern_s: &str) -> anyh
         anyhow::ensure!(peer.line()? == "ready", "peer did not start");
         let mut uds = Uds::new(stream, payload);
         match pattern {
-            Pattern::PingPong => {
-                for i in 0..samples + WARMUP {
-                    let t0 = monotonic_ns();
-                    uds.send(i as u64, t0)?;
-                    uds.recv()?;
-                    if i >= WARMUP {
-                        hist.record_value_ns((monotonic_ns() - t0) / 2);
-                    }
-                }
-            }
-            Pattern::Periodic(hz) => {
-                let period = Duration::from_secs_f64(1.0 / hz);
-                let start = Instant::now();
-                for i in 0..samples {
-                    let due = start + period.mul_f64(i as f64);
-                    if let Some(d) = due.checked_duration_since(Instant::now()) {
-                        std::thread::sleep(d);
-                    }
-                    uds.send(i as u64, monotonic_ns())?;
-                }
-            }
+            Pattern::PingPong => ping_pong(samples, &mut hist, |i, t0| {
+                uds.send(i, t0)?;
+                uds.recv()?;
+                Ok(())
+            })?,
+            Pattern::Periodic(hz) => paced(hz, samples, |i| {
+                uds.send(i, monotonic_ns())?;
+                Ok(())
+            })?,
         }
         peer_report = peer.finish()?;
         let _ = std::fs::remove_dir_all(&dir);
