@@ -98,6 +98,20 @@ impl Optimised {
     }
 }
 
+/// Swarm evaluations and attempts spent on one call, alternatives included.
+#[derive(Debug, Clone, Copy)]
+struct Effort {
+    evaluations: u64,
+    attempts: u32,
+}
+
+impl Effort {
+    fn add(&mut self, run: &Optimised) {
+        self.evaluations += run.evaluations;
+        self.attempts += run.attempts;
+    }
+}
+
 /// Settings of the inner layer for one mission.
 #[derive(Debug, Clone)]
 pub struct PathPlanner {
@@ -157,68 +171,26 @@ impl PathPlanner {
         let t_straight = straight_time(self.speed, self.current, req.start, req.end).max(1e-6);
         let frame = EdgeFrame::new(req.start, req.end, self.depth_max);
         let mut run = self.optimise(&frame, req, req.depart_time_s, t_straight, 0);
-        let mut evaluations = run.evaluations;
-        let mut attempts = run.attempts;
-        let mut hold: Option<Loiter> = None;
+        let mut effort = Effort {
+            evaluations: run.evaluations,
+            attempts: run.attempts,
+        };
         let blocked_by_moving = run.conflicts.iter().any(|(id, _)| {
             req.obstacles
                 .iter()
                 .any(|o| o.id == *id && o.kind == ObstacleKind::Moving)
         });
-        if !run.feasible() && run.breakdown.dynamics_excess == 0.0 && blocked_by_moving {
-            let all = self.planned_obstacles(&req.obstacles);
-            let radius = self.loiter_radius();
-            let blocked =
-                |p: P3, t: f64| all.iter().any(|o| dist(p, o.center_at(t)) < o.radius_at(t));
-            // Shortest total time wins; a hold alone longer than the best total so far
-            // (minus the straight-line time, a lower bound on any curve) cannot win.
-            let mut best_total = f64::INFINITY;
-            for (i, &laps) in HOLD_LAPS.iter().enumerate() {
-                let l = loiter(
-                    req.start,
-                    frame.along,
-                    radius,
-                    laps,
-                    req.depart_time_s,
-                    self.speed,
-                    self.current,
-                );
-                // Longer holds cannot win, or would not leave room in the message for the
-                // curve's samples.
-                let room = MAX_PATH_SAMPLES.saturating_sub(l.samples.len());
-                let bound = best_total.min(req.hold_budget_s);
-                if l.duration_s + t_straight >= bound || room < MIN_CURVE_SAMPLES {
-                    break;
-                }
-                let depart = req.depart_time_s + l.duration_s;
-                // Cheap screens before a swarm: the loiter is clear, the start is outside
-                // every obstacle at departure, and the goal is outside them at some time a
-                // curve up to twice the straight line's time could arrive.
-                let arrivals = (0..=ARRIVAL_SCREEN_STEPS)
-                    .map(|k| depart + t_straight * (1.0 + k as f64 / ARRIVAL_SCREEN_STEPS as f64));
-                if blocked(req.start, depart)
-                    || arrivals.into_iter().all(|t| blocked(req.end, t))
-                    || !loiter_is_clear(&l.samples, &all)
-                {
-                    continue;
-                }
-                let held = self.optimise(&frame, req, depart, t_straight, i as u32 + 1);
-                evaluations += held.evaluations;
-                attempts += held.attempts;
-                let total = l.duration_s + held.breakdown.t_path;
-                if held.feasible() && total < best_total && total <= req.hold_budget_s {
-                    best_total = total;
-                    run = held;
-                    hold = Some(l);
-                }
-            }
-        }
-        if !run.feasible()
-            && run.breakdown.dynamics_excess > 0.0
-            && let Some((l, held)) = self.climb_first(&frame, req)
-        {
-            evaluations += held.evaluations;
-            attempts += held.attempts;
+        let alternative = if run.feasible() {
+            None
+        } else if run.breakdown.dynamics_excess > 0.0 {
+            self.climb_first(&frame, req, &mut effort)
+        } else if blocked_by_moving {
+            self.hold_first(&frame, req, t_straight, &mut effort)
+        } else {
+            None
+        };
+        let mut hold: Option<Loiter> = None;
+        if let Some((l, held)) = alternative {
             run = held;
             hold = Some(l);
         }
@@ -258,15 +230,75 @@ impl PathPlanner {
             history: run.history,
             dynamics_excess: b.dynamics_excess,
             conflicts: run.conflicts,
-            attempts,
-            evaluations,
+            attempts: effort.attempts,
+            evaluations: effort.evaluations,
         }
+    }
+
+    /// The hold of [`HOLD_LAPS`] after which a clear curve exists, with the least total time
+    /// within `req.hold_budget_s`; `None` if no hold gives one.
+    fn hold_first(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        t_straight: f64,
+        effort: &mut Effort,
+    ) -> Option<(Loiter, Optimised)> {
+        let all = self.planned_obstacles(&req.obstacles);
+        let radius = self.loiter_radius();
+        let blocked = |p: P3, t: f64| all.iter().any(|o| dist(p, o.center_at(t)) < o.radius_at(t));
+        // Shortest total time wins; a hold alone longer than the best total so far (minus the
+        // straight-line time, a lower bound on any curve) cannot win.
+        let mut best: Option<(f64, Loiter, Optimised)> = None;
+        for (i, &laps) in HOLD_LAPS.iter().enumerate() {
+            let l = loiter(
+                req.start,
+                frame.along,
+                radius,
+                laps,
+                req.depart_time_s,
+                self.speed,
+                self.current,
+            );
+            // Longer holds cannot win, or would not leave room in the message for the
+            // curve's samples.
+            let room = MAX_PATH_SAMPLES.saturating_sub(l.samples.len());
+            let best_total = best.as_ref().map_or(f64::INFINITY, |b| b.0);
+            let bound = best_total.min(req.hold_budget_s);
+            if l.duration_s + t_straight >= bound || room < MIN_CURVE_SAMPLES {
+                break;
+            }
+            let depart = req.depart_time_s + l.duration_s;
+            // Cheap screens before a swarm: the loiter is clear, the start is outside every
+            // obstacle at departure, and the goal is outside them at some time a curve up to
+            // twice the straight line's time could arrive.
+            let mut arrivals = (0..=ARRIVAL_SCREEN_STEPS)
+                .map(|k| depart + t_straight * (1.0 + k as f64 / ARRIVAL_SCREEN_STEPS as f64));
+            if blocked(req.start, depart)
+                || arrivals.all(|t| blocked(req.end, t))
+                || !loiter_is_clear(&l.samples, &all)
+            {
+                continue;
+            }
+            let held = self.optimise(frame, req, depart, t_straight, i as u32 + 1);
+            effort.add(&held);
+            let total = l.duration_s + held.breakdown.t_path;
+            if held.feasible() && total < best_total && total <= req.hold_budget_s {
+                best = Some((total, l, held));
+            }
+        }
+        best.map(|(_, l, held)| (l, held))
     }
 
     /// For an edge too steep for the pitch limit: a [`helix`] over the start to a depth from
     /// which the curve needs at most [`HELIX_PITCH_SHARE`] of the limit, then the curve.
     /// `None` when the edge is not steep, or no clear and feasible curve follows the helix.
-    fn climb_first(&self, frame: &EdgeFrame, req: &PathRequest) -> Option<(Loiter, Optimised)> {
+    fn climb_first(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        effort: &mut Effort,
+    ) -> Option<(Loiter, Optimised)> {
         let tan_max = self.max_pitch.tan();
         let dz = req.end[2] - req.start[2];
         let curve_dz = HELIX_PITCH_SHARE * frame.length_h * tan_max;
@@ -301,6 +333,7 @@ impl PathPlanner {
         let depart = req.depart_time_s + l.duration_s;
         let key = HOLD_LAPS.len() as u32 + 1;
         let run = self.optimise(&frame, &top, depart, t_straight, key);
+        effort.add(&run);
         let total = l.duration_s + run.breakdown.t_path;
         (run.feasible() && total <= req.hold_budget_s).then_some((l, run))
     }
