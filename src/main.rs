@@ -1,20 +1,19 @@
 //! `auv-stack`: the launcher and every role of the onboard stack in one binary.
 //!
 //! Exit codes: 0 success, 1 mission failure, 2 bad input, 3 internal or IPC failure.
+//!
+//! Where things live: `cli` (every subcommand, the only module that knows them all), `args`
+//! and `exit` (leaves every command uses), `launch/` (running the stack: launcher,
+//! supervisor, faults, role entry points), `observe/` (what a run leaves: report, summaries,
+//! MCAP log, plots), `tools/` (commands without a running stack: plan, bench, batch,
+//! mission, inspect).
 
-mod batch;
-mod bench;
-mod bench_ipc;
+mod args;
 mod cli;
 mod exit;
-mod launcher;
-mod mcap_log;
-mod plan;
-mod plots;
-mod report;
-mod roles;
-mod stats;
-mod supervisor;
+mod launch;
+mod observe;
+mod tools;
 
 use clap::Parser;
 

@@ -14,7 +14,7 @@ fn mission_print_is_the_embedded_file_and_validates() {
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     assert_eq!(text, shared_types::mission::PAPER_MISSION_TOML);
-    let dir = tempdir();
+    let dir = common::temp_dir("cli");
     let path = dir.join("paper.toml");
     std::fs::write(&path, &text).unwrap();
     let out = stack(&["validate", path.to_str().unwrap()], T);
@@ -28,7 +28,7 @@ fn mission_print_is_the_embedded_file_and_validates() {
 
 #[test]
 fn invalid_file_exits_2_naming_field_and_line() {
-    let dir = tempdir();
+    let dir = common::temp_dir("cli");
     let path = dir.join("bad.toml");
     let text = shared_types::mission::PAPER_MISSION_TOML.replacen("start = 1\n", "start = 99\n", 1);
     std::fs::write(&path, &text).unwrap();
@@ -76,10 +76,4 @@ fn scenario_json_has_the_contract_keys_and_is_deterministic() {
     for k in ["from", "to", "weight"] {
         assert!(!t[k].is_null(), "task key {k}");
     }
-}
-
-fn tempdir() -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(common::unique_run_id("cli"));
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }

@@ -4,19 +4,9 @@ mod common;
 
 use std::time::Duration;
 
-use common::stack;
+use common::{json, stack};
 
 const T: Duration = Duration::from_secs(120);
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = stack(args, T);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
-}
 
 #[test]
 fn plan_path_reports_a_hold_for_a_moving_obstacle_across_the_goal() {

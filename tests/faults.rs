@@ -5,20 +5,17 @@
 mod common;
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-use common::{ChildGuard, fixture_bin, stack, stack_bin, unique_run_id};
+use common::{
+    ChildGuard, FAULT_FIELDS, TIMING_FIELDS, fixture_bin, read_report, stack, stack_bin, temp_dir,
+    unique_run_id,
+};
 
 const T: Duration = Duration::from_secs(240);
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(unique_run_id(tag));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn run(dir: &Path, seed: u64, extra: &[&str]) -> (Option<i32>, serde_json::Value, String) {
     let seed = seed.to_string();
@@ -39,29 +36,13 @@ fn run(dir: &Path, seed: u64, extra: &[&str]) -> (Option<i32>, serde_json::Value
     args.extend_from_slice(extra);
     let out = stack(&args, T);
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-    let report = std::fs::read(dir.join("report.json"))
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .unwrap_or(serde_json::Value::Null);
+    let report = read_report(dir);
     (out.status.code(), report, stderr)
 }
 
+/// A report without what a fault may change (timing, restarts, the fault list).
 fn strip(v: &serde_json::Value) -> serde_json::Value {
-    match v {
-        serde_json::Value::Object(m) => serde_json::Value::Object(
-            m.iter()
-                .filter(|(k, _)| {
-                    ![
-                        "wall_s", "cpu_ms", "latency", "run_id", "restarts", "faults",
-                    ]
-                    .contains(&k.as_str())
-                })
-                .map(|(k, x)| (k.clone(), strip(x)))
-                .collect(),
-        ),
-        serde_json::Value::Array(a) => serde_json::Value::Array(a.iter().map(strip).collect()),
-        x => x.clone(),
-    }
+    common::strip(v, &[TIMING_FIELDS, FAULT_FIELDS])
 }
 
 /// Fault-free report per seed, computed once.
@@ -214,8 +195,7 @@ fn a_crash_loop_gives_up_with_exit_code_3() {
         started.elapsed() < Duration::from_secs(30),
         "gave up promptly"
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value = read_report(&dir);
     assert_eq!(report["restarts"]["path-planner"], 5);
     assert_eq!(report["success"], false);
 }
@@ -225,8 +205,7 @@ fn a_role_that_hangs_after_start_is_restarted_until_the_policy_gives_up() {
     let dir = temp_dir("hang");
     let out = run_with_fixture(&dir, "route-planner", "hang-after-init");
     assert_eq!(out.status.code(), Some(3));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value = read_report(&dir);
     let faults = report["faults"].as_array().unwrap();
     assert!(
         faults
@@ -325,8 +304,7 @@ fn malformed_messages_from_a_rogue_process_are_rejected_and_the_mission_complete
         String::from_utf8_lossy(&out.stderr)
     );
     let _ = rogue.wait_timeout(Duration::from_secs(10));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value = read_report(&dir);
     let rejected = report["rejected"].as_object().unwrap();
     let total: u64 = rejected.values().map(|v| v.as_u64().unwrap()).sum();
     assert!(total > 0, "{rejected:?}");

@@ -7,15 +7,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use common::{ChildGuard, stack, stack_bin, unique_run_id};
+use common::{ChildGuard, TIMING_FIELDS, stack, stack_bin, strip, temp_dir, unique_run_id};
 
 const T: Duration = Duration::from_secs(240);
-
-fn temp_dir(tag: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(unique_run_id(tag));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn run_mission(dir: &Path, seed: &str, run_id: &str) -> serde_json::Value {
     let out = stack(
@@ -132,30 +126,13 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     assert!(String::from_utf8_lossy(&again.stderr).contains("already holds a run"));
 }
 
-/// Fields that legitimately differ between two runs of the same seed.
-fn strip(v: &mut serde_json::Value) {
-    match v {
-        serde_json::Value::Object(m) => {
-            for k in ["wall_s", "cpu_ms", "latency", "run_id"] {
-                m.remove(k);
-            }
-            for (_, x) in m.iter_mut() {
-                strip(x);
-            }
-        }
-        serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
-        _ => {}
-    }
-}
-
 #[test]
 fn lockstep_runs_of_the_same_seed_give_identical_reports() {
     let (a, b) = (temp_dir("det-a"), temp_dir("det-b"));
-    let mut ra = run_mission(&a, "3", &unique_run_id("det-a"));
-    let mut rb = run_mission(&b, "3", &unique_run_id("det-b"));
-    strip(&mut ra);
-    strip(&mut rb);
-    assert_eq!(ra, rb);
+    let ra = run_mission(&a, "3", &unique_run_id("det-a"));
+    let rb = run_mission(&b, "3", &unique_run_id("det-b"));
+    // Only the timing fields may differ between two runs of the same seed.
+    assert_eq!(strip(&ra, &[TIMING_FIELDS]), strip(&rb, &[TIMING_FIELDS]));
     // The checkpoints (the emulator's whole final state) are identical too.
     let ca = std::fs::read(a.join("emulator.checkpoint.json")).unwrap();
     let cb = std::fs::read(b.join("emulator.checkpoint.json")).unwrap();

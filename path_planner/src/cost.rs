@@ -82,33 +82,23 @@ pub struct Scratch {
 
 impl PathCost {
     pub fn evaluate(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Breakdown {
-        let t = &self.table;
-        let n = t.u.len();
+        let n = self.table.u.len();
         s.pos.resize(n, [0.0; 3]);
         s.d1.resize(n, [0.0; 3]);
         s.d2.resize(n, [0.0; 3]);
         s.time.resize(n, 0.0);
         // Stage 1: positions and length only (most candidates stop here once the swarm
         // has converged, since a longer path cannot beat the personal best).
-        let timer = ChordTimer::new(self.speed, self.current);
-        let mut t_path = 0.0;
-        for k in 0..n {
-            let p = position(&t.basis[k], ctrl);
-            if k > 0 {
-                t_path += timer.time(sub(p, s.pos[k - 1]));
-            }
-            s.pos[k] = p;
-            s.time[k] = self.depart_time + t_path;
-            // The rest of the curve only adds time: once the partial time alone reaches the
-            // bound the candidate cannot win, whatever its penalties.
-            if k % 16 == 15 && t_path >= bound * self.t_straight {
+        let t_path = match self.timed_positions(ctrl, bound, s) {
+            Ok(t_path) => t_path,
+            Err(partial) => {
                 return Breakdown {
-                    cost: t_path / self.t_straight,
-                    t_path,
+                    cost: partial / self.t_straight,
+                    t_path: partial,
                     ..Default::default()
                 };
             }
-        }
+        };
         let mut b = Breakdown {
             cost: t_path / self.t_straight,
             t_path,
@@ -119,19 +109,54 @@ impl PathCost {
         }
         // Stage 2: derivatives (for the dynamics limits and the chord bounds).
         for k in 0..n {
-            let (_, d1, d2) = combine(&t.basis[k], ctrl);
+            let (_, d1, d2) = combine(&self.table.basis[k], ctrl);
             s.d1[k] = d1;
             s.d2[k] = d2;
         }
+        let excess = self.dynamics_excess(s);
+        b.dynamics_excess = excess;
+        if excess > 0.0 {
+            b.cost += DYNAMICS_STEP + DYNAMICS_WEIGHT * excess;
+            if b.cost >= bound {
+                return b;
+            }
+        }
+        // Stage 3: collisions, at the time of passage.
+        self.span_facts(ctrl, s);
+        if self.collisions(bound, s, &mut b) {
+            b.complete = true;
+        }
+        b
+    }
 
-        // REMUS-100 limits: curvature and pitch at every sample, compared squared (a root and
-        // a division only where a limit is exceeded).
+    /// Sample positions and their times of passage, and the path time; `Err(time so far)`
+    /// once the partial time alone reaches the bound: the rest of the curve only adds time,
+    /// so the candidate cannot win whatever its penalties.
+    fn timed_positions(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Result<f64, f64> {
+        let t = &self.table;
+        let timer = ChordTimer::new(self.speed, self.current);
+        let mut t_path = 0.0;
+        for k in 0..t.u.len() {
+            let p = position(&t.basis[k], ctrl);
+            if k > 0 {
+                t_path += timer.time(sub(p, s.pos[k - 1]));
+            }
+            s.pos[k] = p;
+            s.time[k] = self.depart_time + t_path;
+            if k % 16 == 15 && t_path >= bound * self.t_straight {
+                return Err(t_path);
+            }
+        }
+        Ok(t_path)
+    }
+
+    /// REMUS-100 limits: curvature and pitch at every sample, compared squared (a root and a
+    /// division only where a limit is exceeded). Σ of the relative excesses.
+    fn dynamics_excess(&self, s: &Scratch) -> f64 {
         let max_curv2 = self.max_curvature * self.max_curvature;
         let sin_max2 = self.sin_max_pitch * self.sin_max_pitch;
         let mut excess = 0.0;
-        for k in 0..n {
-            let d1 = s.d1[k];
-            let d2 = s.d2[k];
+        for (d1, d2) in s.d1.iter().zip(&s.d2) {
             let sp2 = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2];
             if sp2 < 1e-18 {
                 continue;
@@ -153,16 +178,14 @@ impl PathCost {
                 excess += (sin_pitch - self.sin_max_pitch) / self.sin_max_pitch;
             }
         }
-        b.dynamics_excess = excess;
-        if excess > 0.0 {
-            b.cost += DYNAMICS_STEP + DYNAMICS_WEIGHT * excess;
-            if b.cost >= bound {
-                return b;
-            }
-        }
+        excess
+    }
 
-        // Collisions, at the time of passage. Per-span and per-chord quantities first (they
-        // do not depend on the obstacle).
+    /// Per-span and per-chord quantities (they do not depend on the obstacle), and the timing
+    /// lag bound.
+    fn span_facts(&self, ctrl: &[P3], s: &mut Scratch) {
+        let t = &self.table;
+        let n = t.u.len();
         let spans = t.span_start.len() - 1;
         let h = 1.0 / (spans * SAMPLES_PER_SPAN) as f64;
         let chord_factor = h * h / 8.0;
@@ -206,8 +229,13 @@ impl PathCost {
         let polygon: f64 = ctrl.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
         let length: f64 = s.pos.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
         let slowest = (self.speed - norm(self.current)).max(0.01 * self.speed);
-        let lag = ((polygon - length) / slowest).max(0.0);
-        s.lag = lag;
+        s.lag = ((polygon - length) / slowest).max(0.0);
+    }
+
+    /// Add every obstacle's deepest relative penetration to `b`; false when the cost reached
+    /// the bound before every obstacle was tested.
+    fn collisions(&self, bound: f64, s: &mut Scratch, b: &mut Breakdown) -> bool {
+        let lag = s.lag;
         s.conflicts.clear();
         let mut violation = 0.0;
         for o in &self.obstacles {
@@ -239,13 +267,12 @@ impl PathCost {
                 b.cost += COLLISION_WEIGHT * worst;
                 b.violation = violation;
                 if b.cost >= bound {
-                    return b;
+                    return false;
                 }
             }
         }
         b.violation = violation;
-        b.complete = true;
-        b
+        true
     }
 }
 

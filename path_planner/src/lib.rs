@@ -20,4 +20,4 @@ pub mod model;
 pub mod node;
 pub mod planner;
 
-pub use planner::{PathOutcome, PathPlanner, PathRequest};
+pub use planner::{EdgeError, PathOutcome, PathPlanner, PathRequest};

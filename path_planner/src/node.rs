@@ -21,21 +21,16 @@
 //! ignore repeats). A snapshot judged before gets the same verdict again, so an emulator
 //! replaying an edge from its checkpoint sees exactly the answers of the first time.
 
-use std::time::Instant;
-
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ObstacleEstimate, PathPlan};
-use shared_types::ipc::{
-    IpcError, PublishError, Publisher, Subscriber, WaitOutcome, Waiter, create_node,
-};
+use shared_types::ipc::{IpcError, Listener, Publisher, Subscriber, create_node};
 use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, PathReason, Route, RouteReason,
 };
-use shared_types::motion::straight_time;
 use shared_types::node::{
-    Heartbeater, LINGER, RoleContext, RoleStats, WAIT_SLICE, load_state, save_state, write_stats,
+    Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, load_state, run_role,
+    save_state,
 };
-use shared_types::obstacle::drift_sigma_growth;
 
 use crate::checker::{Validity, still_valid};
 use crate::planner::{PathPlanner, PathRequest};
@@ -44,16 +39,8 @@ use crate::planner::{PathPlanner, PathRequest};
 pub enum NodeError {
     #[error(transparent)]
     Ipc(#[from] IpcError),
-    #[error("cannot publish {0}: {1}")]
-    Message(&'static str, String),
     #[error("path-planner state or statistics file: {0}")]
     Io(#[from] std::io::Error),
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Exit {
-    MissionOver,
-    Terminated,
 }
 
 /// How often a hold being flown is reviewed (simulation seconds).
@@ -139,7 +126,6 @@ impl PlannerState {
 struct Inner {
     ctx: RoleContext,
     planner: PathPlanner,
-    growth: f64,
     st: PlannerState,
 }
 
@@ -151,26 +137,23 @@ impl Inner {
         depart: f64,
         mid_edge: bool,
     ) -> Vec<ObstacleEstimate> {
-        let specs = self
-            .ctx
-            .scenario
-            .edge_obstacles(&self.ctx.mission, from, to);
+        let prior =
+            PathRequest::apriori_obstacles(&self.ctx.mission, &self.ctx.scenario, from, to, depart);
         let known = |id: u32| self.st.knowledge.iter().find(|k| k.id == id).copied();
-        let mut out: Vec<ObstacleEstimate> = specs
+        let mut out: Vec<ObstacleEstimate> = prior
             .iter()
-            .map(|s| {
-                let prior = ObstacleEstimate::from_spec(s, depart, self.growth);
+            .map(|p| {
                 // On the edge being flown, what the vehicle has sensed replaces the map.
                 if mid_edge {
-                    known(s.id).unwrap_or(prior)
+                    known(p.id).unwrap_or(*p)
                 } else {
-                    prior
+                    *p
                 }
             })
             .collect();
         // Obstacles already in the water near this edge (e.g. an earlier edge's drifting ones).
         for k in &self.st.knowledge {
-            if !specs.iter().any(|s| s.id == k.id) {
+            if !prior.iter().any(|p| p.id == k.id) {
                 out.push(*k);
             }
         }
@@ -195,32 +178,17 @@ impl Inner {
         let k = edge_index as usize;
         let (from, to) = (*route.waypoints.get(k)?, *route.waypoints.get(k + 1)?);
         let t_expected = route.expected.get(k).copied().unwrap_or(0.0);
-        let s = &self.ctx.scenario;
-        let start_pos = start.or_else(|| s.waypoint(from).map(|w| w.pos()))?;
-        let end_pos = s.waypoint(to)?.pos();
-        // A hold may use what is left once the vehicle has flown home straight from `to`
-        // (as expected, with the allowance): the router then drops tasks to make room, and
-        // losing tasks beats a collision.
-        let home = s.waypoint(s.destination)?.pos();
-        let m = &self.ctx.mission;
-        let home_s = straight_time(m.vehicle.speed_mps, m.current.mean_mps, end_pos, home)
-            * (1.0 + m.replan.path_time_allowance);
-        let hold_budget_s =
-            (s.t_available_s - depart - home_s).min(job.only_if_faster.unwrap_or(f64::INFINITY));
-        let req = PathRequest {
-            from,
-            to,
-            start: start_pos,
-            end: end_pos,
-            depart_time_s: depart,
-            obstacles: self.obstacles_for(from, to, depart, start.is_some()),
-            keys: [
-                u64::from(version),
-                u64::from(edge_index),
-                u64::from(path_id),
-            ],
-            hold_budget_s,
-        };
+        let obstacles = self.obstacles_for(from, to, depart, start.is_some());
+        let keys = [
+            u64::from(version),
+            u64::from(edge_index),
+            u64::from(path_id),
+        ];
+        let (m, s) = (&self.ctx.mission, &self.ctx.scenario);
+        let mut req = PathRequest::for_edge(m, s, from, to, start, depart, obstacles, keys).ok()?;
+        if let Some(bound) = job.only_if_faster {
+            req.hold_budget_s = req.hold_budget_s.min(bound);
+        }
         let out = self.planner.plan(&req);
         if let Some(bound) = job.only_if_faster
             && !(out.plan.feasible && out.plan.t_path_s < bound)
@@ -505,108 +473,148 @@ impl Inner {
     }
 }
 
-pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
-    let node = create_node(&ctx.run, ctx.role.as_str(), true)?;
-    let route_sub = Subscriber::<Route>::new(&node, &ctx.run, ctx.ids)?;
-    let snapshot_sub = Subscriber::<ObstacleSnapshot>::new(&node, &ctx.run, ctx.ids)?;
-    let progress_sub = Subscriber::<MissionProgress>::new(&node, &ctx.run, ctx.ids)?;
-    let mut path_pub = Publisher::<LocalPath>::new(&node, &ctx.run)?;
-    let mut ack_pub = Publisher::<PathAck>::new(&node, &ctx.run)?;
-    let mut heartbeat = Heartbeater::new(&node, &ctx)?;
-    let waiter = Waiter::new(true)?;
-    let _guards = waiter.attach(&[
-        route_sub.listener(),
-        snapshot_sub.listener(),
-        progress_sub.listener(),
-    ])?;
-    let growth = drift_sigma_growth(ctx.mission.current.sigma_mps, ctx.mission.simulation.dt_s);
-    let mut inner = Inner {
-        planner: PathPlanner::new(&ctx.mission),
-        ctx: ctx.clone(),
-        growth,
-        st: load_state(&ctx)?.unwrap_or_default(),
-    };
-    let mut sim_time = 0.0;
-    if inner.st.route.is_some() {
-        // Resumed: what was published before the crash may not have arrived.
+/// The path planner's subscribers.
+struct PathInputs {
+    route: Subscriber<Route>,
+    snapshot: Subscriber<ObstacleSnapshot>,
+    progress: Subscriber<MissionProgress>,
+}
+
+impl Inputs for PathInputs {
+    fn listeners(&self) -> Vec<&Listener> {
+        vec![
+            self.route.listener(),
+            self.snapshot.listener(),
+            self.progress.listener(),
+        ]
+    }
+    fn has_samples(&self) -> bool {
+        self.route.has_samples() || self.snapshot.has_samples() || self.progress.has_samples()
+    }
+    fn rejected(&self) -> u64 {
+        self.route.stats().rejected
+            + self.snapshot.stats().rejected
+            + self.progress.stats().rejected
+    }
+    fn report(&self, stats: &mut RoleStats) {
+        stats.add_subscriber(&self.route);
+        stats.add_subscriber(&self.snapshot);
+        stats.add_subscriber(&self.progress);
+    }
+}
+
+/// The path planner's behaviour on the bus.
+struct PathNode {
+    inner: Inner,
+    path_pub: Publisher<LocalPath>,
+    ack_pub: Publisher<PathAck>,
+    /// Snapshots waiting for the route decision of their edge.
+    waiting: Vec<ObstacleSnapshot>,
+    sim_time: f64,
+    mission_over: bool,
+}
+
+impl PathNode {
+    /// Resumed: what was published before the crash may not have arrived.
+    fn republish(&mut self) -> Result<(), NodeError> {
         eprintln!(
             "path-planner: resuming with {} path(s)",
-            inner.st.paths.len()
+            self.inner.st.paths.len()
         );
-        for p in &inner.st.paths {
-            publish_path(&mut path_pub, p)?;
+        for p in &self.inner.st.paths {
+            publish_path(&mut self.path_pub, p)?;
         }
-        if let Some(p) = inner.pipeline() {
-            save_state(&ctx, &inner.st)?;
-            publish_path(&mut path_pub, &p)?;
+        if let Some(p) = self.inner.pipeline() {
+            save_state(&self.inner.ctx, &self.inner.st)?;
+            publish_path(&mut self.path_pub, &p)?;
         }
-        if let Some(&(snapshot_no, path_id, still_valid)) = inner.st.acks.last() {
+        if let Some(&(snapshot_no, path_id, still_valid)) = self.inner.st.acks.last() {
             let ack = PathAck {
                 snapshot_no,
                 path_id,
                 still_valid,
                 ..Default::default()
             };
-            ack_pub.publish_copy(sim_time, &ack)?;
+            self.ack_pub.publish_copy(self.sim_time, &ack)?;
         }
+        Ok(())
     }
-    let mut finished_at: Option<Instant> = None;
-    // Snapshots waiting for the route decision of their edge.
-    let mut waiting: Vec<ObstacleSnapshot> = Vec::new();
-    let exit = loop {
-        for r in route_sub.collect()? {
-            sim_time = r.header.sim_time_s;
-            let new = inner.on_route(&r);
+}
+
+impl RoleLogic for PathNode {
+    type Inputs = PathInputs;
+    type Error = NodeError;
+
+    fn turn(&mut self, inputs: &PathInputs) -> Result<Turn, NodeError> {
+        let ctx = self.inner.ctx.clone();
+        for r in inputs.route.collect()? {
+            self.sim_time = r.header.sim_time_s;
+            let new = self.inner.on_route(&r);
             if !new.is_empty() {
-                save_state(&ctx, &inner.st)?;
+                save_state(&ctx, &self.inner.st)?;
             }
             for p in &new {
-                publish_path(&mut path_pub, p)?;
+                publish_path(&mut self.path_pub, p)?;
             }
-            if let Some(p) = inner.pipeline() {
-                save_state(&ctx, &inner.st)?;
-                publish_path(&mut path_pub, &p)?;
+            if let Some(p) = self.inner.pipeline() {
+                save_state(&ctx, &self.inner.st)?;
+                publish_path(&mut self.path_pub, &p)?;
             }
         }
-        waiting.extend(snapshot_sub.collect()?);
-        while let Some(s) = waiting.first().copied() {
-            if !inner.ready_for(&s) {
+        self.waiting.extend(inputs.snapshot.collect()?);
+        while let Some(s) = self.waiting.first().copied() {
+            if !self.inner.ready_for(&s) {
                 break;
             }
-            waiting.remove(0);
-            sim_time = s.header.sim_time_s;
-            let (ack, replacement) = inner.on_snapshot(&s);
-            save_state(&ctx, &inner.st)?;
+            self.waiting.remove(0);
+            self.sim_time = s.header.sim_time_s;
+            let (ack, replacement) = self.inner.on_snapshot(&s);
+            save_state(&ctx, &self.inner.st)?;
             if let Some(p) = &replacement {
-                publish_path(&mut path_pub, p)?;
+                publish_path(&mut self.path_pub, p)?;
             }
-            ack_pub.publish_copy(sim_time, &ack)?;
+            self.ack_pub.publish_copy(self.sim_time, &ack)?;
         }
-        for p in progress_sub.collect()? {
-            if p.mission_status().is_some_and(|s| s.is_final()) && finished_at.is_none() {
-                finished_at = Some(Instant::now());
+        for p in inputs.progress.collect()? {
+            if p.mission_status().is_some_and(|s| s.is_final()) {
+                self.mission_over = true;
             }
         }
-        let rejected = route_sub.stats().rejected
-            + snapshot_sub.stats().rejected
-            + progress_sub.stats().rejected;
-        heartbeat.tick(sim_time, rejected)?;
-        path_pub.refresh();
-        if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
-            break Exit::MissionOver;
-        }
-        let ready =
-            || route_sub.has_samples() || snapshot_sub.has_samples() || progress_sub.has_samples();
-        if waiter.wait_hybrid(WAIT_SLICE, ready)? == WaitOutcome::Terminate {
-            break Exit::Terminated;
-        }
+        Ok(Turn {
+            sim_time_s: self.sim_time,
+            mission_over: self.mission_over,
+            wait: WAIT_SLICE,
+        })
+    }
+
+    fn refresh(&self) {
+        self.path_pub.refresh();
+    }
+}
+
+pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
+    let node = create_node(&ctx.run, ctx.role.as_str(), true)?;
+    let inputs = PathInputs {
+        route: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+        snapshot: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+        progress: Subscriber::new(&node, &ctx.run, ctx.ids)?,
     };
-    let mut stats = RoleStats::for_role(&ctx);
-    stats.add_subscriber(&route_sub);
-    stats.add_subscriber(&snapshot_sub);
-    stats.add_subscriber(&progress_sub);
-    write_stats(&ctx, &stats)?;
-    Ok(exit)
+    let mut logic = PathNode {
+        inner: Inner {
+            planner: PathPlanner::new(&ctx.mission),
+            ctx: ctx.clone(),
+            st: load_state(&ctx)?.unwrap_or_default(),
+        },
+        path_pub: Publisher::new(&node, &ctx.run)?,
+        ack_pub: Publisher::new(&node, &ctx.run)?,
+        waiting: Vec::new(),
+        sim_time: 0.0,
+        mission_over: false,
+    };
+    if logic.inner.st.route.is_some() {
+        logic.republish()?;
+    }
+    run_role(&ctx, &node, &inputs, &mut logic)
 }
 
 fn publish_path(publisher: &mut Publisher<LocalPath>, p: &Planned) -> Result<(), NodeError> {
@@ -621,9 +629,6 @@ fn publish_path(publisher: &mut Publisher<LocalPath>, p: &Planned) -> Result<(),
             m.t_expected_s = p.t_expected;
             m.write_plan(&p.plan)
         })
-        .map_err(|e| match e {
-            PublishError::Ipc(e) => NodeError::Ipc(e),
-            PublishError::Fill(e) => NodeError::Message("LocalPath", e.to_string()),
-        })?;
+        .map_err(IpcError::from)?;
     Ok(())
 }

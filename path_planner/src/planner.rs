@@ -11,13 +11,14 @@
 //! climbing or diving helix over its start first. A path that is still infeasible is returned
 //! flagged, so the route planner can drop the edge.
 
-use shared_types::Mission;
 use shared_types::clock::CpuTimer;
 use shared_types::domain::{ObstacleEstimate, PathPlan};
 use shared_types::limits::MAX_PATH_SAMPLES;
 use shared_types::mission::PsoConfig;
+use shared_types::obstacle::drift_sigma_growth;
 use shared_types::pso::Swarm;
 use shared_types::rng::{Stream, stream};
+use shared_types::{Mission, Scenario};
 
 use crate::bspline::{BSpline, BasisTable, P3};
 use crate::cost::{Breakdown, PathCost, SAMPLES_PER_SPAN, Scratch};
@@ -58,6 +59,82 @@ pub struct PathRequest {
     /// afford only trades a predicted collision for a certain failure. `f64::INFINITY` =
     /// no limit.
     pub hold_budget_s: f64,
+}
+
+/// A request names a waypoint the scenario does not have, or an edge from a waypoint to itself.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EdgeError {
+    #[error("waypoint {0} does not exist")]
+    UnknownWaypoint(u32),
+    #[error("an edge needs two different waypoints, got {0} twice")]
+    SameWaypoint(u32),
+}
+
+impl PathRequest {
+    /// The one way to ask for edge `from` → `to` (the path planner's process, `plan-path` and
+    /// `bench path`): leaving `start` (the waypoint `from` when `None`, a mid-edge position
+    /// otherwise) at `depart_time_s`, among `obstacles`. A hold may use what is left of the
+    /// budget once the vehicle could still fly home straight from `to` (as expected, with the
+    /// allowance): the router then drops tasks to make room, and losing tasks beats a collision.
+    #[allow(clippy::too_many_arguments)]
+    pub fn for_edge(
+        mission: &Mission,
+        scenario: &Scenario,
+        from: u32,
+        to: u32,
+        start: Option<P3>,
+        depart_time_s: f64,
+        obstacles: Vec<ObstacleEstimate>,
+        keys: [u64; 3],
+    ) -> Result<PathRequest, EdgeError> {
+        if from == to {
+            return Err(EdgeError::SameWaypoint(from));
+        }
+        let wp = |id: u32| {
+            scenario
+                .waypoint(id)
+                .map(|w| w.pos())
+                .ok_or(EdgeError::UnknownWaypoint(id))
+        };
+        let start = match start {
+            Some(p) => p,
+            None => wp(from)?,
+        };
+        let end = wp(to)?;
+        let home = wp(scenario.destination)?;
+        let home_s = straight_time(
+            mission.vehicle.speed_mps,
+            mission.current.mean_mps,
+            end,
+            home,
+        ) * (1.0 + mission.replan.path_time_allowance);
+        Ok(PathRequest {
+            from,
+            to,
+            start,
+            end,
+            depart_time_s,
+            obstacles,
+            keys,
+            hold_budget_s: scenario.t_available_s - depart_time_s - home_s,
+        })
+    }
+
+    /// What the map says of edge `a`–`b`'s obstacles, predicted from `t0` (no sonar yet).
+    pub fn apriori_obstacles(
+        mission: &Mission,
+        scenario: &Scenario,
+        a: u32,
+        b: u32,
+        t0: f64,
+    ) -> Vec<ObstacleEstimate> {
+        let growth = drift_sigma_growth(mission.current.sigma_mps, mission.simulation.dt_s);
+        scenario
+            .edge_obstacles(mission, a, b)
+            .iter()
+            .map(|s| ObstacleEstimate::from_spec(s, t0, growth))
+            .collect()
+    }
 }
 
 /// Best candidate after each PSO iteration (paper Fig. 7–9 b–d).

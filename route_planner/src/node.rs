@@ -13,16 +13,14 @@
 //! again (receivers ignore repeats) and carries on from the emulator's MissionProgress.
 
 use std::collections::BTreeSet;
-use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ProgressReport, RoutePlan};
-use shared_types::ipc::{
-    IpcError, PublishError, Publisher, Subscriber, WaitOutcome, Waiter, create_node,
-};
+use shared_types::ipc::{IpcError, Listener, Publisher, Subscriber, create_node};
 use shared_types::messages::{LocalPath, MissionProgress, MissionStatus, Route, RouteReason};
 use shared_types::node::{
-    Heartbeater, LINGER, RoleContext, RoleStats, WAIT_SLICE, load_state, save_state, write_stats,
+    Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, load_state, run_role,
+    save_state,
 };
 
 use crate::planner::{RouteError, RoutePlanner, RouteRequest};
@@ -35,13 +33,6 @@ pub enum NodeError {
     Plan(#[from] RouteError),
     #[error("route-planner state or statistics file: {0}")]
     Io(#[from] std::io::Error),
-}
-
-/// How a role run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Exit {
-    MissionOver,
-    Terminated,
 }
 
 /// Times an infeasible next edge is re-planned around before the best effort is flown.
@@ -188,58 +179,94 @@ impl Decisions {
     }
 }
 
+/// The route planner's subscribers.
+struct RouteInputs {
+    progress: Subscriber<MissionProgress>,
+    path: Subscriber<LocalPath>,
+}
+
+impl Inputs for RouteInputs {
+    fn listeners(&self) -> Vec<&Listener> {
+        vec![self.progress.listener(), self.path.listener()]
+    }
+    fn has_samples(&self) -> bool {
+        self.progress.has_samples() || self.path.has_samples()
+    }
+    fn rejected(&self) -> u64 {
+        self.progress.stats().rejected + self.path.stats().rejected
+    }
+    fn report(&self, stats: &mut RoleStats) {
+        stats.add_subscriber(&self.progress);
+        stats.add_subscriber(&self.path);
+    }
+}
+
+/// The route planner's behaviour on the bus.
+struct RouteNode {
+    ctx: RoleContext,
+    d: Decisions,
+    route_pub: Publisher<Route>,
+    mission_over: bool,
+}
+
+impl RoleLogic for RouteNode {
+    type Inputs = RouteInputs;
+    type Error = NodeError;
+
+    fn turn(&mut self, inputs: &RouteInputs) -> Result<Turn, NodeError> {
+        // Path reports first: a decision at a waypoint must see every report sent before it.
+        for lp in inputs.path.collect()? {
+            if let Some(reason) = self.d.on_path(&lp)? {
+                save_state(&self.ctx, &self.d.st)?;
+                publish_decision(&mut self.route_pub, &self.d.st, reason)?;
+            }
+        }
+        for p in inputs.progress.collect()? {
+            if p.mission_status().is_some_and(|s| s.is_final()) {
+                self.mission_over = true;
+            }
+            if let Some(reason) = self.d.on_progress(&p, &self.ctx)? {
+                save_state(&self.ctx, &self.d.st)?;
+                publish_decision(&mut self.route_pub, &self.d.st, reason)?;
+            }
+        }
+        Ok(Turn {
+            sim_time_s: self.d.st.sim_time,
+            mission_over: self.mission_over,
+            wait: WAIT_SLICE,
+        })
+    }
+
+    fn refresh(&self) {
+        self.route_pub.refresh();
+    }
+}
+
 pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
     let node = create_node(&ctx.run, ctx.role.as_str(), true)?;
-    let progress_sub = Subscriber::<MissionProgress>::new(&node, &ctx.run, ctx.ids)?;
-    let path_sub = Subscriber::<LocalPath>::new(&node, &ctx.run, ctx.ids)?;
-    let mut route_pub = Publisher::<Route>::new(&node, &ctx.run)?;
-    let mut heartbeat = Heartbeater::new(&node, &ctx)?;
-    let waiter = Waiter::new(true)?;
-    let _guards = waiter.attach(&[progress_sub.listener(), path_sub.listener()])?;
-
-    let mut d = Decisions {
-        planner: RoutePlanner::new(&ctx.mission, &ctx.scenario),
-        st: load_state(&ctx)?.unwrap_or_default(),
+    let inputs = RouteInputs {
+        progress: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+        path: Subscriber::new(&node, &ctx.run, ctx.ids)?,
     };
-    if let Some((_, _, reason)) = d.st.decided {
+    let mut logic = RouteNode {
+        d: Decisions {
+            planner: RoutePlanner::new(&ctx.mission, &ctx.scenario),
+            st: load_state(&ctx)?.unwrap_or_default(),
+        },
+        route_pub: Publisher::new(&node, &ctx.run)?,
+        ctx,
+        mission_over: false,
+    };
+    if let Some((_, _, reason)) = logic.d.st.decided {
         // Resumed: the decision may not have reached anyone before the crash.
-        eprintln!("route-planner: resuming at route version {}", d.st.version);
-        publish_decision(&mut route_pub, &d.st, reason)?;
+        eprintln!(
+            "route-planner: resuming at route version {}",
+            logic.d.st.version
+        );
+        publish_decision(&mut logic.route_pub, &logic.d.st, reason)?;
     }
-    let mut finished_at: Option<Instant> = None;
-    let exit = loop {
-        // Path reports first: a decision at a waypoint must see every report sent before it.
-        for lp in path_sub.collect()? {
-            if let Some(reason) = d.on_path(&lp)? {
-                save_state(&ctx, &d.st)?;
-                publish_decision(&mut route_pub, &d.st, reason)?;
-            }
-        }
-        for p in progress_sub.collect()? {
-            if p.mission_status().is_some_and(|s| s.is_final()) && finished_at.is_none() {
-                finished_at = Some(Instant::now());
-            }
-            if let Some(reason) = d.on_progress(&p, &ctx)? {
-                save_state(&ctx, &d.st)?;
-                publish_decision(&mut route_pub, &d.st, reason)?;
-            }
-        }
-        let rejected = progress_sub.stats().rejected + path_sub.stats().rejected;
-        heartbeat.tick(d.st.sim_time, rejected)?;
-        route_pub.refresh();
-        if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
-            break Exit::MissionOver;
-        }
-        let ready = || progress_sub.has_samples() || path_sub.has_samples();
-        if waiter.wait_hybrid(WAIT_SLICE, ready)? == WaitOutcome::Terminate {
-            break Exit::Terminated;
-        }
-    };
-    let mut stats = RoleStats::for_role(&ctx);
-    stats.add_subscriber(&progress_sub);
-    stats.add_subscriber(&path_sub);
-    write_stats(&ctx, &stats)?;
-    Ok(exit)
+    let ctx = logic.ctx.clone();
+    run_role(&ctx, &node, &inputs, &mut logic)
 }
 
 fn publish_decision(
@@ -261,12 +288,6 @@ fn publish_decision(
             r.call_no = call_no;
             r.write_plan(route)
         })
-        .map_err(|e| match e {
-            PublishError::Ipc(e) => NodeError::Ipc(e),
-            PublishError::Fill(e) => NodeError::Ipc(IpcError::Publish {
-                service: "route".into(),
-                reason: e.to_string(),
-            }),
-        })?;
+        .map_err(IpcError::from)?;
     Ok(())
 }

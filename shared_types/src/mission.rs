@@ -6,6 +6,8 @@
 //! The second tier runs on the generated [`crate::scenario::Scenario`] (things that need the
 //! drawn geometry, e.g. that the destination is reachable within the time budget).
 
+use std::collections::BTreeSet;
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FieldError, MissionError};
@@ -423,14 +425,33 @@ impl Mission {
         toml::to_string(self).map_err(|e| MissionError::Serialize(e.to_string()))
     }
 
-    /// Static cross-field checks. Returns every problem found, each naming its field path.
+    /// Static cross-field checks. Returns every problem found, each naming its field path, in
+    /// file order (one function per section).
     pub fn validate(&self) -> Vec<FieldError> {
         let mut v = Validator::default();
+        self.validate_field(&mut v);
+        let listed_edges = self.validate_graph(&mut v);
+        self.validate_tasks(&mut v, listed_edges.as_ref());
+        self.validate_budget(&mut v);
+        self.validate_vehicle(&mut v);
+        self.validate_obstacles(&mut v);
+        self.validate_current(&mut v);
+        self.validate_sonar_and_planners(&mut v);
+        self.validate_simulation(&mut v);
+        self.validate_supervision(&mut v);
+        self.validate_replan(&mut v);
+        v.errors
+    }
+
+    fn validate_field(&self, v: &mut Validator) {
         let f = &self.field;
         v.positive("field.x_m", f.x_m);
         v.positive("field.y_m", f.y_m);
         v.positive("field.depth_m", f.depth_m);
+    }
 
+    /// The graph section; returns the listed edges when the file lists them.
+    fn validate_graph(&self, v: &mut Validator) -> Option<BTreeSet<(u32, u32)>> {
         let g = &self.graph;
         let n = g.waypoints;
         v.check(
@@ -478,7 +499,11 @@ impl Mission {
                 listed_edges = Some(set);
             }
         }
+        listed_edges
+    }
 
+    fn validate_tasks(&self, v: &mut Validator, listed_edges: Option<&BTreeSet<(u32, u32)>>) {
+        let n = self.graph.waypoints;
         match &self.tasks {
             TaskSpec::Random {
                 count,
@@ -490,7 +515,7 @@ impl Mission {
                     *count as usize <= limits::MAX_TASKS,
                     format!("must be at most {} (message capacity)", limits::MAX_TASKS),
                 );
-                let max_edges = match &listed_edges {
+                let max_edges = match listed_edges {
                     Some(set) => set.len() as u64,
                     None => u64::from(n) * u64::from(n.saturating_sub(1)) / 2,
                 };
@@ -537,7 +562,7 @@ impl Mission {
                         seen.insert(key),
                         format!("edge {}-{} carries two tasks", t.from, t.to),
                     );
-                    if let Some(set) = &listed_edges {
+                    if let Some(set) = listed_edges {
                         v.check(
                             &path,
                             set.contains(&key),
@@ -547,7 +572,9 @@ impl Mission {
                 }
             }
         }
+    }
 
+    fn validate_budget(&self, v: &mut Validator) {
         v.positive("budget.t_available_s", self.budget.t_available_s);
         v.non_negative("budget.reserve_s", self.budget.reserve_s);
         v.check(
@@ -555,7 +582,9 @@ impl Mission {
             self.budget.reserve_s < self.budget.t_available_s || self.budget.reserve_s.is_nan(),
             "must be less than budget.t_available_s".to_string(),
         );
+    }
 
+    fn validate_vehicle(&self, v: &mut Validator) {
         let veh = &self.vehicle;
         v.check(
             "vehicle.speed_mps",
@@ -591,7 +620,9 @@ impl Mission {
             veh.max_pitch_deg.is_finite() && veh.max_pitch_deg > 0.0 && veh.max_pitch_deg < 90.0,
             "must be in (0, 90) degrees".into(),
         );
+    }
 
+    fn validate_obstacles(&self, v: &mut Validator) {
         let o = &self.obstacles;
         v.check(
             "obstacles",
@@ -614,7 +645,9 @@ impl Mission {
         );
         v.non_negative("obstacles.bound_sigmas", o.bound_sigmas);
         v.non_negative("obstacles.moving_radius_sigma_m", o.moving_radius_sigma_m);
+    }
 
+    fn validate_current(&self, v: &mut Validator) {
         for (i, c) in self.current.mean_mps.iter().enumerate() {
             v.check(
                 &format!("current.mean_mps[{i}]"),
@@ -626,14 +659,16 @@ impl Mission {
         let c_norm = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
         v.check(
             "current.mean_mps",
-            !c_norm.is_finite() || c_norm < 0.5 * veh.speed_mps,
+            !c_norm.is_finite() || c_norm < 0.5 * self.vehicle.speed_mps,
             format!(
                 "a {c_norm:.2} m/s current is too strong for a {} m/s vehicle (at most half its speed)",
-                veh.speed_mps
+                self.vehicle.speed_mps
             ),
         );
         v.non_negative("current.sigma_mps", self.current.sigma_mps);
+    }
 
+    fn validate_sonar_and_planners(&self, v: &mut Validator) {
         let s = &self.sonar;
         v.positive("sonar.range_m", s.range_m);
         v.check(
@@ -661,7 +696,9 @@ impl Mission {
         );
         v.positive("path_planner.window_half_width_m", pp.window_half_width_m);
         v.non_negative("path_planner.safety_margin_m", pp.safety_margin_m);
+    }
 
+    fn validate_simulation(&self, v: &mut Validator) {
         let sim = &self.simulation;
         v.check(
             "simulation.dt_s",
@@ -679,10 +716,12 @@ impl Mission {
         v.positive("simulation.acceptance_radius_m", sim.acceptance_radius_m);
         v.check(
             "sonar.period_s",
-            s.period_s >= sim.dt_s,
+            self.sonar.period_s >= sim.dt_s,
             "must be at least simulation.dt_s".into(),
         );
+    }
 
+    fn validate_supervision(&self, v: &mut Validator) {
         let sup = &self.supervision;
         v.positive("supervision.startup_deadline_s", sup.startup_deadline_s);
         v.positive("supervision.liveness_deadline_s", sup.liveness_deadline_s);
@@ -703,14 +742,15 @@ impl Mission {
                 "must be at least backoff_initial_ms".into(),
             );
         }
+    }
 
+    fn validate_replan(&self, v: &mut Validator) {
         let r = &self.replan;
         v.check(
             "replan.path_time_allowance",
             r.path_time_allowance.is_finite() && (0.0..=1.0).contains(&r.path_time_allowance),
             "must be in [0, 1]".into(),
         );
-        v.errors
     }
 
     /// The seed, with an optional command-line override.

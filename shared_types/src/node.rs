@@ -1,5 +1,6 @@
-//! What every role process shares: its context (run, mission, scenario, run directory), its
-//! heartbeat, and the statistics file it leaves in the run directory when it stops.
+//! What every role process shares: its context (run, mission, scenario, run directory), the
+//! role loop ([`run_role`]: wait → drain → act → heartbeat), its heartbeat, its saved state,
+//! and the statistics file it leaves in the run directory when it stops.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -7,7 +8,9 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::ipc::{IoxNode, IpcError, LatencySummary, Publisher, RunId, Subscriber};
+use crate::ipc::{
+    IoxNode, IpcError, LatencySummary, Listener, Publisher, RunId, Subscriber, WaitOutcome, Waiter,
+};
 use crate::messages::{Heartbeat, IdRange, Message, Role};
 use crate::{Mission, Scenario};
 
@@ -54,6 +57,83 @@ impl RoleContext {
             ids,
         }
     }
+}
+
+/// How a role process ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    /// The mission is over (and the role lingered for late readers).
+    MissionOver,
+    /// SIGINT or SIGTERM.
+    Terminated,
+}
+
+/// What one turn of a role asks of its loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Turn {
+    /// Simulation time the role has reached (carried in its heartbeat).
+    pub sim_time_s: f64,
+    /// The mission is over: linger for [`LINGER`], then stop.
+    pub mission_over: bool,
+    /// Longest the loop may block before the next turn (`Duration::ZERO`: at once).
+    pub wait: Duration,
+}
+
+/// A role's subscribers: what its loop waits on.
+pub trait Inputs {
+    /// Every subscriber's event listener.
+    fn listeners(&self) -> Vec<&Listener>;
+    /// Whether any subscriber holds a sample (cheap: no system call).
+    fn has_samples(&self) -> bool;
+    /// Samples rejected so far, over all subscribers.
+    fn rejected(&self) -> u64;
+    /// Put every subscriber's statistics into `stats`.
+    fn report(&self, stats: &mut RoleStats);
+}
+
+/// A role's behaviour: one turn drains its inputs, decides, saves what it must before
+/// others can see it, and publishes.
+pub trait RoleLogic {
+    type Inputs: Inputs;
+    type Error: From<IpcError> + From<std::io::Error>;
+    fn turn(&mut self, inputs: &Self::Inputs) -> Result<Turn, Self::Error>;
+    /// Deliver history to subscribers that joined since the last send.
+    fn refresh(&self);
+    /// Role-specific figures for the statistics file.
+    fn report(&self, _stats: &mut RoleStats) {}
+}
+
+/// The loop every role runs: turn, heartbeat, refresh, wait (spin briefly, then block) —
+/// until the mission is over or a termination signal arrives; then the statistics file.
+pub fn run_role<L: RoleLogic>(
+    ctx: &RoleContext,
+    node: &IoxNode,
+    inputs: &L::Inputs,
+    logic: &mut L,
+) -> Result<Exit, L::Error> {
+    let mut heartbeat = Heartbeater::new(node, ctx)?;
+    let waiter = Waiter::new(true)?;
+    let _guards = waiter.attach(&inputs.listeners())?;
+    let mut finished_at: Option<Instant> = None;
+    let exit = loop {
+        let turn = logic.turn(inputs)?;
+        if turn.mission_over && finished_at.is_none() {
+            finished_at = Some(Instant::now());
+        }
+        heartbeat.tick(turn.sim_time_s, inputs.rejected())?;
+        logic.refresh();
+        if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
+            break Exit::MissionOver;
+        }
+        if waiter.wait_hybrid(turn.wait, || inputs.has_samples())? == WaitOutcome::Terminate {
+            break Exit::Terminated;
+        }
+    };
+    let mut stats = RoleStats::for_role(ctx);
+    inputs.report(&mut stats);
+    logic.report(&mut stats);
+    write_stats(ctx, &stats)?;
+    Ok(exit)
 }
 
 /// Publishes the role's heartbeat every [`HEARTBEAT_PERIOD`].

@@ -105,3 +105,58 @@ fn read_all<R: std::io::Read>(r: Option<R>) -> Vec<u8> {
 pub fn stack(args: &[&str], timeout: Duration) -> Output {
     run_with_timeout(Command::new(stack_bin()).args(args), timeout)
 }
+
+/// `auv-stack <args>` that must succeed and print JSON on stdout.
+pub fn json(args: &[&str]) -> serde_json::Value {
+    let out = stack(args, Duration::from_secs(600));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+/// A fresh directory under the system's temporary directory, unique to this call.
+pub fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(unique_run_id(tag));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A run directory's `report.json`, or `Null` when there is none.
+pub fn read_report(dir: &std::path::Path) -> serde_json::Value {
+    std::fs::read(dir.join("report.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or(serde_json::Value::Null)
+}
+
+/// Fields of a report that depend on the machine and the moment, not on the mission: wall
+/// clock, CPU time, delivery latency, the run id.
+pub const TIMING_FIELDS: &[&str] = &[
+    "wall_s",
+    "cpu_ms",
+    "cpu_s",
+    "planning_cpu_s",
+    "latency",
+    "run_id",
+];
+/// What injected faults change besides timing: the restart counters and the fault list.
+pub const FAULT_FIELDS: &[&str] = &["restarts", "faults"];
+
+/// `v` without the `drop` keys, at any depth.
+pub fn strip(v: &serde_json::Value, drop: &[&[&str]]) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => serde_json::Value::Object(
+            m.iter()
+                .filter(|(k, _)| !drop.iter().any(|d| d.contains(&k.as_str())))
+                .map(|(k, x)| (k.clone(), strip(x, drop)))
+                .collect(),
+        ),
+        serde_json::Value::Array(a) => {
+            serde_json::Value::Array(a.iter().map(|x| strip(x, drop)).collect())
+        }
+        x => x.clone(),
+    }
+}

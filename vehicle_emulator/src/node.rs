@@ -15,13 +15,13 @@
 use std::time::{Duration, Instant};
 
 use shared_types::clock::monotonic_ns;
-use shared_types::ipc::{
-    IpcError, PublishError, Publisher, Subscriber, TopicLatency, WaitOutcome, Waiter, create_node,
-};
+use shared_types::ipc::{IpcError, Listener, Publisher, Subscriber, TopicLatency, create_node};
 use shared_types::messages::{
-    LocalPath, MissionProgress, MissionStatus, ObstacleSnapshot, PathAck, Route, VehicleState,
+    LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route, VehicleState,
 };
-use shared_types::node::{Heartbeater, LINGER, RoleContext, RoleStats, WAIT_SLICE, write_stats};
+use shared_types::node::{
+    Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, run_role,
+};
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::world::{AckIn, Output, PathIn, Phase, RouteIn, World, WorldConfig};
@@ -32,16 +32,8 @@ pub enum NodeError {
     Ipc(#[from] IpcError),
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
-    #[error("cannot publish {0}: {1}")]
-    Message(&'static str, String),
     #[error("cannot write emulator statistics: {0}")]
-    Stats(#[from] std::io::Error),
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Exit {
-    MissionOver(MissionStatus),
-    Terminated,
+    Io(#[from] std::io::Error),
 }
 
 /// Steps run between checks for messages and signals in lockstep.
@@ -51,13 +43,6 @@ struct Publishers {
     state: Publisher<VehicleState>,
     progress: Publisher<MissionProgress>,
     snapshot: Publisher<ObstacleSnapshot>,
-}
-
-fn fill_err<E: std::fmt::Display>(what: &'static str) -> impl Fn(PublishError<E>) -> NodeError {
-    move |e| match e {
-        PublishError::Ipc(e) => NodeError::Ipc(e),
-        PublishError::Fill(e) => NodeError::Message(what, e.to_string()),
-    }
 }
 
 fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
@@ -71,7 +56,7 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
                     m.collisions = g.collisions;
                     m.write_report(&g.report)
                 })
-                .map_err(fill_err("MissionProgress"))?;
+                .map_err(IpcError::from)?;
         }
         Output::Snapshot(s) => {
             p.snapshot
@@ -84,7 +69,7 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
                     m.vehicle_position = s.vehicle_position;
                     m.write_estimates(&s.obstacles)
                 })
-                .map_err(fill_err("ObstacleSnapshot"))?;
+                .map_err(IpcError::from)?;
         }
         Output::State(v) => {
             let msg = VehicleState {
@@ -125,74 +110,61 @@ struct Reaction {
     hist: TopicLatency,
 }
 
-pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
-    let node = create_node(&ctx.run, ctx.role.as_str(), true)?;
-    let route_sub = Subscriber::<Route>::new(&node, &ctx.run, ctx.ids)?;
-    let path_sub = Subscriber::<LocalPath>::new(&node, &ctx.run, ctx.ids)?;
-    let ack_sub = Subscriber::<PathAck>::new(&node, &ctx.run, ctx.ids)?;
-    let mut pubs = Publishers {
-        state: Publisher::new(&node, &ctx.run)?,
-        progress: Publisher::new(&node, &ctx.run)?,
-        snapshot: Publisher::new(&node, &ctx.run)?,
-    };
-    let mut heartbeat = Heartbeater::new(&node, &ctx)?;
-    let waiter = Waiter::new(true)?;
-    let _guards = waiter.attach(&[
-        route_sub.listener(),
-        path_sub.listener(),
-        ack_sub.listener(),
-    ])?;
+/// The emulator's subscribers.
+struct EmulatorInputs {
+    route: Subscriber<Route>,
+    path: Subscriber<LocalPath>,
+    ack: Subscriber<PathAck>,
+}
 
-    let cfg = WorldConfig::new(&ctx.mission, &ctx.scenario);
-    let seed = ctx.mission.simulation.seed;
-    let restored = match &ctx.run_dir {
-        Some(dir) if ctx.resume => checkpoint::read(dir, seed)?,
-        _ => None,
-    };
-    let mut world = match restored {
-        Some(cp) => {
-            eprintln!(
-                "vehicle-emulator: resuming from checkpoint at t = {:.1} s",
-                cp.state.step as f64 * cfg.dt
-            );
-            let w = World::restore(cfg, cp.state);
-            // Re-announce the waypoint so the planners answer it again.
-            let progress = Output::Progress(w.progress());
-            publish(&mut pubs, &progress)?;
-            w
-        }
-        None => {
-            let mut w = World::new(cfg);
-            for o in w.start() {
-                publish(&mut pubs, &o)?;
-            }
-            w
-        }
-    };
-    let mut reaction = Reaction {
-        progress_sent: Some((world.progress().edges_done, monotonic_ns())),
-        ..Default::default()
-    };
-    let lockstep = world.cfg.lockstep;
-    let factor = ctx.mission.simulation.realtime_factor;
-    let wall0 = Instant::now();
-    let step0 = world.st.step;
-    let mut finished_at: Option<Instant> = None;
-    let exit = loop {
-        for r in route_sub.collect()? {
-            let Ok(plan) = r.to_plan(&ctx.ids) else {
+impl Inputs for EmulatorInputs {
+    fn listeners(&self) -> Vec<&Listener> {
+        vec![
+            self.route.listener(),
+            self.path.listener(),
+            self.ack.listener(),
+        ]
+    }
+    fn has_samples(&self) -> bool {
+        self.route.has_samples() || self.path.has_samples() || self.ack.has_samples()
+    }
+    fn rejected(&self) -> u64 {
+        self.route.stats().rejected + self.path.stats().rejected + self.ack.stats().rejected
+    }
+    fn report(&self, stats: &mut RoleStats) {
+        stats.add_subscriber(&self.route);
+        stats.add_subscriber(&self.path);
+        stats.add_subscriber(&self.ack);
+    }
+}
+
+/// The emulator on the bus: the world, its clock, and what it publishes.
+struct EmulatorNode {
+    ctx: RoleContext,
+    world: World,
+    pubs: Publishers,
+    reaction: Reaction,
+    /// Wall clock and step at start, for real time.
+    wall0: Instant,
+    step0: u64,
+}
+
+impl EmulatorNode {
+    fn on_routes(&mut self, routes: Vec<Route>) {
+        for r in routes {
+            let Ok(plan) = r.to_plan(&self.ctx.ids) else {
                 continue;
             };
             let Some(reason) = r.route_reason() else {
                 continue;
             };
             if reason.is_replan()
-                && let Some((d, t)) = reaction.progress_sent
+                && let Some((d, t)) = self.reaction.progress_sent
                 && d == r.decision_for
             {
-                reaction.awaiting = Some((r.version, t));
+                self.reaction.awaiting = Some((r.version, t));
             }
-            world.on_route(RouteIn {
+            self.world.on_route(RouteIn {
                 version: r.version,
                 reason,
                 decision_for: r.decision_for,
@@ -201,20 +173,23 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
                 edge_expected_s: plan.edge_expected_s,
             });
         }
-        for p in path_sub.collect()? {
-            let Ok(plan) = p.to_plan(&ctx.ids) else {
+    }
+
+    fn on_paths(&mut self, paths: Vec<LocalPath>) {
+        for p in paths {
+            let Ok(plan) = p.to_plan(&self.ctx.ids) else {
                 continue;
             };
-            if let Some((v, t)) = reaction.awaiting
+            if let Some((v, t)) = self.reaction.awaiting
                 && p.route_version == v
                 && p.edge_index == 0
             {
-                reaction
+                self.reaction
                     .hist
                     .record_value_ns(monotonic_ns().saturating_sub(t));
-                reaction.awaiting = None;
+                self.reaction.awaiting = None;
             }
-            world.on_path(PathIn {
+            self.world.on_path(PathIn {
                 route_version: p.route_version,
                 edge_index: p.edge_index,
                 path_id: p.path_id,
@@ -222,8 +197,69 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
                 plan,
             });
         }
-        for a in ack_sub.collect()? {
-            world.on_ack(AckIn {
+    }
+
+    /// Steps the world may take now: a chunk in lockstep, up to the wall clock in real time.
+    fn step_budget(&self) -> u64 {
+        if self.world.cfg.lockstep {
+            return LOCKSTEP_CHUNK;
+        }
+        let factor = self.ctx.mission.simulation.realtime_factor;
+        let target =
+            self.step0 + (self.wall0.elapsed().as_secs_f64() * factor / self.world.cfg.dt) as u64;
+        target.saturating_sub(self.world.st.step)
+    }
+
+    /// Publish what the world produced; a waypoint is checkpointed before anyone hears of it.
+    fn emit(&mut self, outs: &[Output]) -> Result<(), NodeError> {
+        for o in outs {
+            if let Output::Progress(g) = o {
+                // A waypoint anyone has heard of must survive a crash, or a restarted
+                // emulator would announce an older one the planners have passed. `advance`
+                // stops at a waypoint, so the world is in exactly that state.
+                if let Some(dir) = &self.ctx.run_dir {
+                    checkpoint::write(
+                        dir,
+                        &Checkpoint {
+                            seed: self.ctx.mission.simulation.seed,
+                            mission_name: self.ctx.mission.name.clone(),
+                            state: self.world.st.clone(),
+                        },
+                    )?;
+                }
+                self.reaction.progress_sent = Some((g.edges_done, monotonic_ns()));
+            }
+            publish(&mut self.pubs, o)?;
+        }
+        Ok(())
+    }
+
+    /// How long to block: not at all while the world can run in lockstep, until the next
+    /// step in real time.
+    fn wait(&self) -> Duration {
+        let lockstep = self.world.cfg.lockstep;
+        let phase = self.world.phase();
+        let can_run = phase == Phase::Driving || (!lockstep && phase != Phase::Done);
+        if lockstep && can_run {
+            Duration::ZERO
+        } else if lockstep {
+            WAIT_SLICE
+        } else {
+            let factor = self.ctx.mission.simulation.realtime_factor;
+            Duration::from_secs_f64((self.world.cfg.dt / factor).min(WAIT_SLICE.as_secs_f64()))
+        }
+    }
+}
+
+impl RoleLogic for EmulatorNode {
+    type Inputs = EmulatorInputs;
+    type Error = NodeError;
+
+    fn turn(&mut self, inputs: &EmulatorInputs) -> Result<Turn, NodeError> {
+        self.on_routes(inputs.route.collect()?);
+        self.on_paths(inputs.path.collect()?);
+        for a in inputs.ack.collect()? {
+            self.world.on_ack(AckIn {
                 snapshot_no: a.snapshot_no,
                 route_version: a.route_version,
                 edge_index: a.edge_index,
@@ -231,66 +267,80 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
                 still_valid: a.still_valid == 1,
             });
         }
-        let budget = if lockstep {
-            LOCKSTEP_CHUNK
-        } else {
-            let target = step0 + (wall0.elapsed().as_secs_f64() * factor / world.cfg.dt) as u64;
-            target.saturating_sub(world.st.step)
-        };
-        let outs = world.advance(budget);
-        for o in &outs {
-            if let Output::Progress(g) = o {
-                // Checkpoint first: a waypoint anyone has heard of must survive a crash, or
-                // a restarted emulator would announce an older one the planners have passed.
-                // `advance` stops at a waypoint, so the world is in exactly that state.
-                if let Some(dir) = &ctx.run_dir {
-                    checkpoint::write(
-                        dir,
-                        &Checkpoint {
-                            seed,
-                            mission_name: ctx.mission.name.clone(),
-                            state: world.st.clone(),
-                        },
-                    )?;
-                }
-                reaction.progress_sent = Some((g.edges_done, monotonic_ns()));
-            }
-            publish(&mut pubs, o)?;
-        }
-        if world.phase() == Phase::Done && finished_at.is_none() {
-            finished_at = Some(Instant::now());
-        }
-        let rejected =
-            route_sub.stats().rejected + path_sub.stats().rejected + ack_sub.stats().rejected;
-        heartbeat.tick(world.now(), rejected)?;
-        pubs.progress.refresh();
-        pubs.snapshot.refresh();
-        if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
-            break Exit::MissionOver(world.st.status);
-        }
-        // Keep running without blocking while the world can make progress.
-        let can_run =
-            world.phase() == Phase::Driving || (!lockstep && world.phase() != Phase::Done);
-        let timeout = if lockstep && can_run {
-            Duration::ZERO
-        } else if lockstep {
-            WAIT_SLICE
-        } else {
-            // Real time: wake for the next step.
-            Duration::from_secs_f64((world.cfg.dt / factor).min(WAIT_SLICE.as_secs_f64()))
-        };
-        let ready = || route_sub.has_samples() || path_sub.has_samples() || ack_sub.has_samples();
-        if waiter.wait_hybrid(timeout, ready)? == WaitOutcome::Terminate {
-            break Exit::Terminated;
-        }
+        let outs = self.world.advance(self.step_budget());
+        self.emit(&outs)?;
+        Ok(Turn {
+            sim_time_s: self.world.now(),
+            mission_over: self.world.phase() == Phase::Done,
+            wait: self.wait(),
+        })
+    }
+
+    fn refresh(&self) {
+        self.pubs.progress.refresh();
+        self.pubs.snapshot.refresh();
+    }
+
+    fn report(&self, stats: &mut RoleStats) {
+        stats
+            .extra
+            .insert("replan_reaction".into(), self.reaction.hist.summary());
+    }
+}
+
+/// The world restored from the run directory's checkpoint (`--resume`), its waypoint
+/// announced again so the planners answer it; or a new world, started.
+fn start_world(ctx: &RoleContext, pubs: &mut Publishers) -> Result<World, NodeError> {
+    let cfg = WorldConfig::new(&ctx.mission, &ctx.scenario);
+    let restored = match &ctx.run_dir {
+        Some(dir) if ctx.resume => checkpoint::read(dir, ctx.mission.simulation.seed)?,
+        _ => None,
     };
-    let mut stats = RoleStats::for_role(&ctx);
-    stats.add_subscriber(&route_sub);
-    stats.add_subscriber(&path_sub);
-    stats.add_subscriber(&ack_sub);
-    stats
-        .extra
-        .insert("replan_reaction".into(), reaction.hist.summary());
-    write_stats(&ctx, &stats)?;
-    Ok(exit)
+    match restored {
+        Some(cp) => {
+            eprintln!(
+                "vehicle-emulator: resuming from checkpoint at t = {:.1} s",
+                cp.state.step as f64 * cfg.dt
+            );
+            let w = World::restore(cfg, cp.state);
+            publish(pubs, &Output::Progress(w.progress()))?;
+            Ok(w)
+        }
+        None => {
+            let mut w = World::new(cfg);
+            for o in w.start() {
+                publish(pubs, &o)?;
+            }
+            Ok(w)
+        }
+    }
+}
+
+pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
+    let node = create_node(&ctx.run, ctx.role.as_str(), true)?;
+    let inputs = EmulatorInputs {
+        route: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+        path: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+        ack: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+    };
+    let mut pubs = Publishers {
+        state: Publisher::new(&node, &ctx.run)?,
+        progress: Publisher::new(&node, &ctx.run)?,
+        snapshot: Publisher::new(&node, &ctx.run)?,
+    };
+    let world = start_world(&ctx, &mut pubs)?;
+    let reaction = Reaction {
+        progress_sent: Some((world.progress().edges_done, monotonic_ns())),
+        ..Default::default()
+    };
+    let step0 = world.st.step;
+    let mut logic = EmulatorNode {
+        ctx: ctx.clone(),
+        world,
+        pubs,
+        reaction,
+        wall0: Instant::now(),
+        step0,
+    };
+    run_role(&ctx, &node, &inputs, &mut logic)
 }

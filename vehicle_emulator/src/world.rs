@@ -398,7 +398,6 @@ impl World {
         true
     }
 
-    /// A local path (the next edge's, a pipelined one, or a replacement for the active one).
     /// A local path: an edge's first plan (possibly pipelined) or a replacement for the edge
     /// being flown. Every path is kept by (route version, edge, path id). A replacement takes
     /// over when the verdict on a snapshot names it (lockstep: at the snapshot's instant, so a

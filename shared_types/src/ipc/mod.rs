@@ -17,6 +17,8 @@ mod wait;
 pub use crate::clock::monotonic_ns;
 pub use latency::{LatencySummary, TopicLatency};
 pub use raw::{BenchTopic, RawPublisher, RawSubscriber, WaitStrategy};
+/// A topic's event listener (what a [`Waiter`] blocks on).
+pub type Listener = iceoryx2::port::listener::Listener<Ipc>;
 pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos};
 pub use wait::{HYBRID_SPIN, WaitOutcome, Waiter};
 
@@ -44,6 +46,11 @@ pub enum IpcError {
     },
     #[error("cannot publish on {service}: {reason}")]
     Publish { service: String, reason: String },
+    #[error("cannot publish {message}: {reason}")]
+    Fill {
+        message: &'static str,
+        reason: String,
+    },
     #[error("cannot receive on {service}: {reason}")]
     Receive { service: String, reason: String },
     #[error("waiting failed: {0}")]

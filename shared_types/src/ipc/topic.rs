@@ -155,7 +155,10 @@ impl<T: Message> Publisher<T> {
             sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
             sample.assume_init()
         };
-        fill(sample.payload_mut()).map_err(PublishError::Fill)?;
+        fill(sample.payload_mut()).map_err(|error| PublishError::Fill {
+            message: T::NAME,
+            error,
+        })?;
         self.seq += 1;
         {
             let h = sample.payload_mut().header_mut();
@@ -182,7 +185,7 @@ impl<T: Message> Publisher<T> {
         })
         .map_err(|e| match e {
             PublishError::Ipc(e) => e,
-            PublishError::Fill(never) => match never {},
+            PublishError::Fill { error, .. } => match error {},
         })
     }
 
@@ -208,8 +211,21 @@ impl<T: Message> Publisher<T> {
 pub enum PublishError<E> {
     #[error(transparent)]
     Ipc(IpcError),
-    #[error("message not sent: {0}")]
-    Fill(E),
+    #[error("{message} not sent: {error}")]
+    Fill { message: &'static str, error: E },
+}
+
+/// Either way, nothing was sent: the one mapping every role uses.
+impl<E: std::fmt::Display> From<PublishError<E>> for IpcError {
+    fn from(e: PublishError<E>) -> IpcError {
+        match e {
+            PublishError::Ipc(e) => e,
+            PublishError::Fill { message, error } => IpcError::Fill {
+                message,
+                reason: error.to_string(),
+            },
+        }
+    }
 }
 
 /// A received, validated message with its delivery facts.

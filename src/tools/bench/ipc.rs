@@ -189,7 +189,19 @@ fn ipc_err(e: impl std::fmt::Display) -> anyhow::Error {
 }
 
 /// The peer: pong (ping-pong) or receiver (periodic).
-pub fn peer(args: &PeerArgs) -> CmdResult {
+impl PeerArgs {
+    pub fn run(&self) -> CmdResult {
+        peer(self)
+    }
+}
+
+impl IpcArgs {
+    pub fn run(&self) -> CmdResult {
+        bench_ipc(self)
+    }
+}
+
+fn peer(args: &PeerArgs) -> CmdResult {
     let pattern =
         parse_pattern(&args.pattern).map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
     let cpu0 = process_cpu_ns();
@@ -448,7 +460,7 @@ fn run_cell(cell: &str, payload: usize, samples: usize, pattern_s: &str) -> anyh
     })
 }
 
-pub fn bench_ipc(args: &IpcArgs) -> CmdResult {
+fn bench_ipc(args: &IpcArgs) -> CmdResult {
     let pattern =
         parse_pattern(&args.pattern).map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
     let samples = args.samples.unwrap_or(match pattern {

@@ -16,117 +16,11 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use serde::Serialize;
 use shared_types::ipc::RunId;
 use shared_types::messages::Role;
 use shared_types::mission::{RestartPolicy, RoleRestart, SupervisionConfig};
 
-/// What triggers an injected fault.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Trigger {
-    /// Simulation time reached (seconds).
-    SimTime(f64),
-    /// The n-th waypoint reached (MissionProgress with edges_done = n).
-    Waypoint(u32),
-    /// The n-th route-planner call seen.
-    RouteCall(u32),
-    /// The n-th path-planner call seen.
-    PathCall(u32),
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FaultKind {
-    /// SIGKILL.
-    Kill,
-    /// SIGSTOP (a hang).
-    Stop,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub struct FaultSpec {
-    pub role: Role,
-    pub kind: FaultKind,
-    pub trigger: Trigger,
-}
-
-impl FaultSpec {
-    /// `ROLE@SIMTIME`, `ROLE@waypoint:N`, `ROLE@route:N` or `ROLE@path:N`.
-    pub fn parse(kind: FaultKind, s: &str) -> Result<FaultSpec, String> {
-        let (role, at) = s
-            .split_once('@')
-            .ok_or_else(|| format!("{s:?}: expected ROLE@SIMTIME or ROLE@EVENT:N"))?;
-        let role = Role::parse(role).ok_or_else(|| {
-            format!("{s:?}: unknown role {role:?} (route-planner, path-planner, vehicle-emulator)")
-        })?;
-        let trigger = match at.split_once(':') {
-            None => Trigger::SimTime(
-                at.parse::<f64>()
-                    .ok()
-                    .filter(|t| t.is_finite() && *t >= 0.0)
-                    .ok_or_else(|| format!("{s:?}: {at:?} is not a simulation time in seconds"))?,
-            ),
-            Some((event, n)) => {
-                let n: u32 = n
-                    .parse()
-                    .map_err(|_| format!("{s:?}: {n:?} is not a count"))?;
-                match event {
-                    "waypoint" => Trigger::Waypoint(n),
-                    "route" => Trigger::RouteCall(n),
-                    "path" => Trigger::PathCall(n),
-                    _ => {
-                        return Err(format!(
-                            "{s:?}: unknown event {event:?} (waypoint, route, path)"
-                        ));
-                    }
-                }
-            }
-        };
-        Ok(FaultSpec {
-            role,
-            kind,
-            trigger,
-        })
-    }
-
-    pub fn describe(&self) -> String {
-        match &self.trigger {
-            Trigger::SimTime(t) => format!("{}@{t}", self.role.as_str()),
-            Trigger::Waypoint(n) => format!("{}@waypoint:{n}", self.role.as_str()),
-            Trigger::RouteCall(n) => format!("{}@route:{n}", self.role.as_str()),
-            Trigger::PathCall(n) => format!("{}@path:{n}", self.role.as_str()),
-        }
-    }
-}
-
-/// What the launcher has observed so far, for triggers.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Observed {
-    pub sim_time: f64,
-    pub waypoints: u32,
-    pub route_calls: u32,
-    pub path_calls: u32,
-}
-
-/// A fault that happened (injected or not), as it appears in the report.
-#[derive(Debug, Clone, Serialize)]
-pub struct FaultRecord {
-    pub role: String,
-    pub kind: String,
-    pub trigger: String,
-    pub sim_time_s: f64,
-    /// How it was noticed: "reaped" (the process ended), "heartbeat" (deadline missed), or
-    /// "superseded" (another fault hit the role before this one was noticed).
-    pub detected_by: Option<String>,
-    /// Fault → detected, wall milliseconds.
-    pub detection_ms: Option<f64>,
-    /// Fault → the role's replacement beating again, wall milliseconds.
-    pub recovery_ms: Option<f64>,
-    #[serde(skip)]
-    at: Option<Instant>,
-    #[serde(skip)]
-    detected_at: Option<Instant>,
-}
+use super::faults::{FaultKind, FaultRecord, FaultSpec, Observed, Trigger};
 
 struct RoleProc {
     role: Role,
@@ -352,123 +246,122 @@ impl Supervisor {
     /// Reap, check liveness, restart. `mission_over`: nothing is restarted any more.
     pub fn poll(&mut self, mission_over: bool, sim_time: f64) {
         let now = Instant::now();
-        let startup = Duration::from_secs_f64(self.cfg.startup_deadline_s);
-        let liveness = Duration::from_secs_f64(self.cfg.liveness_deadline_s);
         for i in 0..self.procs.len() {
-            // Reap.
             let exited = match self.procs[i].child.as_mut() {
-                Some(c) => match c.try_wait() {
-                    Ok(Some(status)) => Some(status),
-                    _ => None,
-                },
+                Some(c) => c.try_wait().ok().flatten(),
                 None => None,
             };
             if let Some(status) = exited {
-                let role = self.procs[i].role;
                 self.procs[i].child = None;
-                if mission_over {
-                    continue;
+                if !mission_over {
+                    self.on_exit(i, status, now, sim_time);
                 }
-                let idx = match self.procs[i].open_fault {
-                    Some(idx) => idx,
-                    None => {
-                        let kind = if status.success() { "exit" } else { "crash" };
-                        let idx = self.record_fault(role, kind, status.to_string(), sim_time);
-                        self.procs[i].open_fault = Some(idx);
-                        idx
-                    }
-                };
-                self.detected(idx, "reaped");
-                let failed = !status.success();
-                let restart = match self.procs[i].policy.policy {
-                    RestartPolicy::Never => false,
-                    RestartPolicy::OnFailure => failed,
-                    RestartPolicy::Always => true,
-                };
-                if !restart {
-                    self.gave_up = Some(format!(
-                        "the {} process ended before the mission was over ({status}) and its restart policy does not restart it; see {}",
-                        role.as_str(),
-                        self.log_path(role).display()
-                    ));
-                    continue;
-                }
-                let log = self.log_path(role);
-                let p = &mut self.procs[i];
-                let window = Duration::from_secs_f64(p.policy.window_s);
-                while p
-                    .recent
-                    .front()
-                    .is_some_and(|t| now.duration_since(*t) > window)
-                {
-                    p.recent.pop_front();
-                }
-                if p.recent.len() as u32 >= p.policy.max_restarts {
-                    self.gave_up = Some(format!(
-                        "the {} process keeps failing: {} restarts within {} s (last: {status}); giving up; see {}",
-                        role.as_str(),
-                        p.recent.len(),
-                        p.policy.window_s,
-                        log.display()
-                    ));
-                    continue;
-                }
-                p.recent.push_back(now);
-                let backoff = p.policy.backoff(p.recent.len() as u32);
-                p.respawn_at = Some(now + backoff);
                 continue;
             }
-            // Liveness of a running child.
             if self.procs[i].child.is_some() && !mission_over {
-                let p = &self.procs[i];
-                let hung = match p.last_beat {
-                    None => now.duration_since(p.started) > startup,
-                    Some(t) => now.duration_since(t) > liveness,
-                };
-                if hung {
-                    let role = p.role;
-                    let idx = match p.open_fault {
-                        Some(idx) => idx,
-                        None => {
-                            let idx = self.record_fault(
-                                role,
-                                "hang",
-                                "heartbeat deadline".into(),
-                                sim_time,
-                            );
-                            self.procs[i].open_fault = Some(idx);
-                            idx
-                        }
-                    };
-                    self.detected(idx, "heartbeat");
-                    if let Some(c) = &self.procs[i].child {
-                        signal(c, Signal::SIGKILL);
-                    }
-                    // Reaped (and restarted) on the next turn.
-                    self.procs[i].last_beat = Some(now);
-                }
+                self.check_liveness(i, now, sim_time);
             }
-            // Respawn when due.
-            if let Some(at) = self.procs[i].respawn_at
-                && now >= at
-                && !mission_over
-            {
-                self.procs[i].respawn_at = None;
-                // Free the dead node's ports so the new process can open its services.
-                let _ = shared_types::ipc::cleanup_dead_nodes(&self.run);
-                let role = self.procs[i].role;
-                match self.spawn(role, true) {
-                    Ok(child) => {
-                        let p = &mut self.procs[i];
-                        p.pid = Some(child.id());
-                        p.child = Some(child);
-                        p.started = Instant::now();
-                        p.last_beat = None;
-                        p.restarts += 1;
-                    }
-                    Err(e) => self.gave_up = Some(format!("{e:#}")),
-                }
+            if !mission_over && self.procs[i].respawn_at.is_some_and(|at| now >= at) {
+                self.respawn(i);
             }
+        }
+    }
+
+    /// Role `i` ended: record it, and schedule its restart per policy or give up.
+    fn on_exit(&mut self, i: usize, status: std::process::ExitStatus, now: Instant, sim_time: f64) {
+        let role = self.procs[i].role;
+        let idx = match self.procs[i].open_fault {
+            Some(idx) => idx,
+            None => {
+                let kind = if status.success() { "exit" } else { "crash" };
+                let idx = self.record_fault(role, kind, status.to_string(), sim_time);
+                self.procs[i].open_fault = Some(idx);
+                idx
+            }
+        };
+        self.detected(idx, "reaped");
+        let restart = match self.procs[i].policy.policy {
+            RestartPolicy::Never => false,
+            RestartPolicy::OnFailure => !status.success(),
+            RestartPolicy::Always => true,
+        };
+        let log = self.log_path(role);
+        if !restart {
+            self.gave_up = Some(format!(
+                "the {} process ended before the mission was over ({status}) and its restart policy does not restart it; see {}",
+                role.as_str(),
+                log.display()
+            ));
+            return;
+        }
+        let p = &mut self.procs[i];
+        let window = Duration::from_secs_f64(p.policy.window_s);
+        while p
+            .recent
+            .front()
+            .is_some_and(|t| now.duration_since(*t) > window)
+        {
+            p.recent.pop_front();
+        }
+        if p.recent.len() as u32 >= p.policy.max_restarts {
+            self.gave_up = Some(format!(
+                "the {} process keeps failing: {} restarts within {} s (last: {status}); giving up; see {}",
+                role.as_str(),
+                p.recent.len(),
+                p.policy.window_s,
+                log.display()
+            ));
+            return;
+        }
+        p.recent.push_back(now);
+        let backoff = p.policy.backoff(p.recent.len() as u32);
+        p.respawn_at = Some(now + backoff);
+    }
+
+    /// A running role that has not beaten within its deadline is hung: SIGKILL it (it is
+    /// reaped and restarted on a later turn).
+    fn check_liveness(&mut self, i: usize, now: Instant, sim_time: f64) {
+        let startup = Duration::from_secs_f64(self.cfg.startup_deadline_s);
+        let liveness = Duration::from_secs_f64(self.cfg.liveness_deadline_s);
+        let p = &self.procs[i];
+        let hung = match p.last_beat {
+            None => now.duration_since(p.started) > startup,
+            Some(t) => now.duration_since(t) > liveness,
+        };
+        if !hung {
+            return;
+        }
+        let role = p.role;
+        let idx = match p.open_fault {
+            Some(idx) => idx,
+            None => {
+                let idx = self.record_fault(role, "hang", "heartbeat deadline".into(), sim_time);
+                self.procs[i].open_fault = Some(idx);
+                idx
+            }
+        };
+        self.detected(idx, "heartbeat");
+        if let Some(c) = &self.procs[i].child {
+            signal(c, Signal::SIGKILL);
+        }
+        self.procs[i].last_beat = Some(now);
+    }
+
+    /// Start role `i` again with `--resume`, after freeing its dead node's ports.
+    fn respawn(&mut self, i: usize) {
+        self.procs[i].respawn_at = None;
+        let _ = shared_types::ipc::cleanup_dead_nodes(&self.run);
+        let role = self.procs[i].role;
+        match self.spawn(role, true) {
+            Ok(child) => {
+                let p = &mut self.procs[i];
+                p.pid = Some(child.id());
+                p.child = Some(child);
+                p.started = Instant::now();
+                p.last_beat = None;
+                p.restarts += 1;
+            }
+            Err(e) => self.gave_up = Some(format!("{e:#}")),
         }
     }
 
@@ -532,45 +425,9 @@ impl Drop for Supervisor {
     }
 }
 
-/// Random faults for `--chaos SEED`: three faults on random roles at random times.
-pub fn chaos(seed: u64, t_available: f64) -> Vec<FaultSpec> {
-    use rand::RngExt;
-    let mut rng = shared_types::rng::stream(seed, shared_types::rng::Stream::Bench, &[7]);
-    (0..3)
-        .map(|_| FaultSpec {
-            role: Role::ALL[rng.random_range(0..3usize)],
-            kind: if rng.random::<f64>() < 0.7 {
-                FaultKind::Kill
-            } else {
-                FaultKind::Stop
-            },
-            trigger: Trigger::SimTime(rng.random_range(0.05..0.9) * t_available),
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fault_specs_parse() {
-        let f = FaultSpec::parse(FaultKind::Kill, "path-planner@1234.5").unwrap();
-        assert_eq!(f.role, Role::PathPlanner);
-        assert_eq!(f.trigger, Trigger::SimTime(1234.5));
-        let f = FaultSpec::parse(FaultKind::Stop, "vehicle-emulator@waypoint:3").unwrap();
-        assert_eq!(f.trigger, Trigger::Waypoint(3));
-        assert_eq!(f.describe(), "vehicle-emulator@waypoint:3");
-        for bad in [
-            "planner@10",
-            "route-planner",
-            "route-planner@x",
-            "route-planner@lap:2",
-            "route-planner@-1",
-        ] {
-            assert!(FaultSpec::parse(FaultKind::Kill, bad).is_err(), "{bad}");
-        }
-    }
 
     #[test]
     fn backoff_doubles_up_to_the_cap() {

@@ -15,10 +15,10 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::batch::Summary;
-use crate::report::Report;
+use super::report::Report;
+use super::summary::{RunRow, Summary};
 
-static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 fn fonts() -> anyhow::Result<()> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
@@ -366,9 +366,17 @@ where
         .border_style(BLACK)
         .label_font(("sans-serif", 12))
         .draw()?;
-    // Depth profile.
+    depth_profile(&depth, d)
+}
+
+/// The depth of the executed trajectory over time (the map's lower panel).
+fn depth_profile<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &RunData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let f = &d.mission.field;
     let t_max = d.trajectory.last().map_or(1.0, |p| p[0]).max(1.0);
-    let mut dc = ChartBuilder::on(&depth)
+    let mut dc = ChartBuilder::on(area)
         .caption("Depth profile", ("sans-serif", 16))
         .margin(10)
         .x_label_area_size(35)
@@ -461,7 +469,7 @@ pub fn run_plots(dir: &Path) -> anyhow::Result<Vec<String>> {
 
 /// The batch's figures (paper Fig. 10–12 over many missions).
 pub fn batch_plots(s: &Summary, dir: &Path) -> anyhow::Result<()> {
-    let x = |r: &crate::batch::RunRow| r.seed as f64;
+    let x = |r: &RunRow| r.seed as f64;
     lines(
         &dir.join("fig10_mission_time"),
         (1000, 600),
@@ -517,7 +525,7 @@ pub fn batch_plots(s: &Summary, dir: &Path) -> anyhow::Result<()> {
             points: true,
         },
     )?;
-    let med = |v: &[f64]| crate::stats::percentile(v, 0.5);
+    let med = |v: &[f64]| super::stats::percentile(v, 0.5);
     lines(
         &dir.join("fig12_cpu"),
         (1000, 600),

@@ -1,0 +1,582 @@
+//! `auv-stack run`: start the three role processes, supervise them, follow the mission on
+//! the same iceoryx2 topics, and write the report.
+//!
+//! * The launcher writes the effective mission into the run directory and starts every role
+//!   with it, so all processes plan the same instance.
+//! * Children get a parent-death signal (SIGKILL), so they die with the launcher even if it is
+//!   SIGKILLed; the launcher reaps every child.
+//! * SIGINT/SIGTERM: the children get SIGTERM, then SIGKILL after a grace period.
+//!
+//! Three phases: [`prepare`] (mission, run directory, fault plan), [`Follow`] (the loop that
+//! records what the roles publish and drives the supervisor), [`finish`] (statistics merged,
+//! `report.json`, trajectory, plots, the printed Table 1).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+use shared_types::ipc::{
+    IoxNode, LatencySummary, RunId, Subscriber, TopicLatency, WaitOutcome, Waiter, create_node,
+};
+use shared_types::messages::{
+    Heartbeat, IdRange, LocalPath, MissionProgress, MissionStatus, ObstacleSnapshot, Role, Route,
+    VehicleState,
+};
+use shared_types::node::RoleStats;
+use shared_types::{Mission, Scenario};
+
+use super::faults::{FaultKind, FaultRecord, FaultSpec, Observed, chaos};
+use super::supervisor::Supervisor;
+use crate::args::{ClockArgs, MissionArgs, mode_name};
+use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
+use crate::observe::mcap_log::MissionLog;
+use crate::observe::report::Recorder;
+
+#[derive(Debug, Args, Clone)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    #[command(flatten)]
+    pub clock: ClockArgs,
+    /// Run directory (default `runs/<timestamp>-<seed>/`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Use this run id instead of a generated one.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Give up (exit 3) when the mission has not ended after this many wall seconds.
+    #[arg(long, default_value_t = 600.0, value_name = "S")]
+    pub timeout: f64,
+    /// No live progress lines on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Inject a SIGKILL: ROLE@SIMTIME, ROLE@waypoint:N, ROLE@route:N or ROLE@path:N
+    /// (repeatable).
+    #[arg(long, value_name = "ROLE@WHEN")]
+    pub kill: Vec<String>,
+    /// Inject a SIGSTOP (a hang), same forms as --kill (repeatable).
+    #[arg(long, value_name = "ROLE@WHEN")]
+    pub stop: Vec<String>,
+    /// Inject three random SIGKILL/SIGSTOP faults drawn from SEED.
+    #[arg(long, value_name = "SEED")]
+    pub chaos: Option<u64>,
+    /// No plots at the end.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No mission.mcap.
+    #[arg(long)]
+    pub no_mcap: bool,
+    /// Run PROGRAM instead of `auv-stack ROLE` for a role (test fixtures), ROLE=PROGRAM.
+    #[arg(long, value_name = "ROLE=PROGRAM", hide = true)]
+    pub exec: Vec<String>,
+}
+
+impl RunArgs {
+    pub fn run(&self) -> CmdResult {
+        let started = Instant::now();
+        let run = prepare(self)?;
+        let stop = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&stop))
+                .context("cannot install signal handlers")
+                .map_err(Failure::internal)?;
+        }
+        let removed = shared_types::ipc::cleanup_dead_nodes(&run.id).map_err(Failure::internal)?;
+        if removed > 0 && !self.quiet {
+            eprintln!("removed stale resources of {removed} dead node(s)");
+        }
+        let node = create_node(&run.id, "launcher", false).map_err(Failure::internal)?;
+        let subs = LauncherSubscribers::new(&node, &run.id, run.ids).map_err(Failure::internal)?;
+        if !self.quiet {
+            eprintln!(
+                "run {} (seed {}, {}), run directory {}",
+                run.id,
+                run.mission.simulation.seed,
+                mode_name(&run.mission),
+                run.dir.display()
+            );
+        }
+        let mut sup = Supervisor::new(
+            run.id.clone(),
+            run.mission_file.clone(),
+            run.dir.clone(),
+            run.mission.supervision.clone(),
+            run.overrides.clone(),
+            run.faults.clone(),
+        )
+        .map_err(Failure::internal)?;
+        if let Err(e) = sup.start_all() {
+            sup.stop_all(GRACE);
+            return Err(Failure::internal(e));
+        }
+        let mut follow = Follow::new(self, &run)?;
+        let deadline = started + Duration::from_secs_f64(self.timeout.max(1.0));
+        let failure = follow.run(&subs, &mut sup, &stop, (deadline, self.timeout))?;
+        sup.stop_all(GRACE);
+        finish(self, &run, follow, &subs, &sup, failure, started)
+    }
+}
+
+/// Grace period between SIGTERM and SIGKILL.
+const GRACE: Duration = Duration::from_secs(3);
+/// Longest the launcher blocks before it polls its children again.
+const POLL: Duration = Duration::from_millis(10);
+
+/// Everything decided before the first process starts.
+struct Prepared {
+    id: RunId,
+    mission: Mission,
+    scenario: Scenario,
+    ids: IdRange,
+    dir: PathBuf,
+    mission_file: PathBuf,
+    faults: Vec<FaultSpec>,
+    overrides: Vec<(Role, PathBuf)>,
+}
+
+/// The mission and run directory (checked fresh, with the effective mission written into it),
+/// the run id and the planned faults.
+fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
+    let mut mission = args.mission.load()?;
+    args.clock.apply(&mut mission)?;
+    let scenario = Scenario::generate(&mission)?;
+    let seed = mission.simulation.seed;
+    let id = match &args.run_id {
+        Some(id) => RunId::new(id).map_err(Failure::bad_input)?,
+        None => RunId::generate(seed),
+    };
+    let mut faults = Vec::new();
+    for (kind, flag, list) in [
+        (FaultKind::Kill, "--kill", &args.kill),
+        (FaultKind::Stop, "--stop", &args.stop),
+    ] {
+        for k in list {
+            faults.push(
+                FaultSpec::parse(kind, k)
+                    .map_err(|e| Failure::bad_input(anyhow::anyhow!("{flag} {e}")))?,
+            );
+        }
+    }
+    if let Some(seed) = args.chaos {
+        faults.extend(chaos(seed, scenario.t_available_s));
+    }
+    let overrides = parse_overrides(&args.exec)?;
+    let dir = args.out.clone().unwrap_or_else(|| default_run_dir(seed));
+    check_run_dir_is_fresh(&dir)?;
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("cannot create run directory {}", dir.display()))
+        .map_err(Failure::bad_input)?;
+    let mission_file = dir.join("mission.toml");
+    std::fs::write(&mission_file, mission.to_toml_string()?)
+        .with_context(|| format!("cannot write {}", mission_file.display()))
+        .map_err(Failure::internal)?;
+    let ids = IdRange {
+        waypoints: scenario.waypoints.len() as u32,
+    };
+    Ok(Prepared {
+        id,
+        mission,
+        scenario,
+        ids,
+        dir,
+        mission_file,
+        faults,
+        overrides,
+    })
+}
+
+/// `runs/<timestamp>-<seed>/`, with `-2`, `-3`, … when that already exists.
+fn default_run_dir(seed: u64) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let base = PathBuf::from("runs").join(format!("{secs}-{seed}"));
+    let mut dir = base.clone();
+    let mut k = 2;
+    while dir.exists() {
+        dir = PathBuf::from(format!("{}-{k}", base.display()));
+        k += 1;
+    }
+    dir
+}
+
+/// A run directory must not hold another run's results (they would be overwritten, and a
+/// stale checkpoint could be mistaken for this run's).
+fn check_run_dir_is_fresh(dir: &Path) -> Result<(), Failure> {
+    for name in ["report.json", vehicle_emulator::checkpoint::FILE_NAME] {
+        if dir.join(name).exists() {
+            return Err(Failure::bad_input(anyhow::anyhow!(
+                "--out {}: the directory already holds a run ({name}); choose another directory",
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn parse_overrides(list: &[String]) -> Result<Vec<(Role, PathBuf)>, Failure> {
+    list.iter()
+        .map(|s| {
+            let (role, prog) = s.split_once('=').ok_or_else(|| {
+                Failure::bad_input(anyhow::anyhow!("--exec {s:?}: expected ROLE=PROGRAM"))
+            })?;
+            let role = Role::parse(role).ok_or_else(|| {
+                Failure::bad_input(anyhow::anyhow!("--exec {s:?}: unknown role {role:?}"))
+            })?;
+            Ok((role, PathBuf::from(prog)))
+        })
+        .collect()
+}
+
+/// The launcher's own view of the run: every topic the report or the log needs.
+struct LauncherSubscribers {
+    route: Subscriber<Route>,
+    path: Subscriber<LocalPath>,
+    progress: Subscriber<MissionProgress>,
+    state: Subscriber<VehicleState>,
+    heartbeat: Subscriber<Heartbeat>,
+    snapshot: Subscriber<ObstacleSnapshot>,
+}
+
+impl LauncherSubscribers {
+    fn new(node: &IoxNode, run: &RunId, ids: IdRange) -> Result<Self, shared_types::ipc::IpcError> {
+        Ok(LauncherSubscribers {
+            route: Subscriber::new(node, run, ids)?,
+            path: Subscriber::new(node, run, ids)?,
+            progress: Subscriber::new(node, run, ids)?,
+            state: Subscriber::new(node, run, ids)?,
+            heartbeat: Subscriber::new(node, run, ids)?,
+            snapshot: Subscriber::new(node, run, ids)?,
+        })
+    }
+
+    /// Delivery statistics per topic, as the launcher saw them.
+    fn latency(&self) -> BTreeMap<String, TopicLatency> {
+        let mut latency: BTreeMap<String, TopicLatency> = BTreeMap::new();
+        for (name, t) in [
+            ("route", self.route.stats()),
+            ("local_path", self.path.stats()),
+            ("mission_progress", self.progress.stats()),
+            ("vehicle_state", self.state.stats()),
+            ("heartbeat", self.heartbeat.stats()),
+        ] {
+            latency.entry(name.to_string()).or_default().merge(&t);
+        }
+        latency
+    }
+}
+
+/// What the launcher accumulates while the mission flies.
+struct Follow {
+    quiet: bool,
+    scenario: Scenario,
+    rec: Recorder,
+    log: MissionLog,
+    seen: Observed,
+    /// (t, x, y, z) every 2 s of simulated time.
+    trajectory: Vec<[f64; 4]>,
+}
+
+impl Follow {
+    fn new(args: &RunArgs, run: &Prepared) -> Result<Follow, Failure> {
+        let rec = Recorder::new(
+            run.id.as_str(),
+            run.mission.simulation.seed,
+            &run.mission.name,
+            &mode_name(&run.mission),
+            run.scenario.t_available_s,
+        );
+        let log = if args.no_mcap {
+            MissionLog::off()
+        } else {
+            MissionLog::create(&run.dir.join("mission.mcap"), &run.scenario)
+                .map_err(Failure::internal)?
+        };
+        Ok(Follow {
+            quiet: args.quiet,
+            scenario: run.scenario.clone(),
+            rec,
+            log,
+            seen: Observed::default(),
+            trajectory: Vec::new(),
+        })
+    }
+
+    /// Follow the mission until it is over and the roles have stopped, or a failure (the
+    /// returned reason: interrupted, timed out, the supervisor gave up).
+    fn run(
+        &mut self,
+        subs: &LauncherSubscribers,
+        sup: &mut Supervisor,
+        stop: &AtomicBool,
+        deadline: (Instant, f64),
+    ) -> Result<Option<String>, Failure> {
+        let (deadline, timeout_s) = deadline;
+        let waiter = Waiter::new(false).map_err(Failure::internal)?;
+        let _guards = waiter
+            .attach(&[
+                subs.route.listener(),
+                subs.path.listener(),
+                subs.progress.listener(),
+                subs.state.listener(),
+                subs.heartbeat.listener(),
+                subs.snapshot.listener(),
+            ])
+            .map_err(Failure::internal)?;
+        let mut over_at: Option<Instant> = None;
+        let mut failure: Option<String> = None;
+        loop {
+            self.drain(subs, sup).map_err(Failure::internal)?;
+            let over = self.rec.is_over();
+            if over && over_at.is_none() {
+                over_at = Some(Instant::now());
+            }
+            if !over {
+                sup.inject(&self.seen);
+            }
+            sup.poll(over, self.seen.sim_time);
+            if let Some(why) = &sup.gave_up {
+                failure.get_or_insert_with(|| why.clone());
+            }
+            if stop.load(Ordering::Relaxed) {
+                failure.get_or_insert_with(|| "interrupted".into());
+            }
+            if Instant::now() > deadline && !over {
+                failure.get_or_insert_with(|| format!("mission not over after {timeout_s} s wall"));
+            }
+            let settled =
+                over && (sup.all_exited() || over_at.is_some_and(|t| t.elapsed() > GRACE));
+            if failure.is_some() || settled {
+                return Ok(failure);
+            }
+            if waiter.wait(POLL).map_err(Failure::internal)? == WaitOutcome::Terminate {
+                failure.get_or_insert_with(|| "interrupted".into());
+            }
+        }
+    }
+
+    /// Take in everything the roles published since the last turn.
+    fn drain(&mut self, subs: &LauncherSubscribers, sup: &mut Supervisor) -> anyhow::Result<()> {
+        for r in subs.route.collect()? {
+            if self.rec.on_route(&r) {
+                self.log.route(&r, &self.scenario)?;
+                self.seen.route_calls += 1;
+                self.print_route_call();
+            }
+        }
+        for p in subs.path.collect()? {
+            if self.rec.on_path(&p) {
+                self.log.path(&p)?;
+                self.seen.path_calls += 1;
+            }
+        }
+        for p in subs.progress.collect()? {
+            let new_waypoint = p.edges_done > self.seen.waypoints;
+            self.rec.on_progress(&p);
+            self.log.progress(&p)?;
+            self.seen.sim_time = self.seen.sim_time.max(p.elapsed_s);
+            self.seen.waypoints = self.seen.waypoints.max(p.edges_done);
+            if new_waypoint {
+                self.print_waypoint(&p);
+            }
+        }
+        for v in subs.state.collect()? {
+            let t = v.header.sim_time_s;
+            self.seen.sim_time = self.seen.sim_time.max(t);
+            self.log.state(&v)?;
+            if self.trajectory.last().is_none_or(|last| t - last[0] >= 2.0) {
+                self.trajectory
+                    .push([t, v.position[0], v.position[1], v.position[2]]);
+            }
+        }
+        for o in subs.snapshot.collect()? {
+            self.log.snapshot(&o)?;
+        }
+        for h in subs.heartbeat.collect()? {
+            if let Some(role) = Role::from_code(h.role) {
+                sup.on_heartbeat(role, h.pid);
+            }
+        }
+        Ok(())
+    }
+
+    fn print_route_call(&self) {
+        let Some(c) = self.rec.report.route_calls.last().filter(|_| !self.quiet) else {
+            return;
+        };
+        eprintln!(
+            "[t={:>7.1} s] route v{} ({:?}): {} tasks, weight {}, T_route {:.0} of {:.0} s: {}",
+            c.sim_time_s,
+            c.version,
+            c.reason,
+            c.task_count,
+            c.weight,
+            c.t_route_s,
+            c.t_available_s,
+            c.sequence
+                .iter()
+                .map(|w| w.to_string())
+                .collect::<Vec<_>>()
+                .join("-")
+        );
+    }
+
+    fn print_waypoint(&self, p: &MissionProgress) {
+        if self.quiet {
+            return;
+        }
+        eprintln!(
+            "[t={:>7.1} s] waypoint {} reached ({} edges flown), T_available left {:.1} s, weight {}, re-plans {}",
+            p.elapsed_s,
+            p.current_waypoint,
+            p.edges_done,
+            p.t_available_s,
+            p.collected_weight,
+            self.rec.report.replans
+        );
+    }
+}
+
+/// Merge every process's statistics into the report, write the run directory's results,
+/// print Table 1 and the fault summary, and map the outcome to the exit code.
+fn finish(
+    args: &RunArgs,
+    run: &Prepared,
+    mut follow: Follow,
+    subs: &LauncherSubscribers,
+    sup: &Supervisor,
+    failure: Option<String>,
+    started: Instant,
+) -> CmdResult {
+    let report = &mut follow.rec.report;
+    let mut summaries: BTreeMap<String, LatencySummary> = subs
+        .latency()
+        .iter()
+        .map(|(k, v)| (format!("launcher/{k}"), v.summary()))
+        .collect();
+    for s in &read_role_stats(&run.dir) {
+        for (topic, sum) in &s.topics {
+            summaries.insert(format!("{}/{topic}", s.role), sum.clone());
+        }
+        for (name, sum) in &s.extra {
+            summaries.insert(name.clone(), sum.clone());
+        }
+        for (k, n) in &s.rejected {
+            *report.rejected.entry(k.clone()).or_insert(0) += n;
+        }
+    }
+    report.latency = summaries;
+    for (role, n) in sup.restarts() {
+        report.restarts.insert(role.as_str().into(), n);
+    }
+    report.faults = sup
+        .faults
+        .iter()
+        .filter_map(|f| serde_json::to_value(f).ok())
+        .collect();
+    for f in &report.faults {
+        follow.log.fault(f).map_err(Failure::internal)?;
+    }
+    follow.log.finish().map_err(Failure::internal)?;
+    write_trajectory(&run.dir, &follow.trajectory)?;
+    report.wall_s = started.elapsed().as_secs_f64();
+    let report_path = run.dir.join("report.json");
+    let json = serde_json::to_string_pretty(&report).map_err(Failure::internal)?;
+    std::fs::write(&report_path, json)
+        .with_context(|| format!("cannot write {}", report_path.display()))
+        .map_err(Failure::internal)?;
+    if !args.no_plots
+        && report.status.is_some()
+        && let Err(e) = crate::observe::plots::run_plots(&run.dir)
+    {
+        eprintln!("warning: plots not written: {e:#}");
+    }
+    println!("{}", report.table());
+    println!(
+        "wall time {:.2} s; report {}",
+        report.wall_s,
+        report_path.display()
+    );
+    if let Some(f) = failure {
+        eprintln!("error: {f}");
+        return Ok(INTERNAL);
+    }
+    print_faults(&sup.faults);
+    Ok(match report.status {
+        Some(MissionStatus::Succeeded) => SUCCESS,
+        _ => MISSION_FAILED,
+    })
+}
+
+fn write_trajectory(dir: &Path, trajectory: &[[f64; 4]]) -> Result<(), Failure> {
+    let csv: String = std::iter::once("t,x,y,z\n".to_string())
+        .chain(
+            trajectory
+                .iter()
+                .map(|p| format!("{},{},{},{}\n", p[0], p[1], p[2], p[3])),
+        )
+        .collect();
+    std::fs::write(dir.join("trajectory.csv"), csv).map_err(Failure::internal)
+}
+
+fn print_faults(faults: &[FaultRecord]) {
+    if faults.is_empty() {
+        return;
+    }
+    let worst = |by: &str, pick: fn(&FaultRecord) -> Option<f64>| {
+        faults
+            .iter()
+            .filter(|f| f.detected_by.as_deref() == Some(by))
+            .filter_map(pick)
+            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
+    };
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} ms"));
+    eprintln!(
+        "faults: {} injected or seen; process ends detected within {}, recovered within {}; hangs detected within {}, recovered within {}",
+        faults.len(),
+        show(worst("reaped", |f| f.detection_ms)),
+        show(worst("reaped", |f| f.recovery_ms)),
+        show(worst("heartbeat", |f| f.detection_ms)),
+        show(worst("heartbeat", |f| f.recovery_ms)),
+    );
+    for f in faults {
+        eprintln!(
+            "fault: {} {} ({}) at t = {:.1} s: detected by {} after {} ms, recovered after {} ms",
+            f.role,
+            f.kind,
+            f.trigger,
+            f.sim_time_s,
+            f.detected_by.as_deref().unwrap_or("-"),
+            f.detection_ms.map_or("-".into(), |v| format!("{v:.1}")),
+            f.recovery_ms.map_or("-".into(), |v| format!("{v:.1}"))
+        );
+    }
+}
+
+/// The statistics files every role left in the run directory, in name order.
+fn read_role_stats(dir: &Path) -> Vec<RoleStats> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("stats-") && n.ends_with(".json"))
+        })
+        .collect();
+    paths.sort();
+    paths
+        .iter()
+        .filter_map(|p| {
+            std::fs::read(p)
+                .ok()
+                .and_then(|b| serde_json::from_slice::<RoleStats>(&b).ok())
+        })
+        .collect()
+}

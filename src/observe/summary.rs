@@ -1,0 +1,171 @@
+//! A batch of missions summarised: one row per run (from its `report.json`), the aggregate
+//! figures of `summary.json`, and `summary.md`.
+
+use serde::Serialize;
+
+use super::stats::{mean, percentile};
+
+/// One mission of the batch, as summarised.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunRow {
+    pub seed: u64,
+    pub exit_code: Option<i32>,
+    pub success: bool,
+    pub status: String,
+    pub collisions: u32,
+    pub total_weight: f64,
+    /// The exact solver's optimum for the mission's initial plan (same expected times).
+    pub initial_optimum: f64,
+    pub mission_time_s: f64,
+    pub t_available_s: f64,
+    pub t_remaining_s: f64,
+    pub replans: u32,
+    pub route_calls: usize,
+    pub path_calls: usize,
+    /// Path calls whose plan starts with a loiter (a hold or a helix; flown or not).
+    pub loiter_plans: usize,
+    pub restarts: u32,
+    pub wall_s: f64,
+    /// Mean route-planner cost over the mission's calls (paper Fig. 11).
+    pub mean_route_cost: f64,
+    pub final_route_cost: f64,
+    #[serde(skip)]
+    pub route_cpu_ms: Vec<f64>,
+    #[serde(skip)]
+    pub path_cpu_ms: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub runs: usize,
+    pub succeeded: usize,
+    pub success_rate: f64,
+    pub collisions: u32,
+    pub failed_seeds: Vec<u64>,
+    pub mean_mission_time_ratio: f64,
+    pub mean_t_remaining_ratio: f64,
+    pub max_t_remaining_ratio: f64,
+    pub mean_total_weight: f64,
+    pub mean_weight_ratio_to_initial_optimum: f64,
+    pub min_weight_ratio_to_initial_optimum: f64,
+    pub mean_replans: f64,
+    pub route_cpu_ms_p50: f64,
+    pub route_cpu_ms_p99: f64,
+    pub path_cpu_ms_p50: f64,
+    pub path_cpu_ms_p99: f64,
+    /// Missions with at least one loiter plan.
+    pub missions_with_loiter_plans: usize,
+    pub restarts: u32,
+    pub wall_s: f64,
+    pub per_run: Vec<RunRow>,
+}
+
+impl Summary {
+    /// The aggregate over `rows` (sorted by seed), which took `wall_s` to produce.
+    pub fn from_rows(rows: Vec<RunRow>, wall_s: f64) -> Summary {
+        let ratios: Vec<f64> = rows
+            .iter()
+            .map(|r| {
+                if r.initial_optimum > 0.0 {
+                    r.total_weight / r.initial_optimum
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let rem: Vec<f64> = rows
+            .iter()
+            .map(|r| r.t_remaining_s / r.t_available_s.max(1e-9))
+            .collect();
+        let route_cpu: Vec<f64> = rows.iter().flat_map(|r| r.route_cpu_ms.clone()).collect();
+        let path_cpu: Vec<f64> = rows.iter().flat_map(|r| r.path_cpu_ms.clone()).collect();
+        let succeeded = rows.iter().filter(|r| r.success).count();
+        Summary {
+            runs: rows.len(),
+            succeeded,
+            success_rate: succeeded as f64 / rows.len().max(1) as f64,
+            collisions: rows.iter().map(|r| r.collisions).sum(),
+            failed_seeds: rows.iter().filter(|r| !r.success).map(|r| r.seed).collect(),
+            mean_mission_time_ratio: mean(
+                &rows
+                    .iter()
+                    .map(|r| r.mission_time_s / r.t_available_s.max(1e-9))
+                    .collect::<Vec<_>>(),
+            ),
+            mean_t_remaining_ratio: mean(&rem),
+            max_t_remaining_ratio: rem.iter().copied().fold(0.0, f64::max),
+            mean_total_weight: mean(&rows.iter().map(|r| r.total_weight).collect::<Vec<_>>()),
+            mean_weight_ratio_to_initial_optimum: mean(&ratios),
+            min_weight_ratio_to_initial_optimum: ratios
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+            mean_replans: mean(
+                &rows
+                    .iter()
+                    .map(|r| f64::from(r.replans))
+                    .collect::<Vec<_>>(),
+            ),
+            route_cpu_ms_p50: percentile(&route_cpu, 0.5),
+            route_cpu_ms_p99: percentile(&route_cpu, 0.99),
+            path_cpu_ms_p50: percentile(&path_cpu, 0.5),
+            path_cpu_ms_p99: percentile(&path_cpu, 0.99),
+            missions_with_loiter_plans: rows.iter().filter(|r| r.loiter_plans > 0).count(),
+            restarts: rows.iter().map(|r| r.restarts).sum(),
+            wall_s,
+            per_run: rows,
+        }
+    }
+
+    /// `summary.md`: the headline and a table of every run.
+    pub fn markdown(&self) -> String {
+        let s = self;
+        let mut m = String::from("# Batch summary\n\n");
+        m.push_str(&s.headline());
+        m.push_str("\n\n| seed | status | collisions | weight | optimum (initial plan) | mission time s | T_remaining s | re-plans | route calls | path calls | loiter plans | restarts |\n|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+        for r in &s.per_run {
+            m.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} |\n",
+                r.seed,
+                r.status,
+                r.collisions,
+                r.total_weight,
+                r.initial_optimum,
+                r.mission_time_s,
+                r.t_remaining_s,
+                r.replans,
+                r.route_calls,
+                r.path_calls,
+                r.loiter_plans,
+                r.restarts
+            ));
+        }
+        m
+    }
+
+    /// One paragraph with the batch's figures.
+    pub fn headline(&self) -> String {
+        let s = self;
+        format!(
+            "{} missions: {} succeeded ({:.1} %), {} collisions; mission time / T_available {:.3} (T_remaining {:.1} % on average, at most {:.1} %); total weight {:.2} on average, {:.3} of the initial plan's optimum (worst {:.3}); {:.2} re-plans per mission; route-planner CPU p50 {:.2} ms / p99 {:.2} ms, path-planner CPU p50 {:.2} ms / p99 {:.2} ms; {} missions planned a loiter; {} restarts; {:.0} s wall",
+            s.runs,
+            s.succeeded,
+            100.0 * s.success_rate,
+            s.collisions,
+            s.mean_mission_time_ratio,
+            100.0 * s.mean_t_remaining_ratio,
+            100.0 * s.max_t_remaining_ratio,
+            s.mean_total_weight,
+            s.mean_weight_ratio_to_initial_optimum,
+            s.min_weight_ratio_to_initial_optimum,
+            s.mean_replans,
+            s.route_cpu_ms_p50,
+            s.route_cpu_ms_p99,
+            s.path_cpu_ms_p50,
+            s.path_cpu_ms_p99,
+            s.missions_with_loiter_plans,
+            s.restarts,
+            s.wall_s
+        )
+    }
+}

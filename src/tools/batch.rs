@@ -1,0 +1,186 @@
+//! `auv-stack batch`: many missions (Monte-Carlo over seeds), J at a time, each an ordinary
+//! `auv-stack run` with its own run id and directory; then `summary.json` and `summary.md`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+
+use crate::args::{MissionArgs, SeedRange};
+use crate::exit::{CmdResult, Failure, SUCCESS};
+use crate::observe::report::Report;
+use crate::observe::stats::mean;
+use crate::observe::summary::{RunRow, Summary};
+
+#[derive(Debug, Args, Clone)]
+pub struct BatchArgs {
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Inclusive seed range A..B.
+    #[arg(long)]
+    pub seeds: SeedRange,
+    /// Missions run at the same time.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Output directory (one sub-directory per seed, plus the summaries).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Keep every run's mission.mcap (off by default: a few MB per run).
+    #[arg(long)]
+    pub keep_logs: bool,
+    /// No plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+struct Running {
+    seed: u64,
+    child: Child,
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+    }
+}
+
+fn start(exe: &Path, args: &BatchArgs, seed: u64) -> anyhow::Result<Running> {
+    let dir = args.out.join(format!("seed-{seed}"));
+    std::fs::create_dir_all(&dir)?;
+    let log = std::fs::File::create(dir.join("launcher.log"))?;
+    let log2 = log.try_clone()?;
+    let mut cmd = Command::new(exe);
+    cmd.args([
+        "run",
+        "--quiet",
+        "--lockstep",
+        "--seed",
+        &seed.to_string(),
+        "--out",
+    ])
+    .arg(&dir)
+    .stdin(Stdio::null())
+    .stdout(Stdio::from(log))
+    .stderr(Stdio::from(log2));
+    if let Some(m) = &args.mission.mission {
+        cmd.arg("--mission").arg(m);
+    }
+    if !args.keep_logs {
+        cmd.arg("--no-mcap");
+    }
+    cmd.arg("--no-plots");
+    Ok(Running {
+        seed,
+        child: cmd.spawn().context("cannot start a mission")?,
+    })
+}
+
+fn row(args: &BatchArgs, seed: u64, code: Option<i32>) -> Result<RunRow, Failure> {
+    let dir = args.out.join(format!("seed-{seed}"));
+    let report: Report = std::fs::read(dir.join("report.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default();
+    let mission = args.mission.load()?.with_seed(Some(seed));
+    let scenario = shared_types::Scenario::generate(&mission)?;
+    let planner = route_planner::RoutePlanner::new(&mission, &scenario);
+    let req = route_planner::RouteRequest::mission_start(&scenario);
+    let initial_optimum = planner
+        .plan(&req, shared_types::mission::RouteSolver::Exact)
+        .map(|o| o.plan.weight)
+        .unwrap_or(0.0);
+    let costs: Vec<f64> = report.route_calls.iter().map(|c| c.cost).collect();
+    Ok(RunRow {
+        seed,
+        exit_code: code,
+        success: report.success,
+        // The same spelling as report.json's "status".
+        status: report
+            .status
+            .and_then(|s| serde_json::to_value(s).ok())
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_else(|| "no report".into()),
+        collisions: report.collisions,
+        total_weight: report.total_weight,
+        initial_optimum,
+        mission_time_s: report.mission_time_s,
+        t_available_s: report.t_available_s,
+        t_remaining_s: report.t_remaining_s,
+        replans: report.replans,
+        route_calls: report.route_calls.len(),
+        path_calls: report.path_calls.len(),
+        loiter_plans: report.path_calls.iter().filter(|c| c.hold_s > 0.0).count(),
+        restarts: report.restarts.values().sum(),
+        wall_s: report.wall_s,
+        mean_route_cost: mean(&costs),
+        final_route_cost: costs.last().copied().unwrap_or(0.0),
+        route_cpu_ms: report.route_calls.iter().map(|c| c.cpu_ms).collect(),
+        path_cpu_ms: report.path_calls.iter().map(|c| c.cpu_ms).collect(),
+    })
+}
+
+impl BatchArgs {
+    pub fn run(&self) -> CmdResult {
+        batch(self)
+    }
+}
+
+fn batch(args: &BatchArgs) -> CmdResult {
+    if args.jobs == 0 {
+        return Err(Failure::bad_input(anyhow::anyhow!(
+            "--jobs must be at least 1"
+        )));
+    }
+    args.mission.load_scenario()?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))
+        .map_err(Failure::bad_input)?;
+    let exe = std::env::current_exe().map_err(Failure::internal)?;
+    let started = Instant::now();
+    let mut pending: Vec<u64> = args.seeds.seeds().rev().collect();
+    let mut running: Vec<Running> = Vec::new();
+    let mut done: Vec<(u64, Option<i32>)> = Vec::new();
+    let total = pending.len();
+    while !pending.is_empty() || !running.is_empty() {
+        while running.len() < args.jobs {
+            let Some(seed) = pending.pop() else { break };
+            running.push(start(&exe, args, seed).map_err(Failure::internal)?);
+        }
+        let mut i = 0;
+        while i < running.len() {
+            if let Ok(Some(status)) = running[i].child.try_wait() {
+                let r = running.swap_remove(i);
+                done.push((r.seed, status.code()));
+                eprintln!(
+                    "[{:>3}/{total}] seed {} finished ({status}) after {:.0} s",
+                    done.len(),
+                    r.seed,
+                    started.elapsed().as_secs_f64()
+                );
+            } else {
+                i += 1;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    done.sort();
+    let rows: Vec<RunRow> = done
+        .iter()
+        .map(|(seed, code)| row(args, *seed, *code))
+        .collect::<Result<_, _>>()?;
+    let summary = Summary::from_rows(rows, started.elapsed().as_secs_f64());
+    let json = serde_json::to_string_pretty(&summary).map_err(Failure::internal)?;
+    std::fs::write(args.out.join("summary.json"), json).map_err(Failure::internal)?;
+    std::fs::write(args.out.join("summary.md"), summary.markdown()).map_err(Failure::internal)?;
+    if !args.no_plots {
+        crate::observe::plots::batch_plots(&summary, &args.out).map_err(Failure::internal)?;
+    }
+    println!("{}", summary.headline());
+    println!("summaries in {}", args.out.display());
+    Ok(SUCCESS)
+}

@@ -1,0 +1,167 @@
+//! `bench path`: the path planner over many random edges with their generated obstacles,
+//! every plan checked by the independent dense checker.
+
+use clap::Args;
+
+use crate::args::MissionArgs;
+use crate::exit::{CmdResult, SUCCESS};
+use crate::observe::stats::{mean, percentile};
+use crate::tools::plan_path::{Checked, edge_request, plan_and_check};
+
+/// Path planner over many random edges with their generated obstacles.
+/// (`--seed S`: the first scenario seed, default 1; 50 edges per scenario.)
+#[derive(Debug, Args, Clone)]
+pub struct PathArgs {
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Number of edges.
+    #[arg(long, default_value_t = 1000)]
+    pub edges: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl PathArgs {
+    pub fn run(&self) -> CmdResult {
+        bench_path(
+            &self.mission,
+            self.edges,
+            self.mission.seed.unwrap_or(1),
+            self.json,
+        )
+    }
+}
+
+fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdResult {
+    use rand::RngExt;
+    let base = args.load()?;
+    let mut rng = shared_types::rng::stream(seed, shared_types::rng::Stream::Bench, &[2]);
+    let mut cpu = Vec::new();
+    let mut ratios = Vec::new();
+    let mut clear_ratios = Vec::new();
+    let mut violations = Vec::new();
+    let mut free = 0usize;
+    let mut feasible = 0usize;
+    let mut failures = Vec::new();
+    let per_scenario = 50;
+    let mut scenario = None;
+    for k in 0..edges {
+        if k % per_scenario == 0 {
+            let m = base
+                .clone()
+                .with_seed(Some(seed + (k / per_scenario) as u64));
+            let s = shared_types::Scenario::generate(&m)?;
+            scenario = Some((m, s));
+        }
+        // Set on the first iteration (k = 0) and every `per_scenario` after.
+        let Some((m, s)) = scenario.as_ref() else {
+            continue;
+        };
+        let e = s.edges[rng.random_range(0..s.edges.len())];
+        let (a, b) = if rng.random::<bool>() {
+            (e.from, e.to)
+        } else {
+            (e.to, e.from)
+        };
+        let req = edge_request(m, s, a, b, [k as u64, 0, 0])?;
+        let planner = path_planner::PathPlanner::new(m);
+        let Checked {
+            out,
+            check,
+            planned,
+        } = plan_and_check(&planner, &req);
+        let straight_clear = straight_is_clear(&req, &planned, planner.speed(), planner.current());
+        cpu.push(out.plan.cpu_ms);
+        let ratio = out.plan.t_path_s / out.t_straight;
+        ratios.push(ratio);
+        if straight_clear {
+            clear_ratios.push(ratio);
+        }
+        violations.push(out.plan.violation);
+        if out.plan.feasible {
+            feasible += 1;
+        }
+        if check.collision_free {
+            free += 1;
+        } else {
+            failures.push(serde_json::json!({
+                "seed": s.seed, "from": a, "to": b,
+                "min_clearance_m": check.min_clearance_m,
+                "violation": out.plan.violation,
+                "obstacle": check.worst_obstacle,
+            }));
+        }
+    }
+    let n = edges.max(1);
+    let worst = |v: &[f64]| v.iter().copied().fold(0.0f64, f64::max);
+    let out = serde_json::json!({
+        "edges": edges,
+        "seed": seed,
+        "cpu_ms_p50": percentile(&cpu, 0.5),
+        "cpu_ms_p99": percentile(&cpu, 0.99),
+        "collision_free_rate": free as f64 / n as f64,
+        "mean_time_ratio": mean(&ratios),
+        "worst_time_ratio": worst(&ratios),
+        "clear_edges": clear_ratios.len(),
+        "clear_mean_time_ratio": mean(&clear_ratios),
+        "clear_worst_time_ratio": worst(&clear_ratios),
+        "mean_violation": mean(&violations),
+        "planner_feasible_rate": feasible as f64 / n as f64,
+        "failures": failures,
+    });
+    if json {
+        crate::exit::print_json(&out)?;
+    } else {
+        println!(
+            "bench path over {edges} random edges (scenario seeds from {seed}, {per_scenario} edges each)"
+        );
+        println!(
+            "  CPU per call: p50 {:.2} ms, p99 {:.2} ms",
+            percentile(&cpu, 0.5),
+            percentile(&cpu, 0.99)
+        );
+        println!(
+            "  collision-free (independent dense check): {free}/{edges} = {:.2} %",
+            100.0 * free as f64 / n as f64
+        );
+        println!(
+            "  T_path / T_straight: mean {:.4}, worst {:.4}; on the {} edges whose straight segment is clear: mean {:.4}, worst {:.4}",
+            mean(&ratios),
+            worst(&ratios),
+            clear_ratios.len(),
+            mean(&clear_ratios),
+            worst(&clear_ratios)
+        );
+        println!(
+            "  mean violation {:.6}; planner reports {feasible}/{edges} paths clear of its own margins",
+            mean(&violations)
+        );
+        for f in &failures {
+            println!("  failure: {f}");
+        }
+    }
+    Ok(SUCCESS)
+}
+
+/// The straight segment, checked densely against the same obstacle model.
+fn straight_is_clear(
+    req: &path_planner::PathRequest,
+    obstacles: &[path_planner::model::PlannedObstacle],
+    speed: f64,
+    current: [f64; 3],
+) -> bool {
+    let (a, b) = (req.start, req.end);
+    let ctrl: Vec<[f64; 3]> = (0..4)
+        .map(|i| {
+            let f = i as f64 / 3.0;
+            [
+                a[0] + f * (b[0] - a[0]),
+                a[1] + f * (b[1] - a[1]),
+                a[2] + f * (b[2] - a[2]),
+            ]
+        })
+        .collect();
+    let line = path_planner::bspline::BSpline::clamped(4, ctrl);
+    path_planner::checker::dense_check(&line, req.depart_time_s, speed, current, obstacles)
+        .collision_free
+}

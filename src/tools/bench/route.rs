@@ -1,0 +1,137 @@
+//! `bench route`: the PSO router against the exact solver over many seeds.
+
+use clap::Args;
+use route_planner::feasibility::violations;
+use route_planner::{RoutePlanner, RouteRequest};
+use shared_types::mission::RouteSolver;
+
+use crate::args::{MissionArgs, SeedRange};
+use crate::exit::{CmdResult, Failure, SUCCESS};
+use crate::observe::stats::{mean, percentile};
+
+/// PSO vs exact route planner over many seeds.
+#[derive(Debug, Args, Clone)]
+pub struct RouteArgs {
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Inclusive seed range A..B.
+    #[arg(long, default_value = "1..100")]
+    pub seeds: SeedRange,
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl RouteArgs {
+    pub fn run(&self) -> CmdResult {
+        bench_route(&self.mission, self.seeds, self.json)
+    }
+}
+
+fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
+    let base = args.load()?;
+    let mut pso_ms = Vec::new();
+    let mut exact_ms = Vec::new();
+    let mut pso_w = Vec::new();
+    let mut exact_w = Vec::new();
+    let mut ratios = Vec::new();
+    let mut proven = 0u64;
+    let mut feasible = 0u64;
+    let mut checked = 0u64;
+    let mut worst: Option<(u64, f64)> = None;
+    for seed in seeds.seeds() {
+        let mission = base.clone().with_seed(Some(seed));
+        let scenario = shared_types::Scenario::generate(&mission)?;
+        let planner = RoutePlanner::new(&mission, &scenario);
+        let req = RouteRequest::mission_start(&scenario);
+        let p = planner
+            .plan(&req, RouteSolver::Pso)
+            .map_err(Failure::internal)?;
+        let e = planner
+            .plan(&req, RouteSolver::Exact)
+            .map_err(Failure::internal)?;
+        for plan in [&p.plan, &e.plan] {
+            checked += 1;
+            let v = violations(
+                &scenario,
+                &plan.waypoints,
+                scenario.start,
+                scenario.destination,
+                scenario.t_available_s,
+                planner.time_factor(),
+                planner.current(),
+                &planner.forbidden(&req),
+            );
+            if v.is_empty() && plan.feasible {
+                feasible += 1;
+            } else {
+                eprintln!("seed {seed}: {:?} route infeasible: {v:?}", plan.solver);
+            }
+        }
+        if e.proven == Some(true) {
+            proven += 1;
+        }
+        pso_ms.push(p.plan.cpu_ms);
+        exact_ms.push(e.plan.cpu_ms);
+        pso_w.push(p.plan.weight);
+        exact_w.push(e.plan.weight);
+        let ratio = if e.plan.weight > 0.0 {
+            p.plan.weight / e.plan.weight
+        } else {
+            1.0
+        };
+        if worst.is_none_or(|(_, r)| ratio < r) {
+            worst = Some((seed, ratio));
+        }
+        ratios.push(ratio);
+    }
+    let n = ratios.len();
+    let worst_ratio = worst.map_or(1.0, |w| w.1);
+    let out = serde_json::json!({
+        "seeds": n,
+        "seed_range": [seeds.first, seeds.last],
+        "pso": {
+            "cpu_ms_p50": percentile(&pso_ms, 0.5),
+            "cpu_ms_p99": percentile(&pso_ms, 0.99),
+            "mean_weight": mean(&pso_w),
+        },
+        "exact": {
+            "cpu_ms_p50": percentile(&exact_ms, 0.5),
+            "cpu_ms_p99": percentile(&exact_ms, 0.99),
+            "mean_weight": mean(&exact_w),
+            "proven": proven,
+        },
+        "mean_ratio": mean(&ratios),
+        "worst_ratio": worst_ratio,
+        "worst_seed": worst.map(|w| w.0),
+        "feasible_rate": feasible as f64 / checked.max(1) as f64,
+    });
+    if json {
+        crate::exit::print_json(&out)?;
+    } else {
+        println!(
+            "bench route over seeds {}..{} ({n} seeds)",
+            seeds.first, seeds.last
+        );
+        println!("            cpu p50 ms  cpu p99 ms  mean weight");
+        println!(
+            "  pso       {:>10.3}  {:>10.3}  {:>11.3}",
+            percentile(&pso_ms, 0.5),
+            percentile(&pso_ms, 0.99),
+            mean(&pso_w)
+        );
+        println!(
+            "  exact     {:>10.3}  {:>10.3}  {:>11.3}   proven optimal: {proven}/{n}",
+            percentile(&exact_ms, 0.5),
+            percentile(&exact_ms, 0.99),
+            mean(&exact_w)
+        );
+        println!(
+            "  PSO/exact weight ratio: mean {:.4}, worst {:.4} (seed {})",
+            mean(&ratios),
+            worst_ratio,
+            worst.map_or(0, |w| w.0)
+        );
+        println!("  feasible (independent five-criteria check): {feasible}/{checked}");
+    }
+    Ok(SUCCESS)
+}
