@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 use shared_types::messages::Role;
 
 use crate::exit::CmdResult;
-use crate::launch::{role::RoleArgs, run::RunArgs};
+use crate::launch::{keygen::KeygenArgs, role::RoleArgs, run::RunArgs};
 use crate::tools::batch::BatchArgs;
 use crate::tools::bench::{BenchCommand, IpcPeerArgs};
 use crate::tools::inspect::{CheckLogArgs, PlotArgs};
@@ -58,6 +58,8 @@ pub enum Command {
     },
     /// Generate the scenario (waypoints, edges, tasks) of a mission and seed.
     Scenario(ScenarioArgs),
+    /// Write a fresh run key to FILE (owner-only), for roles started by hand.
+    Keygen(KeygenArgs),
 }
 
 pub fn dispatch(cli: Cli) -> CmdResult {
@@ -76,5 +78,6 @@ pub fn dispatch(cli: Cli) -> CmdResult {
         Command::PlanPath(a) => a.run(),
         Command::BenchIpcPeer(a) => a.run(),
         Command::Bench { what } => what.run(),
+        Command::Keygen(a) => a.run(),
     }
 }

@@ -4,6 +4,10 @@ pub const SUCCESS: i32 = 0;
 pub const MISSION_FAILED: i32 = 1;
 pub const BAD_INPUT: i32 = 2;
 pub const INTERNAL: i32 = 3;
+/// A role process (not a user command): a foreign process holds one of its publisher slots
+/// or created one of its topics with other settings. The launcher ends the run (exit 3)
+/// instead of restarting the role into the same wall.
+pub const FOREIGN_WRITER: i32 = 4;
 
 /// An error with the exit code it maps to.
 #[derive(Debug)]

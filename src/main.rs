@@ -18,9 +18,9 @@ mod tools;
 use clap::Parser;
 
 fn main() {
-    // A run's shared memory and service files are for this user only: iceoryx2 creates some
-    // of its management files with mode 0666, which the umask turns into 0600.
-    nix::sys::stat::umask(nix::sys::stat::Mode::from_bits_truncate(0o077));
+    // Every file this process creates (run directory, reports, shared memory) is for this
+    // user only; `shared_types::ipc` does the same for every process that joins a run.
+    shared_types::ipc::owner_only_files();
     let args = cli::Cli::parse();
     let code = match cli::dispatch(args) {
         Ok(code) => code,

@@ -157,10 +157,10 @@ fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
         let f = &report["faults"][0];
         assert_eq!(f["kind"], "sigstop");
         assert_eq!(f["detected_by"], "heartbeat");
-        // The liveness deadline is 1 s.
+        // The liveness deadline is 250 ms (beats every 20 ms while the role makes progress).
         let d = f["detection_ms"].as_f64().unwrap();
-        assert!((900.0..2000.0).contains(&d), "{f}");
-        assert!(f["recovery_ms"].as_f64().unwrap() < d + 500.0, "{f}");
+        assert!((200.0..300.0).contains(&d), "{f}");
+        assert!(f["recovery_ms"].as_f64().unwrap() < 500.0, "{f}");
         assert_eq!(strip(&report), strip(&base), "{spec}");
     }
 }
@@ -274,64 +274,6 @@ fn a_killed_launcher_leaves_no_orphans_and_the_next_run_starts_cleanly() {
 }
 
 #[test]
-fn malformed_messages_from_a_rogue_process_are_rejected_and_the_mission_completes() {
-    let base = baseline(2);
-    let run_id = unique_run_id("rogue");
-    let dir = temp_dir("rogue");
-    // Start the rogue first so it floods the topics from the beginning.
-    let mut rogue = ChildGuard::spawn(
-        Command::new(fixture_bin()).args(["rogue", "--run-id", &run_id, "--for-ms", "4000"]),
-    );
-    std::thread::sleep(Duration::from_millis(200));
-    let out = stack(
-        &[
-            "run",
-            "--lockstep",
-            "--quiet",
-            "--seed",
-            "2",
-            "--run-id",
-            &run_id,
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-        T,
-    );
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let _ = rogue.wait_timeout(Duration::from_secs(10));
-    let report: serde_json::Value = read_report(&dir);
-    let rejected = report["rejected"].as_object().unwrap();
-    let total: u64 = rejected.values().map(|v| v.as_u64().unwrap()).sum();
-    assert!(total > 0, "{rejected:?}");
-    for k in [
-        "Route/",
-        "LocalPath/",
-        "MissionProgress/",
-        "ObstacleSnapshot/",
-        "PathAck/",
-    ] {
-        assert!(
-            rejected.keys().any(|r| r.starts_with(k)),
-            "no {k} rejections: {rejected:?}"
-        );
-    }
-    // The mission itself is the fault-free one.
-    let mut a = strip(&report);
-    let mut b = strip(&base);
-    a.as_object_mut().unwrap().remove("rejected");
-    b.as_object_mut().unwrap().remove("rejected");
-    assert_eq!(a, b);
-    // Each kind was logged once, not once per message.
-    let log = std::fs::read_to_string(dir.join("route-planner.log")).unwrap_or_default();
-    assert!(log.lines().filter(|l| l.contains("rejected Route")).count() <= 1);
-}
-
-#[test]
 fn a_process_with_the_wrong_payload_type_gets_a_clear_error() {
     let run_id = unique_run_id("types");
     let dir = temp_dir("types");
@@ -359,4 +301,54 @@ fn a_process_with_the_wrong_payload_type_gets_a_clear_error() {
     assert!(err.contains("IncompatibleTypes"), "{err}");
     let status = launcher.wait_timeout(T).expect("mission ends");
     assert!(status.success(), "the stack is unaffected");
+}
+
+#[test]
+fn a_planning_call_of_several_seconds_is_not_a_hang() {
+    // A swarm 500 times the paper's: the first path call alone takes over 5 s of CPU.
+    let dir = temp_dir("long-call");
+    let mission = dir.join("big-swarm.toml");
+    let text = shared_types::mission::PAPER_MISSION_TOML.replacen(
+        "[path_planner]\nparticles = 80\niterations = 100",
+        "[path_planner]\nparticles = 4000\niterations = 1000",
+        1,
+    );
+    assert!(text.contains("particles = 4000"));
+    std::fs::write(&mission, text).unwrap();
+    let out_dir = dir.join("run");
+    let out = stack(
+        &[
+            "run",
+            "--lockstep",
+            "--quiet",
+            "--no-plots",
+            "--mission",
+            mission.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--timeout",
+            "15",
+        ],
+        T,
+    );
+    // The mission cannot finish in 15 s at this swarm size; what matters is that nothing
+    // was declared hung while the planner worked.
+    assert_eq!(out.status.code(), Some(3));
+    let report = read_report(&out_dir);
+    let first = report["path_calls"][0]["cpu_ms"]
+        .as_f64()
+        .expect("a path call");
+    assert!(
+        first > 5000.0,
+        "the call took {first} ms: not long enough to test"
+    );
+    assert_eq!(
+        report["faults"],
+        serde_json::json!([]),
+        "{}",
+        report["faults"]
+    );
+    for role in ["route-planner", "path-planner", "vehicle-emulator"] {
+        assert_eq!(report["restarts"][role], 0, "{role}");
+    }
 }

@@ -5,20 +5,31 @@ mod common;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{ChildGuard, fixture_bin, unique_run_id};
-use shared_types::ipc::{RunId, Subscriber, WaitOutcome, Waiter, create_node};
+use common::{ChildGuard, fixture_bin, temp_dir, unique_run_id};
+use shared_types::ipc::{Bus, RunId, RunKey, Subscriber, WaitOutcome, Waiter};
+
+/// A fresh key, and the owner-only file the fixture reads it from.
+fn key_file(tag: &str) -> (RunKey, std::path::PathBuf) {
+    let path = temp_dir(tag).join("run.key");
+    let key = RunKey::generate().unwrap();
+    key.write_new_file(&path).unwrap();
+    (key, path)
+}
 use shared_types::messages::{IdRange, Route, RouteReason};
 
 #[test]
 fn route_published_by_a_child_process_arrives_valid() {
     let run_id = unique_run_id("route2p");
     let run = RunId::new(&run_id).unwrap();
-    let node = create_node(&run, "test-receiver", false).unwrap();
-    let sub = Subscriber::<Route>::new(&node, &run, IdRange { waypoints: 30 }).unwrap();
+    let (key, file) = key_file("route2p");
+    let bus = Bus::join(&run, &key, "test-receiver", false).unwrap();
+    let sub = Subscriber::<Route>::new(&bus, IdRange { waypoints: 30 }).unwrap();
     let _child = ChildGuard::spawn(Command::new(fixture_bin()).args([
         "publish-route",
         "--run-id",
         &run_id,
+        "--key-file",
+        file.to_str().unwrap(),
         "--for-ms",
         "20000",
     ]));
@@ -53,12 +64,15 @@ fn a_different_run_id_sees_nothing() {
     let run_id = unique_run_id("iso-a");
     let other = unique_run_id("iso-b");
     let run = RunId::new(&other).unwrap();
-    let node = create_node(&run, "test-receiver", false).unwrap();
-    let sub = Subscriber::<Route>::new(&node, &run, IdRange::default()).unwrap();
+    let (key, file) = key_file("iso");
+    let bus = Bus::join(&run, &key, "test-receiver", false).unwrap();
+    let sub = Subscriber::<Route>::new(&bus, IdRange::default()).unwrap();
     let mut child = ChildGuard::spawn(Command::new(fixture_bin()).args([
         "publish-route",
         "--run-id",
         &run_id,
+        "--key-file",
+        file.to_str().unwrap(),
         "--for-ms",
         "600",
     ]));
@@ -71,4 +85,32 @@ fn a_different_run_id_sees_nothing() {
         std::thread::sleep(Duration::from_millis(20));
     }
     assert!(child.wait_timeout(Duration::from_secs(10)).is_some());
+}
+
+#[test]
+fn samples_signed_with_another_key_are_rejected_as_unauthenticated() {
+    let run_id = unique_run_id("auth");
+    let run = RunId::new(&run_id).unwrap();
+    let (_, file) = key_file("auth-pub");
+    // The receiver holds a different key than the publisher.
+    let bus = Bus::join(&run, &RunKey::generate().unwrap(), "test-receiver", false).unwrap();
+    let sub = Subscriber::<Route>::new(&bus, IdRange { waypoints: 30 }).unwrap();
+    let mut child = ChildGuard::spawn(Command::new(fixture_bin()).args([
+        "publish-route",
+        "--run-id",
+        &run_id,
+        "--key-file",
+        file.to_str().unwrap(),
+        "--for-ms",
+        "600",
+    ]));
+    let end = Instant::now() + Duration::from_millis(800);
+    while Instant::now() < end {
+        assert!(sub.latest().unwrap().is_none(), "accepted a forged Route");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(child.wait_timeout(Duration::from_secs(10)).is_some());
+    let rejected = sub.rejected();
+    assert!(rejected["unauthenticated"] > 0, "{rejected:?}");
+    assert_eq!(rejected.len(), 1, "nothing else was checked: {rejected:?}");
 }

@@ -143,6 +143,13 @@ fn lockstep_runs_of_the_same_seed_give_identical_reports() {
 fn roles_started_by_hand_in_reverse_order_complete_a_mission() {
     let run_id = unique_run_id("manual");
     let dir = temp_dir("manual");
+    let key = dir.join("run.key");
+    let out = stack(&["keygen", key.to_str().unwrap()], T);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let role = |name: &str| {
         let mut c = Command::new(stack_bin());
         c.args([
@@ -153,6 +160,8 @@ fn roles_started_by_hand_in_reverse_order_complete_a_mission() {
             "2",
             "--run-dir",
             dir.to_str().unwrap(),
+            "--key-file",
+            key.to_str().unwrap(),
         ]);
         c
     };

@@ -23,7 +23,7 @@
 
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ObstacleEstimate, PathPlan};
-use shared_types::ipc::{IpcError, Listener, Publisher, Subscriber, create_node};
+use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber};
 use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, PathReason, Route, RouteReason,
 };
@@ -31,6 +31,7 @@ use shared_types::node::{
     Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, load_state, run_role,
     save_state,
 };
+use shared_types::protocol::{check_progress, check_route, check_snapshot};
 
 use crate::checker::{Validity, still_valid};
 use crate::planner::{PathPlanner, PathRequest};
@@ -41,6 +42,16 @@ pub enum NodeError {
     Ipc(#[from] IpcError),
     #[error("path-planner state or statistics file: {0}")]
     Io(#[from] std::io::Error),
+}
+
+impl NodeError {
+    /// The bus failure behind this error, if it is one.
+    pub fn as_ipc(&self) -> Option<&IpcError> {
+        match self {
+            NodeError::Ipc(e) => Some(e),
+            _ => None,
+        }
+    }
 }
 
 /// How often a hold being flown is reviewed (simulation seconds).
@@ -541,13 +552,56 @@ impl PathNode {
     }
 }
 
+impl PathNode {
+    /// Judge every waiting snapshot whose route decision has arrived, in order. One that
+    /// still waits does not hold up later ones (in lockstep the emulator sends the next
+    /// snapshot only after the verdict on this one, so a later one can only be ready if this
+    /// one never will be); once a later snapshot has been judged, an earlier one still
+    /// waiting is stale and rejected.
+    fn judge_waiting(&mut self, ctx: &RoleContext, inputs: &PathInputs) -> Result<(), NodeError> {
+        let mut i = 0;
+        while i < self.waiting.len() {
+            let s = self.waiting[i];
+            if !self.inner.ready_for(&s) {
+                i += 1;
+                continue;
+            }
+            self.waiting.remove(i);
+            self.sim_time = s.header.sim_time_s;
+            let (ack, replacement) = self.inner.on_snapshot(&s);
+            save_state(ctx, &self.inner.st)?;
+            if let Some(p) = &replacement {
+                publish_path(&mut self.path_pub, p)?;
+            }
+            self.ack_pub.publish_copy(self.sim_time, &ack)?;
+            let judged = s.snapshot_no;
+            self.waiting.retain(|w| {
+                let stale = w.snapshot_no < judged;
+                if stale {
+                    inputs.snapshot.reject_content(
+                        "route_version",
+                        &format!(
+                            "snapshot {} waits for route version {} that never came, and snapshot {judged} came after it",
+                            w.snapshot_no, w.route_version
+                        ),
+                    );
+                }
+                !stale
+            });
+            i = 0;
+        }
+        Ok(())
+    }
+}
+
 impl RoleLogic for PathNode {
     type Inputs = PathInputs;
     type Error = NodeError;
 
     fn turn(&mut self, inputs: &PathInputs) -> Result<Turn, NodeError> {
         let ctx = self.inner.ctx.clone();
-        for r in inputs.route.collect()? {
+        let sc = &ctx.scenario;
+        for r in inputs.route.collect_checked(|r| check_route(sc, r))? {
             self.sim_time = r.header.sim_time_s;
             let new = self.inner.on_route(&r);
             if !new.is_empty() {
@@ -561,21 +615,10 @@ impl RoleLogic for PathNode {
                 publish_path(&mut self.path_pub, &p)?;
             }
         }
-        self.waiting.extend(inputs.snapshot.collect()?);
-        while let Some(s) = self.waiting.first().copied() {
-            if !self.inner.ready_for(&s) {
-                break;
-            }
-            self.waiting.remove(0);
-            self.sim_time = s.header.sim_time_s;
-            let (ack, replacement) = self.inner.on_snapshot(&s);
-            save_state(&ctx, &self.inner.st)?;
-            if let Some(p) = &replacement {
-                publish_path(&mut self.path_pub, p)?;
-            }
-            self.ack_pub.publish_copy(self.sim_time, &ack)?;
-        }
-        for p in inputs.progress.collect()? {
+        self.waiting
+            .extend(inputs.snapshot.collect_checked(|o| check_snapshot(sc, o))?);
+        self.judge_waiting(&ctx, inputs)?;
+        for p in inputs.progress.collect_checked(|p| check_progress(sc, p))? {
             if p.mission_status().is_some_and(|s| s.is_final()) {
                 self.mission_over = true;
             }
@@ -593,11 +636,11 @@ impl RoleLogic for PathNode {
 }
 
 pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
-    let node = create_node(&ctx.run, ctx.role.as_str(), true)?;
+    let bus = Bus::join(&ctx.run, &ctx.key, ctx.role.as_str(), true)?;
     let inputs = PathInputs {
-        route: Subscriber::new(&node, &ctx.run, ctx.ids)?,
-        snapshot: Subscriber::new(&node, &ctx.run, ctx.ids)?,
-        progress: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+        route: Subscriber::new(&bus, ctx.ids)?,
+        snapshot: Subscriber::new(&bus, ctx.ids)?,
+        progress: Subscriber::new(&bus, ctx.ids)?,
     };
     let mut logic = PathNode {
         inner: Inner {
@@ -605,8 +648,8 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
             ctx: ctx.clone(),
             st: load_state(&ctx)?.unwrap_or_default(),
         },
-        path_pub: Publisher::new(&node, &ctx.run)?,
-        ack_pub: Publisher::new(&node, &ctx.run)?,
+        path_pub: Publisher::new(&bus)?,
+        ack_pub: Publisher::new(&bus)?,
         waiting: Vec::new(),
         sim_time: 0.0,
         mission_over: false,
@@ -614,7 +657,7 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
     if logic.inner.st.route.is_some() {
         logic.republish()?;
     }
-    run_role(&ctx, &node, &inputs, &mut logic)
+    run_role(&ctx, &inputs, &mut logic)
 }
 
 fn publish_path(publisher: &mut Publisher<LocalPath>, p: &Planned) -> Result<(), NodeError> {

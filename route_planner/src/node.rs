@@ -16,12 +16,13 @@ use std::collections::BTreeSet;
 
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ProgressReport, RoutePlan};
-use shared_types::ipc::{IpcError, Listener, Publisher, Subscriber, create_node};
+use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber};
 use shared_types::messages::{LocalPath, MissionProgress, MissionStatus, Route, RouteReason};
 use shared_types::node::{
     Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, load_state, run_role,
     save_state,
 };
+use shared_types::protocol::{check_path, check_progress};
 
 use crate::planner::{RouteError, RoutePlanner, RouteRequest};
 
@@ -35,8 +36,17 @@ pub enum NodeError {
     Io(#[from] std::io::Error),
 }
 
-/// Times an infeasible next edge is re-planned around before the best effort is flown.
-const MAX_INFEASIBLE_REPLANS: u32 = 2;
+impl NodeError {
+    /// The bus failure behind this error, if it is one.
+    pub fn as_ipc(&self) -> Option<&IpcError> {
+        match self {
+            NodeError::Ipc(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+use shared_types::limits::MAX_INFEASIBLE_REPLANS;
 
 /// Everything the route planner knows; saved before every decision.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -214,20 +224,33 @@ impl RoleLogic for RouteNode {
     type Error = NodeError;
 
     fn turn(&mut self, inputs: &RouteInputs) -> Result<Turn, NodeError> {
+        let s = &self.ctx.scenario;
         // Path reports first: a decision at a waypoint must see every report sent before it.
-        for lp in inputs.path.collect()? {
-            if let Some(reason) = self.d.on_path(&lp)? {
-                save_state(&self.ctx, &self.d.st)?;
-                publish_decision(&mut self.route_pub, &self.d.st, reason)?;
+        for lp in inputs.path.collect_checked(|p| check_path(s, p))? {
+            match self.d.on_path(&lp) {
+                Ok(Some(reason)) => {
+                    save_state(&self.ctx, &self.d.st)?;
+                    publish_decision(&mut self.route_pub, &self.d.st, reason)?;
+                }
+                Ok(None) => {}
+                Err(e) => inputs.path.reject_content("unplannable", &e.to_string()),
             }
         }
-        for p in inputs.progress.collect()? {
+        for p in inputs.progress.collect_checked(|p| check_progress(s, p))? {
             if p.mission_status().is_some_and(|s| s.is_final()) {
                 self.mission_over = true;
             }
-            if let Some(reason) = self.d.on_progress(&p, &self.ctx)? {
-                save_state(&self.ctx, &self.d.st)?;
-                publish_decision(&mut self.route_pub, &self.d.st, reason)?;
+            match self.d.on_progress(&p, &self.ctx) {
+                Ok(Some(reason)) => {
+                    save_state(&self.ctx, &self.d.st)?;
+                    publish_decision(&mut self.route_pub, &self.d.st, reason)?;
+                }
+                Ok(None) => {}
+                // A report no route can answer (it passed the protocol checks, so the graph
+                // itself is cut): counted and logged, never a crash loop.
+                Err(e) => inputs
+                    .progress
+                    .reject_content("unplannable", &e.to_string()),
             }
         }
         Ok(Turn {
@@ -243,17 +266,17 @@ impl RoleLogic for RouteNode {
 }
 
 pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
-    let node = create_node(&ctx.run, ctx.role.as_str(), true)?;
+    let bus = Bus::join(&ctx.run, &ctx.key, ctx.role.as_str(), true)?;
     let inputs = RouteInputs {
-        progress: Subscriber::new(&node, &ctx.run, ctx.ids)?,
-        path: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+        progress: Subscriber::new(&bus, ctx.ids)?,
+        path: Subscriber::new(&bus, ctx.ids)?,
     };
     let mut logic = RouteNode {
         d: Decisions {
             planner: RoutePlanner::new(&ctx.mission, &ctx.scenario),
             st: load_state(&ctx)?.unwrap_or_default(),
         },
-        route_pub: Publisher::new(&node, &ctx.run)?,
+        route_pub: Publisher::new(&bus)?,
         ctx,
         mission_over: false,
     };
@@ -266,7 +289,7 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         publish_decision(&mut logic.route_pub, &logic.d.st, reason)?;
     }
     let ctx = logic.ctx.clone();
-    run_role(&ctx, &node, &inputs, &mut logic)
+    run_role(&ctx, &inputs, &mut logic)
 }
 
 fn publish_decision(

@@ -4,7 +4,7 @@
 
 use divan::Bencher;
 use shared_types::domain::{PathPlan, RoutePlan};
-use shared_types::ipc::{Publisher, RunId, Subscriber, create_node};
+use shared_types::ipc::{Bus, Publisher, RunId, RunKey, Subscriber};
 use shared_types::messages::{IdRange, LocalPath, Message, ObstacleSnapshot, Route};
 use shared_types::mission::RouteSolver;
 
@@ -63,9 +63,9 @@ fn validate_obstacle_snapshot_empty(b: Bencher) {
 #[divan::bench]
 fn loan_fill_send_receive_route(b: Bencher) {
     let run = RunId::new(&format!("bench-route-{}", std::process::id())).unwrap();
-    let node = create_node(&run, "bench", false).unwrap();
-    let mut publ = Publisher::<Route>::new(&node, &run).unwrap();
-    let sub = Subscriber::<Route>::new(&node, &run, IdRange::default()).unwrap();
+    let bus = Bus::join(&run, &RunKey::generate().unwrap(), "bench", false).unwrap();
+    let mut publ = Publisher::<Route>::new(&bus).unwrap();
+    let sub = Subscriber::<Route>::new(&bus, IdRange::default()).unwrap();
     let p = route_plan();
     b.bench_local(|| {
         publ.publish(0.0, |r: &mut Route| {
@@ -83,9 +83,9 @@ fn loan_fill_send_receive_route(b: Bencher) {
 #[divan::bench]
 fn loan_fill_send_receive_local_path(b: Bencher) {
     let run = RunId::new(&format!("bench-path-{}", std::process::id())).unwrap();
-    let node = create_node(&run, "bench", false).unwrap();
-    let mut publ = Publisher::<LocalPath>::new(&node, &run).unwrap();
-    let sub = Subscriber::<LocalPath>::new(&node, &run, IdRange::default()).unwrap();
+    let bus = Bus::join(&run, &RunKey::generate().unwrap(), "bench", false).unwrap();
+    let mut publ = Publisher::<LocalPath>::new(&bus).unwrap();
+    let sub = Subscriber::<LocalPath>::new(&bus, IdRange::default()).unwrap();
     let p = plan();
     b.bench_local(|| {
         publ.publish(0.0, |m: &mut LocalPath| m.write_plan(&p))

@@ -5,12 +5,14 @@
 //! * [`scenario`] and [`obstacle`]: the concrete instance drawn deterministically from a
 //!   mission and a seed (waypoints, edges, tasks, per-edge obstacles of eq. 4–6);
 //! * [`messages`]: the `#[repr(C)]` zero-copy IPC payloads and their `validate()`;
+//! * [`protocol`]: the second tier of message checks (content impossible for the mission);
 //! * [`domain`]: the rich types the algorithms use, converted to and from the payloads;
 //! * [`ipc`]: service naming, per-run isolation, nodes, ports, waiting and latency stats —
 //!   the only module that talks to iceoryx2;
 //! * [`motion`]: speed over ground in a current (for every time prediction);
 //! * [`pso`]: the eq. 10 particle swarm both planners use;
-//! * [`node`]: what every role process shares (context, heartbeat, statistics file);
+//! * [`node`]: what every role process shares (context, the role loop, heartbeat, state);
+//! * [`liveness`]: progress counting for the heartbeat (planners advance it per iteration);
 //! * [`rng`]: reproducible random streams.
 
 pub mod clock;
@@ -18,11 +20,13 @@ pub mod domain;
 pub mod error;
 pub mod ipc;
 pub mod limits;
+pub mod liveness;
 pub mod messages;
 pub mod mission;
 pub mod motion;
 pub mod node;
 pub mod obstacle;
+pub mod protocol;
 pub mod pso;
 pub mod rng;
 pub mod scenario;

@@ -138,6 +138,9 @@ impl Default for IdRange {
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("auv.Header")]
 pub struct Header {
+    /// Keyed BLAKE3 over everything after this field, bound to the message type
+    /// ([`crate::ipc::RunKey::mac`]). First, so the MAC covers one contiguous range.
+    pub mac: [u8; 32],
     /// Per-publisher sequence number, starting at 1 (0 = never set).
     pub seq: u64,
     /// CLOCK_MONOTONIC at publish, in ns (for hop latency).
@@ -883,28 +886,30 @@ impl Message for Heartbeat {
 }
 
 // Layout guards: a change here changes the wire contract between processes.
+const HEADER: usize = 32 + 40;
 const _: () = {
     use core::mem::{align_of, size_of};
-    assert!(size_of::<Header>() == 40);
+    assert!(size_of::<Header>() == HEADER);
     assert!(align_of::<Header>() == 8);
-    assert!(size_of::<VehicleState>() == 40 + 10 * 8 + 6 * 4);
+    assert!(size_of::<VehicleState>() == HEADER + 10 * 8 + 6 * 4);
     assert!(size_of::<PathSample>() == 32);
     assert!(size_of::<ObstacleObs>() == 16 + 10 * 8);
     assert!(
         size_of::<MissionProgress>()
-            == 40 + 24 + 6 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
+            == HEADER + 24 + 6 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
     );
     assert!(
-        size_of::<Route>() == 40 + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 5 * 8
+        size_of::<Route>()
+            == HEADER + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 5 * 8
     );
     assert!(
         size_of::<LocalPath>()
-            == 40 + 40 + 7 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
+            == HEADER + 40 + 7 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
     );
     assert!(
-        size_of::<ObstacleSnapshot>() == 40 + 8 + 8 + 16 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES
+        size_of::<ObstacleSnapshot>() == HEADER + 8 + 8 + 16 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES
     );
-    assert!(size_of::<PathAck>() == 40 + 24);
-    assert!(size_of::<Heartbeat>() == 40 + 16);
+    assert!(size_of::<PathAck>() == HEADER + 24);
+    assert!(size_of::<Heartbeat>() == HEADER + 16);
     assert!(align_of::<LocalPath>() == 8 && align_of::<Route>() == 8);
 };

@@ -356,7 +356,7 @@ impl Default for SupervisionConfig {
     fn default() -> Self {
         SupervisionConfig {
             startup_deadline_s: 10.0,
-            liveness_deadline_s: 1.0,
+            liveness_deadline_s: 0.25,
             route_planner: RoleRestart::default(),
             path_planner: RoleRestart::default(),
             vehicle_emulator: RoleRestart::default(),

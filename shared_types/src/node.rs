@@ -4,18 +4,22 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
 use crate::ipc::{
-    IoxNode, IpcError, LatencySummary, Listener, Publisher, RunId, Subscriber, WaitOutcome, Waiter,
+    Bus, IpcError, LatencySummary, Listener, Publisher, RunId, RunKey, Subscriber, WaitOutcome,
+    Waiter,
 };
-use crate::messages::{Heartbeat, IdRange, Message, Role};
+use crate::liveness;
+use crate::messages::{Heartbeat as HeartbeatMsg, IdRange, Message, Role};
 use crate::{Mission, Scenario};
 
-/// Heartbeat period (wall clock).
-pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
+/// Heartbeat period (wall clock); the supervisor's default liveness deadline is 250 ms.
+pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(20);
 /// How long a role keeps its services up after the mission ended, so that late readers
 /// (the launcher, a tool) still get the last values from history.
 pub const LINGER: Duration = Duration::from_millis(500);
@@ -27,6 +31,8 @@ pub const WAIT_SLICE: Duration = Duration::from_millis(20);
 pub struct RoleContext {
     pub role: Role,
     pub run: RunId,
+    /// The run key: authenticates what this role publishes and accepts.
+    pub key: RunKey,
     pub mission: Mission,
     pub scenario: Scenario,
     /// Where checkpoints and the statistics file go (none when started by hand without one).
@@ -40,6 +46,7 @@ impl RoleContext {
     pub fn new(
         role: Role,
         run: RunId,
+        key: RunKey,
         mission: Mission,
         scenario: Scenario,
         run_dir: Option<PathBuf>,
@@ -50,6 +57,7 @@ impl RoleContext {
         RoleContext {
             role,
             run,
+            key,
             mission,
             scenario,
             run_dir,
@@ -103,15 +111,15 @@ pub trait RoleLogic {
     fn report(&self, _stats: &mut RoleStats) {}
 }
 
-/// The loop every role runs: turn, heartbeat, refresh, wait (spin briefly, then block) —
-/// until the mission is over or a termination signal arrives; then the statistics file.
+/// The loop every role runs: turn, heartbeat report, refresh, wait (spin briefly, then
+/// block) — until the mission is over or a termination signal arrives; then the statistics
+/// file. The heartbeat thread runs beside it.
 pub fn run_role<L: RoleLogic>(
     ctx: &RoleContext,
-    node: &IoxNode,
     inputs: &L::Inputs,
     logic: &mut L,
 ) -> Result<Exit, L::Error> {
-    let mut heartbeat = Heartbeater::new(node, ctx)?;
+    let heartbeat = Heartbeat::start(ctx)?;
     let waiter = Waiter::new(true)?;
     let _guards = waiter.attach(&inputs.listeners())?;
     let mut finished_at: Option<Instant> = None;
@@ -120,12 +128,13 @@ pub fn run_role<L: RoleLogic>(
         if turn.mission_over && finished_at.is_none() {
             finished_at = Some(Instant::now());
         }
-        heartbeat.tick(turn.sim_time_s, inputs.rejected())?;
+        heartbeat.report(turn.sim_time_s, inputs.rejected());
         logic.refresh();
         if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
             break Exit::MissionOver;
         }
-        if waiter.wait_hybrid(turn.wait, || inputs.has_samples())? == WaitOutcome::Terminate {
+        let woke = liveness::waiting(|| waiter.wait_hybrid(turn.wait, || inputs.has_samples()));
+        if woke? == WaitOutcome::Terminate {
             break Exit::Terminated;
         }
     };
@@ -136,41 +145,112 @@ pub fn run_role<L: RoleLogic>(
     Ok(exit)
 }
 
-/// Publishes the role's heartbeat every [`HEARTBEAT_PERIOD`].
-pub struct Heartbeater {
-    publisher: Publisher<Heartbeat>,
-    role: Role,
-    last: Option<Instant>,
+/// Each role beats on its own service, so each has exactly one publisher.
+pub fn heartbeat_topic(role: Role) -> String {
+    format!("heartbeat/{}", role.as_str())
 }
 
-impl Heartbeater {
-    pub fn new(node: &IoxNode, ctx: &RoleContext) -> Result<Heartbeater, IpcError> {
-        Ok(Heartbeater {
-            publisher: Publisher::new(node, &ctx.run)?,
-            role: ctx.role,
-            last: None,
+/// What the heartbeat thread reports besides liveness, updated by the main loop.
+#[derive(Default)]
+struct BeatInfo {
+    sim_time_bits: AtomicU64,
+    rejected: AtomicU64,
+    stop: AtomicBool,
+}
+
+/// The role's heartbeat: a thread that beats every [`HEARTBEAT_PERIOD`] while the role makes
+/// progress ([`crate::liveness`]: a loop turn or a PSO iteration since the last beat) or
+/// waits for input, and stays silent when it does neither (stuck or stopped). It has its own
+/// node: iceoryx2 ports stay on the thread that made them.
+pub struct Heartbeat {
+    info: Arc<BeatInfo>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Heartbeat {
+    pub fn start(ctx: &RoleContext) -> Result<Heartbeat, IpcError> {
+        let info = Arc::new(BeatInfo::default());
+        let (run, key, role) = (ctx.run.clone(), ctx.key.clone(), ctx.role);
+        let shared = Arc::clone(&info);
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), IpcError>>();
+        let thread = std::thread::Builder::new()
+            .name("heartbeat".into())
+            .spawn(move || {
+                let publisher =
+                    Bus::join(&run, &key, &format!("{}-heartbeat", role.as_str()), false).and_then(
+                        |bus| {
+                            Ok((
+                                Publisher::<HeartbeatMsg>::on(&bus, &heartbeat_topic(role))?,
+                                bus,
+                            ))
+                        },
+                    );
+                let (mut publisher, _bus) = match publisher {
+                    Ok(p) => {
+                        let _ = ready_tx.send(Ok(()));
+                        p
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                beat_while_alive(&mut publisher, role, &shared);
+            })
+            .map_err(|e| IpcError::Node {
+                node: "heartbeat".into(),
+                reason: e.to_string(),
+            })?;
+        let started = ready_rx.recv().unwrap_or_else(|_| {
+            Err(IpcError::Node {
+                node: "heartbeat".into(),
+                reason: "the heartbeat thread ended before it started".into(),
+            })
+        });
+        started?;
+        Ok(Heartbeat {
+            info,
+            thread: Some(thread),
         })
     }
 
-    /// Beat if the period has passed.
-    pub fn tick(&mut self, sim_time_s: f64, rejected: u64) -> Result<(), IpcError> {
-        if self.last.is_some_and(|t| t.elapsed() < HEARTBEAT_PERIOD) {
-            return Ok(());
+    /// What the next beats carry.
+    pub fn report(&self, sim_time_s: f64, rejected: u64) {
+        self.info
+            .sim_time_bits
+            .store(sim_time_s.to_bits(), Ordering::Relaxed);
+        self.info.rejected.store(rejected, Ordering::Relaxed);
+    }
+}
+
+impl Drop for Heartbeat {
+    fn drop(&mut self) {
+        self.info.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
         }
-        self.last = Some(Instant::now());
-        let role = self.role as u32;
-        let pid = std::process::id();
-        self.publisher.publish_copy(
-            sim_time_s,
-            &Heartbeat {
-                role,
-                pid,
-                rejected,
+    }
+}
+
+fn beat_while_alive(publisher: &mut Publisher<HeartbeatMsg>, role: Role, info: &BeatInfo) {
+    let mut last_progress = None;
+    while !info.stop.load(Ordering::Relaxed) {
+        let progress = liveness::progress();
+        if last_progress != Some(progress) || liveness::is_waiting() {
+            last_progress = Some(progress);
+            let msg = HeartbeatMsg {
+                role: role as u32,
+                pid: std::process::id(),
+                rejected: info.rejected.load(Ordering::Relaxed),
                 ..Default::default()
-            },
-        )?;
-        self.publisher.refresh();
-        Ok(())
+            };
+            let sim_time = f64::from_bits(info.sim_time_bits.load(Ordering::Relaxed));
+            if publisher.publish_copy(sim_time, &msg).is_err() {
+                return;
+            }
+            publisher.refresh();
+        }
+        std::thread::sleep(HEARTBEAT_PERIOD);
     }
 }
 
@@ -180,8 +260,8 @@ pub struct RoleStats {
     pub role: String,
     pub pid: u32,
     pub topics: BTreeMap<String, LatencySummary>,
-    /// Rejected messages by "Type/kind".
-    pub rejected: BTreeMap<String, u64>,
+    /// Rejected messages: message type → kind → count.
+    pub rejected: BTreeMap<String, BTreeMap<String, u64>>,
     /// Role-specific measurements (e.g. the emulator's re-plan reaction latency).
     pub extra: BTreeMap<String, LatencySummary>,
 }
@@ -203,7 +283,9 @@ impl RoleStats {
         for (kind, n) in sub.rejected() {
             *self
                 .rejected
-                .entry(format!("{}/{kind}", T::NAME))
+                .entry(T::NAME.to_string())
+                .or_default()
+                .entry(kind)
                 .or_insert(0) += n;
         }
     }

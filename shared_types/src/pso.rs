@@ -106,6 +106,7 @@ impl Swarm {
 
     /// One eq. 10 move of every particle (iteration `it`), then evaluation.
     pub fn step(&mut self, cfg: &PsoConfig, it: u32, rng: &mut Rng, f: &mut impl CostFn) {
+        crate::liveness::advance();
         let w = cfg.inertia(it);
         let d = self.dim;
         for p in 0..self.particles {

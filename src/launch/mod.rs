@@ -1,7 +1,8 @@
 //! Running the stack: `run` (the launcher), its supervisor and fault injection, and the role
-//! subcommands the launcher (or a user) starts.
+//! subcommands the launcher (or a user) starts, and the run key they share.
 
 mod faults;
+pub mod keygen;
 pub mod role;
 pub mod run;
 mod supervisor;

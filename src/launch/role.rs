@@ -4,12 +4,12 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use shared_types::ipc::RunId;
+use shared_types::ipc::{RunId, RunKey, keep_key_private};
 use shared_types::messages::Role;
 use shared_types::node::RoleContext;
 
 use crate::args::{ClockArgs, MissionArgs};
-use crate::exit::{CmdResult, Failure, SUCCESS};
+use crate::exit::{CmdResult, FOREIGN_WRITER, Failure, SUCCESS};
 
 /// Arguments every role takes.
 #[derive(Debug, Args, Clone)]
@@ -27,10 +27,39 @@ pub struct RoleArgs {
     /// Continue from this role's saved state in the run directory (a restart).
     #[arg(long, requires = "run_dir")]
     pub resume: bool,
+    #[command(flatten)]
+    pub key: KeyArgs,
+}
+
+/// Where a process gets the run key from.
+#[derive(Debug, Args, Clone, Default)]
+pub struct KeyArgs {
+    /// The run key (from `auv-stack keygen FILE`; must be owner-only). Every process of a
+    /// run started by hand needs the same one.
+    #[arg(long, value_name = "FILE", conflicts_with = "key_fd")]
+    pub key_file: Option<PathBuf>,
+    /// Read the run key from this inherited pipe (how `run` hands it to its children).
+    #[arg(long, value_name = "FD", hide = true)]
+    pub key_fd: Option<i32>,
+}
+
+impl KeyArgs {
+    /// The key, from the pipe or the file; a role never runs without one.
+    pub fn load(&self) -> Result<RunKey, Failure> {
+        keep_key_private();
+        match (&self.key_file, self.key_fd) {
+            (_, Some(fd)) => RunKey::from_fd(fd).map_err(Failure::bad_input),
+            (Some(path), None) => RunKey::from_file(path).map_err(Failure::bad_input),
+            (None, None) => Err(Failure::bad_input(anyhow::anyhow!(
+                "no run key: pass --key-file FILE (write one with `auv-stack keygen FILE`, and give every process of the run the same file)"
+            ))),
+        }
+    }
 }
 
 impl RoleArgs {
     pub fn run(&self, role: Role) -> CmdResult {
+        let key = self.key.load()?;
         let run = RunId::new(&self.run_id).map_err(Failure::bad_input)?;
         let mut mission = self.mission.load()?;
         self.clock.apply(&mut mission)?;
@@ -40,14 +69,36 @@ impl RoleArgs {
                 Failure::bad_input(anyhow::anyhow!("--run-dir {}: {e}", dir.display()))
             })?;
         }
-        let mut ctx = RoleContext::new(role, run, mission, scenario, self.run_dir.clone());
+        let mut ctx = RoleContext::new(role, run, key, mission, scenario, self.run_dir.clone());
         ctx.resume = self.resume;
-        let result = match role {
-            Role::RoutePlanner => route_planner::node::run(ctx).map_err(anyhow::Error::from),
-            Role::PathPlanner => path_planner::node::run(ctx).map_err(anyhow::Error::from),
-            Role::VehicleEmulator => vehicle_emulator::node::run(ctx).map_err(anyhow::Error::from),
+        let (result, foreign) = match role {
+            Role::RoutePlanner => split(route_planner::node::run(ctx), |e| e.as_ipc()),
+            Role::PathPlanner => split(path_planner::node::run(ctx), |e| e.as_ipc()),
+            Role::VehicleEmulator => split(vehicle_emulator::node::run(ctx), |e| e.as_ipc()),
         };
-        result.map_err(Failure::internal)?;
-        Ok(SUCCESS)
+        match result {
+            Ok(()) => Ok(SUCCESS),
+            Err(e) if foreign => {
+                // The supervisor reads this last line of the role's log into its verdict.
+                eprintln!("error: {e:#}");
+                Ok(FOREIGN_WRITER)
+            }
+            Err(e) => Err(Failure::internal(e)),
+        }
+    }
+}
+
+/// A role's outcome, and whether it failed because a foreign process holds or shaped one of
+/// its topics.
+fn split<T, E: std::error::Error + Send + Sync + 'static>(
+    r: Result<T, E>,
+    ipc: impl Fn(&E) -> Option<&shared_types::ipc::IpcError>,
+) -> (anyhow::Result<()>, bool) {
+    match r {
+        Ok(_) => (Ok(()), false),
+        Err(e) => {
+            let foreign = ipc(&e).is_some_and(|i| i.is_foreign_writer());
+            (Err(anyhow::Error::from(e)), foreign)
+        }
     }
 }

@@ -20,13 +20,15 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use clap::Args;
 use shared_types::ipc::{
-    IoxNode, LatencySummary, RunId, Subscriber, TopicLatency, WaitOutcome, Waiter, create_node,
+    Bus, LatencySummary, RunId, RunKey, Subscriber, TopicLatency, WaitOutcome, Waiter,
+    keep_key_private,
 };
 use shared_types::messages::{
     Heartbeat, IdRange, LocalPath, MissionProgress, MissionStatus, ObstacleSnapshot, Role, Route,
     VehicleState,
 };
-use shared_types::node::RoleStats;
+use shared_types::node::{RoleStats, heartbeat_topic};
+use shared_types::protocol::{check_path, check_progress, check_route, check_snapshot};
 use shared_types::{Mission, Scenario};
 
 use super::faults::{FaultKind, FaultRecord, FaultSpec, Observed, chaos};
@@ -70,6 +72,10 @@ pub struct RunArgs {
     /// No mission.mcap.
     #[arg(long)]
     pub no_mcap: bool,
+    /// Use the run key in FILE (owner-only, from `auv-stack keygen`) instead of a fresh one,
+    /// so tools started by hand (a monitor) can join the run.
+    #[arg(long, value_name = "FILE")]
+    pub key_file: Option<PathBuf>,
     /// Run PROGRAM instead of `auv-stack ROLE` for a role (test fixtures), ROLE=PROGRAM.
     #[arg(long, value_name = "ROLE=PROGRAM", hide = true)]
     pub exec: Vec<String>,
@@ -89,8 +95,8 @@ impl RunArgs {
         if removed > 0 && !self.quiet {
             eprintln!("removed stale resources of {removed} dead node(s)");
         }
-        let node = create_node(&run.id, "launcher", false).map_err(Failure::internal)?;
-        let subs = LauncherSubscribers::new(&node, &run.id, run.ids).map_err(Failure::internal)?;
+        let bus = Bus::join(&run.id, &run.key, "launcher", false).map_err(Failure::internal)?;
+        let subs = LauncherSubscribers::new(&bus, run.ids).map_err(Failure::internal)?;
         if !self.quiet {
             eprintln!(
                 "run {} (seed {}, {}), run directory {}",
@@ -102,6 +108,7 @@ impl RunArgs {
         }
         let mut sup = Supervisor::new(
             run.id.clone(),
+            run.key.clone(),
             run.mission_file.clone(),
             run.dir.clone(),
             run.mission.supervision.clone(),
@@ -129,6 +136,7 @@ const POLL: Duration = Duration::from_millis(10);
 /// Everything decided before the first process starts.
 struct Prepared {
     id: RunId,
+    key: RunKey,
     mission: Mission,
     scenario: Scenario,
     ids: IdRange,
@@ -141,6 +149,11 @@ struct Prepared {
 /// The mission and run directory (checked fresh, with the effective mission written into it),
 /// the run id and the planned faults.
 fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
+    keep_key_private();
+    let key = match &args.key_file {
+        Some(path) => RunKey::from_file(path).map_err(Failure::bad_input)?,
+        None => RunKey::generate().map_err(Failure::internal)?,
+    };
     let mut mission = args.mission.load()?;
     args.clock.apply(&mut mission)?;
     let scenario = Scenario::generate(&mission)?;
@@ -179,6 +192,7 @@ fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
     };
     Ok(Prepared {
         id,
+        key,
         mission,
         scenario,
         ids,
@@ -238,19 +252,23 @@ struct LauncherSubscribers {
     path: Subscriber<LocalPath>,
     progress: Subscriber<MissionProgress>,
     state: Subscriber<VehicleState>,
-    heartbeat: Subscriber<Heartbeat>,
+    /// One heartbeat service per role.
+    heartbeats: Vec<Subscriber<Heartbeat>>,
     snapshot: Subscriber<ObstacleSnapshot>,
 }
 
 impl LauncherSubscribers {
-    fn new(node: &IoxNode, run: &RunId, ids: IdRange) -> Result<Self, shared_types::ipc::IpcError> {
+    fn new(bus: &Bus, ids: IdRange) -> Result<Self, shared_types::ipc::IpcError> {
         Ok(LauncherSubscribers {
-            route: Subscriber::new(node, run, ids)?,
-            path: Subscriber::new(node, run, ids)?,
-            progress: Subscriber::new(node, run, ids)?,
-            state: Subscriber::new(node, run, ids)?,
-            heartbeat: Subscriber::new(node, run, ids)?,
-            snapshot: Subscriber::new(node, run, ids)?,
+            route: Subscriber::new(bus, ids)?,
+            path: Subscriber::new(bus, ids)?,
+            progress: Subscriber::new(bus, ids)?,
+            state: Subscriber::new(bus, ids)?,
+            heartbeats: Role::ALL
+                .iter()
+                .map(|&r| Subscriber::on(bus, &heartbeat_topic(r), ids))
+                .collect::<Result<_, _>>()?,
+            snapshot: Subscriber::new(bus, ids)?,
         })
     }
 
@@ -262,11 +280,30 @@ impl LauncherSubscribers {
             ("local_path", self.path.stats()),
             ("mission_progress", self.progress.stats()),
             ("vehicle_state", self.state.stats()),
-            ("heartbeat", self.heartbeat.stats()),
         ] {
             latency.entry(name.to_string()).or_default().merge(&t);
         }
+        for h in &self.heartbeats {
+            latency
+                .entry("heartbeat".to_string())
+                .or_default()
+                .merge(&h.stats());
+        }
         latency
+    }
+
+    /// What the launcher's own subscribers rejected: message type → kind → count.
+    fn rejected(&self) -> BTreeMap<String, BTreeMap<String, u64>> {
+        let mut stats = RoleStats::default();
+        stats.add_subscriber(&self.route);
+        stats.add_subscriber(&self.path);
+        stats.add_subscriber(&self.progress);
+        stats.add_subscriber(&self.state);
+        stats.add_subscriber(&self.snapshot);
+        for h in &self.heartbeats {
+            stats.add_subscriber(h);
+        }
+        stats.rejected
     }
 }
 
@@ -317,16 +354,15 @@ impl Follow {
     ) -> Result<Option<String>, Failure> {
         let (deadline, timeout_s) = deadline;
         let waiter = Waiter::new(false).map_err(Failure::internal)?;
-        let _guards = waiter
-            .attach(&[
-                subs.route.listener(),
-                subs.path.listener(),
-                subs.progress.listener(),
-                subs.state.listener(),
-                subs.heartbeat.listener(),
-                subs.snapshot.listener(),
-            ])
-            .map_err(Failure::internal)?;
+        let mut listeners = vec![
+            subs.route.listener(),
+            subs.path.listener(),
+            subs.progress.listener(),
+            subs.state.listener(),
+            subs.snapshot.listener(),
+        ];
+        listeners.extend(subs.heartbeats.iter().map(|h| h.listener()));
+        let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
         let mut over_at: Option<Instant> = None;
         let mut failure: Option<String> = None;
         loop {
@@ -361,20 +397,25 @@ impl Follow {
 
     /// Take in everything the roles published since the last turn.
     fn drain(&mut self, subs: &LauncherSubscribers, sup: &mut Supervisor) -> anyhow::Result<()> {
-        for r in subs.route.collect()? {
+        let sc = &self.scenario;
+        let routes = subs.route.collect_checked(|r| check_route(sc, r))?;
+        let paths = subs.path.collect_checked(|p| check_path(sc, p))?;
+        let progress = subs.progress.collect_checked(|p| check_progress(sc, p))?;
+        let snapshots = subs.snapshot.collect_checked(|o| check_snapshot(sc, o))?;
+        for r in routes {
             if self.rec.on_route(&r) {
                 self.log.route(&r, &self.scenario)?;
                 self.seen.route_calls += 1;
                 self.print_route_call();
             }
         }
-        for p in subs.path.collect()? {
+        for p in paths {
             if self.rec.on_path(&p) {
                 self.log.path(&p)?;
                 self.seen.path_calls += 1;
             }
         }
-        for p in subs.progress.collect()? {
+        for p in progress {
             let new_waypoint = p.edges_done > self.seen.waypoints;
             self.rec.on_progress(&p);
             self.log.progress(&p)?;
@@ -393,12 +434,15 @@ impl Follow {
                     .push([t, v.position[0], v.position[1], v.position[2]]);
             }
         }
-        for o in subs.snapshot.collect()? {
+        for o in snapshots {
             self.log.snapshot(&o)?;
         }
-        for h in subs.heartbeat.collect()? {
-            if let Some(role) = Role::from_code(h.role) {
-                sup.on_heartbeat(role, h.pid);
+        for (sub, &role) in subs.heartbeats.iter().zip(Role::ALL.iter()) {
+            for h in sub.collect()? {
+                // A beat counts for the role whose service it came on only.
+                if Role::from_code(h.role) == Some(role) {
+                    sup.on_heartbeat(role, h.pid);
+                }
             }
         }
         Ok(())
@@ -465,10 +509,9 @@ fn finish(
         for (name, sum) in &s.extra {
             summaries.insert(name.clone(), sum.clone());
         }
-        for (k, n) in &s.rejected {
-            *report.rejected.entry(k.clone()).or_insert(0) += n;
-        }
+        merge_rejected(&mut report.rejected, &s.rejected);
     }
+    merge_rejected(&mut report.rejected, &subs.rejected());
     report.latency = summaries;
     for (role, n) in sup.restarts() {
         report.restarts.insert(role.as_str().into(), n);
@@ -510,6 +553,21 @@ fn finish(
         Some(MissionStatus::Succeeded) => SUCCESS,
         _ => MISSION_FAILED,
     })
+}
+
+fn merge_rejected(
+    into: &mut BTreeMap<String, BTreeMap<String, u64>>,
+    from: &BTreeMap<String, BTreeMap<String, u64>>,
+) {
+    for (message, kinds) in from {
+        for (kind, n) in kinds {
+            *into
+                .entry(message.clone())
+                .or_default()
+                .entry(kind.clone())
+                .or_insert(0) += n;
+        }
+    }
 }
 
 fn write_trajectory(dir: &Path, trajectory: &[[f64; 4]]) -> Result<(), Failure> {

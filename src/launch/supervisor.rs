@@ -16,11 +16,12 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use shared_types::ipc::RunId;
+use shared_types::ipc::{RunId, RunKey, pass_key};
 use shared_types::messages::Role;
 use shared_types::mission::{RestartPolicy, RoleRestart, SupervisionConfig};
 
 use super::faults::{FaultKind, FaultRecord, FaultSpec, Observed, Trigger};
+use crate::exit::FOREIGN_WRITER;
 
 struct RoleProc {
     role: Role,
@@ -38,6 +39,7 @@ struct RoleProc {
 
 pub struct Supervisor {
     run: RunId,
+    key: RunKey,
     mission_file: PathBuf,
     run_dir: PathBuf,
     exe: PathBuf,
@@ -59,6 +61,7 @@ fn signal(child: &Child, sig: Signal) {
 impl Supervisor {
     pub fn new(
         run: RunId,
+        key: RunKey,
         mission_file: PathBuf,
         run_dir: PathBuf,
         cfg: SupervisionConfig,
@@ -87,6 +90,7 @@ impl Supervisor {
             .collect();
         Ok(Supervisor {
             run,
+            key,
             mission_file,
             run_dir,
             exe,
@@ -128,6 +132,7 @@ impl Supervisor {
         if resume {
             cmd.arg("--resume");
         }
+        let key_pipe = pass_key(&mut cmd, &self.key)?;
         // SAFETY: pre_exec runs between fork and exec; it only calls prctl(PR_SET_PDEATHSIG),
         // which is async-signal-safe, and allocates nothing.
         unsafe {
@@ -135,8 +140,11 @@ impl Supervisor {
                 nix::sys::prctl::set_pdeathsig(Signal::SIGKILL).map_err(std::io::Error::from)
             });
         }
-        cmd.spawn()
-            .with_context(|| format!("cannot start the {} process", role.as_str()))
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("cannot start the {} process", role.as_str()));
+        drop(key_pipe);
+        child
     }
 
     /// Start all three roles.
@@ -280,12 +288,21 @@ impl Supervisor {
             }
         };
         self.detected(idx, "reaped");
+        let log = self.log_path(role);
+        if status.code() == Some(FOREIGN_WRITER) {
+            self.gave_up = Some(format!(
+                "the {} process cannot publish: {}; ending the run (see {})",
+                role.as_str(),
+                last_error_line(&log).unwrap_or_else(|| "a foreign process holds its topic".into()),
+                log.display()
+            ));
+            return;
+        }
         let restart = match self.procs[i].policy.policy {
             RestartPolicy::Never => false,
             RestartPolicy::OnFailure => !status.success(),
             RestartPolicy::Always => true,
         };
-        let log = self.log_path(role);
         if !restart {
             self.gave_up = Some(format!(
                 "the {} process ended before the mission was over ({status}) and its restart policy does not restart it; see {}",
@@ -411,6 +428,14 @@ impl Supervisor {
             std::thread::sleep(Duration::from_millis(5));
         }
     }
+}
+
+/// The last `error: ...` line a role wrote to its log (what it died of).
+fn last_error_line(log: &std::path::Path) -> Option<String> {
+    let text = std::fs::read_to_string(log).ok()?;
+    text.lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("error: ").map(str::to_owned))
 }
 
 impl Drop for Supervisor {

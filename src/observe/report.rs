@@ -88,7 +88,8 @@ pub struct Report {
     pub replans: u32,
     pub replan_reasons: BTreeMap<String, u32>,
     pub latency: BTreeMap<String, LatencySummary>,
-    pub rejected: BTreeMap<String, u64>,
+    /// Rejected messages, merged over every subscriber: message type → kind → count.
+    pub rejected: BTreeMap<String, BTreeMap<String, u64>>,
     pub restarts: BTreeMap<String, u32>,
     pub faults: Vec<serde_json::Value>,
     pub wall_s: f64,

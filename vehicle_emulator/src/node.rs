@@ -15,13 +15,14 @@
 use std::time::{Duration, Instant};
 
 use shared_types::clock::monotonic_ns;
-use shared_types::ipc::{IpcError, Listener, Publisher, Subscriber, TopicLatency, create_node};
+use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber, TopicLatency};
 use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route, VehicleState,
 };
 use shared_types::node::{
     Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, run_role,
 };
+use shared_types::protocol::{check_path, check_route};
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::world::{AckIn, Output, PathIn, Phase, RouteIn, World, WorldConfig};
@@ -34,6 +35,16 @@ pub enum NodeError {
     Checkpoint(#[from] CheckpointError),
     #[error("cannot write emulator statistics: {0}")]
     Io(#[from] std::io::Error),
+}
+
+impl NodeError {
+    /// The bus failure behind this error, if it is one.
+    pub fn as_ipc(&self) -> Option<&IpcError> {
+        match self {
+            NodeError::Ipc(e) => Some(e),
+            _ => None,
+        }
+    }
 }
 
 /// Steps run between checks for messages and signals in lockstep.
@@ -256,8 +267,11 @@ impl RoleLogic for EmulatorNode {
     type Error = NodeError;
 
     fn turn(&mut self, inputs: &EmulatorInputs) -> Result<Turn, NodeError> {
-        self.on_routes(inputs.route.collect()?);
-        self.on_paths(inputs.path.collect()?);
+        let sc = &self.ctx.scenario;
+        let routes = inputs.route.collect_checked(|r| check_route(sc, r))?;
+        let paths = inputs.path.collect_checked(|p| check_path(sc, p))?;
+        self.on_routes(routes);
+        self.on_paths(paths);
         for a in inputs.ack.collect()? {
             self.world.on_ack(AckIn {
                 snapshot_no: a.snapshot_no,
@@ -317,16 +331,16 @@ fn start_world(ctx: &RoleContext, pubs: &mut Publishers) -> Result<World, NodeEr
 }
 
 pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
-    let node = create_node(&ctx.run, ctx.role.as_str(), true)?;
+    let bus = Bus::join(&ctx.run, &ctx.key, ctx.role.as_str(), true)?;
     let inputs = EmulatorInputs {
-        route: Subscriber::new(&node, &ctx.run, ctx.ids)?,
-        path: Subscriber::new(&node, &ctx.run, ctx.ids)?,
-        ack: Subscriber::new(&node, &ctx.run, ctx.ids)?,
+        route: Subscriber::new(&bus, ctx.ids)?,
+        path: Subscriber::new(&bus, ctx.ids)?,
+        ack: Subscriber::new(&bus, ctx.ids)?,
     };
     let mut pubs = Publishers {
-        state: Publisher::new(&node, &ctx.run)?,
-        progress: Publisher::new(&node, &ctx.run)?,
-        snapshot: Publisher::new(&node, &ctx.run)?,
+        state: Publisher::new(&bus)?,
+        progress: Publisher::new(&bus)?,
+        snapshot: Publisher::new(&bus)?,
     };
     let world = start_world(&ctx, &mut pubs)?;
     let reaction = Reaction {
@@ -342,5 +356,5 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         wall0: Instant::now(),
         step0,
     };
-    run_role(&ctx, &node, &inputs, &mut logic)
+    run_role(&ctx, &inputs, &mut logic)
 }

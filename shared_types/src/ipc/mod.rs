@@ -9,12 +9,14 @@
 //! * Dead nodes (SIGKILLed processes) are detected through iceoryx2's liveness locks and their
 //!   stale resources removed by [`cleanup_dead_nodes`].
 
+mod auth;
 mod latency;
 mod raw;
 mod topic;
 mod wait;
 
 pub use crate::clock::monotonic_ns;
+pub use auth::{KEY_LEN, KeyError, RunKey, keep_key_private, pass_key};
 pub use latency::{LatencySummary, TopicLatency};
 pub use raw::{BenchTopic, RawPublisher, RawSubscriber, WaitStrategy};
 /// A topic's event listener (what a [`Waiter`] blocks on).
@@ -38,6 +40,12 @@ pub enum IpcError {
     Node { node: String, reason: String },
     #[error("cannot open service {service}: {reason}")]
     Service { service: String, reason: String },
+    #[error(
+        "topic {service}: its publisher slot is held by another process (a foreign publisher, or this role's predecessor before cleanup); nothing was published"
+    )]
+    SlotTaken { service: String },
+    #[error("topic {service} was created by a foreign process with other settings: {reason}")]
+    ForeignService { service: String, reason: String },
     #[error("cannot create {port} port on {service}: {reason}")]
     Port {
         service: String,
@@ -57,6 +65,17 @@ pub enum IpcError {
     Wait(String),
     #[error("timed out after {0:?} waiting for {1}")]
     Timeout(std::time::Duration, String),
+}
+
+impl IpcError {
+    /// A foreign process holds or shaped one of this process's topics: restarting cannot
+    /// help, the run must end.
+    pub fn is_foreign_writer(&self) -> bool {
+        matches!(
+            self,
+            IpcError::SlotTaken { .. } | IpcError::ForeignService { .. }
+        )
+    }
 }
 
 /// A run's identity: names its services and isolates its shared memory.
@@ -126,10 +145,46 @@ pub fn init_logging() {
     set_log_level_from_env_or(LogLevel::Error);
 }
 
+/// Everything this process creates from now on (shared memory, event sockets, files) is
+/// for its user only, whatever umask it was started with and whichever process creates a
+/// service first: every process of the workspace that touches iceoryx2 comes through here.
+pub fn owner_only_files() {
+    nix::sys::stat::umask(nix::sys::stat::Mode::from_bits_truncate(0o077));
+}
+
+/// A process's membership of a run: its iceoryx2 node, the run, and the run key that
+/// authenticates what it publishes and what it accepts.
+pub struct Bus {
+    node: IoxNode,
+    run: RunId,
+    key: RunKey,
+}
+
+impl Bus {
+    /// Join `run` as node `name`. `signals`: as [`create_node`].
+    pub fn join(run: &RunId, key: &RunKey, name: &str, signals: bool) -> Result<Bus, IpcError> {
+        Ok(Bus {
+            node: create_node(run, name, signals)?,
+            run: run.clone(),
+            key: key.clone(),
+        })
+    }
+    pub fn node(&self) -> &IoxNode {
+        &self.node
+    }
+    pub fn run(&self) -> &RunId {
+        &self.run
+    }
+    pub fn key(&self) -> &RunKey {
+        &self.key
+    }
+}
+
 /// Create this process's node in the run. `signals` keeps iceoryx2's SIGINT/SIGTERM
 /// handling (role processes); the launcher handles signals itself and passes `false`.
 pub fn create_node(run: &RunId, name: &str, signals: bool) -> Result<IoxNode, IpcError> {
     init_logging();
+    owner_only_files();
     let config = run.config()?;
     let node_name = NodeName::new(name).map_err(|e| IpcError::Node {
         node: name.into(),

@@ -1,7 +1,14 @@
 //! Typed topics: a publish-subscribe service plus an event service for wake-ups.
+//!
+//! Every topic admits exactly one publisher (its owner; a restarted owner reclaims the slot
+//! once the dead node is cleaned up), and a service found with other settings than
+//! [`TopicQos::of`] (created by a foreign process) is refused. Every sample is authenticated
+//! with the run key; a receiver copies it out of shared memory first, then checks the MAC,
+//! the per-publisher sequence (replays), the run and the content, in that order.
 
 use std::cell::RefCell;
 use std::collections::BTreeMap;
+use std::mem::{MaybeUninit, size_of};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -9,7 +16,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use super::latency::TopicLatency;
-use super::{IoxNode, Ipc, IpcError, RunId, monotonic_ns};
+use super::{Bus, Ipc, IpcError, KEY_LEN, RunKey, monotonic_ns};
 use crate::messages::{IdRange, Message};
 
 /// Quality of service of one topic. One table ([`TopicQos::of`]) for the whole stack, so every
@@ -37,9 +44,9 @@ impl TopicQos {
         TopicQos {
             history,
             buffer,
-            // The owner, its restarted successor before cleanup, tools and tests.
-            max_publishers: 4,
-            // Peers, the launcher's recorder, tools and tests.
+            // Single writer: the owner only.
+            max_publishers: 1,
+            // Peers, the launcher's recorder, monitors and bridges.
             max_subscribers: 12,
         }
     }
@@ -50,18 +57,26 @@ const MAX_NODES: usize = 32;
 type PubSubFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
 type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
 
-fn open_services<T: Message>(
-    node: &IoxNode,
-    run: &RunId,
-) -> Result<(String, PubSubFactory<T>, EventFactory), IpcError> {
-    let name = run.service_name(T::TOPIC);
-    let qos = TopicQos::of(T::TOPIC);
-    let service_name: ServiceName = name.as_str().try_into().map_err(|e| IpcError::Service {
-        service: name.clone(),
+fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+    name.try_into().map_err(|e| IpcError::Service {
+        service: name.to_string(),
         reason: format!("{e:?}"),
-    })?;
-    let pubsub = node
-        .service_builder(&service_name)
+    })
+}
+
+fn open_services<T: Message>(
+    bus: &Bus,
+    topic: &str,
+) -> Result<(String, PubSubFactory<T>, EventFactory), IpcError> {
+    let name = bus.run().service_name(topic);
+    let qos = TopicQos::of(topic);
+    let service_err = |service: &str, e: &dyn std::fmt::Debug| IpcError::Service {
+        service: service.to_string(),
+        reason: format!("{e:?}"),
+    };
+    let pubsub = bus
+        .node()
+        .service_builder(&service_name(&name)?)
         .publish_subscribe::<T>()
         .history_size(qos.history)
         .subscriber_max_buffer_size(qos.buffer)
@@ -70,27 +85,58 @@ fn open_services<T: Message>(
         .max_nodes(MAX_NODES)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| IpcError::Service {
-            service: name.clone(),
-            reason: format!("{e:?}"),
-        })?;
+        .map_err(|e| service_err(&name, &e))?;
+    let c = pubsub.static_config();
+    let found = (
+        c.max_publishers(),
+        c.max_subscribers(),
+        c.history_size(),
+        c.subscriber_max_buffer_size(),
+    );
+    let wanted = (
+        qos.max_publishers,
+        qos.max_subscribers,
+        qos.history,
+        qos.buffer,
+    );
+    if found != wanted {
+        return Err(IpcError::ForeignService {
+            service: name,
+            reason: format!(
+                "(publishers, subscribers, history, buffer) = {found:?}, expected {wanted:?}"
+            ),
+        });
+    }
     let ev_name = format!("{name}/ev");
-    let ev_service: ServiceName = ev_name.as_str().try_into().map_err(|e| IpcError::Service {
-        service: ev_name.clone(),
-        reason: format!("{e:?}"),
-    })?;
-    let event = node
-        .service_builder(&ev_service)
+    let event = bus
+        .node()
+        .service_builder(&service_name(&ev_name)?)
         .event()
         .max_notifiers(qos.max_publishers)
         .max_listeners(qos.max_subscribers)
         .max_nodes(MAX_NODES)
         .open_or_create()
-        .map_err(|e| IpcError::Service {
+        .map_err(|e| service_err(&ev_name, &e))?;
+    if event.static_config().max_notifiers() != qos.max_publishers {
+        return Err(IpcError::ForeignService {
             service: ev_name,
-            reason: format!("{e:?}"),
-        })?;
+            reason: format!(
+                "{} notifiers, expected {}",
+                event.static_config().max_notifiers(),
+                qos.max_publishers
+            ),
+        });
+    }
     Ok((name, pubsub, event))
+}
+
+/// The bytes of a sample that its MAC covers: everything after the MAC field.
+fn mac_content<T: Message>(msg: &T) -> &[u8] {
+    // SAFETY: T is Pod (plain numbers and arrays, repr(C)), so viewing it as bytes is sound;
+    // the header (and with it the 32-byte MAC) is its first field.
+    let bytes =
+        unsafe { std::slice::from_raw_parts((msg as *const T).cast::<u8>(), size_of::<T>()) };
+    &bytes[KEY_LEN..]
 }
 
 /// Publishing end of a topic.
@@ -98,30 +144,47 @@ pub struct Publisher<T: Message> {
     service: String,
     publisher: iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
     notifier: Notifier<Ipc>,
+    key: RunKey,
     run_hash: u64,
     id: u64,
     seq: u64,
 }
 
 impl<T: Message> Publisher<T> {
-    pub fn new(node: &IoxNode, run: &RunId) -> Result<Publisher<T>, IpcError> {
-        let (service, pubsub, event) = open_services::<T>(node, run)?;
-        let publisher = pubsub
-            .publisher_builder()
-            .create()
-            .map_err(|e| IpcError::Port {
-                service: service.clone(),
-                port: "publisher",
-                reason: format!("{e:?}"),
-            })?;
-        let notifier = event
-            .notifier_builder()
-            .create()
-            .map_err(|e| IpcError::Port {
-                service: service.clone(),
-                port: "notifier",
-                reason: format!("{e:?}"),
-            })?;
+    /// The publisher of `T`'s topic.
+    pub fn new(bus: &Bus) -> Result<Publisher<T>, IpcError> {
+        Self::on(bus, T::TOPIC)
+    }
+
+    /// The publisher of `T` on `topic` (e.g. one heartbeat service per role).
+    pub fn on(bus: &Bus, topic: &str) -> Result<Publisher<T>, IpcError> {
+        let (service, pubsub, event) = open_services::<T>(bus, topic)?;
+        let publisher = pubsub.publisher_builder().create().map_err(|e| {
+            if format!("{e:?}").contains("ExceedsMaxSupportedPublishers") {
+                IpcError::SlotTaken {
+                    service: service.clone(),
+                }
+            } else {
+                IpcError::Port {
+                    service: service.clone(),
+                    port: "publisher",
+                    reason: format!("{e:?}"),
+                }
+            }
+        })?;
+        let notifier = event.notifier_builder().create().map_err(|e| {
+            if format!("{e:?}").contains("ExceedsMaxSupportedNotifiers") {
+                IpcError::SlotTaken {
+                    service: format!("{service}/ev"),
+                }
+            } else {
+                IpcError::Port {
+                    service: service.clone(),
+                    port: "notifier",
+                    reason: format!("{e:?}"),
+                }
+            }
+        })?;
         // Unique across processes and restarts: pid, clock, and a per-process counter.
         static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
         let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -130,14 +193,16 @@ impl<T: Message> Publisher<T> {
             service,
             publisher,
             notifier,
-            run_hash: run.hash(),
+            key: bus.key().clone(),
+            run_hash: bus.run().hash(),
             id,
             seq: 0,
         })
     }
 
     /// Loan a zeroed sample in shared memory, let `fill` write it in place (no copy, no
-    /// serialisation), stamp the header, send and notify. Returns the sequence number.
+    /// serialisation), stamp and authenticate the header, send and notify. Returns the
+    /// sequence number.
     ///
     /// If `fill` fails, nothing is sent and the error is returned.
     pub fn publish<E>(
@@ -168,12 +233,12 @@ impl<T: Message> Publisher<T> {
             h.publisher_id = self.id;
             h.publish_ns = monotonic_ns();
         }
+        let mac = self.key.mac(T::NAME, mac_content(sample.payload()));
+        sample.payload_mut().header_mut().mac = mac;
         sample
             .send()
             .map_err(|e| PublishError::Ipc(self.err(format!("send: {e:?}"))))?;
-        self.notifier
-            .notify()
-            .map_err(|e| PublishError::Ipc(self.err(format!("notify: {e:?}"))))?;
+        self.notify()?;
         Ok(self.seq)
     }
 
@@ -187,6 +252,31 @@ impl<T: Message> Publisher<T> {
             PublishError::Ipc(e) => e,
             PublishError::Fill { error, .. } => match error {},
         })
+    }
+
+    /// Send `msg` exactly as it is, header and MAC included (fault injection: replaying a
+    /// captured sample, or one authenticated with another key).
+    pub fn send_verbatim(&mut self, msg: &T) -> Result<(), IpcError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| self.err(format!("loan: {e:?}")))?;
+        let sample = sample.write_payload(*msg);
+        sample
+            .send()
+            .map_err(|e| self.err(format!("send: {e:?}")))?;
+        self.notify::<std::convert::Infallible>()
+            .map_err(|e| match e {
+                PublishError::Ipc(e) => e,
+                PublishError::Fill { error, .. } => match error {},
+            })
+    }
+
+    fn notify<E>(&self) -> Result<(), PublishError<E>> {
+        self.notifier
+            .notify()
+            .map_err(|e| PublishError::Ipc(self.err(format!("notify: {e:?}"))))?;
+        Ok(())
     }
 
     /// Deliver history to subscribers that joined since the last send.
@@ -235,22 +325,31 @@ pub struct Received {
     pub latency_ns: u64,
 }
 
-/// Receiving end of a topic; validates everything it hands out.
+/// Receiving end of a topic; authenticates and validates everything it hands out.
 pub struct Subscriber<T: Message> {
     service: String,
     subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
     listener: Listener<Ipc>,
+    key: RunKey,
     run_hash: u64,
     ids: IdRange,
     // Interior mutability lets `drain(&self)` run while a WaitSet guard borrows the listener.
     stats: RefCell<TopicLatency>,
     rejected_by_kind: RefCell<BTreeMap<String, u64>>,
+    /// Highest sequence number accepted per publisher id (replay detection).
+    last_seq: RefCell<BTreeMap<u64, u64>>,
 }
 
 impl<T: Message> Subscriber<T> {
-    pub fn new(node: &IoxNode, run: &RunId, ids: IdRange) -> Result<Subscriber<T>, IpcError> {
-        let (service, pubsub, event) = open_services::<T>(node, run)?;
-        let qos = TopicQos::of(T::TOPIC);
+    /// A subscriber of `T`'s topic.
+    pub fn new(bus: &Bus, ids: IdRange) -> Result<Subscriber<T>, IpcError> {
+        Self::on(bus, T::TOPIC, ids)
+    }
+
+    /// A subscriber of `T` on `topic`.
+    pub fn on(bus: &Bus, topic: &str, ids: IdRange) -> Result<Subscriber<T>, IpcError> {
+        let (service, pubsub, event) = open_services::<T>(bus, topic)?;
+        let qos = TopicQos::of(topic);
         let subscriber = pubsub
             .subscriber_builder()
             .buffer_size(qos.buffer)
@@ -272,10 +371,12 @@ impl<T: Message> Subscriber<T> {
             service,
             subscriber,
             listener,
-            run_hash: run.hash(),
+            key: bus.key().clone(),
+            run_hash: bus.run().hash(),
             ids,
             stats: RefCell::new(TopicLatency::new()),
             rejected_by_kind: RefCell::new(BTreeMap::new()),
+            last_seq: RefCell::new(BTreeMap::new()),
         })
     }
 
@@ -289,9 +390,10 @@ impl<T: Message> Subscriber<T> {
         &self.listener
     }
 
-    /// Consume pending wake-ups, then hand every valid message to `f` in arrival order,
-    /// reading it in place in shared memory. Invalid messages are counted and logged once per
-    /// kind, never passed on. Returns the number of valid messages.
+    /// Consume pending wake-ups, then hand every accepted message to `f` in arrival order.
+    /// Each sample is first copied out of shared memory (another process may still write
+    /// there), then checked on the copy: MAC, replay, run, content. Rejected messages are
+    /// counted and logged once per kind, never passed on. Returns the number accepted.
     pub fn drain(&self, mut f: impl FnMut(&T, Received)) -> Result<usize, IpcError> {
         // Events first: a sample sent after the last receive below re-arms the listener.
         let _ = self.listener.try_wait(|_| {});
@@ -302,35 +404,71 @@ impl<T: Message> Subscriber<T> {
                 reason: format!("{e:?}"),
             })?;
             let Some(sample) = sample else { break };
-            let msg: &T = sample.payload();
-            let now = monotonic_ns();
-            let h = msg.header();
-            if h.run_id != self.run_hash {
-                self.reject("foreign_run_id", "header.run_id: sample from another run");
-                continue;
-            }
-            if let Err(e) = msg.validate(&self.ids) {
-                self.reject(e.kind(), &e.to_string());
-                continue;
-            }
-            let latency_ns = if h.publish_ns > 0 && now >= h.publish_ns {
-                now - h.publish_ns
-            } else {
-                0
+            let mut copy = MaybeUninit::<T>::uninit();
+            // SAFETY: a byte copy of a T into uninitialised storage of a T; T is Pod, so any
+            // bytes are a valid T. A byte copy (not a typed one) keeps every byte the MAC
+            // covers.
+            let msg: T = unsafe {
+                std::ptr::copy_nonoverlapping(
+                    (sample.payload() as *const T).cast::<u8>(),
+                    copy.as_mut_ptr().cast::<u8>(),
+                    size_of::<T>(),
+                );
+                copy.assume_init()
             };
-            self.stats
-                .borrow_mut()
-                .record(h.publisher_id, h.seq, latency_ns);
-            n += 1;
-            f(
-                msg,
-                Received {
-                    seq: h.seq,
-                    latency_ns,
-                },
-            );
+            drop(sample);
+            if let Some(r) = self.accept(&msg) {
+                n += 1;
+                f(&msg, r);
+            }
         }
         Ok(n)
+    }
+
+    /// The checks, in order; `None` when `msg` is rejected (and counted).
+    fn accept(&self, msg: &T) -> Option<Received> {
+        let now = monotonic_ns();
+        let h = msg.header();
+        if !self.key.verify(T::NAME, mac_content(msg), &h.mac) {
+            self.reject(
+                "unauthenticated",
+                "header.mac: not signed with this run's key",
+            );
+            return None;
+        }
+        {
+            let mut last = self.last_seq.borrow_mut();
+            let seen = last.entry(h.publisher_id).or_insert(0);
+            if h.seq <= *seen {
+                drop(last);
+                self.reject(
+                    "replayed",
+                    "header.seq: not newer than a sample already accepted from this publisher",
+                );
+                return None;
+            }
+            *seen = h.seq;
+        }
+        if h.run_id != self.run_hash {
+            self.reject("foreign_run_id", "header.run_id: sample from another run");
+            return None;
+        }
+        if let Err(e) = msg.validate(&self.ids) {
+            self.reject(e.kind(), &e.to_string());
+            return None;
+        }
+        let latency_ns = if h.publish_ns > 0 && now >= h.publish_ns {
+            now - h.publish_ns
+        } else {
+            0
+        };
+        self.stats
+            .borrow_mut()
+            .record(h.publisher_id, h.seq, latency_ns);
+        Some(Received {
+            seq: h.seq,
+            latency_ns,
+        })
     }
 
     /// Drain and keep a copy of the newest valid message only.
@@ -347,6 +485,21 @@ impl<T: Message> Subscriber<T> {
         Ok(all)
     }
 
+    /// Drain and collect copies of the messages that also pass the receiver's protocol
+    /// check (the second tier, [`crate::protocol`]); the others are rejected under the
+    /// field the check names.
+    pub fn collect_checked(
+        &self,
+        check: impl Fn(&T) -> Result<(), crate::protocol::ProtocolError>,
+    ) -> Result<Vec<T>, IpcError> {
+        let mut all = Vec::new();
+        self.drain(|m, _| match check(m) {
+            Ok(()) => all.push(*m),
+            Err(e) => self.reject(e.kind(), &e.to_string()),
+        })?;
+        Ok(all)
+    }
+
     /// Rejections so far, by kind.
     pub fn rejected(&self) -> BTreeMap<String, u64> {
         self.rejected_by_kind.borrow().clone()
@@ -355,6 +508,12 @@ impl<T: Message> Subscriber<T> {
     /// Delivery statistics so far.
     pub fn stats(&self) -> TopicLatency {
         self.stats.borrow().clone()
+    }
+
+    /// Count a message the receiver's protocol logic rejected (content valid on its own but
+    /// impossible in context), with a kind that names the field; logged once per kind.
+    pub fn reject_content(&self, kind: &str, detail: &str) {
+        self.reject(kind, detail);
     }
 
     fn reject(&self, kind: &str, detail: &str) {
