@@ -21,6 +21,8 @@
 //! ignore repeats). A snapshot judged before gets the same verdict again, so an emulator
 //! replaying an edge from its checkpoint sees exactly the answers of the first time.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ObstacleEstimate, PathPlan};
 use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber};
@@ -28,8 +30,8 @@ use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, PathReason, Route, RouteReason,
 };
 use shared_types::node::{
-    Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, load_state, run_role,
-    save_state,
+    Exit, Inputs, Journal, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, load_state,
+    run_role, save_state,
 };
 use shared_types::protocol::{check_progress, check_route, check_snapshot};
 
@@ -135,7 +137,7 @@ impl PlannerState {
 }
 
 struct Inner {
-    ctx: RoleContext,
+    ctx: Arc<RoleContext>,
     planner: PathPlanner,
     st: PlannerState,
 }
@@ -484,6 +486,52 @@ impl Inner {
     }
 }
 
+/// A verdict that kept the path in force, as journaled: enough to restore the state it led
+/// to (the obstacle knowledge is replaced wholesale by every snapshot).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct VerdictRecord {
+    snapshot_no: u64,
+    ack: (u64, u32, u32),
+    knowledge: Vec<ObstacleEstimate>,
+    hold_reviewed_at: Option<f64>,
+}
+
+impl VerdictRecord {
+    fn of(st: &PlannerState) -> VerdictRecord {
+        VerdictRecord {
+            snapshot_no: st.snapshot_no,
+            ack: st.acks.last().copied().unwrap_or_default(),
+            knowledge: st.knowledge.clone(),
+            hold_reviewed_at: st.hold_reviewed_at,
+        }
+    }
+
+    fn apply(self, st: &mut PlannerState) {
+        if st.acks.iter().any(|a| a.0 == self.ack.0) {
+            return;
+        }
+        st.snapshot_no = self.snapshot_no;
+        st.knowledge = self.knowledge;
+        st.hold_reviewed_at = self.hold_reviewed_at;
+        st.acks.push(self.ack);
+        if st.acks.len() > ACK_MEMORY {
+            st.acks.remove(0);
+        }
+    }
+}
+
+/// The state a restarted path planner continues from: the last full save, then the verdicts
+/// journaled after it.
+fn resumed_state(ctx: &RoleContext, journal: &Journal) -> Result<PlannerState, NodeError> {
+    let mut st: PlannerState = load_state(ctx)?.unwrap_or_default();
+    if ctx.resume {
+        for r in journal.records::<VerdictRecord>()? {
+            r.apply(&mut st);
+        }
+    }
+    Ok(st)
+}
+
 /// The path planner's subscribers.
 struct PathInputs {
     route: Subscriber<Route>,
@@ -519,6 +567,8 @@ struct PathNode {
     inner: Inner,
     path_pub: Publisher<LocalPath>,
     ack_pub: Publisher<PathAck>,
+    /// Verdicts since the state was last saved in full.
+    journal: Journal,
     /// Snapshots waiting for the route decision of their edge.
     waiting: Vec<ObstacleSnapshot>,
     sim_time: f64,
@@ -536,7 +586,7 @@ impl PathNode {
             publish_path(&mut self.path_pub, p)?;
         }
         if let Some(p) = self.inner.pipeline() {
-            save_state(&self.inner.ctx, &self.inner.st)?;
+            self.save()?;
             publish_path(&mut self.path_pub, &p)?;
         }
         if let Some(&(snapshot_no, path_id, still_valid)) = self.inner.st.acks.last() {
@@ -553,12 +603,20 @@ impl PathNode {
 }
 
 impl PathNode {
+    /// Save the whole state before a path is published (a decision others act on); the
+    /// journal's verdicts are in it now.
+    fn save(&mut self) -> Result<(), NodeError> {
+        save_state(&self.inner.ctx, &self.inner.st)?;
+        self.journal.clear()?;
+        Ok(())
+    }
+
     /// Judge every waiting snapshot whose route decision has arrived, in order. One that
     /// still waits does not hold up later ones (in lockstep the emulator sends the next
     /// snapshot only after the verdict on this one, so a later one can only be ready if this
     /// one never will be); once a later snapshot has been judged, an earlier one still
     /// waiting is stale and rejected.
-    fn judge_waiting(&mut self, ctx: &RoleContext, inputs: &PathInputs) -> Result<(), NodeError> {
+    fn judge_waiting(&mut self, inputs: &PathInputs) -> Result<(), NodeError> {
         let mut i = 0;
         while i < self.waiting.len() {
             let s = self.waiting[i];
@@ -569,9 +627,13 @@ impl PathNode {
             self.waiting.remove(i);
             self.sim_time = s.header.sim_time_s;
             let (ack, replacement) = self.inner.on_snapshot(&s);
-            save_state(ctx, &self.inner.st)?;
-            if let Some(p) = &replacement {
-                publish_path(&mut self.path_pub, p)?;
+            match &replacement {
+                Some(p) => {
+                    self.save()?;
+                    publish_path(&mut self.path_pub, p)?;
+                }
+                // A verdict that keeps the path: a journal record, no fsync.
+                None => self.journal.append(&VerdictRecord::of(&self.inner.st))?,
             }
             self.ack_pub.publish_copy(self.sim_time, &ack)?;
             let judged = s.snapshot_no;
@@ -599,25 +661,25 @@ impl RoleLogic for PathNode {
     type Error = NodeError;
 
     fn turn(&mut self, inputs: &PathInputs) -> Result<Turn, NodeError> {
-        let ctx = self.inner.ctx.clone();
+        let ctx = Arc::clone(&self.inner.ctx);
         let sc = &ctx.scenario;
         for r in inputs.route.collect_checked(|r| check_route(sc, r))? {
             self.sim_time = r.header.sim_time_s;
             let new = self.inner.on_route(&r);
             if !new.is_empty() {
-                save_state(&ctx, &self.inner.st)?;
+                self.save()?;
             }
             for p in &new {
                 publish_path(&mut self.path_pub, p)?;
             }
             if let Some(p) = self.inner.pipeline() {
-                save_state(&ctx, &self.inner.st)?;
+                self.save()?;
                 publish_path(&mut self.path_pub, &p)?;
             }
         }
         self.waiting
             .extend(inputs.snapshot.collect_checked(|o| check_snapshot(sc, o))?);
-        self.judge_waiting(&ctx, inputs)?;
+        self.judge_waiting(inputs)?;
         for p in inputs.progress.collect_checked(|p| check_progress(sc, p))? {
             if p.mission_status().is_some_and(|s| s.is_final()) {
                 self.mission_over = true;
@@ -642,12 +704,18 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         snapshot: Subscriber::new(&bus, ctx.ids)?,
         progress: Subscriber::new(&bus, ctx.ids)?,
     };
+    let mut journal = Journal::open(&ctx)?;
+    let st = resumed_state(&ctx, &journal)?;
+    if !ctx.resume {
+        journal.clear()?;
+    }
     let mut logic = PathNode {
         inner: Inner {
             planner: PathPlanner::new(&ctx.mission),
-            ctx: ctx.clone(),
-            st: load_state(&ctx)?.unwrap_or_default(),
+            ctx: Arc::new(ctx.clone()),
+            st,
         },
+        journal,
         path_pub: Publisher::new(&bus)?,
         ack_pub: Publisher::new(&bus)?,
         waiting: Vec::new(),

@@ -22,6 +22,11 @@ pub fn thread_cpu_ns() -> u64 {
     read(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID)
 }
 
+/// CPU time (user + system) consumed by this whole process so far, all threads, in seconds.
+pub fn process_cpu_s() -> f64 {
+    read(nix::time::ClockId::CLOCK_PROCESS_CPUTIME_ID) as f64 / 1e9
+}
+
 /// Measures the CPU time of a piece of work on the current thread.
 #[derive(Debug, Clone, Copy)]
 pub struct CpuTimer(u64);

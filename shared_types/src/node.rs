@@ -138,9 +138,11 @@ pub fn run_role<L: RoleLogic>(
             break Exit::Terminated;
         }
     };
+    drop(heartbeat);
     let mut stats = RoleStats::for_role(ctx);
     inputs.report(&mut stats);
     logic.report(&mut stats);
+    stats.cpu_s = crate::clock::process_cpu_s();
     write_stats(ctx, &stats)?;
     Ok(exit)
 }
@@ -264,6 +266,9 @@ pub struct RoleStats {
     pub rejected: BTreeMap<String, BTreeMap<String, u64>>,
     /// Role-specific measurements (e.g. the emulator's re-plan reaction latency).
     pub extra: BTreeMap<String, LatencySummary>,
+    /// CPU time (user + system, all threads) this process used, in seconds.
+    #[serde(default)]
+    pub cpu_s: f64,
 }
 
 impl RoleStats {
@@ -308,16 +313,102 @@ pub fn write_stats(ctx: &RoleContext, stats: &RoleStats) -> std::io::Result<()> 
     write_atomic(&stats_path(dir, ctx.role), &bytes)
 }
 
-/// Write `bytes` to `path` atomically: a temporary file, fsync, rename. A crash leaves either
-/// the old file or the new one, never a torn one.
+/// Write `bytes` to `path` atomically and durably: a temporary file of a name no other
+/// writer uses, fsync, rename, fsync of the directory. A crash (of the process or the host)
+/// leaves either the old file or the new one, never a torn one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
-    let tmp = path.with_extension("tmp");
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    let name = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()));
     let mut f = std::fs::File::create(&tmp)?;
     f.write_all(bytes)?;
     f.sync_all()?;
     drop(f);
-    std::fs::rename(tmp, path)
+    std::fs::rename(&tmp, path)?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::File::open(dir)?.sync_all()?;
+    }
+    Ok(())
+}
+
+/// An append-only log of small records next to a role's state file: what changed since the
+/// state was last saved in full. Appends are plain writes — in the page cache at once, so they
+/// survive the process being killed at any instant — and are not fsynced: they record what
+/// the role can recompute or what nobody else has acted on durably yet. A torn last record
+/// (the process died mid-write) is ignored on reading.
+pub struct Journal {
+    file: Option<std::fs::File>,
+    path: Option<PathBuf>,
+}
+
+impl Journal {
+    /// The journal of `ctx`'s role (none without a run directory).
+    pub fn open(ctx: &RoleContext) -> std::io::Result<Journal> {
+        let Some(dir) = &ctx.run_dir else {
+            return Ok(Journal {
+                file: None,
+                path: None,
+            });
+        };
+        let path = dir.join(format!("{}.journal", ctx.role.as_str()));
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)?;
+        Ok(Journal {
+            file: Some(file),
+            path: Some(path),
+        })
+    }
+
+    /// Append one record: a 4-byte length, then the record in postcard.
+    pub fn append<T: Serialize>(&mut self, record: &T) -> std::io::Result<()> {
+        use std::io::Write;
+        let Some(f) = self.file.as_mut() else {
+            return Ok(());
+        };
+        let body = postcard::to_stdvec(record).map_err(std::io::Error::other)?;
+        let mut buf = Vec::with_capacity(4 + body.len());
+        buf.extend_from_slice(&(body.len() as u32).to_le_bytes());
+        buf.extend_from_slice(&body);
+        f.write_all(&buf)
+    }
+
+    /// Every whole record, in order (when resuming).
+    pub fn records<T: for<'de> Deserialize<'de>>(&self) -> std::io::Result<Vec<T>> {
+        let Some(path) = &self.path else {
+            return Ok(Vec::new());
+        };
+        let bytes = std::fs::read(path)?;
+        let mut out = Vec::new();
+        let mut at = 0;
+        while at + 4 <= bytes.len() {
+            let len = u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
+                as usize;
+            let Some(body) = bytes.get(at + 4..at + 4 + len) else {
+                break;
+            };
+            match postcard::from_bytes(body) {
+                Ok(r) => out.push(r),
+                Err(_) => break,
+            }
+            at += 4 + len;
+        }
+        Ok(out)
+    }
+
+    /// Forget every record (the state they led to has just been saved in full).
+    pub fn clear(&mut self) -> std::io::Result<()> {
+        match self.file.as_mut() {
+            Some(f) => f.set_len(0),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Where a role keeps the state it needs to resume after a restart.

@@ -130,6 +130,10 @@ impl RunArgs {
 
 /// Grace period between SIGTERM and SIGKILL.
 const GRACE: Duration = Duration::from_secs(3);
+/// Once the mission is over, how long the roles get to take in its last messages before
+/// the launcher stops them (SIGTERM: each writes its statistics and exits). Roles started
+/// by hand linger longer by themselves (`shared_types::node::LINGER`).
+const SETTLE: Duration = Duration::from_millis(50);
 /// Longest the launcher blocks before it polls its children again.
 const POLL: Duration = Duration::from_millis(10);
 
@@ -354,12 +358,13 @@ impl Follow {
     ) -> Result<Option<String>, Failure> {
         let (deadline, timeout_s) = deadline;
         let waiter = Waiter::new(false).map_err(Failure::internal)?;
+        // Woken by decisions, waypoints and heartbeats only: vehicle states and snapshots
+        // (thousands per lockstep mission) are read at the next turn, at the latest after
+        // POLL, from their queues.
         let mut listeners = vec![
             subs.route.listener(),
             subs.path.listener(),
             subs.progress.listener(),
-            subs.state.listener(),
-            subs.snapshot.listener(),
         ];
         listeners.extend(subs.heartbeats.iter().map(|h| h.listener()));
         let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
@@ -385,7 +390,7 @@ impl Follow {
                 failure.get_or_insert_with(|| format!("mission not over after {timeout_s} s wall"));
             }
             let settled =
-                over && (sup.all_exited() || over_at.is_some_and(|t| t.elapsed() > GRACE));
+                over && (sup.all_exited() || over_at.is_some_and(|t| t.elapsed() > SETTLE));
             if failure.is_some() || settled {
                 return Ok(failure);
             }
@@ -510,7 +515,14 @@ fn finish(
             summaries.insert(name.clone(), sum.clone());
         }
         merge_rejected(&mut report.rejected, &s.rejected);
+        *report.cpu_s.entry(s.role.clone()).or_insert(0.0) += s.cpu_s;
     }
+    report
+        .cpu_s
+        .insert("launcher".into(), shared_types::clock::process_cpu_s());
+    report.planning_cpu_s = (report.route_calls.iter().map(|c| c.cpu_ms).sum::<f64>()
+        + report.path_calls.iter().map(|c| c.cpu_ms).sum::<f64>())
+        / 1e3;
     merge_rejected(&mut report.rejected, &subs.rejected());
     report.latency = summaries;
     for (role, n) in sup.restarts() {
@@ -540,8 +552,15 @@ fn finish(
     }
     println!("{}", report.table());
     println!(
-        "wall time {:.2} s; report {}",
+        "wall time {:.2} s; CPU {} (planning {:.2} s); report {}",
         report.wall_s,
+        report
+            .cpu_s
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.2} s"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        report.planning_cpu_s,
         report_path.display()
     );
     if let Some(f) = failure {

@@ -93,6 +93,13 @@ pub struct Report {
     pub restarts: BTreeMap<String, u32>,
     pub faults: Vec<serde_json::Value>,
     pub wall_s: f64,
+    /// CPU time (user + system) per process, seconds: the launcher and every role (summed
+    /// over a role's restarts).
+    #[serde(default)]
+    pub cpu_s: BTreeMap<String, f64>,
+    /// CPU of all planning calls (route and path), seconds: what `wall_s` is judged against.
+    #[serde(default)]
+    pub planning_cpu_s: f64,
 }
 
 /// Builds the report from the messages the launcher sees.

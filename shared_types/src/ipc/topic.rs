@@ -29,6 +29,9 @@ pub struct TopicQos {
     pub buffer: usize,
     pub max_publishers: usize,
     pub max_subscribers: usize,
+    /// Whether a send wakes the subscribers. Periodic data that nobody waits for (the vehicle
+    /// state) is read when the reader next looks, not pushed with a wake-up per sample.
+    pub notify: bool,
 }
 
 impl TopicQos {
@@ -38,7 +41,7 @@ impl TopicQos {
             "route" | "mission_progress" | "obstacle_snapshot" => (1, 64),
             // The next edge's path and the pipelined one after it, plus re-plans.
             "local_path" => (4, 64),
-            "vehicle_state" => (0, 256),
+            "vehicle_state" => (0, 1024),
             _ => (0, 64),
         };
         TopicQos {
@@ -48,6 +51,7 @@ impl TopicQos {
             max_publishers: 1,
             // Peers, the launcher's recorder, monitors and bridges.
             max_subscribers: 12,
+            notify: topic != "vehicle_state",
         }
     }
 }
@@ -148,6 +152,7 @@ pub struct Publisher<T: Message> {
     run_hash: u64,
     id: u64,
     seq: u64,
+    notify: bool,
 }
 
 impl<T: Message> Publisher<T> {
@@ -197,6 +202,7 @@ impl<T: Message> Publisher<T> {
             run_hash: bus.run().hash(),
             id,
             seq: 0,
+            notify: TopicQos::of(topic).notify,
         })
     }
 
@@ -273,6 +279,9 @@ impl<T: Message> Publisher<T> {
     }
 
     fn notify<E>(&self) -> Result<(), PublishError<E>> {
+        if !self.notify {
+            return Ok(());
+        }
         self.notifier
             .notify()
             .map_err(|e| PublishError::Ipc(self.err(format!("notify: {e:?}"))))?;
