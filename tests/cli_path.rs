@@ -129,19 +129,63 @@ fn bench_ipc_json_contract_on_a_small_run() {
         "--samples",
         "300",
         "--cells",
-        "iceoryx2-waitset,iceoryx2-hybrid,uds",
+        "memcpy,iceoryx2-waitset,iceoryx2-hybrid,uds-raw,uds-serde",
         "--json",
     ]);
     let results = v["results"].as_array().unwrap();
-    assert_eq!(results.len(), 6);
+    assert_eq!(results.len(), 10);
     for r in results {
-        for k in ["p50_us", "p99_us", "p999_us", "max_us", "cpu_us_per_msg"] {
+        for k in [
+            "p50_us",
+            "p99_us",
+            "p999_us",
+            "max_us",
+            "cpu_us_per_msg",
+            "floor_us",
+        ] {
             assert!(r[k].as_f64().unwrap() > 0.0, "{k} in {r}");
         }
         assert_eq!(r["pattern"], "pingpong");
         assert_eq!(r["samples"], 300);
-        assert!(["iceoryx2", "uds"].contains(&r["transport"].as_str().unwrap()));
+        let row = (
+            r["transport"].as_str().unwrap(),
+            r["mode"].as_str().unwrap(),
+        );
+        assert!(
+            [
+                ("memcpy", "floor"),
+                ("iceoryx2", "waitset"),
+                ("iceoryx2", "hybrid"),
+                ("uds", "raw"),
+                ("uds", "serde")
+            ]
+            .contains(&row),
+            "{row:?}"
+        );
     }
+    // Every row writes and reads the whole payload: none beats half the copy floor.
+    for r in results.iter().filter(|r| r["payload"] == 65536) {
+        let (p50, floor) = (
+            r["p50_us"].as_f64().unwrap(),
+            r["floor_us"].as_f64().unwrap(),
+        );
+        assert!(p50 >= 0.5 * floor, "{r}");
+    }
+    let m = json(&[
+        "bench",
+        "ipc",
+        "--message",
+        "local_path",
+        "--samples",
+        "200",
+        "--cells",
+        "iceoryx2-hybrid",
+        "--json",
+    ]);
+    let r = &m["results"][0];
+    assert_eq!(r["message"], "local_path");
+    assert!(r["mac_us"].as_f64().unwrap() > 0.0, "{r}");
+    assert_eq!(r["samples"], 200);
     let bad = stack(&["bench", "ipc", "--pattern", "sometimes"], T);
     assert_eq!(bad.status.code(), Some(2));
 }

@@ -30,8 +30,8 @@ use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, PathReason, Route, RouteReason,
 };
 use shared_types::node::{
-    Exit, Inputs, Journal, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, load_state,
-    run_role, save_state,
+    Exit, Inputs, Journal, RoleContext, RoleLogic, RoleStats, Turn, load_state, run_role,
+    save_state,
 };
 use shared_types::protocol::{check_progress, check_route, check_snapshot};
 
@@ -688,7 +688,7 @@ impl RoleLogic for PathNode {
         Ok(Turn {
             sim_time_s: self.sim_time,
             mission_over: self.mission_over,
-            wait: WAIT_SLICE,
+            wait: ctx.wait_slice(),
         })
     }
 

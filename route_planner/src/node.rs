@@ -19,8 +19,7 @@ use shared_types::domain::{ProgressReport, RoutePlan};
 use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber};
 use shared_types::messages::{LocalPath, MissionProgress, MissionStatus, Route, RouteReason};
 use shared_types::node::{
-    Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, load_state, run_role,
-    save_state,
+    Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, load_state, run_role, save_state,
 };
 use shared_types::protocol::{check_path, check_progress};
 
@@ -256,7 +255,7 @@ impl RoleLogic for RouteNode {
         Ok(Turn {
             sim_time_s: self.d.st.sim_time,
             mission_over: self.mission_over,
-            wait: WAIT_SLICE,
+            wait: self.ctx.wait_slice(),
         })
     }
 

@@ -23,8 +23,12 @@ pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(20);
 /// How long a role keeps its services up after the mission ended, so that late readers
 /// (the launcher, a tool) still get the last values from history.
 pub const LINGER: Duration = Duration::from_millis(500);
-/// Longest a role blocks in one wait (it then refreshes connections and beats).
+/// Longest a role blocks in one wait in lockstep (it then refreshes connections, so a
+/// restarted peer gets the history it needs within this time).
 pub const WAIT_SLICE: Duration = Duration::from_millis(20);
+/// The same at the vehicle's pace (real time): a role idles between decisions and every
+/// wake-up costs the battery.
+pub const IDLE_SLICE: Duration = Duration::from_millis(250);
 
 /// Everything a role process is started with.
 #[derive(Debug, Clone)]
@@ -43,6 +47,20 @@ pub struct RoleContext {
 }
 
 impl RoleContext {
+    /// Longest a role should block when it has nothing to do: [`WAIT_SLICE`] in lockstep,
+    /// [`IDLE_SLICE`] in real time.
+    pub fn wait_slice(&self) -> Duration {
+        if self.lockstep() {
+            WAIT_SLICE
+        } else {
+            IDLE_SLICE
+        }
+    }
+
+    pub fn lockstep(&self) -> bool {
+        self.mission.simulation.mode == crate::mission::ClockMode::Lockstep
+    }
+
     pub fn new(
         role: Role,
         run: RunId,
@@ -133,7 +151,15 @@ pub fn run_role<L: RoleLogic>(
         if finished_at.is_some_and(|t| t.elapsed() > LINGER) {
             break Exit::MissionOver;
         }
-        let woke = liveness::waiting(|| waiter.wait_hybrid(turn.wait, || inputs.has_samples()));
+        // Spin briefly only where an answer is due within microseconds (a lockstep
+        // handshake); at the vehicle's pace, block.
+        let woke = liveness::waiting(|| {
+            if ctx.lockstep() {
+                waiter.wait_hybrid(turn.wait, || inputs.has_samples())
+            } else {
+                waiter.wait(turn.wait)
+            }
+        });
         if woke? == WaitOutcome::Terminate {
             break Exit::Terminated;
         }

@@ -91,6 +91,14 @@ impl RunArgs {
                 .context("cannot install signal handlers")
                 .map_err(Failure::internal)?;
         }
+        // A child's end interrupts the launcher's wait at once (reaped on SIGCHLD, not found
+        // by the next poll).
+        signal_hook::flag::register(
+            signal_hook::consts::SIGCHLD,
+            Arc::new(AtomicBool::new(false)),
+        )
+        .context("cannot install the SIGCHLD handler")
+        .map_err(Failure::internal)?;
         let removed = shared_types::ipc::cleanup_dead_nodes(&run.id).map_err(Failure::internal)?;
         if removed > 0 && !self.quiet {
             eprintln!("removed stale resources of {removed} dead node(s)");
@@ -134,8 +142,13 @@ const GRACE: Duration = Duration::from_secs(3);
 /// the launcher stops them (SIGTERM: each writes its statistics and exits). Roles started
 /// by hand linger longer by themselves (`shared_types::node::LINGER`).
 const SETTLE: Duration = Duration::from_millis(50);
-/// Longest the launcher blocks before it polls its children again.
-const POLL: Duration = Duration::from_millis(10);
+/// Longest the launcher blocks in lockstep: vehicle states and snapshots, which do not wake
+/// it, are drained at least this often (their queues hold 1024 and 64).
+const POLL_LOCKSTEP: Duration = Duration::from_millis(10);
+/// Longest it blocks at the vehicle's pace: a tenth of the default 250 ms liveness deadline,
+/// so a silent role is found late by at most this much. Heartbeats and child ends wake it
+/// anyway.
+const POLL_REALTIME: Duration = Duration::from_millis(25);
 
 /// Everything decided before the first process starts.
 struct Prepared {
@@ -314,6 +327,8 @@ impl LauncherSubscribers {
 /// What the launcher accumulates while the mission flies.
 struct Follow {
     quiet: bool,
+    /// Longest wait between turns.
+    poll: Duration,
     scenario: Scenario,
     rec: Recorder,
     log: MissionLog,
@@ -337,8 +352,13 @@ impl Follow {
             MissionLog::create(&run.dir.join("mission.mcap"), &run.scenario)
                 .map_err(Failure::internal)?
         };
+        let poll = match run.mission.simulation.mode {
+            shared_types::mission::ClockMode::Lockstep => POLL_LOCKSTEP,
+            shared_types::mission::ClockMode::Realtime => POLL_REALTIME,
+        };
         Ok(Follow {
             quiet: args.quiet,
+            poll,
             scenario: run.scenario.clone(),
             rec,
             log,
@@ -358,15 +378,14 @@ impl Follow {
     ) -> Result<Option<String>, Failure> {
         let (deadline, timeout_s) = deadline;
         let waiter = Waiter::new(false).map_err(Failure::internal)?;
-        // Woken by decisions, waypoints and heartbeats only: vehicle states and snapshots
-        // (thousands per lockstep mission) are read at the next turn, at the latest after
-        // POLL, from their queues.
-        let mut listeners = vec![
+        // Woken by decisions and waypoints only: vehicle states, snapshots (thousands per
+        // lockstep mission) and heartbeats are read at the next turn, at the latest after
+        // `poll`, from their queues.
+        let listeners = [
             subs.route.listener(),
             subs.path.listener(),
             subs.progress.listener(),
         ];
-        listeners.extend(subs.heartbeats.iter().map(|h| h.listener()));
         let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
         let mut over_at: Option<Instant> = None;
         let mut failure: Option<String> = None;
@@ -394,7 +413,7 @@ impl Follow {
             if failure.is_some() || settled {
                 return Ok(failure);
             }
-            if waiter.wait(POLL).map_err(Failure::internal)? == WaitOutcome::Terminate {
+            if waiter.wait(self.poll).map_err(Failure::internal)? == WaitOutcome::Terminate {
                 failure.get_or_insert_with(|| "interrupted".into());
             }
         }

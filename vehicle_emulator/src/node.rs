@@ -19,9 +19,7 @@ use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber, TopicLat
 use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route, VehicleState,
 };
-use shared_types::node::{
-    Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, WAIT_SLICE, run_role,
-};
+use shared_types::node::{Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, run_role};
 use shared_types::protocol::{check_path, check_route};
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
@@ -254,10 +252,11 @@ impl EmulatorNode {
         if lockstep && can_run {
             Duration::ZERO
         } else if lockstep {
-            WAIT_SLICE
+            self.ctx.wait_slice()
         } else {
             let factor = self.ctx.mission.simulation.realtime_factor;
-            Duration::from_secs_f64((self.world.cfg.dt / factor).min(WAIT_SLICE.as_secs_f64()))
+            let slice = self.ctx.wait_slice().as_secs_f64();
+            Duration::from_secs_f64((self.world.cfg.dt / factor).min(slice))
         }
     }
 }

@@ -18,7 +18,10 @@ mod wait;
 pub use crate::clock::monotonic_ns;
 pub use auth::{KEY_LEN, KeyError, RunKey, keep_key_private, pass_key};
 pub use latency::{LatencySummary, TopicLatency};
-pub use raw::{BenchTopic, RawPublisher, RawSubscriber, WaitStrategy};
+pub use raw::{
+    BenchTopic, ChecksumError, HEAD, RawPublisher, RawReceiveError, RawSubscriber, WaitStrategy,
+    fill_payload, fill_payload_init, verify_payload,
+};
 /// A topic's event listener (what a [`Waiter`] blocks on).
 pub type Listener = iceoryx2::port::listener::Listener<Ipc>;
 pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos};

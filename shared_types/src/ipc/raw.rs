@@ -1,15 +1,107 @@
 //! Byte-slice topics for the IPC benchmark (`auv-stack bench ipc`), with the stack's wait
-//! strategies. The payload is `[u8]` of any length; its first 16 bytes carry a sequence
-//! number and a CLOCK_MONOTONIC stamp.
+//! strategies, and the payload every transport of the benchmark writes and checks alike:
+//! a 24-byte head (sequence number, CLOCK_MONOTONIC stamp, checksum), then every other byte
+//! written afresh for every message from a pattern that changes with the sequence number.
+//! The receiver reads every byte and recomputes the checksum.
 
-use std::collections::HashSet;
+use std::mem::MaybeUninit;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 
-use super::{IoxNode, Ipc, IpcError, RunId, monotonic_ns};
+use super::{IoxNode, Ipc, IpcError, RunId};
+
+/// Bytes before the pattern: sequence number, stamp, checksum.
+pub const HEAD: usize = 24;
+
+/// A received payload whose checksum does not match what was written.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("payload of message {seq}: checksum {found:#x}, expected {expected:#x}")]
+pub struct ChecksumError {
+    pub seq: u64,
+    pub expected: u64,
+    pub found: u64,
+}
+
+/// Word `i` of message `seq`'s pattern is `base(seq) + i·STEP`: every word differs from
+/// the last message's, and producing it is one add per word (the loop vectorises, so writing
+/// the pattern costs about what writing the bytes costs).
+const STEP: u64 = 0xBF58_476D_1CE4_E5B9;
+
+fn base(seq: u64) -> u64 {
+    seq.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x5851_F42D_4C95_7F2D
+}
+
+/// Write the whole payload of message `seq` into `buf` (at least [`HEAD`] bytes): every byte
+/// of the pattern, then the head with the pattern's checksum (the wrapping sum of its 8-byte
+/// words, plus its tail bytes).
+pub fn fill_payload(buf: &mut [MaybeUninit<u8>], seq: u64, stamp: u64) {
+    let body = &mut buf[HEAD..];
+    let words = body.len() / 8;
+    let b = base(seq);
+    let ptr = body.as_mut_ptr().cast::<u64>();
+    let mut w = b;
+    for i in 0..words {
+        // SAFETY: i < words, so the 8 bytes at 8·i lie inside `body`; unaligned writes of a
+        // plain u64 into byte storage.
+        unsafe { ptr.add(i).write_unaligned(w.to_le()) };
+        w = w.wrapping_add(STEP);
+    }
+    // Σ (b + i·STEP) over i < words, in closed form (wrapping, like the receiver's sum).
+    let n = words as u64;
+    let tri = if n.is_multiple_of(2) {
+        (n / 2).wrapping_mul(n.wrapping_sub(1))
+    } else {
+        n.wrapping_mul(n.wrapping_sub(1) / 2)
+    };
+    let mut sum = n.wrapping_mul(b).wrapping_add(STEP.wrapping_mul(tri));
+    for (k, t) in body[8 * words..].iter_mut().enumerate() {
+        let v = seq as u8 ^ k as u8;
+        sum = sum.wrapping_add(u64::from(v));
+        t.write(v);
+    }
+    for (i, v) in [seq, stamp, sum].iter().enumerate() {
+        for (k, byte) in v.to_le_bytes().iter().enumerate() {
+            buf[8 * i + k].write(*byte);
+        }
+    }
+}
+
+/// [`fill_payload`] into initialised memory.
+pub fn fill_payload_init(buf: &mut [u8], seq: u64, stamp: u64) {
+    // SAFETY: `[u8]` and `[MaybeUninit<u8>]` have the same layout; writing initialised bytes
+    // through the latter keeps them initialised.
+    let uninit = unsafe { &mut *(buf as *mut [u8] as *mut [MaybeUninit<u8>]) };
+    fill_payload(uninit, seq, stamp);
+}
+
+fn le(b: &[u8]) -> u64 {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&b[..8]);
+    u64::from_le_bytes(a)
+}
+
+/// Read every byte of a payload and check it: (sequence number, stamp).
+pub fn verify_payload(buf: &[u8]) -> Result<(u64, u64), ChecksumError> {
+    let (seq, stamp, expected) = (le(&buf[0..]), le(&buf[8..]), le(&buf[16..]));
+    let body = &buf[HEAD..];
+    let mut chunks = body.chunks_exact(8);
+    let mut sum = (&mut chunks).fold(0u64, |s, c| s.wrapping_add(le(c)));
+    for b in chunks.remainder() {
+        sum = sum.wrapping_add(u64::from(*b));
+    }
+    if sum == expected {
+        Ok((seq, stamp))
+    } else {
+        Err(ChecksumError {
+            seq,
+            expected,
+            found: sum,
+        })
+    }
+}
 
 /// How a receiver waits for the next sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -20,7 +112,7 @@ pub enum WaitStrategy {
     /// no burnt core when it is not.
     Hybrid { spin: Duration },
     /// Poll forever (reference only: burns a core).
-    BusyPoll,
+    Spin,
 }
 
 impl WaitStrategy {
@@ -28,7 +120,7 @@ impl WaitStrategy {
         match self {
             WaitStrategy::Blocking => "waitset",
             WaitStrategy::Hybrid { .. } => "hybrid",
-            WaitStrategy::BusyPoll => "busy-poll",
+            WaitStrategy::Spin => "spin",
         }
     }
 }
@@ -41,7 +133,7 @@ pub enum BenchTopic {
 }
 
 impl BenchTopic {
-    fn name(self) -> &'static str {
+    pub fn name(self) -> &'static str {
         match self {
             BenchTopic::Ping => "bench/ping",
             BenchTopic::Pong => "bench/pong",
@@ -64,14 +156,11 @@ fn err(what: &str, e: impl std::fmt::Debug) -> IpcError {
     }
 }
 
-/// Sends byte samples of a fixed length.
+/// Sends byte samples of a fixed length, each written in full in place.
 pub struct RawPublisher {
     publisher: iceoryx2::port::publisher::Publisher<Ipc, [u8], ()>,
     notifier: Notifier<Ipc>,
     len: usize,
-    /// Chunks of shared memory this process has filled completely once; writing the header
-    /// is then enough (the rest stays initialised: nobody else writes our chunks).
-    filled: HashSet<usize>,
     seq: u64,
 }
 
@@ -82,7 +171,7 @@ impl RawPublisher {
         topic: BenchTopic,
         len: usize,
     ) -> Result<Self, IpcError> {
-        let len = len.max(16);
+        let len = len.max(HEAD);
         let pubsub = node
             .service_builder(&service(run, topic.name())?)
             .publish_subscribe::<[u8]>()
@@ -107,39 +196,19 @@ impl RawPublisher {
             publisher,
             notifier,
             len,
-            filled: HashSet::new(),
             seq: 0,
         })
     }
 
-    /// Loan, write the stamp (and, the first time a chunk is used, the payload), send, notify.
-    /// `stamp` = 0 stamps the current time.
+    /// Loan, write the whole payload in place ([`fill_payload`]), send, notify.
     pub fn send(&mut self, stamp: u64) -> Result<u64, IpcError> {
         self.seq += 1;
         let mut sample = self
             .publisher
             .loan_slice_uninit(self.len)
             .map_err(|e| err("loan", e))?;
-        let payload = sample.payload_mut();
-        let addr = payload.as_ptr() as usize;
-        if self.filled.insert(addr) {
-            for (i, b) in payload.iter_mut().enumerate() {
-                b.write(i as u8);
-            }
-        }
-        let t = if stamp == 0 { monotonic_ns() } else { stamp };
-        for (i, b) in self
-            .seq
-            .to_le_bytes()
-            .iter()
-            .chain(t.to_le_bytes().iter())
-            .enumerate()
-        {
-            payload[i].write(*b);
-        }
-        // SAFETY: every byte of this chunk was written: all of them the first time this
-        // chunk was loaned (tracked by address in `filled`), the header just now; iceoryx2
-        // never writes into a publisher's chunks, so earlier bytes are still initialised.
+        fill_payload(sample.payload_mut(), self.seq, stamp);
+        // SAFETY: fill_payload wrote every byte of the slice.
         let sample = unsafe { sample.assume_init() };
         sample.send().map_err(|e| err("send", e))?;
         self.notifier.notify().map_err(|e| err("notify", e))?;
@@ -147,11 +216,20 @@ impl RawPublisher {
     }
 }
 
-/// Receives byte samples with a chosen wait strategy.
+/// Receives byte samples with a chosen wait strategy, reading and checking every byte.
 pub struct RawSubscriber {
     subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, [u8], ()>,
     listener: Listener<Ipc>,
     strategy: WaitStrategy,
+}
+
+/// What a receive can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum RawReceiveError {
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error(transparent)]
+    Checksum(#[from] ChecksumError),
 }
 
 impl RawSubscriber {
@@ -187,22 +265,16 @@ impl RawSubscriber {
         })
     }
 
-    fn try_take(&self) -> Result<Option<(u64, u64)>, IpcError> {
+    fn try_take(&self) -> Result<Option<(u64, u64)>, RawReceiveError> {
         match self.subscriber.receive().map_err(|e| err("receive", e))? {
-            Some(sample) => {
-                let p = sample.payload();
-                let mut seq = [0u8; 8];
-                let mut t = [0u8; 8];
-                seq.copy_from_slice(&p[..8]);
-                t.copy_from_slice(&p[8..16]);
-                Ok(Some((u64::from_le_bytes(seq), u64::from_le_bytes(t))))
-            }
+            Some(sample) => Ok(Some(verify_payload(sample.payload())?)),
             None => Ok(None),
         }
     }
 
-    /// The next sample's (sequence number, stamp), waiting at most `timeout`.
-    pub fn next(&self, timeout: Duration) -> Result<Option<(u64, u64)>, IpcError> {
+    /// The next sample's (sequence number, stamp), every byte checked, waiting at most
+    /// `timeout`.
+    pub fn next(&self, timeout: Duration) -> Result<Option<(u64, u64)>, RawReceiveError> {
         let deadline = Instant::now() + timeout;
         loop {
             if let Some(x) = self.try_take()? {
@@ -211,7 +283,7 @@ impl RawSubscriber {
                 return Ok(Some(x));
             }
             match self.strategy {
-                WaitStrategy::BusyPoll => std::hint::spin_loop(),
+                WaitStrategy::Spin => std::hint::spin_loop(),
                 WaitStrategy::Hybrid { spin } => {
                     let until = Instant::now() + spin;
                     while Instant::now() < until {
@@ -237,5 +309,37 @@ impl RawSubscriber {
             .timed_wait(|_| {}, left)
             .map_err(|e| err("wait", e))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_changed_byte_anywhere_fails_the_check() {
+        for len in [HEAD, 64, 1000, 4096 + 3] {
+            let mut buf = vec![0u8; len];
+            fill_payload_init(&mut buf, 7, 42);
+            assert_eq!(verify_payload(&buf), Ok((7, 42)));
+            for i in HEAD..len {
+                let mut c = buf.clone();
+                c[i] ^= 0x10;
+                assert!(verify_payload(&c).is_err(), "len {len} byte {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_pattern_changes_with_every_message() {
+        let (mut a, mut b) = (vec![0u8; 256], vec![0u8; 256]);
+        fill_payload_init(&mut a, 1, 0);
+        fill_payload_init(&mut b, 2, 0);
+        let same = a[HEAD..]
+            .iter()
+            .zip(&b[HEAD..])
+            .filter(|(x, y)| x == y)
+            .count();
+        assert!(same < 16, "{same} of 232 bytes unchanged");
     }
 }

@@ -29,8 +29,9 @@ pub struct TopicQos {
     pub buffer: usize,
     pub max_publishers: usize,
     pub max_subscribers: usize,
-    /// Whether a send wakes the subscribers. Periodic data that nobody waits for (the vehicle
-    /// state) is read when the reader next looks, not pushed with a wake-up per sample.
+    /// Whether a send wakes the subscribers. Periodic data that nobody waits for (vehicle
+    /// states, heartbeats) is read when the reader next looks, not pushed with a wake-up per
+    /// sample.
     pub notify: bool,
 }
 
@@ -51,7 +52,7 @@ impl TopicQos {
             max_publishers: 1,
             // Peers, the launcher's recorder, monitors and bridges.
             max_subscribers: 12,
-            notify: topic != "vehicle_state",
+            notify: !(topic == "vehicle_state" || topic.starts_with("heartbeat")),
         }
     }
 }

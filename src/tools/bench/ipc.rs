@@ -1,18 +1,23 @@
-//! `auv-stack bench ipc`: what zero-copy buys, side by side with the transport a user would
-//! otherwise pick, between two separate processes.
+//! `auv-stack bench ipc`: what zero-copy buys, like for like, between two processes.
 //!
-//! * iceoryx2 (the stack's path): the sender loans a sample in shared memory, writes its
-//!   16-byte stamp in place (the payload is produced in place, as the stack's publishers do)
-//!   and sends; the receiver reads the stamp in place. Wait strategies: blocking WaitSet-style
-//!   event wake-up, hybrid (poll for a bounded window, then block), busy-poll (reference).
-//! * Unix domain socket baseline: the same message (stamp + payload bytes) serialised with
-//!   serde/postcard, length-prefixed, written to a stream socket; the receiver blocks in
-//!   `read`, then deserialises.
+//! Every row does the same work per message: the producer writes every byte of the payload
+//! afresh (a pattern that changes with the sequence number, `shared_types::ipc::fill_payload`)
+//! and the consumer reads every byte and checks the checksum (a mismatch fails the bench).
 //!
-//! Ping-pong: one-way latency = half the round trip, measured by the pinging process.
-//! Periodic: the sender publishes at a fixed rate, the receiver measures publish stamp →
-//! receive (CLOCK_MONOTONIC is shared) and its own CPU use. CPU per message adds both
-//! processes' CPU time (`CLOCK_PROCESS_CPUTIME_ID`).
+//! * `iceoryx2` — the payload is written in place in the loaned sample and read in place;
+//!   waits: `waitset` (block on the event), `hybrid` (poll up to 50 µs, then block: the
+//!   stack's lockstep wait), `spin` (poll forever; burns a core on each side).
+//! * `uds` — a Unix stream socket: `raw` writes the bytes with `write_all` and reads them with
+//!   `read_exact` into a reused buffer (the fastest a socket can be), `serde` serialises them
+//!   with serde/postcard (what the stack would otherwise do).
+//! * `memcpy` / `floor` — one in-process copy of the payload: the physical floor for producing
+//!   it. Its p50 is every row's `floor_us`.
+//!
+//! Ping-pong: one-way latency = half the round trip (both directions carry the full
+//! payload). Periodic: the sender publishes at a fixed rate; the receiver measures publish
+//! stamp → receive (CLOCK_MONOTONIC is shared) and its own CPU. `--message M` runs the stack's
+//! own messages through the real `Publisher`/`Subscriber` (loan, fill, sign; copy out,
+//! authenticate, validate) and reports the MAC's own cost (`mac_us`).
 
 use std::io::{BufRead, Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -25,8 +30,10 @@ use serde::{Deserialize, Serialize};
 use shared_types::clock::monotonic_ns;
 use shared_types::ipc::{
     BenchTopic, RawPublisher, RawSubscriber, RunId, TopicLatency, WaitStrategy, create_node,
+    fill_payload_init, verify_payload,
 };
 
+use super::ipc_messages::{self, BenchMessage};
 use crate::exit::{CmdResult, Failure, SUCCESS};
 
 /// The hybrid strategy's polling window: the stack's own.
@@ -36,22 +43,26 @@ const WARMUP: usize = 1000;
 
 #[derive(Debug, Args, Clone)]
 pub struct IpcArgs {
-    /// Payload sizes in bytes.
+    /// Payload sizes in bytes (ignored with --message).
     #[arg(long, value_delimiter = ',', default_value = "64,4096,65536,1048576")]
     pub payload: Vec<usize>,
-    /// Measured messages per cell (ping-pong round trips or periodic messages).
+    /// Measured messages per row (ping-pong round trips or periodic messages).
     #[arg(long)]
     pub samples: Option<usize>,
     /// `pingpong` or `periodic:HZ`.
     #[arg(long, default_value = "pingpong")]
     pub pattern: String,
-    /// Transports/modes to measure (default: all but busy-poll).
+    /// Rows: iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, uds-raw, uds-serde, memcpy.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "iceoryx2-waitset,iceoryx2-hybrid,uds"
+        default_value = "memcpy,iceoryx2-waitset,iceoryx2-hybrid,iceoryx2-spin,uds-raw,uds-serde"
     )]
     pub cells: Vec<String>,
+    /// Bench one of the stack's messages through its real publisher and subscriber instead of
+    /// raw bytes: route, local_path or obstacle_snapshot.
+    #[arg(long, value_name = "M")]
+    pub message: Option<String>,
     #[arg(long)]
     pub json: bool,
 }
@@ -71,15 +82,19 @@ pub struct PeerArgs {
     pub pattern: String,
     #[arg(long)]
     pub socket: Option<PathBuf>,
+    #[arg(long)]
+    pub message: Option<String>,
+    #[arg(long, hide = true)]
+    pub key_fd: Option<i32>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Pattern {
+pub(super) enum Pattern {
     PingPong,
     Periodic(f64),
 }
 
-fn parse_pattern(s: &str) -> Result<Pattern, String> {
+pub(super) fn parse_pattern(s: &str) -> Result<Pattern, String> {
     if s == "pingpong" {
         return Ok(Pattern::PingPong);
     }
@@ -91,196 +106,253 @@ fn parse_pattern(s: &str) -> Result<Pattern, String> {
     }
 }
 
-fn strategy(cell: &str) -> Option<WaitStrategy> {
-    match cell {
-        "iceoryx2-waitset" => Some(WaitStrategy::Blocking),
-        "iceoryx2-hybrid" => Some(WaitStrategy::Hybrid { spin: HYBRID_SPIN }),
-        "iceoryx2-busy-poll" => Some(WaitStrategy::BusyPoll),
-        _ => None,
+/// One row of the table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Row {
+    Iceoryx2(WaitStrategy),
+    UdsRaw,
+    UdsSerde,
+    Memcpy,
+}
+
+impl Row {
+    pub(super) fn parse(cell: &str) -> Option<Row> {
+        Some(match cell {
+            "iceoryx2-waitset" => Row::Iceoryx2(WaitStrategy::Blocking),
+            "iceoryx2-hybrid" => Row::Iceoryx2(WaitStrategy::Hybrid { spin: HYBRID_SPIN }),
+            "iceoryx2-spin" => Row::Iceoryx2(WaitStrategy::Spin),
+            "uds-raw" => Row::UdsRaw,
+            "uds-serde" => Row::UdsSerde,
+            "memcpy" => Row::Memcpy,
+            _ => return None,
+        })
+    }
+    fn names(self) -> (&'static str, &'static str) {
+        match self {
+            Row::Iceoryx2(s) => ("iceoryx2", s.name()),
+            Row::UdsRaw => ("uds", "raw"),
+            Row::UdsSerde => ("uds", "serde"),
+            Row::Memcpy => ("memcpy", "floor"),
+        }
     }
 }
 
-fn process_cpu_ns() -> u64 {
-    match nix::time::clock_gettime(nix::time::ClockId::CLOCK_PROCESS_CPUTIME_ID) {
-        Ok(t) => t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64,
-        Err(_) => 0,
-    }
+pub(super) fn process_cpu_ns() -> u64 {
+    (shared_types::clock::process_cpu_s() * 1e9) as u64
 }
 
-/// The serialised baseline message.
+/// The serde baseline's message: the whole payload as a byte vector.
 #[derive(Serialize, Deserialize)]
 struct Wire {
-    seq: u64,
-    stamp: u64,
-    data: Vec<u8>,
+    bytes: Vec<u8>,
 }
 
+/// A Unix stream socket carrying whole payloads, raw or through serde.
 struct Uds {
     stream: UnixStream,
+    serde: bool,
     buf: Vec<u8>,
-    data: Vec<u8>,
+    frame: Vec<u8>,
+    seq: u64,
 }
 
 impl Uds {
-    fn new(stream: UnixStream, payload: usize) -> Uds {
+    fn new(stream: UnixStream, payload: usize, serde: bool) -> Uds {
         Uds {
             stream,
-            buf: Vec::with_capacity(payload + 64),
-            data: (0..payload.saturating_sub(16)).map(|i| i as u8).collect(),
+            serde,
+            buf: vec![0; payload],
+            frame: Vec::with_capacity(payload * 2 + 16),
+            seq: 0,
         }
     }
-    fn send(&mut self, seq: u64, stamp: u64) -> std::io::Result<()> {
-        let msg = Wire {
-            seq,
-            stamp,
-            data: self.data.clone(),
-        };
-        self.buf.clear();
-        self.buf.extend_from_slice(&[0u8; 8]);
-        let bytes = postcard::to_extend(&msg, std::mem::take(&mut self.buf))
-            .map_err(std::io::Error::other)?;
-        self.buf = bytes;
-        let len = (self.buf.len() - 8) as u64;
-        self.buf[..8].copy_from_slice(&len.to_le_bytes());
-        self.stream.write_all(&self.buf)
+    fn send(&mut self, stamp: u64) -> anyhow::Result<()> {
+        self.seq += 1;
+        if !self.serde {
+            fill_payload_init(&mut self.buf, self.seq, stamp);
+            self.stream.write_all(&self.buf)?;
+            return Ok(());
+        }
+        let mut bytes = vec![0u8; self.buf.len()];
+        fill_payload_init(&mut bytes, self.seq, stamp);
+        self.frame.clear();
+        self.frame.extend_from_slice(&[0u8; 8]);
+        let mut frame = postcard::to_extend(&Wire { bytes }, std::mem::take(&mut self.frame))?;
+        let len = (frame.len() - 8) as u64;
+        frame[..8].copy_from_slice(&len.to_le_bytes());
+        self.stream.write_all(&frame)?;
+        self.frame = frame;
+        Ok(())
     }
-    fn recv(&mut self) -> std::io::Result<(u64, u64)> {
+    /// The next payload, every byte read and checked: (seq, stamp).
+    fn recv(&mut self) -> anyhow::Result<(u64, u64)> {
+        if !self.serde {
+            self.stream.read_exact(&mut self.buf)?;
+            return Ok(verify_payload(&self.buf)?);
+        }
         let mut len = [0u8; 8];
         self.stream.read_exact(&mut len)?;
-        let len = u64::from_le_bytes(len) as usize;
-        self.buf.resize(len, 0);
-        self.stream.read_exact(&mut self.buf)?;
-        let msg: Wire = postcard::from_bytes(&self.buf).map_err(std::io::Error::other)?;
-        Ok((msg.seq, msg.stamp))
+        self.frame.resize(u64::from_le_bytes(len) as usize, 0);
+        self.stream.read_exact(&mut self.frame)?;
+        let msg: Wire = postcard::from_bytes(&self.frame)?;
+        Ok(verify_payload(&msg.bytes)?)
     }
 }
 
-/// Results of one cell, as printed.
+/// Results of one row, as printed.
 #[derive(Debug, Clone, Serialize)]
 pub struct Cell {
     pub transport: String,
     pub mode: String,
     pub pattern: String,
     pub payload: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
     pub samples: u64,
     pub p50_us: f64,
     pub p99_us: f64,
     pub p999_us: f64,
     pub max_us: f64,
     pub cpu_us_per_msg: f64,
+    /// One in-process copy of this payload (p50): the floor for producing it.
+    pub floor_us: f64,
+    /// Signing one message with the run key (p50, in-process), `--message` only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mac_us: Option<f64>,
 }
 
 /// What the peer reports back on its stdout.
 #[derive(Debug, Serialize, Deserialize)]
-struct PeerReport {
-    cpu_ns: u64,
-    /// Periodic pattern: the receiver's one-way latency samples (ns), summarised.
-    p50_us: f64,
-    p99_us: f64,
-    p999_us: f64,
-    max_us: f64,
-    count: u64,
+pub(super) struct PeerReport {
+    pub cpu_ns: u64,
+    /// Periodic pattern: the receiver's one-way latency, summarised.
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+    pub count: u64,
 }
 
-const RECV_TIMEOUT: Duration = Duration::from_secs(10);
+impl PeerReport {
+    pub(super) fn of(cpu0: u64, hist: &TopicLatency) -> PeerReport {
+        let s = hist.summary();
+        PeerReport {
+            cpu_ns: process_cpu_ns().saturating_sub(cpu0),
+            p50_us: s.p50_us,
+            p99_us: s.p99_us,
+            p999_us: s.p999_us,
+            max_us: s.max_us,
+            count: s.count,
+        }
+    }
+    pub(super) fn print(&self) -> Result<(), Failure> {
+        println!(
+            "{}",
+            serde_json::to_string(self).map_err(Failure::internal)?
+        );
+        Ok(())
+    }
+}
 
-fn ipc_err(e: impl std::fmt::Display) -> anyhow::Error {
+pub(super) const RECV_TIMEOUT: Duration = Duration::from_secs(10);
+
+pub(super) fn ipc_err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("{e}")
 }
 
-/// The peer: pong (ping-pong) or receiver (periodic).
 impl PeerArgs {
+    /// The peer: pong (ping-pong) or receiver (periodic).
     pub fn run(&self) -> CmdResult {
-        peer(self)
-    }
-}
-
-impl IpcArgs {
-    pub fn run(&self) -> CmdResult {
-        bench_ipc(self)
-    }
-}
-
-fn peer(args: &PeerArgs) -> CmdResult {
-    let pattern =
-        parse_pattern(&args.pattern).map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
-    let cpu0 = process_cpu_ns();
-    let mut hist = TopicLatency::new();
-    let total = args.samples
-        + if pattern == Pattern::PingPong {
-            WARMUP
-        } else {
-            0
-        };
-    if let Some(strategy) = strategy(&args.cell) {
-        let run = RunId::new(&args.run_id).map_err(Failure::bad_input)?;
-        let node = create_node(&run, "bench-peer", true).map_err(Failure::internal)?;
-        let sub = RawSubscriber::new(&node, &run, BenchTopic::Ping, strategy)
-            .map_err(Failure::internal)?;
-        let mut publ = RawPublisher::new(&node, &run, BenchTopic::Pong, args.payload)
-            .map_err(Failure::internal)?;
-        // Tell the parent we are connected.
-        println!("ready");
-        let _ = std::io::stdout().flush();
-        for _ in 0..total {
-            let Some((_, stamp)) = sub.next(RECV_TIMEOUT).map_err(Failure::internal)? else {
-                return Err(Failure::internal(anyhow::anyhow!(
-                    "peer: no message for 10 s"
-                )));
+        let pattern =
+            parse_pattern(&self.pattern).map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
+        let total = self.samples
+            + if pattern == Pattern::PingPong {
+                WARMUP
+            } else {
+                0
             };
-            match pattern {
-                Pattern::PingPong => {
-                    publ.send(stamp).map_err(Failure::internal)?;
+        if let Some(m) = &self.message {
+            let m = BenchMessage::parse(m).map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
+            return ipc_messages::peer(self, m, pattern, total);
+        }
+        let row = Row::parse(&self.cell)
+            .ok_or_else(|| Failure::bad_input(anyhow::anyhow!("unknown cell {}", self.cell)))?;
+        let cpu0 = process_cpu_ns();
+        let mut hist = TopicLatency::new();
+        match row {
+            Row::Iceoryx2(strategy) => {
+                let run = RunId::new(&self.run_id).map_err(Failure::bad_input)?;
+                let node = create_node(&run, "bench-peer", true).map_err(Failure::internal)?;
+                let sub = RawSubscriber::new(&node, &run, BenchTopic::Ping, strategy)
+                    .map_err(Failure::internal)?;
+                let mut publ = RawPublisher::new(&node, &run, BenchTopic::Pong, self.payload)
+                    .map_err(Failure::internal)?;
+                ready();
+                for _ in 0..total {
+                    let (_, stamp) = sub
+                        .next(RECV_TIMEOUT)
+                        .map_err(Failure::internal)?
+                        .ok_or_else(|| {
+                            Failure::internal(anyhow::anyhow!("peer: no message for 10 s"))
+                        })?;
+                    match pattern {
+                        Pattern::PingPong => {
+                            publ.send(stamp).map_err(Failure::internal)?;
+                        }
+                        Pattern::Periodic(_) => {
+                            hist.record_value_ns(monotonic_ns().saturating_sub(stamp))
+                        }
+                    }
                 }
-                Pattern::Periodic(_) => hist.record_value_ns(monotonic_ns().saturating_sub(stamp)),
+            }
+            Row::UdsRaw | Row::UdsSerde => {
+                let path = self.socket.clone().ok_or_else(|| {
+                    Failure::bad_input(anyhow::anyhow!("--socket needed for uds"))
+                })?;
+                let stream = UnixStream::connect(&path).map_err(Failure::internal)?;
+                ready();
+                let mut uds = Uds::new(stream, self.payload, row == Row::UdsSerde);
+                for _ in 0..total {
+                    let (_, stamp) = uds.recv().map_err(Failure::internal)?;
+                    match pattern {
+                        Pattern::PingPong => uds.send(stamp).map_err(Failure::internal)?,
+                        Pattern::Periodic(_) => {
+                            hist.record_value_ns(monotonic_ns().saturating_sub(stamp))
+                        }
+                    }
+                }
+            }
+            Row::Memcpy => {
+                return Err(Failure::bad_input(anyhow::anyhow!(
+                    "memcpy runs in one process"
+                )));
             }
         }
-    } else {
-        let path = args
-            .socket
-            .clone()
-            .ok_or_else(|| Failure::bad_input(anyhow::anyhow!("--socket needed for uds")))?;
-        let stream = UnixStream::connect(&path).map_err(Failure::internal)?;
-        println!("ready");
-        let _ = std::io::stdout().flush();
-        let mut uds = Uds::new(stream, args.payload);
-        for _ in 0..total {
-            let (seq, stamp) = uds.recv().map_err(Failure::internal)?;
-            match pattern {
-                Pattern::PingPong => uds.send(seq, stamp).map_err(Failure::internal)?,
-                Pattern::Periodic(_) => hist.record_value_ns(monotonic_ns().saturating_sub(stamp)),
-            }
-        }
+        PeerReport::of(cpu0, &hist).print()?;
+        Ok(SUCCESS)
     }
-    let s = hist.summary();
-    let report = PeerReport {
-        cpu_ns: process_cpu_ns().saturating_sub(cpu0),
-        p50_us: s.p50_us,
-        p99_us: s.p99_us,
-        p999_us: s.p999_us,
-        max_us: s.max_us,
-        count: s.count,
-    };
-    println!(
-        "{}",
-        serde_json::to_string(&report).map_err(Failure::internal)?
-    );
-    Ok(SUCCESS)
 }
 
-struct PeerProc {
+/// Tell the parent we are connected.
+pub(super) fn ready() {
+    println!("ready");
+    let _ = std::io::stdout().flush();
+}
+
+pub(super) struct PeerProc {
     child: std::process::Child,
     out: std::io::BufReader<std::process::ChildStdout>,
 }
 
 impl PeerProc {
-    fn start(
+    pub(super) fn start(
         cell: &str,
         run: &RunId,
         payload: usize,
         samples: usize,
         pattern: &str,
-        socket: Option<&PathBuf>,
+        extra: &[String],
+        key: Option<&shared_types::ipc::RunKey>,
     ) -> anyhow::Result<PeerProc> {
         let exe = std::env::current_exe()?;
         let mut cmd = Command::new(exe);
@@ -292,26 +364,31 @@ impl PeerProc {
                 &samples.to_string(),
             ])
             .args(["--pattern", pattern])
+            .args(extra)
             .stdout(Stdio::piped())
             .stdin(Stdio::null());
-        if let Some(p) = socket {
-            cmd.arg("--socket").arg(p);
-        }
+        let pipe = match key {
+            Some(k) => Some(shared_types::ipc::pass_key(&mut cmd, k)?),
+            None => None,
+        };
         let mut child = cmd.spawn()?;
+        drop(pipe);
         let out = std::io::BufReader::new(
             child
                 .stdout
                 .take()
                 .ok_or_else(|| anyhow::anyhow!("no stdout"))?,
         );
-        Ok(PeerProc { child, out })
+        let mut p = PeerProc { child, out };
+        anyhow::ensure!(p.line()? == "ready", "peer did not start");
+        Ok(p)
     }
     fn line(&mut self) -> anyhow::Result<String> {
         let mut l = String::new();
         self.out.read_line(&mut l)?;
         Ok(l.trim().to_string())
     }
-    fn finish(mut self) -> anyhow::Result<PeerReport> {
+    pub(super) fn finish(mut self) -> anyhow::Result<PeerReport> {
         let l = self.line()?;
         let r: PeerReport =
             serde_json::from_str(&l).map_err(|e| anyhow::anyhow!("peer said {l:?}: {e}"))?;
@@ -327,16 +404,16 @@ impl Drop for PeerProc {
     }
 }
 
-/// `samples` round trips after [`WARMUP`] unrecorded ones; `round_trip(i, t0)` sends the
-/// ping stamped `t0` and waits for the pong. Records half the round trip.
-fn ping_pong(
+/// `samples` round trips after [`WARMUP`] unrecorded ones; `round_trip(t0)` sends the ping
+/// stamped `t0` and waits for the pong. Records half the round trip.
+pub(super) fn ping_pong(
     samples: usize,
     hist: &mut TopicLatency,
-    mut round_trip: impl FnMut(u64, u64) -> anyhow::Result<()>,
+    mut round_trip: impl FnMut(u64) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     for i in 0..samples + WARMUP {
         let t0 = monotonic_ns();
-        round_trip(i as u64, t0)?;
+        round_trip(t0)?;
         if i >= WARMUP {
             hist.record_value_ns((monotonic_ns() - t0) / 2);
         }
@@ -344,11 +421,11 @@ fn ping_pong(
     Ok(())
 }
 
-/// `send(i)` for `samples` messages at `hz`, each at its due time (no drift).
-fn paced(
+/// `send()` for `samples` messages at `hz`, each at its due time (no drift).
+pub(super) fn paced(
     hz: f64,
     samples: usize,
-    mut send: impl FnMut(u64) -> anyhow::Result<()>,
+    mut send: impl FnMut() -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     let period = Duration::from_secs_f64(1.0 / hz);
     let start = Instant::now();
@@ -357,153 +434,226 @@ fn paced(
         if let Some(d) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(d);
         }
-        send(i as u64)?;
+        send()?;
     }
     Ok(())
 }
 
-fn run_cell(cell: &str, payload: usize, samples: usize, pattern_s: &str) -> anyhow::Result<Cell> {
+/// p50 of one in-process copy of `len` bytes (both buffers touched first).
+pub(super) fn memcpy_floor(len: usize, samples: usize) -> TopicLatency {
+    let mut src = vec![0u8; len];
+    fill_payload_init(&mut src, 1, 0);
+    let mut dst = vec![0u8; len];
+    let mut hist = TopicLatency::new();
+    for i in 0..samples.min(20_000) + 100 {
+        src[i % len] = i as u8;
+        let t0 = monotonic_ns();
+        dst.copy_from_slice(std::hint::black_box(&src));
+        std::hint::black_box(&dst);
+        if i >= 100 {
+            hist.record_value_ns(monotonic_ns() - t0);
+        }
+    }
+    hist
+}
+
+/// One two-process row over raw payloads.
+fn run_row(
+    row: Row,
+    cell: &str,
+    payload: usize,
+    samples: usize,
+    pattern_s: &str,
+) -> anyhow::Result<(TopicLatency, u64, Option<PeerReport>)> {
     let pattern = parse_pattern(pattern_s).map_err(ipc_err)?;
     let run = RunId::generate(payload as u64);
-    let (transport, mode) = match cell {
-        "uds" => ("uds".to_string(), "blocking-read".to_string()),
-        c => {
-            let s = strategy(c).ok_or_else(|| anyhow::anyhow!("unknown cell {c:?}"))?;
-            ("iceoryx2".to_string(), s.name().to_string())
-        }
-    };
     let mut hist = TopicLatency::new();
     let cpu0 = process_cpu_ns();
-    let peer_report;
-    if let Some(s) = strategy(cell) {
-        let node = create_node(&run, "bench", true).map_err(ipc_err)?;
-        let mut publ =
-            RawPublisher::new(&node, &run, BenchTopic::Ping, payload).map_err(ipc_err)?;
-        let sub = RawSubscriber::new(&node, &run, BenchTopic::Pong, s).map_err(ipc_err)?;
-        let mut peer = PeerProc::start(cell, &run, payload, samples, pattern_s, None)?;
-        anyhow::ensure!(peer.line()? == "ready", "peer did not start");
-        // Let the peer's ports connect before the first sample.
-        std::thread::sleep(Duration::from_millis(100));
-        match pattern {
-            Pattern::PingPong => ping_pong(samples, &mut hist, |_, t0| {
-                publ.send(t0).map_err(ipc_err)?;
-                sub.next(RECV_TIMEOUT)
-                    .map_err(ipc_err)?
-                    .ok_or_else(|| anyhow::anyhow!("no pong for 10 s"))?;
-                Ok(())
-            })?,
-            Pattern::Periodic(hz) => paced(hz, samples, |_| {
-                publ.send(0).map_err(ipc_err)?;
-                Ok(())
-            })?,
+    let report = match row {
+        Row::Memcpy => {
+            let h = memcpy_floor(payload, samples);
+            let cpu = process_cpu_ns().saturating_sub(cpu0);
+            return Ok((h, cpu, None));
         }
-        peer_report = peer.finish()?;
-    } else {
-        let dir = std::env::temp_dir().join(format!("auv-bench-{}", run.as_str()));
-        std::fs::create_dir_all(&dir)?;
-        let path = dir.join("sock");
-        let listener = UnixListener::bind(&path)?;
-        let mut peer = PeerProc::start(cell, &run, payload, samples, pattern_s, Some(&path))?;
-        let (stream, _) = listener.accept()?;
-        anyhow::ensure!(peer.line()? == "ready", "peer did not start");
-        let mut uds = Uds::new(stream, payload);
-        match pattern {
-            Pattern::PingPong => ping_pong(samples, &mut hist, |i, t0| {
-                uds.send(i, t0)?;
-                uds.recv()?;
-                Ok(())
-            })?,
-            Pattern::Periodic(hz) => paced(hz, samples, |i| {
-                uds.send(i, monotonic_ns())?;
-                Ok(())
-            })?,
+        Row::Iceoryx2(s) => {
+            let node = create_node(&run, "bench", true).map_err(ipc_err)?;
+            let mut publ =
+                RawPublisher::new(&node, &run, BenchTopic::Ping, payload).map_err(ipc_err)?;
+            let sub = RawSubscriber::new(&node, &run, BenchTopic::Pong, s).map_err(ipc_err)?;
+            let peer = PeerProc::start(cell, &run, payload, samples, pattern_s, &[], None)?;
+            // Let the peer's ports connect before the first sample.
+            std::thread::sleep(Duration::from_millis(100));
+            match pattern {
+                Pattern::PingPong => ping_pong(samples, &mut hist, |t0| {
+                    publ.send(t0).map_err(ipc_err)?;
+                    sub.next(RECV_TIMEOUT)
+                        .map_err(ipc_err)?
+                        .ok_or_else(|| anyhow::anyhow!("no pong for 10 s"))?;
+                    Ok(())
+                })?,
+                Pattern::Periodic(hz) => paced(hz, samples, || {
+                    publ.send(monotonic_ns()).map_err(ipc_err)?;
+                    Ok(())
+                })?,
+            }
+            peer.finish()?
         }
-        peer_report = peer.finish()?;
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    let own_cpu = process_cpu_ns().saturating_sub(cpu0);
-    let msgs = (samples.max(1) as f64)
-        * if pattern == Pattern::PingPong {
-            2.0
-        } else {
-            1.0
-        };
-    let (p50, p99, p999, max, count) = match pattern {
-        Pattern::PingPong => {
+        Row::UdsRaw | Row::UdsSerde => {
+            let dir = std::env::temp_dir().join(format!("auv-bench-{}", run.as_str()));
+            std::fs::create_dir_all(&dir)?;
+            let path = dir.join("sock");
+            let listener = UnixListener::bind(&path)?;
+            let extra = ["--socket".to_string(), path.display().to_string()];
+            // The peer connects before it says it is ready; accept in a thread meanwhile.
+            let accept = std::thread::spawn(move || listener.accept().map(|(s, _)| s));
+            let peer = PeerProc::start(cell, &run, payload, samples, pattern_s, &extra, None)?;
+            let stream = accept
+                .join()
+                .map_err(|_| anyhow::anyhow!("accept thread panicked"))??;
+            let mut uds = Uds::new(stream, payload, row == Row::UdsSerde);
+            match pattern {
+                Pattern::PingPong => ping_pong(samples, &mut hist, |t0| {
+                    uds.send(t0)?;
+                    uds.recv()?;
+                    Ok(())
+                })?,
+                Pattern::Periodic(hz) => paced(hz, samples, || uds.send(monotonic_ns()))?,
+            }
+            let r = peer.finish()?;
+            let _ = std::fs::remove_dir_all(&dir);
+            r
+        }
+    };
+    Ok((hist, process_cpu_ns().saturating_sub(cpu0), Some(report)))
+}
+
+/// The table row from what both sides measured.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn cell_of(
+    (transport, mode): (&str, &str),
+    pattern_s: &str,
+    payload: usize,
+    samples: usize,
+    hist: &TopicLatency,
+    own_cpu: u64,
+    peer: Option<&PeerReport>,
+    floor_us: f64,
+) -> Cell {
+    let pattern = parse_pattern(pattern_s).unwrap_or(Pattern::PingPong);
+    let periodic = matches!(pattern, Pattern::Periodic(_)) && peer.is_some();
+    let (p50, p99, p999, max, count) = match peer.filter(|_| periodic) {
+        Some(r) => (r.p50_us, r.p99_us, r.p999_us, r.max_us, r.count),
+        None => {
             let s = hist.summary();
             (s.p50_us, s.p99_us, s.p999_us, s.max_us, s.count)
         }
-        Pattern::Periodic(_) => (
-            peer_report.p50_us,
-            peer_report.p99_us,
-            peer_report.p999_us,
-            peer_report.max_us,
-            peer_report.count,
-        ),
     };
-    // Periodic: the receiver's CPU is what a subscriber costs; ping-pong: both sides.
-    let cpu_ns = match pattern {
-        Pattern::PingPong => own_cpu + peer_report.cpu_ns,
-        Pattern::Periodic(_) => peer_report.cpu_ns,
+    // Ping-pong: both sides' CPU over both directions; periodic: what a subscriber costs.
+    let (cpu_ns, msgs) = match (peer, periodic) {
+        (Some(r), true) => (r.cpu_ns, samples as f64),
+        (Some(r), false) => (own_cpu + r.cpu_ns, 2.0 * samples as f64),
+        (None, _) => (own_cpu, samples as f64),
     };
-    Ok(Cell {
-        transport,
-        mode,
+    Cell {
+        transport: transport.into(),
+        mode: mode.into(),
         pattern: pattern_s.to_string(),
         payload,
+        message: None,
         samples: count,
         p50_us: p50,
         p99_us: p99,
         p999_us: p999,
         max_us: max,
-        cpu_us_per_msg: cpu_ns as f64 / 1e3 / msgs,
-    })
+        cpu_us_per_msg: cpu_ns as f64 / 1e3 / msgs.max(1.0),
+        floor_us,
+        mac_us: None,
+    }
 }
 
-fn bench_ipc(args: &IpcArgs) -> CmdResult {
-    let pattern =
-        parse_pattern(&args.pattern).map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
-    let samples = args.samples.unwrap_or(match pattern {
-        Pattern::PingPong => 100_000,
-        Pattern::Periodic(hz) => (hz * 10.0).ceil() as usize,
-    });
-    for c in &args.cells {
-        if c != "uds" && strategy(c).is_none() {
+impl IpcArgs {
+    pub fn run(&self) -> CmdResult {
+        let pattern =
+            parse_pattern(&self.pattern).map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
+        let samples = self.samples.unwrap_or(match pattern {
+            Pattern::PingPong => 20_000,
+            Pattern::Periodic(hz) => (hz * 10.0).ceil() as usize,
+        });
+        let mut rows = Vec::new();
+        for c in &self.cells {
+            rows.push((
+                c.clone(),
+                Row::parse(c).ok_or_else(|| {
+                    Failure::bad_input(anyhow::anyhow!(
+                        "--cells {c:?}: use iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, uds-raw, uds-serde or memcpy"
+                    ))
+                })?,
+            ));
+        }
+        let results = match &self.message {
+            Some(m) => {
+                let m =
+                    BenchMessage::parse(m).map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
+                // Messages travel through the stack's own path only.
+                rows.retain(|(_, r)| matches!(r, Row::Iceoryx2(_) | Row::Memcpy));
+                ipc_messages::bench(m, &rows, samples, &self.pattern).map_err(Failure::internal)?
+            }
+            None => self.raw_rows(&rows, samples)?,
+        };
+        if self.json {
+            crate::exit::print_json(&serde_json::json!({ "results": results }))?;
+        }
+        Ok(SUCCESS)
+    }
+
+    fn raw_rows(&self, rows: &[(String, Row)], samples: usize) -> Result<Vec<Cell>, Failure> {
+        if let Some(p) = self.payload.iter().find(|p| **p < 32 || **p > 64 << 20) {
             return Err(Failure::bad_input(anyhow::anyhow!(
-                "--cells {c:?}: use iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-busy-poll or uds"
+                "--payload {p}: sizes must be in 32..=67108864 bytes"
             )));
         }
-    }
-    if let Some(p) = args.payload.iter().find(|p| **p < 16 || **p > 64 << 20) {
-        return Err(Failure::bad_input(anyhow::anyhow!(
-            "--payload {p}: sizes must be in 16..=67108864 bytes"
-        )));
-    }
-    let mut results = Vec::new();
-    for &payload in &args.payload {
-        for cell in &args.cells {
-            let r = run_cell(cell, payload, samples, &args.pattern).map_err(Failure::internal)?;
-            if !args.json {
-                eprintln!(
-                    "{:<9} {:<13} {:<12} {:>8} B  p50 {:>9.2} us  p99 {:>9.2} us  p99.9 {:>9.2} us  max {:>9.2} us  n {:>7}  cpu {:>7.2} us/msg",
-                    r.transport,
-                    r.mode,
-                    r.pattern,
-                    r.payload,
-                    r.p50_us,
-                    r.p99_us,
-                    r.p999_us,
-                    r.max_us,
-                    r.samples,
-                    r.cpu_us_per_msg
+        let mut results = Vec::new();
+        for &payload in &self.payload {
+            let floor = memcpy_floor(payload, samples).summary().p50_us;
+            for (cell, row) in rows {
+                let (hist, cpu, peer) = run_row(*row, cell, payload, samples, &self.pattern)
+                    .map_err(Failure::internal)?;
+                let r = cell_of(
+                    row.names(),
+                    &self.pattern,
+                    payload,
+                    samples,
+                    &hist,
+                    cpu,
+                    peer.as_ref(),
+                    floor,
                 );
+                if !self.json {
+                    print_row(&r);
+                }
+                results.push(r);
             }
-            results.push(r);
         }
+        Ok(results)
     }
-    if args.json {
-        let v = serde_json::json!({ "results": results });
-        crate::exit::print_json(&v)?;
-    }
-    Ok(SUCCESS)
+}
+
+fn print_row(r: &Cell) {
+    eprintln!(
+        "{:<9} {:<8} {:<12} {:>8} B {:<18} p50 {:>9.2} us  p99 {:>9.2} us  p99.9 {:>9.2} us  max {:>9.2} us  n {:>6}  cpu {:>7.2} us/msg  floor {:>7.2} us{}",
+        r.transport,
+        r.mode,
+        r.pattern,
+        r.payload,
+        r.message.as_deref().unwrap_or(""),
+        r.p50_us,
+        r.p99_us,
+        r.p999_us,
+        r.max_us,
+        r.samples,
+        r.cpu_us_per_msg,
+        r.floor_us,
+        r.mac_us
+            .map_or(String::new(), |m| format!("  mac {m:.2} us"))
+    );
 }

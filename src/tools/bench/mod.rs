@@ -3,6 +3,7 @@
 
 mod emulator;
 mod ipc;
+mod ipc_messages;
 mod path;
 mod route;
 
@@ -17,8 +18,9 @@ pub enum BenchCommand {
     /// Path planner over many random edges with their generated obstacles.
     /// (`--seed S`: the first scenario seed, default 1; 50 edges per scenario.)
     Path(path::PathArgs),
-    /// IPC latency between two processes: iceoryx2 (the stack's wait strategies) vs a Unix
-    /// domain socket with serde.
+    /// IPC latency between two processes, like for like: iceoryx2 (the stack's wait
+    /// strategies), a Unix socket (raw bytes, serde) and the memcpy floor; or the stack's own
+    /// messages (`--message`).
     Ipc(ipc::IpcArgs),
     /// The emulator alone: simulated seconds per wall second, wall time per step.
     Emulator(emulator::EmulatorArgs),
