@@ -81,6 +81,30 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     assert!(r["total_weight"].as_f64().unwrap() > 0.0);
     assert!(!r["route_calls"].as_array().unwrap().is_empty());
     assert!(r["path_calls"].as_array().unwrap().len() >= route.len() - 1);
+    // Table 1 B as the paper prints it: the first edge leaves at t = 0 with the whole budget,
+    // so the time left after it is 9000 − T_path (the paper: 9000 − 1476 = 7524 after 1-23);
+    // the PP flag is set exactly when T_path fits T_expected.
+    let first = &r["path_calls"][0];
+    let t_path = first["t_path_s"].as_f64().unwrap();
+    let after = first["t_available_after_s"].as_f64().unwrap();
+    assert!((after - (9000.0 - t_path)).abs() < 1e-6, "{first}");
+    for c in r["path_calls"].as_array().unwrap() {
+        let fits = c["t_path_s"].as_f64().unwrap() <= c["t_expected_s"].as_f64().unwrap();
+        assert_eq!(c["pp_flag"], fits, "{c}");
+    }
+    // Time and prediction accounting.
+    assert!(r["planning_cpu_s"].as_f64().unwrap() > 0.0);
+    for role in [
+        "launcher",
+        "route-planner",
+        "path-planner",
+        "vehicle-emulator",
+    ] {
+        assert!(r["cpu_s"][role].as_f64().unwrap() > 0.0, "cpu_s.{role}");
+    }
+    let p = &r["prediction"];
+    assert!(p["pairs"].as_u64().unwrap() > 0);
+    assert!(p["in_bound"].as_u64().unwrap() <= p["pairs"].as_u64().unwrap());
     let lat = r["latency"].as_object().unwrap();
     let hop = &lat["launcher/mission_progress"];
     for k in ["count", "p50_us", "p99_us", "p999_us", "max_us"] {

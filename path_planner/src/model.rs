@@ -8,7 +8,7 @@ use crate::bspline::P3;
 
 /// Number of σ of position uncertainty added to a moving obstacle's radius. 3σ covers
 /// 99.7 % of a Gaussian displacement along any one direction.
-pub const SIGMA_FACTOR: f64 = 3.0;
+pub const SIGMA_FACTOR: f64 = shared_types::obstacle::PREDICTION_SIGMAS;
 
 /// Local frame of one edge: along-track and cross-track horizontal unit vectors from the
 /// start point; depth stays absolute.

@@ -295,6 +295,10 @@ pub struct RoleStats {
     /// CPU time (user + system, all threads) this process used, in seconds.
     #[serde(default)]
     pub cpu_s: f64,
+    /// Role-specific counts over the mission so far (they are part of the role's saved state,
+    /// so a restarted role reports the whole mission: take the largest over its processes).
+    #[serde(default)]
+    pub counters: BTreeMap<String, u64>,
 }
 
 impl RoleStats {

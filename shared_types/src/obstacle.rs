@@ -170,6 +170,9 @@ pub fn generate_edge_obstacles(
 
 /// σ growth per √s of a moving obstacle's position (see [`crate::domain::ObstacleEstimate`]).
 ///
+/// How many σ of position uncertainty the planner adds to a moving obstacle's radius.
+pub const PREDICTION_SIGMAS: f64 = 3.0;
+
 /// The emulator moves a suspended obstacle by (V_c,mean + n)·dt each step with n ~ N(0, σ_c²)
 /// per axis, so after time T its displacement from the mean drift has variance
 /// σ_c²·dt·T per axis: σ(T) = σ_c·√dt·√T.

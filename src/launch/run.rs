@@ -535,6 +535,13 @@ fn finish(
         }
         merge_rejected(&mut report.rejected, &s.rejected);
         *report.cpu_s.entry(s.role.clone()).or_insert(0.0) += s.cpu_s;
+        let count = |k: &str| s.counters.get(k).copied().unwrap_or(0);
+        let p = &mut report.prediction;
+        if count("prediction_pairs") > p.pairs {
+            p.pairs = count("prediction_pairs");
+            p.in_bound = count("prediction_in_bound");
+            p.within_3_sigma = count("prediction_within_3_sigma");
+        }
     }
     report
         .cpu_s

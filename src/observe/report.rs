@@ -50,8 +50,15 @@ pub struct PathCall {
     pub t_expected_s: f64,
     /// Mission time left when the path was planned.
     pub t_available_s: f64,
+    /// Mission time left after the edge, as the paper's Table 1 B prints T_available: the
+    /// budget less the planned departure and T_path (9000 − 1476 = 7524 after edge 1-23).
+    #[serde(default)]
+    pub t_available_after_s: f64,
     /// T_path > T_expected (the paper's re-plan flag).
     pub replan_flag: bool,
+    /// The paper's PP flag: T_path fits T_expected, so the edge is flown without re-planning.
+    #[serde(default)]
+    pub pp_flag: bool,
     pub feasible: bool,
     pub sim_time_s: f64,
 }
@@ -100,6 +107,20 @@ pub struct Report {
     /// CPU of all planning calls (route and path), seconds: what `wall_s` is judged against.
     #[serde(default)]
     pub planning_cpu_s: f64,
+    /// How the moving obstacles' predicted bounds covered their truth (`vehicle_emulator::
+    /// world::Coverage`).
+    #[serde(default)]
+    pub prediction: Prediction,
+}
+
+/// Moving-obstacle prediction against the truth, over every (obstacle, sonar period).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Prediction {
+    pub pairs: u64,
+    /// The true obstacle lay inside the bound the planner plans against.
+    pub in_bound: u64,
+    /// Its centre lay within 3σ of the prediction on each horizontal axis.
+    pub within_3_sigma: u64,
 }
 
 /// Builds the report from the messages the launcher sees.
@@ -207,7 +228,9 @@ impl Recorder {
             hold_s: p.hold_s,
             t_expected_s: p.t_expected_s,
             t_available_s: self.budget - sim,
+            t_available_after_s: self.budget - p.depart_time_s - p.t_path_s,
             replan_flag: p.t_path_s > p.t_expected_s,
+            pp_flag: p.t_path_s <= p.t_expected_s,
             feasible: p.feasible == 1,
             sim_time_s: sim,
         });
@@ -292,7 +315,7 @@ impl Report {
         }
         s.push_str("\nTable 1 (B): local path planner\n");
         s.push_str(&format!(
-            "{:>8} {:>4} {:>7} {:>4} {:>10} {:>8} {:>8} {:>8} {:>6} {:>10} {:>9} {:>7}  {}\n",
+            "{:>8} {:>4} {:>7} {:>4} {:>10} {:>8} {:>8} {:>8} {:>6} {:>10} {:>9} {:>9} {:>3} {:>7}  {}\n",
             "route",
             "call",
             "edge",
@@ -304,12 +327,14 @@ impl Report {
             "hold",
             "T_expected",
             "T_avail",
+            "T_after",
+            "PP",
             "replan",
             "reason"
         ));
         for c in &self.path_calls {
             s.push_str(&format!(
-                "{:>8} {:>4} {:>7} {:>4} {:>10.5} {:>8.4} {:>8.2} {:>8.1} {:>6.0} {:>10.1} {:>9.1} {:>7}  {}\n",
+                "{:>8} {:>4} {:>7} {:>4} {:>10.5} {:>8.4} {:>8.2} {:>8.1} {:>6.0} {:>10.1} {:>9.1} {:>9.1} {:>3} {:>7}  {}\n",
                 format!("Route-{}", c.route_id),
                 c.call_in_route,
                 c.edge,
@@ -321,6 +346,8 @@ impl Report {
                 c.hold_s,
                 c.t_expected_s,
                 c.t_available_s,
+                c.t_available_after_s,
+                u8::from(c.pp_flag),
                 u8::from(c.replan_flag),
                 match c.reason {
                     PathReason::Initial => "initial",

@@ -29,6 +29,8 @@ pub struct RunRow {
     /// Mean route-planner cost over the mission's calls (paper Fig. 11).
     pub mean_route_cost: f64,
     pub final_route_cost: f64,
+    /// Moving-obstacle prediction: (obstacle, sonar period) pairs, inside the bound, within 3σ.
+    pub prediction: [u64; 3],
     #[serde(skip)]
     pub route_cpu_ms: Vec<f64>,
     #[serde(skip)]
@@ -55,9 +57,21 @@ pub struct Summary {
     pub path_cpu_ms_p99: f64,
     /// Missions with at least one loiter plan.
     pub missions_with_loiter_plans: usize,
+    /// Over every (moving obstacle, sonar period) of every mission: the fraction whose truth
+    /// lay inside the bound the path planner plans against (target ≥ 0.997).
+    pub prediction_coverage: f64,
+    /// The same for the centre within 3σ per horizontal axis (the model's calibration;
+    /// 0.9973² ≈ 0.995 if the spread is what the planner predicts).
+    pub prediction_sigma_coverage: f64,
     pub restarts: u32,
     pub wall_s: f64,
     pub per_run: Vec<RunRow>,
+}
+
+/// Σ numerators / Σ denominators (1 when there is nothing to count).
+fn ratio(parts: impl Iterator<Item = (u64, u64)>) -> f64 {
+    let (n, d) = parts.fold((0u64, 0u64), |(n, d), (a, b)| (n + a, d + b));
+    if d == 0 { 1.0 } else { n as f64 / d as f64 }
 }
 
 impl Summary {
@@ -111,6 +125,10 @@ impl Summary {
             path_cpu_ms_p50: percentile(&path_cpu, 0.5),
             path_cpu_ms_p99: percentile(&path_cpu, 0.99),
             missions_with_loiter_plans: rows.iter().filter(|r| r.loiter_plans > 0).count(),
+            prediction_coverage: ratio(rows.iter().map(|r| (r.prediction[1], r.prediction[0]))),
+            prediction_sigma_coverage: ratio(
+                rows.iter().map(|r| (r.prediction[2], r.prediction[0])),
+            ),
             restarts: rows.iter().map(|r| r.restarts).sum(),
             wall_s,
             per_run: rows,
@@ -147,7 +165,7 @@ impl Summary {
     pub fn headline(&self) -> String {
         let s = self;
         format!(
-            "{} missions: {} succeeded ({:.1} %), {} collisions; mission time / T_available {:.3} (T_remaining {:.1} % on average, at most {:.1} %); total weight {:.2} on average, {:.3} of the initial plan's optimum (worst {:.3}); {:.2} re-plans per mission; route-planner CPU p50 {:.2} ms / p99 {:.2} ms, path-planner CPU p50 {:.2} ms / p99 {:.2} ms; {} missions planned a loiter; {} restarts; {:.0} s wall",
+            "{} missions: {} succeeded ({:.1} %), {} collisions; mission time / T_available {:.3} (T_remaining {:.1} % on average, at most {:.1} %); total weight {:.2} on average, {:.3} of the initial plan's optimum (worst {:.3}); {:.2} re-plans per mission; route-planner CPU p50 {:.2} ms / p99 {:.2} ms, path-planner CPU p50 {:.2} ms / p99 {:.2} ms; {} missions planned a loiter; moving-obstacle prediction covered the truth in {:.4} of {} (obstacle, sonar period) pairs (centre within 3 sigma: {:.4}); {} restarts; {:.0} s wall",
             s.runs,
             s.succeeded,
             100.0 * s.success_rate,
@@ -164,6 +182,9 @@ impl Summary {
             s.path_cpu_ms_p50,
             s.path_cpu_ms_p99,
             s.missions_with_loiter_plans,
+            s.prediction_coverage,
+            s.per_run.iter().map(|r| r.prediction[0]).sum::<u64>(),
+            s.prediction_sigma_coverage,
             s.restarts,
             s.wall_s
         )

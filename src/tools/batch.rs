@@ -119,6 +119,11 @@ fn row(args: &BatchArgs, seed: u64, code: Option<i32>) -> Result<RunRow, Failure
         wall_s: report.wall_s,
         mean_route_cost: mean(&costs),
         final_route_cost: costs.last().copied().unwrap_or(0.0),
+        prediction: [
+            report.prediction.pairs,
+            report.prediction.in_bound,
+            report.prediction.within_3_sigma,
+        ],
         route_cpu_ms: report.route_calls.iter().map(|c| c.cpu_ms).collect(),
         path_cpu_ms: report.path_calls.iter().map(|c| c.cpu_ms).collect(),
     })

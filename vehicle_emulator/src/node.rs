@@ -295,6 +295,14 @@ impl RoleLogic for EmulatorNode {
     }
 
     fn report(&self, stats: &mut RoleStats) {
+        let c = self.world.st.coverage;
+        for (name, n) in [
+            ("prediction_pairs", c.pairs),
+            ("prediction_in_bound", c.in_bound),
+            ("prediction_within_3_sigma", c.within_3_sigma),
+        ] {
+            stats.counters.insert(name.into(), n);
+        }
         stats
             .extra
             .insert("replan_reaction".into(), self.reaction.hist.summary());

@@ -3,9 +3,12 @@
 //! * Static (eq. 4): fixed.
 //! * Uncertain static (eq. 5): each step the radius is redrawn, independently of its previous
 //!   value, from N(r, σ²) truncated to the bound r ± kσ.
-//! * Moving uncertain (eq. 6): the centre drifts with the current plus its own random walk,
-//!   Θ_p(t) = Θ_p(t−1) + (V_c + n)·dt with n ~ N(0, σ_c²) per horizontal axis, so its spread
-//!   about the mean drift grows as σ_c√dt·√t (what the planner predicts). The radius follows
+//! * Moving uncertain (eq. 6): Θ_p(t) = Θ_p(t−1) ± U(Θ_p0, σ): the centre drifts with the mean
+//!   current plus its own random walk, Θ_p(t) = Θ_p(t−1) + (V̄_c + n)·dt with n ~ N(0, σ_c²)
+//!   per horizontal axis — one noise term, so its spread about the mean drift grows as
+//!   σ_c√dt·√t, exactly what the planner predicts (`shared_types::obstacle::drift_sigma_growth`).
+//!   (Adding the vehicle's current sample V_c = V̄_c + n' on top, as an earlier version did,
+//!   made the true spread √2 times the predicted one.) The radius follows
 //!   the recursion Θ_r(t) = B1 Θ_r(t−1) + B2 N(0, σ) + B3 with the state (r, ρ, β):
 //!   r ← r + U·ρ, ρ ← ρ + N(0, σ), β ← β + N(0, σ) + U, where U = U_R^C(t). ρ is a radius
 //!   rate, β an accumulated uncertainty. The radius is kept in [0.8 r0, bound] (the a-priori
@@ -78,9 +81,9 @@ impl TrueObstacle {
             ObstacleKind::Moving => {
                 let nx = normal(rng, drift_sigma);
                 let ny = normal(rng, drift_sigma);
-                self.center[0] += (c.velocity[0] + nx) * dt;
-                self.center[1] += (c.velocity[1] + ny) * dt;
-                self.center[2] += c.velocity[2] * dt;
+                self.center[0] += (c.mean[0] + nx) * dt;
+                self.center[1] += (c.mean[1] + ny) * dt;
+                self.center[2] += c.mean[2] * dt;
                 let mut s =
                     radius_recursion(self.state, c.uncertainty, self.spec.radius_sigma, rng);
                 let (lo, hi) = (0.8 * self.spec.radius, self.spec.radius_bound);

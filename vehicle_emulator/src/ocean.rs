@@ -1,8 +1,9 @@
 //! The ocean current: a uniform mean plus the paper's uncertainty (eq. 6).
 //!
-//! Each step the current is V_c = mean + n with n ~ N(0, σ_c²) on each horizontal axis, drawn
-//! once per step and shared by the vehicle and everything suspended in the water. The
-//! magnitude of the perturbation, U_R^C = |n|, drives the moving obstacles' radius recursion.
+//! Each step the current the vehicle feels is V_c = mean + n with n ~ N(0, σ_c²) on each
+//! horizontal axis, drawn once per step. The magnitude of the perturbation, U_R^C = |n|, drives
+//! the moving obstacles' radius recursion; their position follows the mean current plus a
+//! random walk of their own (one noise term, as the planner predicts: `obstacles.rs`).
 
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -12,6 +13,8 @@ use crate::P3;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CurrentSample {
+    /// The mean current (what suspended obstacles drift with, plus their own random walk).
+    pub mean: P3,
     pub velocity: P3,
     /// U_R^C(t) = |V_c − mean|.
     pub uncertainty: f64,
@@ -31,6 +34,7 @@ impl Ocean {
             Err(_) => (0.0, 0.0),
         };
         CurrentSample {
+            mean: self.mean,
             velocity: [self.mean[0] + nx, self.mean[1] + ny, self.mean[2]],
             uncertainty: (nx * nx + ny * ny).sqrt(),
         }

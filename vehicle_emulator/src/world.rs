@@ -17,7 +17,7 @@ use shared_types::domain::{ObstacleEstimate, PathPlan, ProgressReport};
 use shared_types::limits::MAX_SNAPSHOT_OBSTACLES;
 use shared_types::messages::{MissionStatus, RouteReason};
 use shared_types::mission::{ClockMode, Mission};
-use shared_types::obstacle::{ObstacleKind, drift_sigma_growth};
+use shared_types::obstacle::{ObstacleKind, PREDICTION_SIGMAS, drift_sigma_growth};
 use shared_types::rng::{Rng, Stream, stream};
 use shared_types::scenario::Scenario;
 
@@ -208,6 +208,22 @@ pub struct WorldState {
     last_edge_t_expected: f64,
     pub distance_m: f64,
     pub max_cross_track_m: f64,
+    /// How well the prediction covered the truth, over every (moving obstacle, sonar period).
+    #[serde(default)]
+    pub coverage: Coverage,
+}
+
+/// At every sonar period, for every moving obstacle in the water: did its truth lie inside
+/// what the vehicle's knowledge (the a-priori map, or the last sonar fix) predicted for now?
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Coverage {
+    pub pairs: u64,
+    /// The true sphere lies inside the bound the path planner plans against
+    /// (radius bound + safety margin + 3σ(t) about the predicted centre).
+    pub in_bound: u64,
+    /// The true centre lies within 3σ(t) of the predicted centre on each horizontal axis
+    /// (the model's own calibration: 0.9973² ≈ 0.995 if it is right).
+    pub within_3_sigma: u64,
 }
 
 /// Fixed per mission (not part of the checkpoint).
@@ -287,6 +303,7 @@ impl World {
             last_edge_t_expected: 0.0,
             distance_m: 0.0,
             max_cross_track_m: 0.0,
+            coverage: Coverage::default(),
         };
         World { cfg, st }
     }
@@ -715,6 +732,38 @@ impl World {
         out.push(Output::Progress(self.progress()));
     }
 
+    /// Compare every moving obstacle's truth with the knowledge's prediction for `now`, before
+    /// this period's sonar refines it.
+    fn count_coverage(&mut self, now: f64, truth: &[TrueObstacle]) {
+        let margin = self.cfg.mission.path_planner.safety_margin_m;
+        for o in truth.iter().filter(|o| o.spec.kind == ObstacleKind::Moving) {
+            let Some(k) = self.st.knowledge.get(&o.spec.id) else {
+                continue;
+            };
+            let dt = (now - k.observed_at_s).max(0.0);
+            let sigma = (k.sigma_m * k.sigma_m + k.sigma_growth * k.sigma_growth * dt).sqrt();
+            let pred = [
+                k.position[0] + k.velocity[0] * dt,
+                k.position[1] + k.velocity[1] * dt,
+                k.position[2] + k.velocity[2] * dt,
+            ];
+            let d = [
+                o.center[0] - pred[0],
+                o.center[1] - pred[1],
+                o.center[2] - pred[2],
+            ];
+            let c = &mut self.st.coverage;
+            c.pairs += 1;
+            let bound = k.radius + margin + PREDICTION_SIGMAS * sigma;
+            if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + o.radius <= bound {
+                c.in_bound += 1;
+            }
+            if d[0].abs() <= PREDICTION_SIGMAS * sigma && d[1].abs() <= PREDICTION_SIGMAS * sigma {
+                c.within_3_sigma += 1;
+            }
+        }
+    }
+
     fn snapshot(&mut self) -> SnapshotOut {
         self.st.snapshot_no += 1;
         let now = self.now();
@@ -726,6 +775,7 @@ impl World {
             .iter()
             .flat_map(|e| e.obstacles.iter().cloned())
             .collect();
+        self.count_coverage(now, &all);
         let detections = self.cfg.sonar.scan(pos, yaw, &all, &mut self.st.rng_sonar);
         for d in detections {
             if let Some(k) = self.st.knowledge.get_mut(&d.id)

@@ -1,6 +1,5 @@
 //! The world driven by a scripted "planner": straight paths along a fixed route.
 
-use rand::RngExt;
 use shared_types::domain::PathPlan;
 use shared_types::messages::{MissionStatus, RouteReason};
 use shared_types::mission::Mission;
@@ -9,7 +8,7 @@ use shared_types::rng::{Stream, stream};
 use shared_types::scenario::Scenario;
 use vehicle_emulator::checkpoint::{self, Checkpoint};
 use vehicle_emulator::obstacles::{TrueObstacle, radius_recursion, uncertain_radius};
-use vehicle_emulator::ocean::CurrentSample;
+use vehicle_emulator::ocean::Ocean;
 use vehicle_emulator::world::{AckIn, Output, PathIn, Phase, RouteIn, World, WorldConfig};
 
 fn straight(from: u32, to: u32, a: [f64; 3], b: [f64; 3], depart: f64, speed: f64) -> PathPlan {
@@ -326,14 +325,18 @@ fn moving_obstacles_drift_with_the_current_and_spread_as_predicted() {
     };
     let mut rng = stream(6, Stream::Bench, &[]);
     let (dt, steps, sigma_c) = (0.5, 2000, 0.3);
+    // The ocean as the world samples it: the vehicle's current carries its own N(0, σ_c)
+    // noise, which must not add to the obstacle's random walk (it did once: the true spread
+    // was then √2 times the prediction).
+    let ocean = Ocean {
+        mean: [0.15, -0.1, 0.0],
+        sigma: sigma_c,
+    };
     let mut xs = Vec::new();
     for _ in 0..400 {
         let mut o = TrueObstacle::spawn(spec);
         for _ in 0..steps {
-            let c = CurrentSample {
-                velocity: [0.15, -0.1, 0.0],
-                uncertainty: rng.random::<f64>() * 0.3,
-            };
+            let c = ocean.sample(&mut rng);
             o.step(&c, dt, sigma_c, 3.0, &mut rng);
             assert!(o.radius >= 0.8 * 30.0 - 1e-9 && o.radius <= 42.0 + 1e-9);
         }
@@ -345,7 +348,7 @@ fn moving_obstacles_drift_with_the_current_and_spread_as_predicted() {
     assert!((mean - 0.15 * t).abs() < 2.0, "mean drift {mean}");
     let predicted = shared_types::obstacle::drift_sigma_growth(sigma_c, dt) * t.sqrt();
     assert!(
-        (sd / predicted - 1.0).abs() < 0.15,
+        (sd / predicted - 1.0).abs() < 0.1,
         "spread {sd} vs {predicted}"
     );
 }
