@@ -21,8 +21,11 @@ pub struct MissionArgs {
 }
 
 impl MissionArgs {
+    /// Read and validate the mission: the static tier, then what needs the vehicle model.
     pub fn load(&self) -> Result<Mission, Failure> {
-        Ok(Mission::load(self.mission.as_deref())?.with_seed(self.seed))
+        let m = Mission::load(self.mission.as_deref())?.with_seed(self.seed);
+        vehicle_emulator::remus100::check_mission(&m)?;
+        Ok(m)
     }
     pub fn load_scenario(&self) -> Result<(Mission, Scenario), Failure> {
         let mission = self.load()?;

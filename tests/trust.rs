@@ -56,7 +56,10 @@ fn mission(
 /// A report without timing, faults and rejections: the mission itself. (The emulator's
 /// prediction counters stay with the genuine emulator inside the man-in-the-middle fixture.)
 fn mission_only(v: &serde_json::Value) -> serde_json::Value {
-    strip(v, &[TIMING_FIELDS, FAULT_FIELDS, &["rejected", "prediction"]])
+    strip(
+        v,
+        &[TIMING_FIELDS, FAULT_FIELDS, &["rejected", "prediction"]],
+    )
 }
 
 fn rejected(report: &serde_json::Value, message: &str, kind: &str) -> u64 {

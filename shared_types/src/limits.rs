@@ -22,11 +22,6 @@ pub const MAX_SNAPSHOT_OBSTACLES: usize = 3 * MAX_OBSTACLES_PER_EDGE;
 /// maximum of about 5 knots). The emulator's tests check the model against this figure.
 pub const REMUS100_MAX_SPEED_MPS: f64 = 2.5;
 
-/// Tightest steady turn of the 6-DOF REMUS-100 model: radius at full rudder (±13.6°), level,
-/// the same at every speed (fin and hull forces all scale with u²). The emulator's tests
-/// check the model against this figure (`remus100::steady_turn`).
-pub const REMUS100_MIN_TURN_RADIUS_M: f64 = 6.1;
-
 /// Times the route planner re-plans around an infeasible next edge before it tells the
 /// emulator to fly the best effort (bounds how fast route versions can grow).
 pub const MAX_INFEASIBLE_REPLANS: u32 = 2;

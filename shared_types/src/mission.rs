@@ -125,6 +125,15 @@ pub enum VehicleModelKind {
     Remus100,
 }
 
+impl VehicleModelKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            VehicleModelKind::Kinematic => "kinematic",
+            VehicleModelKind::Remus100 => "remus100",
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleSpec {
@@ -421,6 +430,31 @@ impl Mission {
         }
     }
 
+    /// The check that needs the vehicle model (its tightest turn is what the model computes,
+    /// `vehicle_emulator::remus100::min_turn_radius_m`): a mission must not plan turns tighter
+    /// than `model_min_turn_radius_m`. Names the field and its line.
+    pub fn check_turn_radius(&self, model_min_turn_radius_m: f64) -> Result<(), MissionError> {
+        let r = self.vehicle.min_turn_radius_m;
+        if r >= model_min_turn_radius_m || r.is_nan() {
+            return Ok(());
+        }
+        let error = FieldError {
+            field: "vehicle.min_turn_radius_m".into(),
+            message: format!(
+                "the {} model cannot turn tighter than a {model_min_turn_radius_m:.2} m radius (full rudder, as the model computes it); paths planned for {r} m could not be flown",
+                self.vehicle.model.as_str()
+            ),
+            line: None,
+            column: None,
+        };
+        let source = MissionSource::File(self.provenance.origin.clone());
+        Err(MissionError::invalid(
+            vec![error],
+            &self.provenance.text,
+            &source,
+        ))
+    }
+
     pub fn to_toml_string(&self) -> Result<String, MissionError> {
         toml::to_string(self).map_err(|e| MissionError::Serialize(e.to_string()))
     }
@@ -603,18 +637,6 @@ impl Mission {
             );
         }
         v.positive("vehicle.min_turn_radius_m", veh.min_turn_radius_m);
-        if veh.model == VehicleModelKind::Remus100 {
-            v.check(
-                "vehicle.min_turn_radius_m",
-                veh.min_turn_radius_m >= limits::REMUS100_MIN_TURN_RADIUS_M
-                    || veh.min_turn_radius_m.is_nan(),
-                format!(
-                    "the remus100 model cannot turn tighter than a {} m radius (full rudder); paths planned for {} m could not be flown",
-                    limits::REMUS100_MIN_TURN_RADIUS_M,
-                    veh.min_turn_radius_m
-                ),
-            );
-        }
         v.check(
             "vehicle.max_pitch_deg",
             veh.max_pitch_deg.is_finite() && veh.max_pitch_deg > 0.0 && veh.max_pitch_deg < 90.0,

@@ -137,25 +137,6 @@ fn remus100_model_cannot_be_asked_for_three_metres_per_second() {
 }
 
 #[test]
-fn remus100_model_cannot_be_asked_for_turns_tighter_than_it_flies() {
-    let remus = PAPER_MISSION_TOML
-        .replacen("model = \"kinematic\"", "model = \"remus100\"", 1)
-        .replacen("speed_mps = 3.0", "speed_mps = 2.0", 1);
-    assert!(remus.contains("min_turn_radius_m = 12.0"));
-    assert!(
-        parse(&remus).is_ok(),
-        "12 m turns are within the model's reach"
-    );
-    let tight = remus.replacen("min_turn_radius_m = 12.0", "min_turn_radius_m = 3.0", 1);
-    let err = parse(&tight).expect_err("3 m turns are beyond the remus100 model");
-    assert_eq!(err.fields(), vec!["vehicle.min_turn_radius_m".to_string()]);
-    // The kinematic model has no such floor.
-    let kinematic =
-        PAPER_MISSION_TOML.replacen("min_turn_radius_m = 12.0", "min_turn_radius_m = 3.0", 1);
-    assert!(parse(&kinematic).is_ok());
-}
-
-#[test]
 fn unreachable_budget_is_a_scenario_error_naming_the_field() {
     let m =
         parse(&PAPER_MISSION_TOML.replacen("t_available_s = 9000.0", "t_available_s = 10.0", 1))

@@ -426,6 +426,93 @@ pub fn steady_turn(rudder: f64, rpm: f64) -> SteadyTurn {
     }
 }
 
+/// The tightest steady turn the model flies: radius at full rudder and full rpm, level (the
+/// same at every speed within a few cm, since fin and hull forces all scale with u²).
+/// Computed once per process (≈ 20 000 integration steps) and cached; mission validation
+/// rejects plans that would turn tighter.
+pub fn min_turn_radius_m() -> f64 {
+    static RADIUS: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    *RADIUS.get_or_init(|| steady_turn(-MAX_FIN, MAX_RPM).diameter_m / 2.0)
+}
+
+/// Check the mission's planned turn radius against what the REMUS-100 model can fly (a no-op
+/// for the kinematic model, which turns as tight as it is told).
+pub fn check_mission(m: &shared_types::Mission) -> Result<(), shared_types::MissionError> {
+    if m.vehicle.model != shared_types::mission::VehicleModelKind::Remus100 {
+        return Ok(());
+    }
+    m.check_turn_radius(min_turn_radius_m())
+}
+
+/// Steady straight and level speed at `rpm` (after 150 s).
+fn straight_speed(rpm: f64) -> f64 {
+    let mut v = Remus100::new([0.0, 0.0, 50.0], 0.0);
+    v.actuators.rpm = rpm;
+    let minv = mass_inverse();
+    for _ in 0..(150.0 / SUBSTEP) as usize {
+        let stern = v.pitch_fin(0.0, SUBSTEP);
+        v.actuators.stern = stern.clamp(-MAX_FIN, MAX_FIN);
+        v.rk4(SUBSTEP, [0.0; 3], &minv);
+    }
+    v.nu[0].hypot(v.nu[1])
+}
+
+/// Prestero's (2001, §7, Fig. 7-7) field manoeuvre, flown on the model.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PresteroTurn {
+    pub rudder_deg: f64,
+    pub approach_speed_mps: f64,
+    /// The model's yaw rate 5 s after the rudder step (the length of Prestero's record).
+    pub yaw_rate_deg_s: f64,
+    /// What the vehicle did at sea (read off Prestero's plot; it supports about ±30 %).
+    pub reference_yaw_rate_deg_s: f64,
+    pub error_pct: f64,
+}
+
+/// The sea trial's reference: a rudder step of about 4° at 1.54 m/s gave about 10°/s.
+pub const PRESTERO_RUDDER_DEG: f64 = 4.0;
+pub const PRESTERO_SPEED_MPS: f64 = 1.54;
+pub const PRESTERO_YAW_RATE_DEG_S: f64 = 10.0;
+
+/// Straight and level at the rpm that gives Prestero's 1.54 m/s (found by bisection), then a
+/// 4° rudder step to starboard; the yaw rate 5 s later, as his record shows it.
+pub fn prestero_turn() -> PresteroTurn {
+    let (mut lo, mut hi) = (100.0, MAX_RPM);
+    for _ in 0..30 {
+        let mid = 0.5 * (lo + hi);
+        if straight_speed(mid) < PRESTERO_SPEED_MPS {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let rpm = 0.5 * (lo + hi);
+    let mut v = Remus100::new([0.0, 0.0, 50.0], 0.0);
+    v.actuators.rpm = rpm;
+    let minv = mass_inverse();
+    let (settle, record) = (150.0, 5.0);
+    let mut speed = 0.0;
+    for k in 0..((settle + record) / SUBSTEP).round() as usize {
+        let t = k as f64 * SUBSTEP;
+        let stern = v.pitch_fin(0.0, SUBSTEP);
+        v.actuators.stern = stern.clamp(-MAX_FIN, MAX_FIN);
+        if t >= settle {
+            v.actuators.rudder = -PRESTERO_RUDDER_DEG.to_radians();
+        } else {
+            speed = v.nu[0].hypot(v.nu[1]);
+        }
+        v.rk4(SUBSTEP, [0.0; 3], &minv);
+    }
+    let yaw_rate = v.nu[5].to_degrees().abs();
+    PresteroTurn {
+        rudder_deg: PRESTERO_RUDDER_DEG,
+        approach_speed_mps: speed,
+        yaw_rate_deg_s: yaw_rate,
+        reference_yaw_rate_deg_s: PRESTERO_YAW_RATE_DEG_S,
+        error_pct: 100.0 * (yaw_rate - PRESTERO_YAW_RATE_DEG_S) / PRESTERO_YAW_RATE_DEG_S,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -196,14 +196,45 @@ fn the_turning_circle_is_steady_level_and_tighter_with_more_rudder() {
 
 #[test]
 fn the_tightest_turn_is_the_radius_mission_validation_allows_at_every_speed() {
-    use shared_types::limits::REMUS100_MIN_TURN_RADIUS_M;
-    use vehicle_emulator::remus100::steady_turn;
+    use vehicle_emulator::remus100::{min_turn_radius_m, steady_turn};
+    // What validation uses is what the model flies at full rudder, whatever the speed.
+    let floor = min_turn_radius_m();
+    assert!((4.0..10.0).contains(&floor), "{floor} m");
     for rpm in [500.0, 1000.0, MAX_RPM] {
-        let t = steady_turn(-MAX_FIN, rpm);
-        let radius = t.diameter_m / 2.0;
+        let radius = steady_turn(-MAX_FIN, rpm).diameter_m / 2.0;
         assert!(
-            (radius - REMUS100_MIN_TURN_RADIUS_M).abs() < 0.1,
-            "{rpm} rpm: {radius} m vs {REMUS100_MIN_TURN_RADIUS_M} m"
+            (radius - floor).abs() < 0.1,
+            "{rpm} rpm: {radius} m vs {floor} m"
         );
     }
+    let mission = |radius: f64| {
+        let text = shared_types::mission::PAPER_MISSION_TOML
+            .replacen("model = \"kinematic\"", "model = \"remus100\"", 1)
+            .replacen("speed_mps = 3.0", "speed_mps = 2.0", 1)
+            .replacen(
+                "min_turn_radius_m = 12.0",
+                &format!("min_turn_radius_m = {radius}"),
+                1,
+            );
+        shared_types::Mission::from_toml_str(
+            &text,
+            &shared_types::mission::MissionSource::File("test.toml".into()),
+        )
+        .unwrap()
+    };
+    assert!(vehicle_emulator::remus100::check_mission(&mission(floor + 0.5)).is_ok());
+    let err = vehicle_emulator::remus100::check_mission(&mission(floor - 1.0)).unwrap_err();
+    assert_eq!(err.fields(), vec!["vehicle.min_turn_radius_m".to_string()]);
+    assert!(err.to_string().contains("line"), "{err}");
+}
+
+#[test]
+fn prestero_sea_trial_turn_rate_is_reproduced_within_the_plots_uncertainty() {
+    // Prestero (2001) §7, Fig. 7-7: at sea, a rudder step of about 4° at 1.54 m/s gave a yaw
+    // rate of about 10°/s within 5 s; read off a plot with fin misalignment up to 5°, it
+    // supports about ±30 %: 7–13°/s.
+    let t = vehicle_emulator::remus100::prestero_turn();
+    assert!((t.approach_speed_mps - 1.54).abs() < 0.01, "{t:?}");
+    assert!((7.0..=13.0).contains(&t.yaw_rate_deg_s), "{t:?}");
+    assert!((t.error_pct - 100.0 * (t.yaw_rate_deg_s - 10.0) / 10.0).abs() < 1e-9);
 }

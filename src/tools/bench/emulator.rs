@@ -86,8 +86,13 @@ fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -> Cm
         "dt_s": mission.simulation.dt_s,
         "obstacles_alive_max": driven.obstacles_max,
     });
+    let prestero = (kind == VehicleModelKind::Remus100).then(remus100::prestero_turn);
     if !turns.is_empty() {
         out["steady_turns"] = serde_json::to_value(&turns).map_err(Failure::internal)?;
+    }
+    if let Some(p) = &prestero {
+        out["prestero_turn"] = serde_json::to_value(p).map_err(Failure::internal)?;
+        out["min_turn_radius_m"] = serde_json::json!(remus100::min_turn_radius_m());
     }
     if json {
         crate::exit::print_json(&out)?;
@@ -102,6 +107,16 @@ fn bench_emulator(args: &MissionArgs, model: &str, sim_s: f64, json: bool) -> Cm
         mission.simulation.dt_s,
         driven.obstacles_max
     );
+    if let Some(p) = &prestero {
+        println!(
+            "  Prestero's sea trial (rudder {:.0} deg at {:.2} m/s): yaw rate {:.2} deg/s after 5 s vs {:.0} deg/s at sea ({:+.1} %)",
+            p.rudder_deg,
+            p.approach_speed_mps,
+            p.yaw_rate_deg_s,
+            p.reference_yaw_rate_deg_s,
+            p.error_pct
+        );
+    }
     for t in &turns {
         println!(
             "  turning circle, rudder {:.1} deg at {:.0} rpm, level: diameter {:.2} m, yaw rate {:.2} deg/s, speed {:.2} m/s, roll {:.1} deg",
