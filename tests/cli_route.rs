@@ -10,7 +10,7 @@ const T: Duration = Duration::from_secs(120);
 
 #[test]
 fn plan_route_json_contract_for_both_solvers() {
-    let pso = json(&["plan-route", "--json"]);
+    let pso = json(&["plan-route", "--solver", "pso", "--json"]);
     assert_eq!(pso["solver"], "pso");
     let route: Vec<u64> = pso["route"]
         .as_array()
@@ -26,7 +26,8 @@ fn plan_route_json_contract_for_both_solvers() {
     assert_eq!(pso["history"].as_array().unwrap().len(), 101);
     assert!(pso["weight"].as_f64().unwrap() > 0.0);
 
-    let exact = json(&["plan-route", "--solver", "exact", "--json"]);
+    // The mission's own solver by default: the exact one, which proves its route optimal.
+    let exact = json(&["plan-route", "--json"]);
     assert_eq!(exact["solver"], "exact");
     assert_eq!(exact["proven"], true);
     assert!(exact["weight"].as_f64().unwrap() >= pso["weight"].as_f64().unwrap());
@@ -62,6 +63,12 @@ fn bench_route_json_contract() {
         assert!(v[k].is_f64(), "{k}");
     }
     assert_eq!(v["feasible_rate"], 1.0);
+    // The default solver proves every route optimal, so the planner's worst case is the
+    // optimum; the PSO (the paper's method) is measured against it.
+    assert_eq!(v["solver"], "exact");
+    assert_eq!(v["worst_ratio"], 1.0);
+    let pso_worst = v["pso"]["worst_ratio"].as_f64().unwrap();
+    assert!(pso_worst > 0.0 && pso_worst <= 1.0);
     let bad = stack(&["bench", "route", "--seeds", "5..2"], T);
     assert_eq!(bad.status.code(), Some(2));
 }

@@ -70,6 +70,15 @@ impl RouteGraph {
         g
     }
 
+    /// What a planned path says edge `a → b` takes, when that is longer than expected (an
+    /// absent edge stays absent).
+    pub fn lengthen(&mut self, a: Wp, b: Wp, t: f64) {
+        let i = a * self.n + b;
+        if self.time[i].is_finite() && t > self.time[i] {
+            self.time[i] = t;
+        }
+    }
+
     fn set_time(&mut self, a: Wp, b: Wp, t: f64) {
         self.time[a * self.n + b] = t;
         self.time[b * self.n + a] = t;

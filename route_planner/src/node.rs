@@ -63,6 +63,10 @@ struct DecisionState {
     infeasible_here: u32,
     position_index: u32,
     sim_time: f64,
+    /// The latest planned path time of each directed edge of the current route version:
+    /// (from, to, T_path).
+    #[serde(default)]
+    known: Vec<(u32, u32, f64)>,
 }
 
 struct Decisions {
@@ -79,6 +83,7 @@ impl Decisions {
             collected: p.collected_tasks.clone(),
             blocked_edges: self.st.blocked.iter().copied().collect(),
             route_version: self.st.version + 1,
+            known_times: self.st.known.clone(),
         };
         let out = self.planner.plan(&req, self.planner.config().solver)?;
         self.st.version += 1;
@@ -137,6 +142,14 @@ impl Decisions {
                     _ if policy.on_slow_path && p.edge_t_path_s > p.edge_t_expected_s + eps => {
                         RouteReason::SlowPath
                     }
+                    // Paths already planned for edges still ahead are slower than expected, so
+                    // much that the route no longer fits the time left: re-plan now, with those
+                    // edges' real times, while there is still a choice.
+                    _ if policy.on_slow_path
+                        && self.rest_of_route_s(route, idx.unwrap_or(0)) > p.t_available_s =>
+                    {
+                        RouteReason::SlowPath
+                    }
                     _ if policy.on_edge_overrun && p.edge_actual_s > p.edge_t_expected_s + eps => {
                         RouteReason::EdgeOverrun
                     }
@@ -151,8 +164,33 @@ impl Decisions {
         Ok(Some(reason))
     }
 
-    /// A path report: remember infeasible edges; if the vehicle waits at that edge, decide again.
+    /// The time `route` needs from index `from` on: each edge's T_expected, or its planned
+    /// path's time where that is longer.
+    fn rest_of_route_s(&self, route: &RoutePlan, from: usize) -> f64 {
+        route
+            .waypoints
+            .windows(2)
+            .zip(&route.edge_expected_s)
+            .skip(from)
+            .map(|(w, &expected)| {
+                self.st
+                    .known
+                    .iter()
+                    .filter(|&&(a, b, _)| (a, b) == (w[0], w[1]))
+                    .fold(expected, |m, &(_, _, t)| m.max(t))
+            })
+            .sum()
+    }
+
+    /// A path report: remember its time, and infeasible edges; if the vehicle waits at an
+    /// infeasible edge, decide again.
     fn on_path(&mut self, lp: &LocalPath) -> Result<Option<RouteReason>, RouteError> {
+        if lp.feasible == 1 && lp.route_version == self.st.version {
+            self.st
+                .known
+                .retain(|&(a, b, _)| (a, b) != (lp.from, lp.to));
+            self.st.known.push((lp.from, lp.to, lp.t_path_s));
+        }
         if lp.feasible == 1 || lp.route_version != self.st.version {
             return Ok(None);
         }

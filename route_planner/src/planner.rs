@@ -46,6 +46,9 @@ pub struct RouteRequest {
     pub blocked_edges: Vec<(u32, u32)>,
     /// Route version this call will produce; seeds the PSO so a call is reproducible.
     pub route_version: u32,
+    /// Directed edges whose local path is already planned and slower than expected:
+    /// (from, to, T_path). The route is planned with those times.
+    pub known_times: Vec<(u32, u32, f64)>,
 }
 
 impl RouteRequest {
@@ -178,6 +181,9 @@ impl RoutePlanner {
         }
         for &(a, b) in &req.collected {
             g.zero_task(idx(a)?, idx(b)?);
+        }
+        for &(a, b, t) in &req.known_times {
+            g.lengthen(idx(a)?, idx(b)?, t);
         }
         Ok(g)
     }

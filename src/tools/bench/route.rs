@@ -85,14 +85,25 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
         ratios.push(ratio);
     }
     let n = ratios.len();
-    let worst_ratio = worst.map_or(1.0, |w| w.1);
+    let pso_worst = worst.map_or(1.0, |w| w.1);
+    // The route planner's own quality is that of the mission's solver: the exact one proves
+    // every route optimal (ratio 1 wherever it proved, which `exact.proven` counts).
+    let solver = base.route_planner.solver;
+    let (mean_ratio, worst_ratio, worst_seed) = match solver {
+        RouteSolver::Pso => (mean(&ratios), pso_worst, worst.map(|w| w.0)),
+        RouteSolver::Exact => (1.0, 1.0, None),
+    };
     let out = serde_json::json!({
         "seeds": n,
         "seed_range": [seeds.first, seeds.last],
+        "solver": solver.as_str(),
         "pso": {
             "cpu_ms_p50": percentile(&pso_ms, 0.5),
             "cpu_ms_p99": percentile(&pso_ms, 0.99),
             "mean_weight": mean(&pso_w),
+            "mean_ratio": mean(&ratios),
+            "worst_ratio": pso_worst,
+            "worst_seed": worst.map(|w| w.0),
         },
         "exact": {
             "cpu_ms_p50": percentile(&exact_ms, 0.5),
@@ -100,9 +111,9 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
             "mean_weight": mean(&exact_w),
             "proven": proven,
         },
-        "mean_ratio": mean(&ratios),
+        "mean_ratio": mean_ratio,
         "worst_ratio": worst_ratio,
-        "worst_seed": worst.map(|w| w.0),
+        "worst_seed": worst_seed,
         "feasible_rate": feasible as f64 / checked.max(1) as f64,
     });
     if json {
@@ -126,10 +137,11 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
             mean(&exact_w)
         );
         println!(
-            "  PSO/exact weight ratio: mean {:.4}, worst {:.4} (seed {})",
+            "  PSO/exact weight ratio: mean {:.4}, worst {:.4} (seed {}); the mission's solver is {}",
             mean(&ratios),
-            worst_ratio,
-            worst.map_or(0, |w| w.0)
+            pso_worst,
+            worst.map_or(0, |w| w.0),
+            solver.as_str()
         );
         println!("  feasible (independent five-criteria check): {feasible}/{checked}");
     }
