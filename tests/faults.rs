@@ -148,6 +148,74 @@ fn killing_any_role_during_a_hold_changes_nothing() {
 }
 
 #[test]
+fn a_mid_edge_re_route_abandons_the_edge_and_survives_any_role_dying_at_it() {
+    // Seed 27: on edge 24-22 a late detour (T_path 779 s for T_expected 265 s) leaves too little
+    // time to reach 22 and then home, so the vehicle stops and asks for a route from where it is.
+    let seed = 27;
+    let base = baseline(seed);
+    let calls = base["route_calls"].as_array().unwrap();
+    let k = calls
+        .iter()
+        .position(|c| c["reason"] == "mid_edge")
+        .expect("seed 27 no longer re-routes mid-edge");
+    let mid = &calls[k];
+    let seq = mid["sequence"].as_array().unwrap();
+    assert_eq!(
+        seq[0], 0,
+        "a mid-edge route starts at the virtual node 0: {mid}"
+    );
+    assert_eq!(mid["valid"], true, "{mid}");
+    let t = mid["sim_time_s"].as_f64().unwrap();
+    let paths = base["path_calls"].as_array().unwrap();
+    // The edge being flown when it was abandoned, and the route's first leg from "here".
+    let before = paths
+        .iter()
+        .rfind(|p| p["sim_time_s"].as_f64().unwrap() <= t && p["route_id"] != mid["version"])
+        .unwrap();
+    let abandoned: u64 = before["edge"]
+        .as_str()
+        .unwrap()
+        .split('-')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let first_leg = paths
+        .iter()
+        .find(|p| p["route_id"] == mid["version"])
+        .unwrap();
+    assert_eq!(first_leg["edge"], format!("0-{}", seq[1]));
+    assert_eq!(first_leg["feasible"], true);
+    // The abandoned edge's end is never reached; the mission still ends home in time, clear.
+    let reached: Vec<u64> = base["final_route"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_u64().unwrap())
+        .collect();
+    assert!(
+        !reached.contains(&abandoned),
+        "{reached:?} reached {abandoned}"
+    );
+    assert_eq!(base["success"], true);
+    assert_eq!(base["collisions"], 0);
+    assert!(base["t_remaining_s"].as_f64().unwrap() >= 0.0);
+    // A role killed right as the re-route is published changes nothing.
+    let route_no = mid["call_no"].as_u64().unwrap();
+    for role in ["route-planner", "path-planner", "vehicle-emulator"] {
+        let spec = format!("{role}@route:{route_no}");
+        let (code, report, err) = run(&temp_dir("mid-kill"), seed, &["--kill", &spec]);
+        assert_eq!(code, Some(0), "kill {spec}: {err}");
+        assert_eq!(report["restarts"][role], 1);
+        assert_eq!(
+            strip(&report),
+            strip(&base),
+            "kill {spec} at the mid-edge re-route"
+        );
+    }
+}
+
+#[test]
 fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
     let base = baseline(1);
     for role in ["route-planner", "path-planner", "vehicle-emulator"] {

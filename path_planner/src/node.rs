@@ -82,6 +82,9 @@ struct RouteView {
     version: u32,
     waypoints: Vec<u32>,
     expected: Vec<f64>,
+    /// Where a mid-edge route's first leg (from waypoint 0) starts.
+    #[serde(default)]
+    start: Option<[f64; 3]>,
 }
 
 /// One planning call: which path, from where, for when.
@@ -191,6 +194,8 @@ impl Inner {
         let k = edge_index as usize;
         let (from, to) = (*route.waypoints.get(k)?, *route.waypoints.get(k + 1)?);
         let t_expected = route.expected.get(k).copied().unwrap_or(0.0);
+        // The first leg of a mid-edge route leaves from where the vehicle stopped.
+        let start = start.or(if from == 0 { route.start } else { None });
         let obstacles = self.obstacles_for(from, to, depart, start.is_some());
         let keys = [
             u64::from(version),
@@ -355,6 +360,7 @@ impl Inner {
                 version: r.version,
                 waypoints: r.waypoints.as_slice().to_vec(),
                 expected: r.edge_expected_s.as_slice().to_vec(),
+                start: (r.waypoints.as_slice().first() == Some(&0)).then_some(r.start_position),
             });
             self.st.paths.retain(|p| p.version == r.version);
             self.st.decided = Some((r.version, 0));

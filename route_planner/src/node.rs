@@ -67,6 +67,12 @@ struct DecisionState {
     /// (from, to, T_path).
     #[serde(default)]
     known: Vec<(u32, u32, f64)>,
+    /// The last mid-edge request answered (its number on the edge being flown), and where the
+    /// route it made starts.
+    #[serde(default)]
+    mid_edge: u32,
+    #[serde(default)]
+    start: Option<[f64; 3]>,
 }
 
 struct Decisions {
@@ -75,8 +81,9 @@ struct Decisions {
 }
 
 impl Decisions {
-    fn replan(&mut self, p: &ProgressReport) -> Result<(), RouteError> {
-        let req = RouteRequest {
+    /// The next route version's request, from what the emulator reported.
+    fn request(&self, p: &ProgressReport) -> RouteRequest {
+        RouteRequest {
             from: p.current_waypoint,
             t_available_s: p.t_available_s.max(0.0),
             visited: p.visited.clone(),
@@ -84,7 +91,11 @@ impl Decisions {
             blocked_edges: self.st.blocked.iter().copied().collect(),
             route_version: self.st.version + 1,
             known_times: self.st.known.clone(),
-        };
+        }
+    }
+
+    fn replan(&mut self, p: &ProgressReport) -> Result<(), RouteError> {
+        let req = self.request(p);
         let out = self.planner.plan(&req, self.planner.config().solver)?;
         self.st.version += 1;
         self.st.call_no += 1;
@@ -106,6 +117,9 @@ impl Decisions {
         {
             return Ok(None);
         }
+        if m.mid_edge > 0 {
+            return self.on_mid_edge(m, ctx);
+        }
         if let Some((d, _, reason)) = self.st.decided {
             if d == m.edges_done && self.st.route.is_some() {
                 // The emulator announces this waypoint again (it was restarted): repeat the
@@ -121,6 +135,7 @@ impl Decisions {
         };
         self.st.progress = Some((m.edges_done, p.clone()));
         self.st.infeasible_here = 0;
+        self.st.mid_edge = 0;
         self.st.sim_time = m.elapsed_s;
         let here = p.current_waypoint;
         let policy = self.planner.replan_policy().clone();
@@ -164,6 +179,40 @@ impl Decisions {
         Ok(Some(reason))
     }
 
+    /// The emulator stopped on an edge it can no longer finish in time: a route from where it
+    /// is (repeated when it asks again after a restart).
+    fn on_mid_edge(
+        &mut self,
+        m: &MissionProgress,
+        ctx: &RoleContext,
+    ) -> Result<Option<RouteReason>, RouteError> {
+        let Some((d, seq, reason)) = self.st.decided else {
+            return Ok(None);
+        };
+        if d != m.edges_done {
+            return Ok(None);
+        }
+        if m.mid_edge <= self.st.mid_edge {
+            return Ok((reason == RouteReason::MidEdge).then_some(reason));
+        }
+        let Ok(p) = m.to_report(&ctx.ids) else {
+            return Ok(None);
+        };
+        let req = self.request(&p);
+        let out =
+            self.planner
+                .plan_from_position(&req, p.position, self.planner.config().solver)?;
+        self.st.version += 1;
+        self.st.call_no += 1;
+        self.st.position_index = 0;
+        self.st.route = Some(out.plan);
+        self.st.start = Some(p.position);
+        self.st.mid_edge = m.mid_edge;
+        self.st.sim_time = m.elapsed_s;
+        self.st.decided = Some((d, seq + 1, RouteReason::MidEdge));
+        Ok(Some(RouteReason::MidEdge))
+    }
+
     /// The time `route` needs from index `from` on: each edge's T_expected, or its planned
     /// path's time where that is longer.
     fn rest_of_route_s(&self, route: &RoutePlan, from: usize) -> f64 {
@@ -185,7 +234,8 @@ impl Decisions {
     /// A path report: remember its time, and infeasible edges; if the vehicle waits at an
     /// infeasible edge, decide again.
     fn on_path(&mut self, lp: &LocalPath) -> Result<Option<RouteReason>, RouteError> {
-        if lp.feasible == 1 && lp.route_version == self.st.version {
+        // (Not the first leg of a mid-edge route: it starts off the graph.)
+        if lp.feasible == 1 && lp.route_version == self.st.version && lp.from != 0 {
             self.st
                 .known
                 .retain(|&(a, b, _)| (a, b) != (lp.from, lp.to));
@@ -338,8 +388,14 @@ fn publish_decision(
         return Ok(());
     };
     let (version, call_no, position_index) = (st.version, st.call_no, st.position_index);
+    // A mid-edge route starts at the vehicle's position (waypoint 0 of the route).
+    let start = match route.waypoints.first() {
+        Some(0) => st.start.unwrap_or_default(),
+        _ => [0.0; 3],
+    };
     publisher
         .publish(st.sim_time, |r: &mut Route| {
+            r.start_position = start;
             r.version = version;
             r.reason = reason as u32;
             r.decision_for = decision_for;

@@ -12,7 +12,9 @@ use shared_types::Scenario;
 use shared_types::clock::CpuTimer;
 use shared_types::domain::RoutePlan;
 use shared_types::mission::{ReplanConfig, RoutePlannerConfig, RouteSolver};
+use shared_types::motion::straight_time;
 use shared_types::rng::{Stream, stream};
+use shared_types::scenario::Waypoint;
 
 use crate::cost::RouteCost;
 use crate::decode::{Decoded, Decoder};
@@ -210,6 +212,103 @@ impl RoutePlanner {
             }
         }
         self.plan_within(req, solver, req.t_available_s)
+    }
+
+    /// A mid-edge re-route: from `position` (the vehicle, between waypoints) straight to some
+    /// waypoint not yet visited, then on to the destination — a virtual start node joined to
+    /// the graph by straight edges. Each candidate first waypoint is planned from with the
+    /// time its straight leg leaves, and the best whole route wins (fits the budget first,
+    /// then by the route cost). The route's first waypoint is 0, "here". Never fails for want
+    /// of time: straight home, late, is the route of last resort.
+    pub fn plan_from_position(
+        &self,
+        req: &RouteRequest,
+        position: [f64; 3],
+        solver: RouteSolver,
+    ) -> Result<RouteOutcome, RouteError> {
+        let started = CpuTimer::start();
+        let s = &self.scenario;
+        let weights: Vec<f64> = s.tasks.iter().map(|t| t.weight).collect();
+        let cost = RouteCost::new(req.t_available_s, &weights);
+        let leg_to = |w: &Waypoint| {
+            straight_time(s.speed_mps, self.current, position, w.pos()) * self.time_factor
+        };
+        let home = s.waypoint(s.destination).ok_or(RouteError::Unreachable {
+            from: 0,
+            dest: s.destination,
+        })?;
+        // (fits, the score to minimise: the route cost if it fits, else its time, outcome, leg)
+        let home_leg = leg_to(home);
+        let home_fits = home_leg <= req.t_available_s;
+        let mut best = (
+            home_fits,
+            if home_fits {
+                cost.cost(home_leg, 0.0)
+            } else {
+                home_leg
+            },
+            self.stay(solver),
+            home_leg,
+        );
+        for wp in &s.waypoints {
+            if wp.id == s.destination || req.visited.contains(&wp.id) {
+                continue;
+            }
+            let leg = leg_to(wp);
+            if leg > req.t_available_s {
+                continue;
+            }
+            let sub = RouteRequest {
+                from: wp.id,
+                t_available_s: req.t_available_s - leg,
+                ..req.clone()
+            };
+            let Ok(out) = self.plan(&sub, solver) else {
+                continue;
+            };
+            let total = leg + out.plan.t_route_s;
+            let fits = out.plan.feasible && total <= req.t_available_s;
+            let score = if fits {
+                cost.cost(total, out.plan.weight)
+            } else {
+                total
+            };
+            if (fits && !best.0) || (fits == best.0 && score < best.1) {
+                best = (fits, score, out, leg);
+            }
+        }
+        let (fits, _, mut out, leg) = best;
+        let p = &mut out.plan;
+        p.waypoints.insert(0, 0);
+        p.edge_expected_s.insert(0, leg);
+        p.t_route_s += leg;
+        p.t_available_s = req.t_available_s;
+        p.feasible = fits;
+        p.cost = cost.cost(p.t_route_s, p.weight);
+        p.cpu_ms = started.elapsed_ms();
+        Ok(out)
+    }
+
+    /// The route that stays at the destination (the tail of a straight leg home).
+    fn stay(&self, solver: RouteSolver) -> RouteOutcome {
+        RouteOutcome {
+            plan: RoutePlan {
+                solver,
+                waypoints: vec![self.scenario.destination],
+                edge_expected_s: Vec::new(),
+                weight: 0.0,
+                t_route_s: 0.0,
+                t_available_s: 0.0,
+                cost: 0.0,
+                cpu_ms: 0.0,
+                feasible: true,
+                task_count: 0,
+            },
+            task_count: 0,
+            history: Vec::new(),
+            proven: None,
+            upper_bound: None,
+        }
     }
 
     fn plan_within(

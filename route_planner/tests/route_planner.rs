@@ -8,7 +8,9 @@ use route_planner::feasibility::violations;
 use route_planner::graph::{RouteGraph, Wp};
 use route_planner::local_search::encode_route;
 use route_planner::{RoutePlanner, RouteRequest};
+use shared_types::domain::RoutePlan;
 use shared_types::mission::{Mission, RouteSolver, TaskSpec};
+use shared_types::motion::straight_time;
 use shared_types::rng::{Rng, Stream, stream};
 use shared_types::scenario::Scenario;
 
@@ -437,4 +439,105 @@ fn a_reserve_is_kept_when_a_route_fits_and_given_up_when_none_would() {
     let out = p.plan(&tight, RouteSolver::Exact).unwrap().plan;
     assert!(out.feasible, "fits T_available without the reserve");
     assert!(out.t_route_s > tight.t_available_s - 1000.0);
+}
+
+/// Half-way along the initial route's first edge (and that route).
+fn mid_first_edge(m: &Mission, s: &Scenario, p: &RoutePlanner) -> ([f64; 3], Vec<u32>) {
+    let first = p
+        .plan(
+            &RouteRequest {
+                from: 1,
+                t_available_s: m.budget.t_available_s,
+                visited: vec![1],
+                route_version: 1,
+                ..Default::default()
+            },
+            RouteSolver::Exact,
+        )
+        .unwrap();
+    let (a, b) = (
+        s.waypoint(first.plan.waypoints[0]).unwrap().pos(),
+        s.waypoint(first.plan.waypoints[1]).unwrap().pos(),
+    );
+    let mid = [0, 1, 2].map(|i| (a[i] + b[i]) / 2.0);
+    (mid, first.plan.waypoints)
+}
+
+/// A mid-edge route from half-way along the first edge with `budget` left.
+fn mid_edge_route(
+    budget: f64,
+) -> (
+    Mission,
+    Scenario,
+    RoutePlanner,
+    [f64; 3],
+    Vec<u32>,
+    RoutePlan,
+) {
+    let m = Mission::paper().unwrap();
+    let s = Scenario::generate(&m).unwrap();
+    let p = RoutePlanner::new(&m, &s);
+    let (here, first) = mid_first_edge(&m, &s, &p);
+    let req = RouteRequest {
+        from: 1,
+        t_available_s: budget,
+        visited: vec![1],
+        route_version: 2,
+        ..Default::default()
+    };
+    let out = p
+        .plan_from_position(&req, here, RouteSolver::Exact)
+        .unwrap();
+    (m, s, p, here, first, out.plan)
+}
+
+#[test]
+fn a_mid_edge_route_starts_here_and_joins_the_graph_at_an_unvisited_waypoint() {
+    let (m, s, p, here, first, plan) = mid_edge_route(6000.0);
+    let r = &plan;
+    assert_eq!(r.waypoints[0], 0, "the virtual start node");
+    assert_eq!(*r.waypoints.last().unwrap(), s.destination);
+    assert!(!r.waypoints[1..].contains(&1), "waypoint 1 was visited");
+    assert!(r.feasible && r.t_route_s <= 6000.0);
+    assert_eq!(r.edge_expected_s.len(), r.waypoints.len() - 1);
+    let sum: f64 = r.edge_expected_s.iter().sum();
+    assert!((sum - r.t_route_s).abs() < 1e-6);
+    // The straight first leg takes at least its length over the fastest ground speed.
+    let join = s.waypoint(r.waypoints[1]).unwrap().pos();
+    let len = (0..3)
+        .map(|i| (join[i] - here[i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let c = m.current.mean_mps;
+    let fastest = m.vehicle.speed_mps + (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+    assert!(r.edge_expected_s[0] >= len / fastest - 1e-9);
+    // Carrying on to the abandoned edge's end is one of the candidates: no worse than it.
+    let carry_on = p
+        .plan(
+            &RouteRequest {
+                from: first[1],
+                t_available_s: 6000.0
+                    - p.time_factor()
+                        * straight_time(
+                            m.vehicle.speed_mps,
+                            c,
+                            here,
+                            s.waypoint(first[1]).unwrap().pos(),
+                        ),
+                visited: vec![1, first[1]],
+                route_version: 2,
+                ..Default::default()
+            },
+            RouteSolver::Exact,
+        )
+        .unwrap();
+    assert!(r.weight >= carry_on.plan.weight - 1e-9);
+}
+
+#[test]
+fn a_mid_edge_route_with_no_time_left_goes_straight_home_flagged_infeasible() {
+    let (_, s, _, _, _, plan) = mid_edge_route(1.0);
+    assert_eq!(plan.waypoints, vec![0, s.destination]);
+    assert!(!plan.feasible);
+    assert!(plan.t_route_s > 1.0);
 }

@@ -252,6 +252,10 @@ pub struct ProgressReport {
     pub edge_t_path_s: f64,
     pub edge_t_expected_s: f64,
     pub collected_weight: f64,
+    /// 0 at a waypoint; k ≥ 1: the k-th mid-edge re-route request on the edge being flown.
+    pub mid_edge: u32,
+    /// The vehicle's position.
+    pub position: [f64; 3],
 }
 
 impl MissionProgress {
@@ -269,6 +273,8 @@ impl MissionProgress {
         self.edge_t_path_s = r.edge_t_path_s;
         self.edge_t_expected_s = r.edge_t_expected_s;
         self.collected_weight = r.collected_weight;
+        self.mid_edge = r.mid_edge;
+        self.position = r.position;
         Ok(())
     }
 
@@ -290,6 +296,8 @@ impl MissionProgress {
             edge_t_path_s: self.edge_t_path_s,
             edge_t_expected_s: self.edge_t_expected_s,
             collected_weight: self.collected_weight,
+            mid_edge: self.mid_edge,
+            position: self.position,
         })
     }
 }

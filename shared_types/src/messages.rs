@@ -320,6 +320,10 @@ pub struct MissionProgress {
     /// Number of edges completed so far.
     pub edges_done: u32,
     pub collisions: u32,
+    /// 0 at a waypoint; k ≥ 1: the k-th request, on the edge being flown, to re-route from
+    /// the vehicle's `position` (that edge can no longer be finished in time).
+    pub mid_edge: u32,
+    pub _pad: u32,
     /// Executed time of the finished edge.
     pub edge_actual_s: f64,
     /// The path planner's T_path for the finished edge (last path flown on it).
@@ -330,6 +334,8 @@ pub struct MissionProgress {
     pub t_available_s: f64,
     pub elapsed_s: f64,
     pub collected_weight: f64,
+    /// The vehicle's position (where a mid-edge re-route starts).
+    pub position: [f64; 3],
     /// Waypoints visited so far, start first.
     pub visited: FixedVec<u32, MAX_ROUTE_LEN>,
     /// Task edges collected so far, as (lower id, higher id).
@@ -372,6 +378,7 @@ impl Message for MissionProgress {
         finite(n, "t_available_s", self.t_available_s)?;
         in_range(n, "elapsed_s", self.elapsed_s, 0.0, 1e9, "[0, 1e9]")?;
         finite(n, "collected_weight", self.collected_weight)?;
+        finite_all(n, "position", &self.position)?;
         self.visited.check_len(n, "visited")?;
         self.collected_tasks.check_len(n, "collected_tasks")?;
         for w in self.visited.as_slice() {
@@ -413,6 +420,10 @@ pub enum RouteReason {
     Finished = 5,
     /// No better route exists: fly the path planner's best effort on the next edge.
     BestEffort = 6,
+    /// Re-plan from the vehicle's position on the edge being flown, which can no longer be
+    /// finished in time for any route home (not in the paper: it re-plans at waypoints only).
+    /// The route's first waypoint is 0, "here" (`Route::start_position`).
+    MidEdge = 7,
 }
 
 impl RouteReason {
@@ -425,13 +436,17 @@ impl RouteReason {
             4 => RouteReason::EdgeInfeasible,
             5 => RouteReason::Finished,
             6 => RouteReason::BestEffort,
+            7 => RouteReason::MidEdge,
             _ => return None,
         })
     }
     pub fn is_replan(self) -> bool {
         matches!(
             self,
-            RouteReason::SlowPath | RouteReason::EdgeOverrun | RouteReason::EdgeInfeasible
+            RouteReason::SlowPath
+                | RouteReason::EdgeOverrun
+                | RouteReason::EdgeInfeasible
+                | RouteReason::MidEdge
         )
     }
 }
@@ -471,6 +486,8 @@ pub struct Route {
     pub t_available_s: f64,
     pub cost: f64,
     pub cpu_ms: f64,
+    /// Where a `MidEdge` route starts (its waypoint 0); zero otherwise.
+    pub start_position: [f64; 3],
 }
 unsafe impl Pod for Route {}
 
@@ -502,9 +519,13 @@ impl Message for Route {
         }
         self.waypoints.check_len(n, "waypoints")?;
         self.edge_expected_s.check_len(n, "edge_expected_s")?;
-        for w in self.waypoints.as_slice() {
-            waypoint_id(n, "waypoints", *w, ids)?;
+        for (i, w) in self.waypoints.as_slice().iter().enumerate() {
+            // A route made mid-edge starts "here" (0; every later decision on it repeats it).
+            if !(i == 0 && *w == 0) {
+                waypoint_id(n, "waypoints", *w, ids)?;
+            }
         }
+        finite_all(n, "start_position", &self.start_position)?;
         if self.waypoints.len() < 2 && self.reason != RouteReason::Finished as u32 {
             return Err(MessageError::Inconsistent {
                 message: n,
@@ -614,7 +635,10 @@ impl Message for LocalPath {
     fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
         let n = Self::NAME;
         header_ok(n, &self.header)?;
-        waypoint_id(n, "from", self.from, ids)?;
+        // from = 0: the straight first leg of a mid-edge route, from the vehicle's position.
+        if self.from != 0 {
+            waypoint_id(n, "from", self.from, ids)?;
+        }
         waypoint_id(n, "to", self.to, ids)?;
         if self.reason > 1 {
             return Err(MessageError::UnknownCode {
@@ -896,11 +920,11 @@ const _: () = {
     assert!(size_of::<ObstacleObs>() == 16 + 10 * 8);
     assert!(
         size_of::<MissionProgress>()
-            == HEADER + 24 + 6 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
+            == HEADER + 32 + 9 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
     );
     assert!(
         size_of::<Route>()
-            == HEADER + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 5 * 8
+            == HEADER + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 8 * 8
     );
     assert!(
         size_of::<LocalPath>()

@@ -48,18 +48,23 @@ pub fn max_mission_route_version(scenario: &Scenario) -> u32 {
     max_route_version(scenario.waypoints.len() as u32)
 }
 
-fn check_walk(
-    s: &Scenario,
-    message: &'static str,
-    field: &'static str,
-    ids: &[u32],
-) -> Result<(), ProtocolError> {
+fn distinct(message: &'static str, field: &'static str, ids: &[u32]) -> Result<(), ProtocolError> {
     let mut seen = BTreeSet::new();
     for w in ids {
         if !seen.insert(*w) {
             return fail(message, field, format!("waypoint {w} appears twice"));
         }
     }
+    Ok(())
+}
+
+fn check_walk(
+    s: &Scenario,
+    message: &'static str,
+    field: &'static str,
+    ids: &[u32],
+) -> Result<(), ProtocolError> {
+    distinct(message, field, ids)?;
     for p in ids.windows(2) {
         if s.edge(p[0], p[1]).is_none() {
             return fail(
@@ -101,7 +106,9 @@ pub fn check_progress(s: &Scenario, m: &MissionProgress) -> Result<(), ProtocolE
             ),
         );
     }
-    check_walk(s, M, "visited", visited)?;
+    // Distinct, but not necessarily joined by edges: a mid-edge re-route flies from where
+    // the vehicle was straight to another waypoint.
+    distinct(M, "visited", visited)?;
     let running = m.mission_status() == Some(MissionStatus::Running);
     if running && visited.contains(&s.destination) {
         return fail(
@@ -184,7 +191,12 @@ pub fn check_route(s: &Scenario, r: &Route) -> Result<(), ProtocolError> {
             ),
         );
     }
-    check_walk(s, M, "waypoints", wps)
+    // A route made mid-edge begins "here" (0) with a straight leg to its first waypoint.
+    let walk = match wps.first() {
+        Some(0) => &wps[1..],
+        _ => wps,
+    };
+    check_walk(s, M, "waypoints", walk)
 }
 
 /// An obstacle snapshot: it names a route version and edge that can exist.
@@ -225,7 +237,8 @@ pub fn check_path(s: &Scenario, p: &LocalPath) -> Result<(), ProtocolError> {
             ),
         );
     }
-    if s.edge(p.from, p.to).is_none() {
+    // From 0 ("here"): the straight first leg of a mid-edge route.
+    if p.from != 0 && s.edge(p.from, p.to).is_none() {
         return fail(
             M,
             "from",

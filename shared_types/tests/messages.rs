@@ -63,6 +63,8 @@ fn good_progress() -> MissionProgress {
         edge_t_path_s: 990.0,
         edge_t_expected_s: 1010.0,
         collected_weight: 3.0,
+        mid_edge: 0,
+        position: [10.0, 20.0, 30.0],
     })
     .unwrap();
     p

@@ -144,6 +144,7 @@ fn reason_name(r: RouteReason) -> &'static str {
         RouteReason::EdgeInfeasible => "edge_infeasible",
         RouteReason::Finished => "finished",
         RouteReason::BestEffort => "best_effort",
+        RouteReason::MidEdge => "mid_edge",
     }
 }
 

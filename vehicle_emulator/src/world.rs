@@ -211,6 +211,12 @@ pub struct WorldState {
     /// How well the prediction covered the truth, over every (moving obstacle, sonar period).
     #[serde(default)]
     pub coverage: Coverage,
+    /// Mid-edge re-route requests on the edge being flown (0 = none).
+    #[serde(default)]
+    mid_edge: u32,
+    /// A mid-edge request to announce at the next `advance`.
+    #[serde(default)]
+    announce: bool,
 }
 
 /// At every sonar period, for every moving obstacle in the water: did its truth lie inside
@@ -304,6 +310,8 @@ impl World {
             distance_m: 0.0,
             max_cross_track_m: 0.0,
             coverage: Coverage::default(),
+            mid_edge: 0,
+            announce: false,
         };
         World { cfg, st }
     }
@@ -356,6 +364,8 @@ impl World {
                 edge_t_path_s: st.last_edge_t_path,
                 edge_t_expected_s: st.last_edge_t_expected,
                 collected_weight: st.collected_weight,
+                mid_edge: st.mid_edge,
+                position: st.vehicle.position(),
             },
             status: st.status,
             edges_done: st.edges_done,
@@ -378,6 +388,28 @@ impl World {
             || r.decision_seq <= st.last_decision_seq
         {
             return false;
+        }
+        if r.reason == RouteReason::MidEdge {
+            // Only what was asked for: a route from here, for the request in force.
+            if st.mid_edge == 0
+                || st.phase != Phase::AwaitDecision
+                || r.waypoints.first() != Some(&0)
+            {
+                return false;
+            }
+            st.last_decision_seq = r.decision_seq;
+            // The edge is abandoned where the vehicle is; its obstacles stay in the water.
+            st.edge = None;
+            st.route_pos = 0;
+            // Its first leg is flown as planned, whatever it costs: there is no better choice.
+            st.accept_infeasible = true;
+            st.phase = Phase::AwaitPath {
+                version: r.version,
+                edge_index: 0,
+            };
+            st.route = Some(r);
+            self.try_start_edge();
+            return true;
         }
         let waiting = matches!(st.phase, Phase::AwaitDecision | Phase::AwaitPath { .. });
         let same_version = st
@@ -464,6 +496,31 @@ impl World {
                 self.st.phase = Phase::Driving;
             }
         }
+        if self.edge_is_hopeless(p) {
+            // Stop and ask for a route from here (announced by the next `advance`).
+            self.st.mid_edge += 1;
+            self.st.announce = true;
+            self.st.phase = Phase::AwaitDecision;
+        }
+    }
+
+    /// Whether flying replacement path `p` to the end of its edge leaves too little time for
+    /// any route home: even straight home from the edge's end (a lower bound on every route)
+    /// would overrun the budget. Then the edge is abandoned mid-way (`RouteReason::MidEdge`).
+    fn edge_is_hopeless(&self, p: &PathIn) -> bool {
+        let s = &self.cfg.scenario;
+        let m = &self.cfg.mission;
+        let (Some(end), Some(home)) = (s.waypoint(p.plan.to), s.waypoint(s.destination)) else {
+            return false;
+        };
+        let home_s = shared_types::motion::straight_time(
+            m.vehicle.speed_mps,
+            m.current.mean_mps,
+            end.pos(),
+            home.pos(),
+        );
+        let arrival = self.now() + p.plan.t_path_s;
+        p.path_id > 0 && p.plan.to != s.destination && arrival + home_s > s.t_available_s
     }
 
     /// The path planner's verdict on a snapshot.
@@ -521,7 +578,9 @@ impl World {
         let (Some(&from), Some(&to)) = (route.waypoints.get(k), route.waypoints.get(k + 1)) else {
             return;
         };
-        if from != self.current_waypoint() || p.plan.from != from || p.plan.to != to {
+        // From 0: the first leg of a mid-edge route starts where the vehicle is.
+        let here = from == 0 || from == self.current_waypoint();
+        if !here || p.plan.from != from || p.plan.to != to {
             return;
         }
         let now = self.now();
@@ -596,6 +655,10 @@ impl World {
     /// Run up to `max_steps` steps. Lockstep: stops early when it needs an answer.
     pub fn advance(&mut self, max_steps: u64) -> Vec<Output> {
         let mut out = Vec::new();
+        if self.st.announce {
+            self.st.announce = false;
+            out.push(Output::Progress(self.progress()));
+        }
         for _ in 0..max_steps {
             match self.st.phase {
                 Phase::Done => break,
@@ -706,6 +769,7 @@ impl World {
         self.st.last_edge_t_expected = e.t_expected;
         self.st.visited.push(e.to);
         self.st.edges_done += 1;
+        self.st.mid_edge = 0;
         // Decision numbers count per waypoint.
         self.st.last_decision_seq = 0;
         self.st.route_pos = e.edge_index + 1;

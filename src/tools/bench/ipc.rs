@@ -614,7 +614,10 @@ impl IpcArgs {
         }
         let mut results = Vec::new();
         for &payload in &self.payload {
-            let floor = memcpy_floor(payload, samples).summary().p50_us;
+            // Measured before and after the rows; the lower one, so that a burst of load on
+            // the machine during one measurement does not raise the floor above a row.
+            let before = memcpy_floor(payload, samples).summary().p50_us;
+            let first = results.len();
             for (cell, row) in rows {
                 let (hist, cpu, peer) = run_row(*row, cell, payload, samples, &self.pattern)
                     .map_err(Failure::internal)?;
@@ -626,12 +629,16 @@ impl IpcArgs {
                     &hist,
                     cpu,
                     peer.as_ref(),
-                    floor,
+                    before,
                 );
-                if !self.json {
-                    print_row(&r);
-                }
                 results.push(r);
+            }
+            let after = memcpy_floor(payload, samples).summary().p50_us;
+            for r in &mut results[first..] {
+                r.floor_us = before.min(after);
+                if !self.json {
+                    print_row(r);
+                }
             }
         }
         Ok(results)
