@@ -18,12 +18,19 @@ pub struct MissionArgs {
     /// Override `simulation.seed`.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Override `path_planner.threads` (0 = one per core; the plans do not depend on it).
+    #[arg(long, value_name = "N",
+        value_parser = clap::value_parser!(u32).range(0..=shared_types::mission::MAX_PATH_THREADS as i64))]
+    pub path_threads: Option<u32>,
 }
 
 impl MissionArgs {
     /// Read and validate the mission: the static tier, then what needs the vehicle model.
     pub fn load(&self) -> Result<Mission, Failure> {
-        let m = Mission::load(self.mission.as_deref())?.with_seed(self.seed);
+        let mut m = Mission::load(self.mission.as_deref())?.with_seed(self.seed);
+        if let Some(t) = self.path_threads {
+            m.path_planner.threads = t;
+        }
         vehicle_emulator::remus100::check_mission(&m)?;
         Ok(m)
     }

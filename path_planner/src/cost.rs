@@ -16,16 +16,24 @@
 //!   B-spline's C'' is linear in each span, so the maximum is at a chord's end. Each chord is
 //!   tested with R enlarged by that bound and by the distance a moving obstacle covers in half
 //!   the chord's time, so a zero penalty means the *curve* is clear, not just the samples.
-//! * Broad phase: a span lies in the box of its four control points; an obstacle whose swept
-//!   sphere misses that box is not tested against the span's chords.
+//! * Broad phase: a span's chords lie in the box of its samples; an obstacle whose swept
+//!   sphere misses that box is not tested against them (nor against any span when it misses
+//!   the whole curve's box).
 //! * excess = Σ over samples of relative curvature above 1/R_min and pitch above θ_max.
 //! * The step terms make any violation cost more than doubling the path time, so a clear path
 //!   always beats a slightly colliding shorter one.
 //!
 //! Early exit: the cost only grows as terms are added, so evaluation stops once it reaches
 //! the particle's personal best.
+//!
+//! Speed: samples, derivatives and chords are kept as structure-of-arrays and computed run by
+//! run (the samples that share the same four control points), in loops the compiler
+//! vectorises; per-span maxima are taken on squared norms (one root per span, not per
+//! sample); a span's chords are tested against an obstacle all at once and only the nearest
+//! is kept. The arithmetic of every term is the same, in the same order, as the scalar
+//! definitions above, so the result is the same to the bit.
 
-use crate::bspline::{Basis, BasisTable, P3, combine};
+use crate::bspline::{BasisTable, P3};
 use shared_types::motion::ChordTimer;
 
 use crate::model::{PlannedObstacle, norm, sub};
@@ -48,11 +56,9 @@ pub struct Breakdown {
     pub complete: bool,
 }
 
-/// Everything fixed during one planning call.
-#[derive(Debug, Clone)]
-pub struct PathCost {
-    pub table: BasisTable,
-    pub obstacles: Vec<PlannedObstacle>,
+/// What a candidate is scored against, apart from the obstacles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CostParams {
     /// Speed through the water and the mean current: each chord is timed at the speed over
     /// ground along it ([`shared_types::motion::ground_speed`]).
     pub speed: f64,
@@ -64,15 +70,90 @@ pub struct PathCost {
     pub sin_max_pitch: f64,
 }
 
-/// Scratch buffers reused across evaluations.
+/// Samples that share the same four control points (`first`..`first + 4`).
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    first: usize,
+    k0: usize,
+    k1: usize,
+}
+
+/// The basis table as structure-of-arrays: `n[i][k]` is the i-th non-zero basis function
+/// at sample k (and `d1`, `d2` its derivatives).
+#[derive(Debug, Clone, Default)]
+struct BasisSoa {
+    n: [Vec<f64>; 4],
+    d1: [Vec<f64>; 4],
+    d2: [Vec<f64>; 4],
+    runs: Vec<Run>,
+}
+
+impl BasisSoa {
+    fn new(t: &BasisTable) -> BasisSoa {
+        let mut b = BasisSoa::default();
+        for (k, rec) in t.basis.iter().enumerate() {
+            for i in 0..4 {
+                b.n[i].push(rec.n[i]);
+                b.d1[i].push(rec.d1[i]);
+                b.d2[i].push(rec.d2[i]);
+            }
+            match b.runs.last_mut() {
+                Some(r) if r.first == rec.first => r.k1 = k + 1,
+                _ => b.runs.push(Run {
+                    first: rec.first,
+                    k0: k,
+                    k1: k + 1,
+                }),
+            }
+        }
+        b
+    }
+
+    /// `out[a][k]` = Σ_i w[i][k] · ctrl[first + i][a], summed in i order from 0.
+    fn combine(&self, w: &[Vec<f64>; 4], ctrl: &[P3], out: &mut [Vec<f64>; 3]) {
+        for r in &self.runs {
+            let c = &ctrl[r.first..r.first + 4];
+            for (a, o) in out.iter_mut().enumerate() {
+                let o = &mut o[r.k0..r.k1];
+                let (w0, w1, w2, w3) = (
+                    &w[0][r.k0..r.k1],
+                    &w[1][r.k0..r.k1],
+                    &w[2][r.k0..r.k1],
+                    &w[3][r.k0..r.k1],
+                );
+                for k in 0..o.len() {
+                    o[k] =
+                        0.0 + w0[k] * c[0][a] + w1[k] * c[1][a] + w2[k] * c[2][a] + w3[k] * c[3][a];
+                }
+            }
+        }
+    }
+}
+
+/// Everything fixed during one planning call.
+#[derive(Debug, Clone)]
+pub struct PathCost {
+    pub table: BasisTable,
+    pub obstacles: Vec<PlannedObstacle>,
+    pub params: CostParams,
+    soa: BasisSoa,
+    /// |velocity| of each obstacle.
+    speeds: Vec<f64>,
+}
+
+/// Scratch buffers reused across evaluations (per axis: x, y, z).
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
-    pub pos: Vec<P3>,
-    pub d1: Vec<P3>,
-    pub d2: Vec<P3>,
+    pos: [Vec<f64>; 3],
+    d1: [Vec<f64>; 3],
+    d2: [Vec<f64>; 3],
+    /// Chord k − 1 → k per axis (index k − 1), its squared length and its flight time.
+    chord: [Vec<f64>; 3],
+    chord_l2: Vec<f64>,
+    chord_time: Vec<f64>,
+    /// Time of passage of each sample.
     pub time: Vec<f64>,
-    pub chord: Vec<f64>,
-    pub spans: Vec<SpanInfo>,
+    spans: Vec<SpanInfo>,
     /// Bound on how much later than its sample time the vehicle can pass a point.
     pub lag: f64,
     /// (obstacle id, penetration) of every obstacle the candidate violates (complete
@@ -80,27 +161,82 @@ pub struct Scratch {
     pub conflicts: Vec<(u32, f64)>,
 }
 
+impl Scratch {
+    /// The union of the spans' facts: every sample, the largest allowances, the box of all.
+    fn whole_curve(&self) -> SpanInfo {
+        let mut w = SpanInfo {
+            k0: self.spans.first().map_or(0, |s| s.k0),
+            k1: self.spans.last().map_or(0, |s| s.k1),
+            chord_max: 0.0,
+            dt_max: 0.0,
+            lo: [f64::INFINITY; 3],
+            hi: [f64::NEG_INFINITY; 3],
+        };
+        for sp in &self.spans {
+            w.chord_max = w.chord_max.max(sp.chord_max);
+            w.dt_max = w.dt_max.max(sp.dt_max);
+            for a in 0..3 {
+                w.lo[a] = w.lo[a].min(sp.lo[a]);
+                w.hi[a] = w.hi[a].max(sp.hi[a]);
+            }
+        }
+        w
+    }
+
+    /// The largest chord-to-curve deviation bound of the last evaluation (stage 3 only).
+    pub fn chord_bound(&self) -> f64 {
+        self.spans.iter().map(|s| s.chord_max).fold(0.0, f64::max)
+    }
+
+    fn resize(&mut self, n: usize) {
+        for v in self
+            .pos
+            .iter_mut()
+            .chain(self.d1.iter_mut())
+            .chain(self.d2.iter_mut())
+        {
+            v.resize(n, 0.0);
+        }
+        for v in self.chord.iter_mut() {
+            v.resize(n.saturating_sub(1), 0.0);
+        }
+        self.chord_l2.resize(n.saturating_sub(1), 0.0);
+        self.chord_time.resize(n.saturating_sub(1), 0.0);
+        self.time.resize(n, 0.0);
+    }
+}
+
 impl PathCost {
+    pub fn new(table: BasisTable, obstacles: Vec<PlannedObstacle>, params: CostParams) -> PathCost {
+        let soa = BasisSoa::new(&table);
+        let speeds = obstacles.iter().map(PlannedObstacle::speed).collect();
+        PathCost {
+            table,
+            obstacles,
+            params,
+            soa,
+            speeds,
+        }
+    }
+
     pub fn evaluate(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Breakdown {
         let n = self.table.u.len();
-        s.pos.resize(n, [0.0; 3]);
-        s.d1.resize(n, [0.0; 3]);
-        s.d2.resize(n, [0.0; 3]);
-        s.time.resize(n, 0.0);
+        s.resize(n);
+        let t_straight = self.params.t_straight;
         // Stage 1: positions and length only (most candidates stop here once the swarm
         // has converged, since a longer path cannot beat the personal best).
         let t_path = match self.timed_positions(ctrl, bound, s) {
             Ok(t_path) => t_path,
             Err(partial) => {
                 return Breakdown {
-                    cost: partial / self.t_straight,
+                    cost: partial / t_straight,
                     t_path: partial,
                     ..Default::default()
                 };
             }
         };
         let mut b = Breakdown {
-            cost: t_path / self.t_straight,
+            cost: t_path / t_straight,
             t_path,
             ..Default::default()
         };
@@ -108,11 +244,8 @@ impl PathCost {
             return b;
         }
         // Stage 2: derivatives (for the dynamics limits and the chord bounds).
-        for k in 0..n {
-            let (_, d1, d2) = combine(&self.table.basis[k], ctrl);
-            s.d1[k] = d1;
-            s.d2[k] = d2;
-        }
+        self.soa.combine(&self.soa.d1, ctrl, &mut s.d1);
+        self.soa.combine(&self.soa.d2, ctrl, &mut s.d2);
         let excess = self.dynamics_excess(s);
         b.dynamics_excess = excess;
         if excess > 0.0 {
@@ -133,17 +266,29 @@ impl PathCost {
     /// once the partial time alone reaches the bound: the rest of the curve only adds time,
     /// so the candidate cannot win whatever its penalties.
     fn timed_positions(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Result<f64, f64> {
-        let t = &self.table;
-        let timer = ChordTimer::new(self.speed, self.current);
-        let mut t_path = 0.0;
-        for k in 0..t.u.len() {
-            let p = position(&t.basis[k], ctrl);
-            if k > 0 {
-                t_path += timer.time(sub(p, s.pos[k - 1]));
+        let p = &self.params;
+        self.soa.combine(&self.soa.n, ctrl, &mut s.pos);
+        let n = s.time.len();
+        for a in 0..3 {
+            let (pos, chord) = (&s.pos[a], &mut s.chord[a]);
+            for k in 1..n {
+                chord[k - 1] = pos[k] - pos[k - 1];
             }
-            s.pos[k] = p;
-            s.time[k] = self.depart_time + t_path;
-            if k % 16 == 15 && t_path >= bound * self.t_straight {
+        }
+        ChordTimer::new(p.speed, p.current).times(
+            &s.chord[0],
+            &s.chord[1],
+            &s.chord[2],
+            &mut s.chord_l2,
+            &mut s.chord_time,
+        );
+        let limit = bound * p.t_straight;
+        let mut t_path = 0.0;
+        s.time[0] = p.depart_time;
+        for k in 1..n {
+            t_path += s.chord_time[k - 1];
+            s.time[k] = p.depart_time + t_path;
+            if k % 16 == 15 && t_path >= limit {
                 return Err(t_path);
             }
         }
@@ -153,10 +298,14 @@ impl PathCost {
     /// REMUS-100 limits: curvature and pitch at every sample, compared squared (a root and a
     /// division only where a limit is exceeded). Σ of the relative excesses.
     fn dynamics_excess(&self, s: &Scratch) -> f64 {
-        let max_curv2 = self.max_curvature * self.max_curvature;
-        let sin_max2 = self.sin_max_pitch * self.sin_max_pitch;
+        let (max_curvature, sin_max_pitch) = (self.params.max_curvature, self.params.sin_max_pitch);
+        let max_curv2 = max_curvature * max_curvature;
+        let sin_max2 = sin_max_pitch * sin_max_pitch;
         let mut excess = 0.0;
-        for (d1, d2) in s.d1.iter().zip(&s.d2) {
+        let ([d1x, d1y, d1z], [d2x, d2y, d2z]) = (&s.d1, &s.d2);
+        for k in 0..d1x.len() {
+            let d1 = [d1x[k], d1y[k], d1z[k]];
+            let d2 = [d2x[k], d2y[k], d2z[k]];
             let sp2 = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2];
             if sp2 < 1e-18 {
                 continue;
@@ -170,53 +319,50 @@ impl PathCost {
             // κ = |d1 × d2| / |d1|³.
             if cross2 > max_curv2 * sp2 * sp2 * sp2 {
                 let kappa = cross2.sqrt() / (sp2 * sp2.sqrt());
-                excess += kappa / self.max_curvature - 1.0;
+                excess += kappa / max_curvature - 1.0;
             }
             // sin(pitch) = |d1_z| / |d1|.
             if d1[2] * d1[2] > sin_max2 * sp2 {
                 let sin_pitch = d1[2].abs() / sp2.sqrt();
-                excess += (sin_pitch - self.sin_max_pitch) / self.sin_max_pitch;
+                excess += (sin_pitch - sin_max_pitch) / sin_max_pitch;
             }
         }
         excess
     }
 
-    /// Per-span and per-chord quantities (they do not depend on the obstacle), and the timing
-    /// lag bound.
+    /// Per-span quantities (they do not depend on the obstacle), and the timing lag bound.
     fn span_facts(&self, ctrl: &[P3], s: &mut Scratch) {
         let t = &self.table;
-        let n = t.u.len();
         let spans = t.span_start.len() - 1;
         let h = 1.0 / (spans * SAMPLES_PER_SPAN) as f64;
         let chord_factor = h * h / 8.0;
-        s.chord.resize(n, 0.0);
-        let mut prev = norm(s.d2[0]);
-        for k in 0..n - 1 {
-            let next = norm(s.d2[k + 1]);
-            s.chord[k] = chord_factor * prev.max(next);
-            prev = next;
-        }
+        let [d2x, d2y, d2z] = &s.d2;
         s.spans.clear();
         for j in 0..spans {
             let (k0, k1) = (t.span_start[j], t.span_start[j + 1]);
-            let mut chord_max: f64 = 0.0;
+            // A chord's bound is h²/8 · the larger |C''| at its ends; the span's largest is
+            // taken on the squared norms (the root is monotonic).
+            let mut d2_max: f64 = 0.0;
+            for k in k0..=k1 {
+                d2_max = d2_max.max(d2x[k] * d2x[k] + d2y[k] * d2y[k] + d2z[k] * d2z[k]);
+            }
             let mut dt_max: f64 = 0.0;
             for k in k0..k1 {
-                chord_max = chord_max.max(s.chord[k]);
                 dt_max = dt_max.max(s.time[k + 1] - s.time[k]);
             }
+            // The chords tested lie in the box of their end samples.
             let mut lo = [f64::INFINITY; 3];
             let mut hi = [f64::NEG_INFINITY; 3];
-            for p in &ctrl[j..j + 4] {
-                for a in 0..3 {
-                    lo[a] = lo[a].min(p[a]);
-                    hi[a] = hi[a].max(p[a]);
+            for a in 0..3 {
+                for &v in &s.pos[a][k0..=k1] {
+                    lo[a] = lo[a].min(v);
+                    hi[a] = hi[a].max(v);
                 }
             }
             s.spans.push(SpanInfo {
                 k0,
                 k1,
-                chord_max,
+                chord_max: chord_factor * d2_max.sqrt(),
                 dt_max,
                 lo,
                 hi,
@@ -227,8 +373,12 @@ impl PathCost {
         // true time of passage is late by at most `lag`. A moving obstacle covers at most
         // speed · lag in that time.
         let polygon: f64 = ctrl.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
-        let length: f64 = s.pos.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
-        let slowest = (self.speed - norm(self.current)).max(0.01 * self.speed);
+        for l in s.chord_l2.iter_mut() {
+            *l = l.sqrt();
+        }
+        let length: f64 = s.chord_l2.iter().sum();
+        let p = &self.params;
+        let slowest = (p.speed - norm(p.current)).max(0.01 * p.speed);
         s.lag = ((polygon - length) / slowest).max(0.0);
     }
 
@@ -238,9 +388,17 @@ impl PathCost {
         let lag = s.lag;
         s.conflicts.clear();
         let mut violation = 0.0;
-        for o in &self.obstacles {
-            let speed = o.speed();
+        let whole = s.whole_curve();
+        for (o, &speed) in self.obstacles.iter().zip(&self.speeds) {
             let mut worst: f64 = 0.0;
+            // The whole curve's box first: it holds every span's, over a time interval that
+            // holds every span's, with the largest allowances; a miss there is a miss in every
+            // span.
+            let (ta, tb) = (s.time[whole.k0], s.time[whole.k1] + lag);
+            let reach = o.radius_at(tb) + whole.chord_max + speed * (0.5 * whole.dt_max + lag);
+            if !box_reached(&whole, o.center_at(ta), o.center_at(tb), reach) {
+                continue;
+            }
             for sp in &s.spans {
                 let (ta, tb) = (s.time[sp.k0], s.time[sp.k1] + lag);
                 let reach = o.radius_at(tb) + sp.chord_max + speed * (0.5 * sp.dt_max + lag);
@@ -249,13 +407,10 @@ impl PathCost {
                 }
                 // One radius for the whole span: the radius grows with time, so its value at
                 // the span's end bounds it; chord and drift allowances at their span maxima.
-                let r2 = reach * reach;
-                for k in sp.k0..sp.k1 {
-                    let tm = 0.5 * (s.time[k] + s.time[k + 1]);
-                    let d2 = point_segment_sq(o.center_at(tm), s.pos[k], s.pos[k + 1]);
-                    if d2 < r2 {
-                        worst = worst.max(1.0 - d2.sqrt() / reach);
-                    }
+                // The deepest penetration is at the nearest chord.
+                let nearest = nearest_chord_sq(o, s, sp.k0, sp.k1);
+                if nearest < reach * reach {
+                    worst = worst.max(1.0 - nearest.sqrt() / reach);
                 }
             }
             if worst > 0.0 {
@@ -276,6 +431,43 @@ impl PathCost {
     }
 }
 
+/// The smallest squared distance from `o`'s centre, at the middle of each chord's time, to
+/// the chords k → k + 1 for k in `k0..k1`.
+#[inline]
+fn nearest_chord_sq(o: &PlannedObstacle, s: &Scratch, k0: usize, k1: usize) -> f64 {
+    let [px, py, pz] = &s.pos;
+    let [cx, cy, cz] = &s.chord;
+    let time = &s.time;
+    let mut nearest = f64::INFINITY;
+    // In blocks of SAMPLES_PER_SPAN: distances in a loop without a carried dependency (the
+    // compiler vectorises it), then their minimum.
+    let mut k = k0;
+    while k < k1 {
+        let m = (k1 - k).min(SAMPLES_PER_SPAN);
+        let mut d2 = [f64::INFINITY; SAMPLES_PER_SPAN];
+        for (i, out) in d2.iter_mut().enumerate().take(m) {
+            let j = k + i;
+            let tm = 0.5 * (time[j] + time[j + 1]);
+            let c = o.center_at(tm);
+            let ab = [cx[j], cy[j], cz[j]];
+            let ac = [c[0] - px[j], c[1] - py[j], c[2] - pz[j]];
+            let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+            let t = if len2 > 0.0 {
+                ((ac[0] * ab[0] + ac[1] * ab[1] + ac[2] * ab[2]) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let e = [ac[0] - t * ab[0], ac[1] - t * ab[1], ac[2] - t * ab[2]];
+            *out = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+        }
+        for v in d2 {
+            nearest = nearest.min(v);
+        }
+        k += m;
+    }
+    nearest
+}
+
 /// Per-span facts shared by all obstacle tests of one candidate.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SpanInfo {
@@ -288,37 +480,9 @@ pub struct SpanInfo {
 }
 
 /// Broad phase: does a sphere of radius `reach` centred anywhere on [ca, cb] touch the box
-/// of a span's four control points? The span (convex hull property) and every chord between
-/// its samples lie in that box, so a miss means no chord of the span can be within `reach`.
+/// of a span's samples? Every chord between them lies in that box, so a miss means no chord
+/// of the span can be within `reach`.
 #[inline]
 fn box_reached(sp: &SpanInfo, ca: P3, cb: P3, reach: f64) -> bool {
     (0..3).all(|a| ca[a].max(cb[a]) + reach >= sp.lo[a] && ca[a].min(cb[a]) - reach <= sp.hi[a])
-}
-
-/// Squared distance from `c` to segment [a, b].
-#[inline]
-fn point_segment_sq(c: P3, a: P3, b: P3) -> f64 {
-    let ab = sub(b, a);
-    let ac = sub(c, a);
-    let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-    let t = if len2 > 0.0 {
-        ((ac[0] * ab[0] + ac[1] * ab[1] + ac[2] * ab[2]) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let e = [ac[0] - t * ab[0], ac[1] - t * ab[1], ac[2] - t * ab[2]];
-    e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
-}
-
-/// Σ N_i P_i only.
-#[inline]
-fn position(b: &Basis<4>, control: &[P3]) -> P3 {
-    let mut p = [0.0; 3];
-    for i in 0..4 {
-        let c = control[b.first + i];
-        p[0] += b.n[i] * c[0];
-        p[1] += b.n[i] * c[1];
-        p[2] += b.n[i] * c[2];
-    }
-    p
 }

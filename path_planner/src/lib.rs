@@ -8,6 +8,7 @@
 //! * [`cost`]: flight time (eq. 11–12), collision penalty at the time of passage (eq. 13),
 //!   REMUS-100 curvature and pitch limits, with broad phase and early exit;
 //! * [`planner`]: the PSO (eq. 10, Fig. 2) and the API;
+//! * [`parallel`]: the swarm scored on several threads, identical to one;
 //! * [`loiter`]: the holding pattern flown while a moving obstacle blocks the edge;
 //! * [`checker`]: the independent dense collision check and the fast re-validation;
 //! * [`node`]: the process (iceoryx2 wiring).
@@ -18,6 +19,7 @@ pub mod cost;
 pub mod loiter;
 pub mod model;
 pub mod node;
+pub mod parallel;
 pub mod planner;
 
 pub use planner::{EdgeError, PathOutcome, PathPlanner, PathRequest};

@@ -11,7 +11,6 @@
 //! climbing or diving helix over its start first. A path that is still infeasible is returned
 //! flagged, so the route planner can drop the edge.
 
-use shared_types::clock::CpuTimer;
 use shared_types::domain::{ObstacleEstimate, PathPlan};
 use shared_types::limits::MAX_PATH_SAMPLES;
 use shared_types::mission::PsoConfig;
@@ -21,12 +20,17 @@ use shared_types::rng::{Stream, stream};
 use shared_types::{Mission, Scenario};
 
 use crate::bspline::{BSpline, BasisTable, P3};
-use crate::cost::{Breakdown, PathCost, SAMPLES_PER_SPAN, Scratch};
+use crate::cost::{Breakdown, CostParams, PathCost, SAMPLES_PER_SPAN, Scratch};
 use shared_types::motion::{ground_speed, straight_time};
 
 use crate::loiter::{LOITER_RADIUS_M, Loiter, helix, is_clear as loiter_is_clear, loiter};
 use crate::model::{EdgeFrame, PlannedObstacle, dist, norm, sub};
+use crate::parallel::SwarmCost;
+use shared_types::clock::thread_cpu_ns;
 use shared_types::obstacle::ObstacleKind;
+use shared_types::rng::Rng;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 pub const MAX_ATTEMPTS: u32 = 3;
 /// Holds tried, in loiter laps, when every path found conflicts with a moving obstacle: the
@@ -202,6 +206,10 @@ pub struct PathPlanner {
     max_curvature: f64,
     max_pitch: f64,
     seed: u64,
+    /// Threads that score the swarm (1 = the calling thread only).
+    threads: usize,
+    /// CPU time of the swarm's helper threads so far (ns).
+    helper_cpu_ns: Arc<AtomicU64>,
 }
 
 impl PathPlanner {
@@ -217,7 +225,20 @@ impl PathPlanner {
             max_curvature: 1.0 / m.vehicle.min_turn_radius_m,
             max_pitch: m.vehicle.max_pitch_deg.to_radians(),
             seed: m.simulation.seed,
+            threads: m.path_planner.thread_count(),
+            helper_cpu_ns: Arc::new(AtomicU64::new(0)),
         }
+    }
+
+    /// The threads the swarm is scored on.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// CPU time used so far by the calling thread and the swarm's helpers (ns): the
+    /// difference of two readings is what a call cost on all its threads.
+    fn cpu_ns(&self) -> u64 {
+        thread_cpu_ns() + self.helper_cpu_ns.load(Ordering::Relaxed)
     }
 
     pub fn speed(&self) -> f64 {
@@ -244,7 +265,14 @@ impl PathPlanner {
     }
 
     pub fn plan(&self, req: &PathRequest) -> PathOutcome {
-        let timer = CpuTimer::start();
+        let cpu_start = self.cpu_ns();
+        let mut out = self.plan_here(req);
+        // On every thread the call used.
+        out.plan.cpu_ms = self.cpu_ns().saturating_sub(cpu_start) as f64 / 1e6;
+        out
+    }
+
+    fn plan_here(&self, req: &PathRequest) -> PathOutcome {
         let t_straight = straight_time(self.speed, self.current, req.start, req.end).max(1e-6);
         let frame = EdgeFrame::new(req.start, req.end, self.depth_max);
         let mut run = self.optimise(&frame, req, req.depart_time_s, t_straight, 0);
@@ -296,7 +324,7 @@ impl PathPlanner {
             violation: b.violation,
             // The cost is normalised time (eq. 12) plus penalties: the hold is time too.
             cost: b.cost + hold_s / t_straight,
-            cpu_ms: timer.elapsed_ms(),
+            cpu_ms: 0.0,
             feasible: b.violation == 0.0 && b.dynamics_excess == 0.0,
             hold_s,
         };
@@ -428,16 +456,18 @@ impl PathPlanner {
     ) -> Optimised {
         let obstacles = self.relevant_obstacles(frame, req, depart);
         let m = self.control_points + 2;
-        let cost = PathCost {
-            table: BasisTable::new(m, SAMPLES_PER_SPAN),
+        let cost = PathCost::new(
+            BasisTable::new(m, SAMPLES_PER_SPAN),
             obstacles,
-            speed: self.speed,
-            current: self.current,
-            depart_time: depart,
-            t_straight,
-            max_curvature: self.max_curvature,
-            sin_max_pitch: self.max_pitch.sin(),
-        };
+            CostParams {
+                speed: self.speed,
+                current: self.current,
+                depart_time: depart,
+                t_straight,
+                max_curvature: self.max_curvature,
+                sin_max_pitch: self.max_pitch.sin(),
+            },
+        );
         let mut best: Option<(Vec<P3>, Breakdown, Vec<IterationRecord>)> = None;
         let mut evaluations = 0;
         let mut attempts = 0;
@@ -511,35 +541,57 @@ impl PathPlanner {
         let (lo, hi) = frame.window(n, half_width);
         let mut swarm = Swarm::new(&self.pso, lo, hi, 0.2, &mut rng);
         swarm.set_position(0, &frame.straight(n));
-        let mut scratch = Scratch::default();
-        let mut ctrl = vec![[0.0; 3]; n + 2];
-        let mut evaluations = 0u64;
-        let mut f = |x: &[f64], bound: f64| -> f64 {
-            evaluations += 1;
-            control_points(frame, x, &mut ctrl);
-            cost.evaluate(&ctrl, bound, &mut scratch).cost
-        };
-        swarm.evaluate(&mut f);
+        let particles = self.pso.particles as usize;
+        let ((best, b, history, evaluations), helper_cpu_ns) =
+            SwarmCost::with(frame, cost, particles, self.threads, |f| {
+                self.fly_swarm(frame, cost, &mut swarm, &mut rng, f)
+            });
+        self.helper_cpu_ns
+            .fetch_add(helper_cpu_ns, Ordering::Relaxed);
+        (best, b, history, evaluations)
+    }
+
+    /// The swarm's iterations, scored by `f`.
+    fn fly_swarm(
+        &self,
+        frame: &EdgeFrame,
+        cost: &PathCost,
+        swarm: &mut Swarm,
+        rng: &mut Rng,
+        f: &mut SwarmCost,
+    ) -> (Vec<P3>, Breakdown, Vec<IterationRecord>, u64) {
+        let n = self.control_points;
+        swarm.evaluate_batch(f);
         let mut history = Vec::with_capacity(self.pso.iterations as usize + 1);
-        let record = |swarm: &Swarm, history: &mut Vec<IterationRecord>| {
-            let mut c = vec![[0.0; 3]; n + 2];
-            control_points(frame, swarm.best().0, &mut c);
-            let b = cost.evaluate(&c, f64::INFINITY, &mut Scratch::default());
+        let mut best = vec![[0.0; 3]; n + 2];
+        let mut scratch = Scratch::default();
+        // The global best changes only when a strictly lower cost is found: while its cost
+        // stays the same, so do its position and breakdown.
+        let mut last: Option<(f64, Breakdown)> = None;
+        let mut record = |swarm: &Swarm, history: &mut Vec<IterationRecord>| {
+            let (x, c) = swarm.best();
+            let b = match last {
+                Some((lc, lb)) if lc.to_bits() == c.to_bits() => lb,
+                _ => {
+                    control_points(frame, x, &mut best);
+                    cost.evaluate(&best, f64::INFINITY, &mut scratch)
+                }
+            };
+            last = Some((c, b));
             history.push(IterationRecord {
                 cost: b.cost,
                 violation: b.violation,
                 t_path: b.t_path,
             });
+            b
         };
-        record(&swarm, &mut history);
+        let mut b = record(swarm, &mut history);
         for it in 0..self.pso.iterations {
-            swarm.step(&self.pso, it, &mut rng, &mut f);
-            record(&swarm, &mut history);
+            swarm.step_batch(&self.pso, it, rng, f);
+            b = record(swarm, &mut history);
         }
-        let mut best = vec![[0.0; 3]; n + 2];
         control_points(frame, swarm.best().0, &mut best);
-        let b = cost.evaluate(&best, f64::INFINITY, &mut Scratch::default());
-        (best, b, history, evaluations)
+        (best, b, history, f.evaluations)
     }
 }
 

@@ -4,7 +4,7 @@
 use path_planner::bspline::BasisTable;
 use path_planner::bspline::{BSpline, P3};
 use path_planner::checker::{Validity, dense_check, still_valid};
-use path_planner::cost::{PathCost, SAMPLES_PER_SPAN, Scratch};
+use path_planner::cost::{CostParams, PathCost, SAMPLES_PER_SPAN, Scratch};
 use path_planner::model::PlannedObstacle;
 use path_planner::{PathPlanner, PathRequest};
 use rand::RngExt;
@@ -208,19 +208,21 @@ fn penalty_agrees_with_dense_check(moving_obstacles: bool) -> (usize, usize, f64
                 sigma_growth: 0.0,
             });
         }
-        let cost = PathCost {
-            table: table.clone(),
-            obstacles: obstacles.clone(),
-            speed: 3.0,
-            current: [0.0; 3],
-            depart_time: 0.0,
-            t_straight: 1000.0,
-            max_curvature: 1e9,
-            sin_max_pitch: 1.0,
-        };
+        let cost = PathCost::new(
+            table.clone(),
+            obstacles.clone(),
+            CostParams {
+                speed: 3.0,
+                current: [0.0; 3],
+                depart_time: 0.0,
+                t_straight: 1000.0,
+                max_curvature: 1e9,
+                sin_max_pitch: 1.0,
+            },
+        );
         let mut scratch = Scratch::default();
         let b = cost.evaluate(&ctrl, f64::INFINITY, &mut scratch);
-        let chord = scratch.chord.iter().copied().fold(0.0, f64::max);
+        let chord = scratch.chord_bound();
         let dt = scratch
             .time
             .windows(2)
@@ -353,4 +355,61 @@ fn scenario_edges_are_planned_collision_free() {
         );
         assert!(out.plan.samples.len() >= 2 && out.plan.samples.len() <= 512);
     }
+}
+
+/// Everything a plan says except the CPU it took.
+fn plan_fields(p: &shared_types::domain::PathPlan) -> impl PartialEq + std::fmt::Debug {
+    let bits = |v: f64| v.to_bits();
+    (
+        p.control_points
+            .iter()
+            .map(|c| c.map(bits))
+            .collect::<Vec<_>>(),
+        p.samples
+            .iter()
+            .map(|(t, q)| (bits(*t), q.map(bits)))
+            .collect::<Vec<_>>(),
+        [p.t_path_s, p.violation, p.cost, p.hold_s, p.depart_time_s].map(bits),
+        p.feasible,
+    )
+}
+
+#[test]
+fn the_swarm_on_several_threads_returns_the_same_paths_to_the_bit() {
+    // Edges of the paper's scenarios with their generated obstacles, including seed 15's
+    // 6 → 30, which needs a hold (several swarms), and edges whose first swarm collides.
+    let mut cases = vec![(15, 6, 30)];
+    for seed in 1..=3u64 {
+        for (a, b) in [(1, 23), (23, 30), (5, 17)] {
+            cases.push((seed, a, b));
+        }
+    }
+    let mut held = 0;
+    for (seed, a, b) in cases {
+        let m = Mission::paper().unwrap().with_seed(Some(seed));
+        let s = shared_types::Scenario::generate(&m).unwrap();
+        let obstacles = PathRequest::apriori_obstacles(&m, &s, a, b, 0.0);
+        let req = PathRequest::for_edge(&m, &s, a, b, None, 0.0, obstacles, [1, 0, 0]).unwrap();
+        let plan_on = |threads: u32| {
+            let mut m = m.clone();
+            m.path_planner.threads = threads;
+            let planner = PathPlanner::new(&m);
+            assert_eq!(planner.threads(), threads as usize);
+            planner.plan(&req)
+        };
+        let one = plan_on(1);
+        for threads in [2, 3] {
+            let many = plan_on(threads);
+            assert_eq!(
+                plan_fields(&one.plan),
+                plan_fields(&many.plan),
+                "seed {seed} edge {a}-{b} on {threads} threads"
+            );
+            assert_eq!(one.evaluations, many.evaluations);
+        }
+        if one.plan.hold_s > 0.0 {
+            held += 1;
+        }
+    }
+    assert!(held >= 1, "no case exercised a hold");
 }

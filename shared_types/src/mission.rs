@@ -248,6 +248,9 @@ pub struct PathPlannerConfig {
     pub control_points: u32,
     pub window_half_width_m: f64,
     pub safety_margin_m: f64,
+    /// Threads that evaluate the swarm: 0 = one per core. The plans do not depend on it.
+    #[serde(default)]
+    pub threads: u32,
 }
 
 impl RoutePlannerConfig {
@@ -263,7 +266,18 @@ impl RoutePlannerConfig {
     }
 }
 
+/// More swarm threads than this only add overhead (80 particles per iteration).
+pub const MAX_PATH_THREADS: u32 = 64;
+
 impl PathPlannerConfig {
+    /// The threads to use: `threads`, or one per core when 0.
+    pub fn thread_count(&self) -> usize {
+        match self.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            t => t as usize,
+        }
+    }
+
     pub fn pso(&self) -> PsoConfig {
         PsoConfig {
             particles: self.particles,
@@ -718,6 +732,11 @@ impl Mission {
         );
         v.positive("path_planner.window_half_width_m", pp.window_half_width_m);
         v.non_negative("path_planner.safety_margin_m", pp.safety_margin_m);
+        v.check(
+            "path_planner.threads",
+            pp.threads <= MAX_PATH_THREADS,
+            format!("must be in 0..={MAX_PATH_THREADS} (0 = one per core)"),
+        );
     }
 
     fn validate_simulation(&self, v: &mut Validator) {

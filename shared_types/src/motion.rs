@@ -45,13 +45,44 @@ impl ChordTimer {
     pub fn time(&self, d: [f64; 3]) -> f64 {
         let l2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         if self.k > 0.0 {
-            let a = self.current[0] * d[0] + self.current[1] * d[1] + self.current[2] * d[2];
-            ((a * a + self.k * l2).sqrt() - a) * self.inv_k
+            self.crabbed(d, l2)
         } else if l2 > 0.0 {
             let l = l2.sqrt();
             l / ground_speed(self.speed, self.current, [d[0] / l, d[1] / l, d[2] / l])
         } else {
             0.0
+        }
+    }
+}
+
+impl ChordTimer {
+    #[inline(always)]
+    fn crabbed(&self, d: [f64; 3], l2: f64) -> f64 {
+        let a = self.current[0] * d[0] + self.current[1] * d[1] + self.current[2] * d[2];
+        ((a * a + self.k * l2).sqrt() - a) * self.inv_k
+    }
+
+    /// [`ChordTimer::time`] of many chords given per axis (`dx[i]`, `dy[i]`, `dz[i]`), with
+    /// their squared lengths: the same arithmetic, in a loop the compiler vectorises.
+    pub fn times(&self, dx: &[f64], dy: &[f64], dz: &[f64], l2: &mut [f64], out: &mut [f64]) {
+        let n = out
+            .len()
+            .min(dx.len())
+            .min(dy.len())
+            .min(dz.len())
+            .min(l2.len());
+        let (dx, dy, dz, l2, out) = (&dx[..n], &dy[..n], &dz[..n], &mut l2[..n], &mut out[..n]);
+        for i in 0..n {
+            l2[i] = dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i];
+        }
+        if self.k > 0.0 {
+            for i in 0..n {
+                out[i] = self.crabbed([dx[i], dy[i], dz[i]], l2[i]);
+            }
+        } else {
+            for i in 0..n {
+                out[i] = self.time([dx[i], dy[i], dz[i]]);
+            }
         }
     }
 }

@@ -24,6 +24,25 @@ impl<F: FnMut(&[f64], f64) -> f64> CostFn for F {
     }
 }
 
+/// Costs of the whole swarm at once: `out[p]` = f(particle p's position, `bounds[p]`), with
+/// the early-exit contract of [`CostFn`]. Each cost depends only on its own particle, so an
+/// implementation may compute them in any order or in parallel; the swarm applies them in
+/// particle order, which keeps a parallel run identical to a sequential one.
+pub trait BatchCostFn {
+    fn costs(&mut self, positions: &[f64], dim: usize, bounds: &[f64], out: &mut [f64]);
+}
+
+/// A [`CostFn`] applied particle by particle.
+struct OneByOne<'a, F>(&'a mut F);
+
+impl<F: CostFn> BatchCostFn for OneByOne<'_, F> {
+    fn costs(&mut self, positions: &[f64], dim: usize, bounds: &[f64], out: &mut [f64]) {
+        for (p, (o, &b)) in out.iter_mut().zip(bounds).enumerate() {
+            *o = self.0.cost(&positions[p * dim..(p + 1) * dim], b);
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Swarm {
     dim: usize,
@@ -89,10 +108,16 @@ impl Swarm {
 
     /// Score the current positions and update personal and global bests.
     pub fn evaluate(&mut self, f: &mut impl CostFn) {
+        self.evaluate_batch(&mut OneByOne(f));
+    }
+
+    /// [`Swarm::evaluate`] with the costs computed as one batch.
+    pub fn evaluate_batch(&mut self, f: &mut impl BatchCostFn) {
         let d = self.dim;
-        for p in 0..self.particles {
+        let mut costs = vec![0.0; self.particles];
+        f.costs(&self.x, d, &self.pbest_cost, &mut costs);
+        for (p, &c) in costs.iter().enumerate() {
             let pos = &self.x[p * d..(p + 1) * d];
-            let c = f.cost(pos, self.pbest_cost[p]);
             if c < self.pbest_cost[p] {
                 self.pbest_cost[p] = c;
                 self.pbest_x[p * d..(p + 1) * d].copy_from_slice(pos);
@@ -106,6 +131,23 @@ impl Swarm {
 
     /// One eq. 10 move of every particle (iteration `it`), then evaluation.
     pub fn step(&mut self, cfg: &PsoConfig, it: u32, rng: &mut Rng, f: &mut impl CostFn) {
+        self.step_batch(cfg, it, rng, &mut OneByOne(f));
+    }
+
+    /// [`Swarm::step`] with the costs computed as one batch.
+    pub fn step_batch(
+        &mut self,
+        cfg: &PsoConfig,
+        it: u32,
+        rng: &mut Rng,
+        f: &mut impl BatchCostFn,
+    ) {
+        self.advance(cfg, it, rng);
+        self.evaluate_batch(f);
+    }
+
+    /// The eq. 10 move of every particle.
+    fn advance(&mut self, cfg: &PsoConfig, it: u32, rng: &mut Rng) {
         crate::liveness::advance();
         let w = cfg.inertia(it);
         let d = self.dim;
@@ -130,7 +172,6 @@ impl Swarm {
                 self.x[i] = pos;
             }
         }
-        self.evaluate(f);
     }
 
     /// Put a known solution into the swarm (memetic/Lamarckian step): it replaces the

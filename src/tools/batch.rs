@@ -74,6 +74,16 @@ fn start(exe: &Path, args: &BatchArgs, seed: u64) -> anyhow::Result<Running> {
         cmd.arg("--no-mcap");
     }
     cmd.arg("--no-plots");
+    // The swarm's helper threads spin while a swarm runs: with several missions at once,
+    // share the cores between them instead of oversubscribing (the plans are the same).
+    let threads = match args.mission.path_threads {
+        Some(t) => t as usize,
+        None => {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            (cores / args.jobs.max(1)).max(1)
+        }
+    };
+    cmd.arg("--path-threads").arg(threads.to_string());
     Ok(Running {
         seed,
         child: cmd.spawn().context("cannot start a mission")?,

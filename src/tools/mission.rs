@@ -46,6 +46,7 @@ impl ValidateArgs {
         let args = MissionArgs {
             mission: self.file.clone(),
             seed: self.seed,
+            path_threads: None,
         };
         let (mission, scenario) = args.load_scenario()?;
         println!(

@@ -58,7 +58,11 @@ pub struct Checked {
 }
 
 pub fn plan_and_check(planner: &PathPlanner, req: &PathRequest) -> Checked {
-    let out = planner.plan(req);
+    check_plan(planner, req, planner.plan(req))
+}
+
+/// The dense check of a plan `out` made for `req`.
+pub fn check_plan(planner: &PathPlanner, req: &PathRequest, out: PathOutcome) -> Checked {
     let planned = planner.planned_obstacles(&req.obstacles);
     let check = dense_check_plan(
         &out.plan,

@@ -6,7 +6,7 @@ use clap::Args;
 use crate::args::MissionArgs;
 use crate::exit::{CmdResult, SUCCESS};
 use crate::observe::stats::{mean, percentile};
-use crate::tools::plan_path::{Checked, edge_request, plan_and_check};
+use crate::tools::plan_path::{Checked, check_plan, edge_request};
 
 /// Path planner over many random edges with their generated obstacles.
 /// (`--seed S`: the first scenario seed, default 1; 50 edges per scenario.)
@@ -37,6 +37,8 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
     let base = args.load()?;
     let mut rng = shared_types::rng::stream(seed, shared_types::rng::Stream::Bench, &[2]);
     let mut cpu = Vec::new();
+    let mut wall = Vec::new();
+    let mut threads = 1;
     let mut ratios = Vec::new();
     let mut clear_ratios = Vec::new();
     let mut violations = Vec::new();
@@ -65,11 +67,15 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
         };
         let req = edge_request(m, s, a, b, [k as u64, 0, 0])?;
         let planner = path_planner::PathPlanner::new(m);
+        let started = std::time::Instant::now();
+        let out = planner.plan(&req);
+        wall.push(started.elapsed().as_secs_f64() * 1e3);
+        threads = planner.threads();
         let Checked {
             out,
             check,
             planned,
-        } = plan_and_check(&planner, &req);
+        } = check_plan(&planner, &req, out);
         let straight_clear = straight_is_clear(&req, &planned, planner.speed(), planner.current());
         cpu.push(out.plan.cpu_ms);
         let ratio = out.plan.t_path_s / out.t_straight;
@@ -97,6 +103,9 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
     let out = serde_json::json!({
         "edges": edges,
         "seed": seed,
+        "threads": threads,
+        "wall_ms_p50": percentile(&wall, 0.5),
+        "wall_ms_p99": percentile(&wall, 0.99),
         "cpu_ms_p50": percentile(&cpu, 0.5),
         "cpu_ms_p99": percentile(&cpu, 0.99),
         "collision_free_rate": free as f64 / n as f64,
@@ -112,35 +121,48 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
     if json {
         crate::exit::print_json(&out)?;
     } else {
-        println!(
-            "bench path over {edges} random edges (scenario seeds from {seed}, {per_scenario} edges each)"
-        );
-        println!(
-            "  CPU per call: p50 {:.2} ms, p99 {:.2} ms",
-            percentile(&cpu, 0.5),
-            percentile(&cpu, 0.99)
-        );
-        println!(
-            "  collision-free (independent dense check): {free}/{edges} = {:.2} %",
-            100.0 * free as f64 / n as f64
-        );
-        println!(
-            "  T_path / T_straight: mean {:.4}, worst {:.4}; on the {} edges whose straight segment is clear: mean {:.4}, worst {:.4}",
-            mean(&ratios),
-            worst(&ratios),
-            clear_ratios.len(),
-            mean(&clear_ratios),
-            worst(&clear_ratios)
-        );
-        println!(
-            "  mean violation {:.6}; planner reports {feasible}/{edges} paths clear of its own margins",
-            mean(&violations)
-        );
-        for f in &failures {
-            println!("  failure: {f}");
-        }
+        print_text(&out, per_scenario);
     }
     Ok(SUCCESS)
+}
+
+/// The summary for a terminal, from the JSON result.
+fn print_text(out: &serde_json::Value, per_scenario: usize) {
+    let f = |k: &str| out[k].as_f64().unwrap_or(f64::NAN);
+    let u = |k: &str| out[k].as_u64().unwrap_or(0);
+    let edges = u("edges");
+    println!(
+        "bench path over {edges} random edges (scenario seeds from {}, {per_scenario} edges each)",
+        u("seed")
+    );
+    println!(
+        "  per call on {} thread(s): wall p50 {:.2} ms, p99 {:.2} ms; CPU (all threads) p50 {:.2} ms, p99 {:.2} ms",
+        u("threads"),
+        f("wall_ms_p50"),
+        f("wall_ms_p99"),
+        f("cpu_ms_p50"),
+        f("cpu_ms_p99")
+    );
+    println!(
+        "  collision-free (independent dense check): {:.2} % of {edges}",
+        100.0 * f("collision_free_rate")
+    );
+    println!(
+        "  T_path / T_straight: mean {:.4}, worst {:.4}; on the {} edges whose straight segment is clear: mean {:.4}, worst {:.4}",
+        f("mean_time_ratio"),
+        f("worst_time_ratio"),
+        u("clear_edges"),
+        f("clear_mean_time_ratio"),
+        f("clear_worst_time_ratio")
+    );
+    println!(
+        "  mean violation {:.6}; planner reports {:.2} % of the paths clear of its own margins",
+        f("mean_violation"),
+        100.0 * f("planner_feasible_rate")
+    );
+    for failure in out["failures"].as_array().into_iter().flatten() {
+        println!("  failure: {failure}");
+    }
 }
 
 /// The straight segment, checked densely against the same obstacle model.
