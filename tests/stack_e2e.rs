@@ -400,3 +400,65 @@ fn a_hold_for_a_moving_obstacle_is_flown_for_its_planned_time() {
     let ratio = w["edge_actual_s"].as_f64().unwrap() / w["edge_t_path_s"].as_f64().unwrap();
     assert!((0.97..1.03).contains(&ratio), "actual/planned {ratio}");
 }
+
+/// A batch's summary.json in `dir`.
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn batch_ok(args: &[&str]) {
+    let mut all = vec!["batch", "--jobs", "2", "--no-plots"];
+    if args.first() == Some(&"merge") {
+        all = vec!["batch"];
+    }
+    all.extend_from_slice(args);
+    let out = stack(&all, T);
+    assert!(
+        out.status.success(),
+        "{all:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn sharded_batches_merge_into_the_single_batch() {
+    let (one, a, b, merged) = (
+        temp_dir("batch-one"),
+        temp_dir("shard-1"),
+        temp_dir("shard-2"),
+        temp_dir("merged"),
+    );
+    let p = |d: &Path| d.to_str().unwrap().to_string();
+    batch_ok(&["--seeds", "1..6", "--out", &p(&one)]);
+    batch_ok(&["--seeds", "1..6", "--shard", "1/2", "--out", &p(&a)]);
+    batch_ok(&["--seeds", "1..6", "--shard", "2/2", "--out", &p(&b)]);
+    let seeds = |d: &Path| -> Vec<u64> {
+        summary(d)["per_run"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["seed"].as_u64().unwrap())
+            .collect()
+    };
+    assert_eq!(seeds(&a), vec![1, 3, 5]);
+    assert_eq!(seeds(&b), vec![2, 4, 6]);
+    batch_ok(&["merge", &p(&a), &p(&b), "--out", &p(&merged)]);
+    // Timing aside (wall clock and CPU per call), the merge is the single batch.
+    let timing: &[&str] = &[
+        "wall_s",
+        "route_cpu_ms_p50",
+        "route_cpu_ms_p99",
+        "path_cpu_ms_p50",
+        "path_cpu_ms_p99",
+        "route_cpu_ms",
+        "path_cpu_ms",
+    ];
+    assert_eq!(
+        strip(&summary(&merged), &[timing]),
+        strip(&summary(&one), &[timing])
+    );
+    // Overlapping shards are refused, naming the seed.
+    let out = stack(&["batch", "merge", &p(&a), &p(&a), "--out", &p(&merged)], T);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("seed 1"));
+}

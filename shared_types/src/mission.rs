@@ -249,7 +249,7 @@ pub struct PathPlannerConfig {
     pub window_half_width_m: f64,
     pub safety_margin_m: f64,
     /// Threads that evaluate the swarm: 0 = one per core. The plans do not depend on it.
-    #[serde(default)]
+    #[serde(default = "one_thread")]
     pub threads: u32,
 }
 
@@ -264,6 +264,10 @@ impl RoutePlannerConfig {
             inertia_end: self.inertia_end,
         }
     }
+}
+
+fn one_thread() -> u32 {
+    1
 }
 
 /// More swarm threads than this only add overhead (80 particles per iteration).

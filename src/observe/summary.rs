@@ -1,12 +1,12 @@
 //! A batch of missions summarised: one row per run (from its `report.json`), the aggregate
 //! figures of `summary.json`, and `summary.md`.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::stats::{mean, percentile};
 
 /// One mission of the batch, as summarised.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunRow {
     pub seed: u64,
     pub exit_code: Option<i32>,
@@ -31,14 +31,19 @@ pub struct RunRow {
     pub final_route_cost: f64,
     /// Moving-obstacle prediction: (obstacle, sonar period) pairs, inside the bound, within 3σ.
     pub prediction: [u64; 3],
-    #[serde(skip)]
+    /// CPU of each route and path call (for the percentiles; `batch merge` recomputes them).
+    #[serde(default)]
     pub route_cpu_ms: Vec<f64>,
-    #[serde(skip)]
+    #[serde(default)]
     pub path_cpu_ms: Vec<f64>,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
+    /// BLAKE3 of the mission with its seed cleared: `batch merge` joins only shards of one
+    /// mission.
+    #[serde(default)]
+    pub mission_digest: String,
     pub runs: usize,
     pub succeeded: usize,
     pub success_rate: f64,
@@ -76,7 +81,7 @@ fn ratio(parts: impl Iterator<Item = (u64, u64)>) -> f64 {
 
 impl Summary {
     /// The aggregate over `rows` (sorted by seed), which took `wall_s` to produce.
-    pub fn from_rows(rows: Vec<RunRow>, wall_s: f64) -> Summary {
+    pub fn from_rows(mission_digest: String, rows: Vec<RunRow>, wall_s: f64) -> Summary {
         let ratios: Vec<f64> = rows
             .iter()
             .map(|r| {
@@ -95,6 +100,7 @@ impl Summary {
         let path_cpu: Vec<f64> = rows.iter().flat_map(|r| r.path_cpu_ms.clone()).collect();
         let succeeded = rows.iter().filter(|r| r.success).count();
         Summary {
+            mission_digest,
             runs: rows.len(),
             succeeded,
             success_rate: succeeded as f64 / rows.len().max(1) as f64,

@@ -443,13 +443,19 @@ pub(super) fn paced(
 pub(super) fn memcpy_floor(len: usize, samples: usize) -> TopicLatency {
     let mut src = vec![0u8; len];
     fill_payload_init(&mut src, 1, 0);
-    let mut dst = vec![0u8; len];
+    // Destination half a page away from the source modulo 4 KiB: two buffers allocated one
+    // after the other are 16 bytes apart modulo 4 KiB, which makes every load alias a recent
+    // store (measured on this EPYC: a 64 KiB copy 31 µs instead of ≈ 5). A floor is the
+    // best case.
+    let mut dst_buf = vec![0u8; len + 4096];
+    let off = (src.as_ptr() as usize + 2048).wrapping_sub(dst_buf.as_ptr() as usize) % 4096;
+    let dst = &mut dst_buf[off..off + len];
     let mut hist = TopicLatency::new();
     for i in 0..samples.min(20_000) + 100 {
         src[i % len] = i as u8;
         let t0 = monotonic_ns();
         dst.copy_from_slice(std::hint::black_box(&src));
-        std::hint::black_box(&dst);
+        std::hint::black_box(&*dst);
         if i >= 100 {
             hist.record_value_ns(monotonic_ns() - t0);
         }

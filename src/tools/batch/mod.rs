@@ -1,5 +1,9 @@
 //! `auv-stack batch`: many missions (Monte-Carlo over seeds), J at a time, each an ordinary
 //! `auv-stack run` with its own run id and directory; then `summary.json` and `summary.md`.
+//! `--shard K/N` runs every N-th seed from the K-th (an array job on any scheduler);
+//! `batch merge` ([`merge`]) joins the shards' summaries into one.
+
+mod merge;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -15,24 +19,81 @@ use crate::observe::stats::mean;
 use crate::observe::summary::{RunRow, Summary};
 
 #[derive(Debug, Args, Clone)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct BatchArgs {
+    #[command(subcommand)]
+    pub command: Option<BatchCommand>,
     #[command(flatten)]
     pub mission: MissionArgs,
     /// Inclusive seed range A..B.
-    #[arg(long)]
-    pub seeds: SeedRange,
+    #[arg(long, required = true)]
+    pub seeds: Option<SeedRange>,
+    /// Only every N-th seed of the range, from the K-th (K in 1..=N).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
     /// Missions run at the same time.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
     /// Output directory (one sub-directory per seed, plus the summaries).
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    #[arg(long, value_name = "DIR", required = true)]
+    pub out: Option<PathBuf>,
     /// Keep every run's mission.mcap (off by default: a few MB per run).
     #[arg(long)]
     pub keep_logs: bool,
     /// No plots.
     #[arg(long)]
     pub no_plots: bool,
+}
+
+#[derive(Debug, clap::Subcommand, Clone)]
+pub enum BatchCommand {
+    /// Join the summaries of shard directories into one summary.json, summary.md and plots.
+    Merge(merge::MergeArgs),
+}
+
+/// `K/N`: the K-th of N shards.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shard {
+    pub k: u64,
+    pub n: u64,
+}
+
+impl Shard {
+    /// Seeds of `range` at positions K − 1, K − 1 + N, ...
+    pub fn seeds(self, range: SeedRange) -> Vec<u64> {
+        range
+            .seeds()
+            .enumerate()
+            .filter(|(i, _)| *i as u64 % self.n == self.k - 1)
+            .map(|(_, s)| s)
+            .collect()
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let bad = || format!("invalid shard {s:?}: expected K/N with 1 <= K <= N");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (k, n) = (
+            k.trim().parse::<u64>().map_err(|_| bad())?,
+            n.trim().parse::<u64>().map_err(|_| bad())?,
+        );
+        if k == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Shard { k, n })
+    }
+}
+
+/// BLAKE3 of the mission with its seed cleared, as hex: shards of one study share it.
+pub fn mission_digest(mission: &shared_types::Mission) -> Result<String, Failure> {
+    let text = mission
+        .clone()
+        .with_seed(Some(0))
+        .to_toml_string()
+        .map_err(Failure::internal)?;
+    Ok(blake3::hash(text.as_bytes()).to_hex().to_string())
 }
 
 struct Running {
@@ -49,8 +110,14 @@ impl Drop for Running {
     }
 }
 
-fn start(exe: &Path, args: &BatchArgs, seed: u64) -> anyhow::Result<Running> {
-    let dir = args.out.join(format!("seed-{seed}"));
+fn start(
+    exe: &Path,
+    args: &BatchArgs,
+    out: &Path,
+    path_threads: usize,
+    seed: u64,
+) -> anyhow::Result<Running> {
+    let dir = out.join(format!("seed-{seed}"));
     std::fs::create_dir_all(&dir)?;
     let log = std::fs::File::create(dir.join("launcher.log"))?;
     let log2 = log.try_clone()?;
@@ -74,24 +141,15 @@ fn start(exe: &Path, args: &BatchArgs, seed: u64) -> anyhow::Result<Running> {
         cmd.arg("--no-mcap");
     }
     cmd.arg("--no-plots");
-    // The swarm's helper threads spin while a swarm runs: with several missions at once,
-    // share the cores between them instead of oversubscribing (the plans are the same).
-    let threads = match args.mission.path_threads {
-        Some(t) => t as usize,
-        None => {
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-            (cores / args.jobs.max(1)).max(1)
-        }
-    };
-    cmd.arg("--path-threads").arg(threads.to_string());
+    cmd.arg("--path-threads").arg(path_threads.to_string());
     Ok(Running {
         seed,
         child: cmd.spawn().context("cannot start a mission")?,
     })
 }
 
-fn row(args: &BatchArgs, seed: u64, code: Option<i32>) -> Result<RunRow, Failure> {
-    let dir = args.out.join(format!("seed-{seed}"));
+fn row(args: &BatchArgs, out: &Path, seed: u64, code: Option<i32>) -> Result<RunRow, Failure> {
+    let dir = out.join(format!("seed-{seed}"));
     let report: Report = std::fs::read(dir.join("report.json"))
         .ok()
         .and_then(|b| serde_json::from_slice(&b).ok())
@@ -141,30 +199,52 @@ fn row(args: &BatchArgs, seed: u64, code: Option<i32>) -> Result<RunRow, Failure
 
 impl BatchArgs {
     pub fn run(&self) -> CmdResult {
-        batch(self)
+        if let Some(BatchCommand::Merge(m)) = &self.command {
+            return m.run();
+        }
+        // clap requires both without a subcommand.
+        let (Some(seeds), Some(out)) = (self.seeds, self.out.as_deref()) else {
+            return Err(Failure::bad_input(anyhow::anyhow!(
+                "batch needs --seeds A..B and --out DIR"
+            )));
+        };
+        let seeds = match self.shard {
+            Some(shard) => shard.seeds(seeds),
+            None => seeds.seeds().collect(),
+        };
+        batch(self, &seeds, out)
     }
 }
 
-fn batch(args: &BatchArgs) -> CmdResult {
+fn batch(args: &BatchArgs, seeds: &[u64], out: &Path) -> CmdResult {
     if args.jobs == 0 {
         return Err(Failure::bad_input(anyhow::anyhow!(
             "--jobs must be at least 1"
         )));
     }
-    args.mission.load_scenario()?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))
+    let (mission, _) = args.mission.load_scenario()?;
+    let digest = mission_digest(&mission)?;
+    // The swarm's helper threads spin while a swarm runs: with several missions at once,
+    // share the cores between them instead of oversubscribing (the plans are the same).
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let path_threads = mission
+        .path_planner
+        .thread_count()
+        .min(cores / args.jobs)
+        .max(1);
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create {}", out.display()))
         .map_err(Failure::bad_input)?;
     let exe = std::env::current_exe().map_err(Failure::internal)?;
     let started = Instant::now();
-    let mut pending: Vec<u64> = args.seeds.seeds().rev().collect();
+    let mut pending: Vec<u64> = seeds.iter().rev().copied().collect();
     let mut running: Vec<Running> = Vec::new();
     let mut done: Vec<(u64, Option<i32>)> = Vec::new();
     let total = pending.len();
     while !pending.is_empty() || !running.is_empty() {
         while running.len() < args.jobs {
             let Some(seed) = pending.pop() else { break };
-            running.push(start(&exe, args, seed).map_err(Failure::internal)?);
+            running.push(start(&exe, args, out, path_threads, seed).map_err(Failure::internal)?);
         }
         let mut i = 0;
         while i < running.len() {
@@ -186,16 +266,21 @@ fn batch(args: &BatchArgs) -> CmdResult {
     done.sort();
     let rows: Vec<RunRow> = done
         .iter()
-        .map(|(seed, code)| row(args, *seed, *code))
+        .map(|(seed, code)| row(args, out, *seed, *code))
         .collect::<Result<_, _>>()?;
-    let summary = Summary::from_rows(rows, started.elapsed().as_secs_f64());
-    let json = serde_json::to_string_pretty(&summary).map_err(Failure::internal)?;
-    std::fs::write(args.out.join("summary.json"), json).map_err(Failure::internal)?;
-    std::fs::write(args.out.join("summary.md"), summary.markdown()).map_err(Failure::internal)?;
-    if !args.no_plots {
-        crate::observe::plots::batch_plots(&summary, &args.out).map_err(Failure::internal)?;
+    let summary = Summary::from_rows(digest, rows, started.elapsed().as_secs_f64());
+    write_summary(&summary, out, !args.no_plots)
+}
+
+/// summary.json, summary.md and (with `plots`) Fig. 10–12 in `out`, and the headline.
+fn write_summary(summary: &Summary, out: &Path, plots: bool) -> CmdResult {
+    let json = serde_json::to_string_pretty(summary).map_err(Failure::internal)?;
+    std::fs::write(out.join("summary.json"), json).map_err(Failure::internal)?;
+    std::fs::write(out.join("summary.md"), summary.markdown()).map_err(Failure::internal)?;
+    if plots {
+        crate::observe::plots::batch_plots(summary, out).map_err(Failure::internal)?;
     }
     println!("{}", summary.headline());
-    println!("summaries in {}", args.out.display());
+    println!("summaries in {}", out.display());
     Ok(SUCCESS)
 }
