@@ -6,6 +6,7 @@ use shared_types::messages::Role;
 
 use crate::exit::CmdResult;
 use crate::launch::{keygen::KeygenArgs, role::RoleArgs, run::RunArgs};
+use crate::observe::monitor::MonitorArgs;
 use crate::tools::batch::BatchArgs;
 use crate::tools::bench::{BenchCommand, IpcPeerArgs};
 use crate::tools::inspect::{CheckLogArgs, PlotArgs};
@@ -60,12 +61,15 @@ pub enum Command {
     Scenario(ScenarioArgs),
     /// Write a fresh run key to FILE (owner-only), for roles started by hand.
     Keygen(KeygenArgs),
+    /// Watch a run on this host (read-only): its route calls and waypoints as `run` prints them.
+    Monitor(MonitorArgs),
 }
 
 pub fn dispatch(cli: Cli) -> CmdResult {
     match cli.command {
         Command::Run(a) => a.run(),
         Command::Batch(a) => a.run(),
+        Command::Monitor(a) => a.run(),
         Command::Plot(a) => a.run(),
         Command::CheckLog(a) => a.run(),
         Command::Mission(a) => a.run(),

@@ -189,7 +189,25 @@ fn roles_started_by_hand_in_reverse_order_complete_a_mission() {
         ]);
         c
     };
-    // Reverse order, with pauses, no launcher.
+    // A monitor first (it may start in any order; it only reads), then the roles in reverse
+    // order, with pauses, no launcher.
+    let monitor_out = dir.join("monitor.out");
+    let mut monitor = ChildGuard::spawn(
+        Command::new(stack_bin())
+            .args([
+                "monitor",
+                "--run-id",
+                &run_id,
+                "--seed",
+                "2",
+                "--key-file",
+                key.to_str().unwrap(),
+                "--timeout",
+                "200",
+            ])
+            .stdout(std::fs::File::create(&monitor_out).unwrap()),
+    );
+    std::thread::sleep(Duration::from_millis(300));
     let mut emulator = ChildGuard::spawn(&mut role("vehicle-emulator"));
     std::thread::sleep(Duration::from_millis(300));
     let mut path = ChildGuard::spawn(&mut role("path-planner"));
@@ -213,6 +231,19 @@ fn roles_started_by_hand_in_reverse_order_complete_a_mission() {
     assert_eq!(visited.first().unwrap(), 1);
     assert_eq!(visited.last().unwrap(), 30, "reached the destination");
     assert_eq!(cp["state"]["status"], "succeeded");
+    // The monitor ends by itself too, having printed one line per waypoint reached, in order.
+    let status = monitor.wait_timeout(T).expect("monitor did not finish");
+    assert!(status.success(), "monitor: {status}");
+    let printed = std::fs::read_to_string(&monitor_out).unwrap();
+    let reached: Vec<u64> = printed
+        .lines()
+        .filter_map(|l| l.split("] waypoint ").nth(1))
+        .map(|rest| rest.split(' ').next().unwrap().parse().unwrap())
+        .collect();
+    let expected: Vec<u64> = visited[1..].iter().map(|w| w.as_u64().unwrap()).collect();
+    assert_eq!(reached, expected, "{printed}");
+    assert!(printed.contains("route v1"), "{printed}");
+    assert!(printed.contains("mission over: succeeded"), "{printed}");
 }
 
 #[test]

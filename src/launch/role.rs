@@ -69,6 +69,7 @@ impl RoleArgs {
                 Failure::bad_input(anyhow::anyhow!("--run-dir {}: {e}", dir.display()))
             })?;
         }
+        let started = std::time::Instant::now();
         let mut ctx = RoleContext::new(role, run, key, mission, scenario, self.run_dir.clone());
         ctx.resume = self.resume;
         let (result, foreign) = match role {
@@ -76,6 +77,26 @@ impl RoleArgs {
             Role::PathPlanner => split(path_planner::node::run(ctx), |e| e.as_ipc()),
             Role::VehicleEmulator => split(vehicle_emulator::node::run(ctx), |e| e.as_ipc()),
         };
+        // Started by hand (not handed the key by `run`): say what it did and where its state is.
+        if self.key.key_fd.is_none() {
+            eprintln!(
+                "{}: {} after {:.1} s wall, {:.2} s CPU; state {}",
+                role.as_str(),
+                if result.is_ok() {
+                    "stopped, the mission is over"
+                } else {
+                    "failed"
+                },
+                started.elapsed().as_secs_f64(),
+                shared_types::clock::process_cpu_s(),
+                self.run_dir
+                    .as_ref()
+                    .map_or("not kept (no --run-dir)".to_string(), |d| format!(
+                        "in {}",
+                        d.display()
+                    ))
+            );
+        }
         match result {
             Ok(()) => Ok(SUCCESS),
             Err(e) if foreign => {

@@ -473,39 +473,15 @@ impl Follow {
     }
 
     fn print_route_call(&self) {
-        let Some(c) = self.rec.report.route_calls.last().filter(|_| !self.quiet) else {
-            return;
-        };
-        eprintln!(
-            "[t={:>7.1} s] route v{} ({:?}): {} tasks, weight {}, T_route {:.0} of {:.0} s: {}",
-            c.sim_time_s,
-            c.version,
-            c.reason,
-            c.task_count,
-            c.weight,
-            c.t_route_s,
-            c.t_available_s,
-            c.sequence
-                .iter()
-                .map(|w| w.to_string())
-                .collect::<Vec<_>>()
-                .join("-")
-        );
+        if let Some(line) = self.rec.route_line().filter(|_| !self.quiet) {
+            eprintln!("{line}");
+        }
     }
 
     fn print_waypoint(&self, p: &MissionProgress) {
-        if self.quiet {
-            return;
+        if !self.quiet {
+            eprintln!("{}", self.rec.waypoint_line(p));
         }
-        eprintln!(
-            "[t={:>7.1} s] waypoint {} reached ({} edges flown), T_available left {:.1} s, weight {}, re-plans {}",
-            p.elapsed_s,
-            p.current_waypoint,
-            p.edges_done,
-            p.t_available_s,
-            p.collected_weight,
-            self.rec.report.replans
-        );
     }
 }
 

@@ -2,6 +2,7 @@
 //! the MCAP log, plots, and the statistics helpers they share. Nothing here starts a process.
 
 pub mod mcap_log;
+pub mod monitor;
 pub mod plots;
 pub mod report;
 pub mod stats;

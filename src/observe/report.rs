@@ -164,6 +164,39 @@ impl Recorder {
         }
     }
 
+    /// The progress line of the last route call (as `run` and `monitor` print it).
+    pub fn route_line(&self) -> Option<String> {
+        let c = self.report.route_calls.last()?;
+        Some(format!(
+            "[t={:>7.1} s] route v{} ({:?}): {} tasks, weight {}, T_route {:.0} of {:.0} s: {}",
+            c.sim_time_s,
+            c.version,
+            c.reason,
+            c.task_count,
+            c.weight,
+            c.t_route_s,
+            c.t_available_s,
+            c.sequence
+                .iter()
+                .map(|w| w.to_string())
+                .collect::<Vec<_>>()
+                .join("-")
+        ))
+    }
+
+    /// The progress line of a waypoint reached.
+    pub fn waypoint_line(&self, p: &MissionProgress) -> String {
+        format!(
+            "[t={:>7.1} s] waypoint {} reached ({} edges flown), T_available left {:.1} s, weight {}, re-plans {}",
+            p.elapsed_s,
+            p.current_waypoint,
+            p.edges_done,
+            p.t_available_s,
+            p.collected_weight,
+            self.report.replans
+        )
+    }
+
     /// A Route message; returns true when it is a new route-planner call.
     pub fn on_route(&mut self, r: &Route) -> bool {
         if r.version <= self.last_version {
