@@ -13,6 +13,7 @@
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::report::Report;
@@ -72,6 +73,8 @@ struct Lines {
     series: Vec<Series>,
     /// Draw points instead of lines.
     points: bool,
+    /// The quantity cannot be negative: the axis starts at 0.
+    non_negative: bool,
 }
 
 fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
@@ -109,7 +112,11 @@ impl Figure for Lines {
     where
         DB::ErrorType: 'static,
     {
-        let (x0, x1, y0, y1) = bounds(&self.series);
+        let (x0, x1, mut y0, mut y1) = bounds(&self.series);
+        if self.non_negative {
+            y0 = y0.max(0.0);
+            y1 = y1.max(y0 + 1e-3);
+        }
         let mut chart = ChartBuilder::on(root)
             .caption(&self.title, ("sans-serif", 22))
             .margin(12)
@@ -276,7 +283,8 @@ where
     let mut chart = ChartBuilder::on(&main)
         .caption(
             format!(
-                "Mission map, seed {}: weight {}, {:.0} s of {:.0} s, {} re-plans",
+                "Mission map — {}, seed {}: weight {}, {:.0} s of {:.0} s, {} re-plans",
+                d.mission.name,
                 s.seed,
                 d.report.total_weight,
                 d.report.mission_time_s,
@@ -300,35 +308,23 @@ where
     let pos = |id: u32| s.waypoint(id).map(|w| (w.x, w.y));
     // Task edges, width by weight.
     let max_w = s.tasks.iter().map(|t| t.weight).fold(1.0, f64::max);
+    let task_colour = RGBColor(255, 170, 60);
+    let mut labelled = false;
     for t in &s.tasks {
         if let (Some(a), Some(b)) = (pos(t.from), pos(t.to)) {
             let w = 1 + (5.0 * t.weight / max_w) as u32;
-            chart.draw_series(LineSeries::new(
-                vec![a, b],
-                RGBColor(255, 170, 60).stroke_width(w),
-            ))?;
+            let drawn =
+                chart.draw_series(LineSeries::new(vec![a, b], task_colour.stroke_width(w)))?;
+            if !std::mem::replace(&mut labelled, true) {
+                drawn
+                    .label(format!("task edge (width by weight, up to {max_w})"))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], task_colour.stroke_width(4))
+                    });
+            }
         }
     }
-    // Obstacles of the flown edges (a-priori map).
-    for pair in d.report.final_route.windows(2) {
-        for o in s.edge_obstacles(&d.mission, pair[0], pair[1]) {
-            let c = match o.kind {
-                shared_types::obstacle::ObstacleKind::Static => RGBColor(120, 120, 120),
-                shared_types::obstacle::ObstacleKind::Uncertain => RGBColor(230, 140, 30),
-                shared_types::obstacle::ObstacleKind::Moving => RGBColor(220, 40, 40),
-            };
-            let pts: Vec<(f64, f64)> = (0..=24)
-                .map(|k| {
-                    let a = k as f64 / 24.0 * std::f64::consts::TAU;
-                    (
-                        o.center[0] + o.radius_bound * a.cos(),
-                        o.center[1] + o.radius_bound * a.sin(),
-                    )
-                })
-                .collect();
-            chart.draw_series(LineSeries::new(pts, c.stroke_width(1)))?;
-        }
-    }
+    draw_obstacles(&mut chart, d)?;
     // Each planned route.
     for (i, c) in d.report.route_calls.iter().enumerate() {
         let pts: Vec<(f64, f64)> = c.sequence.iter().filter_map(|w| pos(*w)).collect();
@@ -346,20 +342,7 @@ where
         ))?
         .label("executed trajectory")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    // Waypoints.
-    for w in &s.waypoints {
-        let c = if w.id == s.start || w.id == s.destination {
-            RGBColor(30, 160, 60)
-        } else {
-            RGBColor(40, 80, 220)
-        };
-        chart.draw_series(std::iter::once(Circle::new((w.x, w.y), 4, c.filled())))?;
-        chart.draw_series(std::iter::once(Text::new(
-            format!("{}", w.id),
-            (w.x + 60.0, w.y + 60.0),
-            ("sans-serif", 12),
-        )))?;
-    }
+    draw_waypoints(&mut chart, s)?;
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -367,6 +350,82 @@ where
         .label_font(("sans-serif", 12))
         .draw()?;
     depth_profile(&depth, d)
+}
+
+type MapChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The a-priori obstacles of the flown edges, one legend entry per kind.
+fn draw_obstacles<DB: DrawingBackend>(chart: &mut MapChart<'_, DB>, d: &RunData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let s = &d.scenario;
+    let mut kinds_labelled = [false; 3];
+    for pair in d.report.final_route.windows(2) {
+        for o in s.edge_obstacles(&d.mission, pair[0], pair[1]) {
+            use shared_types::obstacle::ObstacleKind;
+            let (c, k, name) = match o.kind {
+                ObstacleKind::Static => (RGBColor(120, 120, 120), 0, "static obstacle"),
+                ObstacleKind::Uncertain => (
+                    RGBColor(230, 140, 30),
+                    1,
+                    "uncertain obstacle (bound r + 3σ)",
+                ),
+                ObstacleKind::Moving => (RGBColor(220, 40, 40), 2, "moving obstacle (at entry)"),
+            };
+            let pts: Vec<(f64, f64)> = (0..=24)
+                .map(|k| {
+                    let a = k as f64 / 24.0 * std::f64::consts::TAU;
+                    (
+                        o.center[0] + o.radius_bound * a.cos(),
+                        o.center[1] + o.radius_bound * a.sin(),
+                    )
+                })
+                .collect();
+            let drawn = chart.draw_series(LineSeries::new(pts, c.stroke_width(1)))?;
+            if !std::mem::replace(&mut kinds_labelled[k], true) {
+                drawn
+                    .label(name)
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.stroke_width(1)));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The waypoints, numbered; start and destination in green.
+fn draw_waypoints<DB: DrawingBackend>(
+    chart: &mut MapChart<'_, DB>,
+    s: &shared_types::Scenario,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let mut ends_labelled = [false; 2];
+    for w in &s.waypoints {
+        let end = w.id == s.start || w.id == s.destination;
+        let c = if end {
+            RGBColor(30, 160, 60)
+        } else {
+            RGBColor(40, 80, 220)
+        };
+        let drawn = chart.draw_series(std::iter::once(Circle::new((w.x, w.y), 4, c.filled())))?;
+        if !std::mem::replace(&mut ends_labelled[usize::from(end)], true) {
+            drawn
+                .label(if end {
+                    "start / destination"
+                } else {
+                    "waypoint"
+                })
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.filled()));
+        }
+        chart.draw_series(std::iter::once(Text::new(
+            format!("{}", w.id),
+            (w.x + 60.0, w.y + 60.0),
+            ("sans-serif", 12),
+        )))?;
+    }
+    Ok(())
 }
 
 /// The depth of the executed trajectory over time (the map's lower panel).
@@ -417,19 +476,27 @@ pub fn run_plots(dir: &Path) -> anyhow::Result<Vec<String>> {
             })
             .collect()
     };
+    let of_run = format!("{}, seed {}", d.mission.name, d.scenario.seed);
     let panels: Vec<Lines> = [
-        ("(b) collision violation per PSO iteration", "violation"),
-        ("(c) path time per PSO iteration", "T_path (s)"),
-        ("(d) path cost per PSO iteration", "cost"),
+        (
+            "(b) collision violation of the best path per PSO iteration",
+            "violation (0 = clear)",
+        ),
+        (
+            "(c) path time of the best path per PSO iteration",
+            "T_path (s)",
+        ),
+        ("(d) path cost of the best path per PSO iteration", "cost"),
     ]
     .iter()
     .enumerate()
     .map(|(k, (title, y))| Lines {
-        title: title.to_string(),
+        title: format!("{title} — {of_run}"),
         x_label: "iteration".into(),
         y_label: y.to_string(),
         series: series(k),
         points: false,
+        non_negative: true,
     })
     .collect();
     both(&dir.join("path_calls"), (1200, 1500), &Stack(panels))?;
@@ -439,7 +506,7 @@ pub fn run_plots(dir: &Path) -> anyhow::Result<Vec<String>> {
         &dir.join("time_budget"),
         (1000, 600),
         &Lines {
-            title: "Time budget at every route-planner call (paper Fig. 10)".into(),
+            title: format!("Time budget at every route-planner call (paper Fig. 10) — {of_run}"),
             x_label: "route-planner call".into(),
             y_label: "seconds".into(),
             series: vec![
@@ -461,6 +528,7 @@ pub fn run_plots(dir: &Path) -> anyhow::Result<Vec<String>> {
                 ),
             ],
             points: true,
+            non_negative: true,
         },
     )?;
     written.push("time_budget".to_string());
@@ -470,11 +538,15 @@ pub fn run_plots(dir: &Path) -> anyhow::Result<Vec<String>> {
 /// The batch's figures (paper Fig. 10–12 over many missions).
 pub fn batch_plots(s: &Summary, dir: &Path) -> anyhow::Result<()> {
     let x = |r: &RunRow| r.seed as f64;
+    let seeds = match (s.per_run.first(), s.per_run.last()) {
+        (Some(a), Some(b)) => format!("seeds {}..{}, {} missions", a.seed, b.seed, s.runs),
+        _ => "no missions".to_string(),
+    };
     lines(
         &dir.join("fig10_mission_time"),
         (1000, 600),
         &Lines {
-            title: "Mission time vs T_available (Fig. 10)".into(),
+            title: format!("Mission time vs T_available (Fig. 10) — {seeds}"),
             x_label: "seed".into(),
             y_label: "seconds".into(),
             series: vec![
@@ -490,13 +562,14 @@ pub fn batch_plots(s: &Summary, dir: &Path) -> anyhow::Result<()> {
                 ),
             ],
             points: true,
+            non_negative: true,
         },
     )?;
     lines(
         &dir.join("fig11_cost_weight"),
         (1000, 600),
         &Lines {
-            title: "Route cost and collected weight per mission (Fig. 11)".into(),
+            title: format!("Route cost and collected weight per mission (Fig. 11) — {seeds}"),
             x_label: "seed".into(),
             y_label: "cost / weight".into(),
             series: vec![
@@ -523,6 +596,7 @@ pub fn batch_plots(s: &Summary, dir: &Path) -> anyhow::Result<()> {
                 ),
             ],
             points: true,
+            non_negative: true,
         },
     )?;
     let med = |v: &[f64]| super::stats::percentile(v, 0.5);
@@ -530,7 +604,7 @@ pub fn batch_plots(s: &Summary, dir: &Path) -> anyhow::Result<()> {
         &dir.join("fig12_cpu"),
         (1000, 600),
         &Lines {
-            title: "CPU time per planner call (median per mission, Fig. 12)".into(),
+            title: format!("CPU time per planner call (median per mission, Fig. 12) — {seeds}"),
             x_label: "seed".into(),
             y_label: "ms".into(),
             series: vec![
@@ -552,6 +626,7 @@ pub fn batch_plots(s: &Summary, dir: &Path) -> anyhow::Result<()> {
                 ),
             ],
             points: true,
+            non_negative: true,
         },
     )?;
     Ok(())
