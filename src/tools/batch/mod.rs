@@ -96,6 +96,49 @@ pub fn mission_digest(mission: &shared_types::Mission) -> Result<String, Failure
     Ok(blake3::hash(text.as_bytes()).to_hex().to_string())
 }
 
+/// Progress on stderr: a bar with the ETA on a terminal, one plain line per mission otherwise
+/// (a log file or a scheduler's output).
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: usize,
+}
+
+impl Progress {
+    fn new(total: usize) -> Progress {
+        use std::io::IsTerminal;
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} missions, {elapsed} elapsed, ETA {eta} {msg}",
+            ) {
+                bar.set_style(style);
+            }
+            bar
+        });
+        Progress { bar, total }
+    }
+
+    fn finished(&self, n: usize, seed: u64, status: std::process::ExitStatus, started: Instant) {
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position(n as u64);
+                bar.set_message(format!("(seed {seed}: {status})"));
+            }
+            None => eprintln!(
+                "[{n:>3}/{}] seed {seed} finished ({status}) after {:.0} s",
+                self.total,
+                started.elapsed().as_secs_f64()
+            ),
+        }
+    }
+
+    fn clear(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
 struct Running {
     seed: u64,
     child: Child,
@@ -241,6 +284,7 @@ fn batch(args: &BatchArgs, seeds: &[u64], out: &Path) -> CmdResult {
     let mut running: Vec<Running> = Vec::new();
     let mut done: Vec<(u64, Option<i32>)> = Vec::new();
     let total = pending.len();
+    let progress = Progress::new(total);
     while !pending.is_empty() || !running.is_empty() {
         while running.len() < args.jobs {
             let Some(seed) = pending.pop() else { break };
@@ -251,18 +295,14 @@ fn batch(args: &BatchArgs, seeds: &[u64], out: &Path) -> CmdResult {
             if let Ok(Some(status)) = running[i].child.try_wait() {
                 let r = running.swap_remove(i);
                 done.push((r.seed, status.code()));
-                eprintln!(
-                    "[{:>3}/{total}] seed {} finished ({status}) after {:.0} s",
-                    done.len(),
-                    r.seed,
-                    started.elapsed().as_secs_f64()
-                );
+                progress.finished(done.len(), r.seed, status, started);
             } else {
                 i += 1;
             }
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+    progress.clear();
     done.sort();
     let rows: Vec<RunRow> = done
         .iter()
