@@ -78,12 +78,15 @@ impl<'a> Decoder<'a> {
             return None;
         }
         let g = self.graph;
+        // Visited waypoints, and the candidates already tried from each route position (for
+        // backtracking), as bit sets: one allocation each instead of one per step.
+        let words = g.len().div_ceil(64);
+        let bit = |set: &[u64], v: Wp| set[v / 64] >> (v % 64) & 1 == 1;
         let mut route: Vec<Wp> = vec![self.start];
         let mut times: Vec<f64> = vec![0.0];
-        let mut visited = vec![false; g.len()];
-        visited[self.start] = true;
-        // Candidates already tried from each route position (for backtracking).
-        let mut tried: Vec<Vec<Wp>> = vec![Vec::new()];
+        let mut visited = vec![0u64; words];
+        visited[self.start / 64] |= 1 << (self.start % 64);
+        let mut tried: Vec<u64> = vec![0; words];
         let mut steps = 0;
         while let Some(&u) = route.last() {
             if u == self.dest {
@@ -95,10 +98,11 @@ impl<'a> Decoder<'a> {
             }
             let t = times[times.len() - 1];
             let depth = route.len() - 1;
+            let tried_here = &tried[depth * words..(depth + 1) * words];
             let mut best: Option<Wp> = None;
             let mut best_p = f64::NEG_INFINITY;
             for &v in g.neighbours(u) {
-                if visited[v] || !self.candidate[v] || tried[depth].contains(&v) {
+                if !self.candidate[v] || bit(&visited, v) || bit(tried_here, v) {
                     continue;
                 }
                 let arrive = t + g.time(u, v);
@@ -114,21 +118,21 @@ impl<'a> Decoder<'a> {
             }
             match best {
                 Some(v) => {
-                    tried[depth].push(v);
-                    visited[v] = true;
+                    tried[depth * words + v / 64] |= 1 << (v % 64);
+                    visited[v / 64] |= 1 << (v % 64);
                     route.push(v);
                     times.push(t + g.time(u, v));
-                    tried.push(Vec::new());
+                    tried.extend(std::iter::repeat_n(0, words));
                 }
                 None => {
                     // Dead end: back up one waypoint and try its next candidate.
                     if route.len() == 1 {
                         return None;
                     }
-                    visited[u] = false;
+                    visited[u / 64] &= !(1 << (u % 64));
                     route.pop();
                     times.pop();
-                    tried.pop();
+                    tried.truncate(tried.len() - words);
                 }
             }
         }
