@@ -198,8 +198,16 @@ impl BatchCostFn for SwarmCost<'_, '_> {
         sh.done.store(0, Ordering::Release);
         sh.epoch.fetch_add(1, Ordering::AcqRel);
         sh.work(&mut self.scratch, &mut self.ctrl);
+        // A helper still scoring its last chunk may have lost its core (more threads than
+        // cores): spin a little, then let it run.
+        let mut spins = 0u32;
         while sh.done.load(Ordering::Acquire) < chunks {
-            std::hint::spin_loop();
+            spins += 1;
+            if spins < SPINS_BEFORE_YIELD {
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
         }
         for (o, v) in out.iter_mut().zip(&sh.out) {
             *o = f64::from_bits(v.load(Ordering::Relaxed));
