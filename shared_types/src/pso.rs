@@ -56,6 +56,8 @@ pub struct Swarm {
     lo: Vec<f64>,
     hi: Vec<f64>,
     vmax: Vec<f64>,
+    /// The last batch's costs (kept to reuse the allocation).
+    costs: Vec<f64>,
 }
 
 impl Swarm {
@@ -95,6 +97,7 @@ impl Swarm {
             lo,
             hi,
             vmax,
+            costs: Vec::new(),
         }
     }
 
@@ -114,7 +117,8 @@ impl Swarm {
     /// [`Swarm::evaluate`] with the costs computed as one batch.
     pub fn evaluate_batch(&mut self, f: &mut impl BatchCostFn) {
         let d = self.dim;
-        let mut costs = vec![0.0; self.particles];
+        let mut costs = std::mem::take(&mut self.costs);
+        costs.resize(self.particles, 0.0);
         f.costs(&self.x, d, &self.pbest_cost, &mut costs);
         for (p, &c) in costs.iter().enumerate() {
             let pos = &self.x[p * d..(p + 1) * d];
@@ -127,6 +131,7 @@ impl Swarm {
                 }
             }
         }
+        self.costs = costs;
     }
 
     /// One eq. 10 move of every particle (iteration `it`), then evaluation.
