@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 use shared_types::messages::Role;
 
 use crate::exit::CmdResult;
-use crate::launch::{keygen::KeygenArgs, role::RoleArgs, run::RunArgs};
+use crate::launch::{bridge::BridgeArgs, keygen::KeygenArgs, role::RoleArgs, run::RunArgs};
 use crate::observe::monitor::MonitorArgs;
 use crate::tools::batch::BatchArgs;
 use crate::tools::bench::{BenchCommand, IpcPeerArgs};
@@ -59,6 +59,8 @@ pub enum Command {
     },
     /// Generate the scenario (waypoints, edges, tasks) of a mission and seed.
     Scenario(ScenarioArgs),
+    /// Mirror a run's topics to zenoh and back (front seat, back seat or shore).
+    Bridge(BridgeArgs),
     /// Write a fresh run key to FILE (owner-only), for roles started by hand.
     Keygen(KeygenArgs),
     /// Watch a run on this host (read-only): its route calls and waypoints as `run` prints them.
@@ -83,5 +85,6 @@ pub fn dispatch(cli: Cli) -> CmdResult {
         Command::BenchIpcPeer(a) => a.run(),
         Command::Bench { what } => what.run(),
         Command::Keygen(a) => a.run(),
+        Command::Bridge(a) => a.run(),
     }
 }

@@ -12,6 +12,7 @@ mod args;
 mod cli;
 mod exit;
 mod launch;
+mod link;
 mod observe;
 mod tools;
 

@@ -13,7 +13,8 @@
 //! * [`pso`]: the eq. 10 particle swarm both planners use;
 //! * [`node`]: what every role process shares (context, the role loop, heartbeat, state);
 //! * [`liveness`]: progress counting for the heartbeat (planners advance it per iteration);
-//! * [`rng`]: reproducible random streams.
+//! * [`rng`]: reproducible random streams;
+//! * [`wire`]: the frame a message travels in between hosts (the zenoh bridges).
 
 pub mod clock;
 pub mod domain;
@@ -30,6 +31,7 @@ pub mod protocol;
 pub mod pso;
 pub mod rng;
 pub mod scenario;
+pub mod wire;
 
 pub use error::{FieldError, MessageError, MissionError};
 pub use mission::Mission;

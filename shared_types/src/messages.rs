@@ -847,29 +847,51 @@ impl Message for PathAck {
 // ---------------------------------------------------------------------------------------
 // Heartbeat
 
-/// The roles of the stack.
+/// The roles of the stack: the three of the mission, and the zenoh bridges that carry a
+/// run's topics off the host (`auv-stack bridge`; one per side of a link).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Role {
     RoutePlanner = 0,
     PathPlanner = 1,
     VehicleEmulator = 2,
+    /// The bridge beside the emulator (the vehicle's front-seat computer).
+    BridgeFront = 3,
+    /// The bridge beside the planners (the payload, back-seat computer).
+    BridgeBack = 4,
+    /// A shore station's bridge (receives only).
+    BridgeShore = 5,
 }
 
 impl Role {
-    pub const ALL: [Role; 3] = [Role::RoutePlanner, Role::PathPlanner, Role::VehicleEmulator];
+    /// The mission's three processes (every run has them).
+    pub const MISSION: [Role; 3] = [Role::RoutePlanner, Role::PathPlanner, Role::VehicleEmulator];
+    pub const ALL: [Role; 6] = [
+        Role::RoutePlanner,
+        Role::PathPlanner,
+        Role::VehicleEmulator,
+        Role::BridgeFront,
+        Role::BridgeBack,
+        Role::BridgeShore,
+    ];
     pub fn from_code(c: u32) -> Option<Role> {
         Role::ALL.get(c as usize).copied()
     }
-    /// The role's subcommand and node name.
+    /// The role's name: subcommand (mission roles), node and file name.
     pub fn as_str(self) -> &'static str {
         match self {
             Role::RoutePlanner => "route-planner",
             Role::PathPlanner => "path-planner",
             Role::VehicleEmulator => "vehicle-emulator",
+            Role::BridgeFront => "bridge-front",
+            Role::BridgeBack => "bridge-back",
+            Role::BridgeShore => "bridge-shore",
         }
     }
     pub fn parse(s: &str) -> Option<Role> {
         Role::ALL.into_iter().find(|r| r.as_str() == s)
+    }
+    pub fn is_bridge(self) -> bool {
+        !Role::MISSION.contains(&self)
     }
 }
 

@@ -377,6 +377,8 @@ pub struct SupervisionConfig {
     pub route_planner: RoleRestart,
     pub path_planner: RoleRestart,
     pub vehicle_emulator: RoleRestart,
+    /// The zenoh bridges of `run --split` (both sides).
+    pub bridge: RoleRestart,
 }
 
 impl Default for SupervisionConfig {
@@ -387,6 +389,7 @@ impl Default for SupervisionConfig {
             route_planner: RoleRestart::default(),
             path_planner: RoleRestart::default(),
             vehicle_emulator: RoleRestart::default(),
+            bridge: RoleRestart::default(),
         }
     }
 }
@@ -774,6 +777,7 @@ impl Mission {
             ("route_planner", &sup.route_planner),
             ("path_planner", &sup.path_planner),
             ("vehicle_emulator", &sup.vehicle_emulator),
+            ("bridge", &sup.bridge),
         ] {
             v.positive(&format!("supervision.{name}.window_s"), r.window_s);
             v.check(

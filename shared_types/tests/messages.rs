@@ -210,7 +210,7 @@ fn unknown_codes_are_rejected() {
         })
     ));
     let h = Heartbeat {
-        role: 3,
+        role: 6,
         ..Default::default()
     };
     assert!(matches!(

@@ -173,7 +173,7 @@ fn open_services(run_id: &str, hold_ms: u64) -> anyhow::Result<()> {
     let _state = Subscriber::<VehicleState>::new(&bus, ids)?;
     let _progress = Subscriber::<MissionProgress>::new(&bus, ids)?;
     let _snapshot = Subscriber::<ObstacleSnapshot>::new(&bus, ids)?;
-    let _beats: Vec<Subscriber<Heartbeat>> = Role::ALL
+    let _beats: Vec<Subscriber<Heartbeat>> = Role::MISSION
         .iter()
         .map(|&r| Subscriber::on(&bus, &heartbeat_topic(r), ids))
         .collect::<Result<_, _>>()?;

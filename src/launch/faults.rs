@@ -118,7 +118,7 @@ pub fn chaos(seed: u64, t_available: f64) -> Vec<FaultSpec> {
     let mut rng = shared_types::rng::stream(seed, shared_types::rng::Stream::Bench, &[7]);
     (0..3)
         .map(|_| FaultSpec {
-            role: Role::ALL[rng.random_range(0..3usize)],
+            role: Role::MISSION[rng.random_range(0..3usize)],
             kind: if rng.random::<f64>() < 0.7 {
                 FaultKind::Kill
             } else {

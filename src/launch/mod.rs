@@ -1,6 +1,7 @@
 //! Running the stack: `run` (the launcher), its supervisor and fault injection, and the role
 //! subcommands the launcher (or a user) starts, and the run key they share.
 
+pub mod bridge;
 mod faults;
 pub mod keygen;
 pub mod role;

@@ -29,6 +29,11 @@ pub struct RoleArgs {
     pub resume: bool,
     #[command(flatten)]
     pub key: KeyArgs,
+    /// This process's iceoryx2 domain within the run (`run --split` puts the emulator in
+    /// seat `front`, the planners in `back`); by hand on one host, give every process of a
+    /// seat the same name. Omitted: the run's one domain.
+    #[arg(long, value_name = "NAME")]
+    pub seat: Option<String>,
 }
 
 /// Where a process gets the run key from.
@@ -58,9 +63,14 @@ impl KeyArgs {
 }
 
 impl RoleArgs {
-    pub fn run(&self, role: Role) -> CmdResult {
+    /// Everything the process of `role` starts with: key, run (and seat), mission, scenario,
+    /// run directory.
+    pub fn context(&self, role: Role) -> Result<RoleContext, Failure> {
         let key = self.key.load()?;
-        let run = RunId::new(&self.run_id).map_err(Failure::bad_input)?;
+        let mut run = RunId::new(&self.run_id).map_err(Failure::bad_input)?;
+        if let Some(seat) = &self.seat {
+            run = run.in_seat(seat).map_err(Failure::bad_input)?;
+        }
         let mut mission = self.mission.load()?;
         self.clock.apply(&mut mission)?;
         let scenario = shared_types::Scenario::generate(&mission)?;
@@ -69,20 +79,31 @@ impl RoleArgs {
                 Failure::bad_input(anyhow::anyhow!("--run-dir {}: {e}", dir.display()))
             })?;
         }
-        let started = std::time::Instant::now();
         let mut ctx = RoleContext::new(role, run, key, mission, scenario, self.run_dir.clone());
         ctx.resume = self.resume;
-        let (result, foreign) = match role {
+        Ok(ctx)
+    }
+
+    pub fn run(&self, role: Role) -> CmdResult {
+        let ctx = self.context(role)?;
+        let started = std::time::Instant::now();
+        let outcome = match role {
             Role::RoutePlanner => split(route_planner::node::run(ctx), |e| e.as_ipc()),
             Role::PathPlanner => split(path_planner::node::run(ctx), |e| e.as_ipc()),
             Role::VehicleEmulator => split(vehicle_emulator::node::run(ctx), |e| e.as_ipc()),
+            bridge => {
+                return Err(Failure::bad_input(anyhow::anyhow!(
+                    "{} is started with `auv-stack bridge`",
+                    bridge.as_str()
+                )));
+            }
         };
         // Started by hand (not handed the key by `run`): say what it did and where its state is.
         if self.key.key_fd.is_none() {
             eprintln!(
                 "{}: {} after {:.1} s wall, {:.2} s CPU; state {}",
                 role.as_str(),
-                if result.is_ok() {
+                if outcome.0.is_ok() {
                     "stopped, the mission is over"
                 } else {
                     "failed"
@@ -97,21 +118,26 @@ impl RoleArgs {
                     ))
             );
         }
-        match result {
-            Ok(()) => Ok(SUCCESS),
-            Err(e) if foreign => {
-                // The supervisor reads this last line of the role's log into its verdict.
-                eprintln!("error: {e:#}");
-                Ok(FOREIGN_WRITER)
-            }
-            Err(e) => Err(Failure::internal(e)),
+        exit_code(outcome)
+    }
+}
+
+/// The exit code of a role's outcome (from [`split`]).
+pub fn exit_code((result, foreign): (anyhow::Result<()>, bool)) -> CmdResult {
+    match result {
+        Ok(()) => Ok(SUCCESS),
+        Err(e) if foreign => {
+            // The supervisor reads this last line of the role's log into its verdict.
+            eprintln!("error: {e:#}");
+            Ok(FOREIGN_WRITER)
         }
+        Err(e) => Err(Failure::internal(e)),
     }
 }
 
 /// A role's outcome, and whether it failed because a foreign process holds or shaped one of
 /// its topics.
-fn split<T, E: std::error::Error + Send + Sync + 'static>(
+pub fn split<T, E: std::error::Error + Send + Sync + 'static>(
     r: Result<T, E>,
     ipc: impl Fn(&E) -> Option<&shared_types::ipc::IpcError>,
 ) -> (anyhow::Result<()>, bool) {

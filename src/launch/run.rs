@@ -32,9 +32,10 @@ use shared_types::protocol::{check_path, check_progress, check_route, check_snap
 use shared_types::{Mission, Scenario};
 
 use super::faults::{FaultKind, FaultRecord, FaultSpec, Observed, chaos};
-use super::supervisor::Supervisor;
+use super::supervisor::{ProcSpec, Supervisor};
 use crate::args::{ClockArgs, MissionArgs, mode_name};
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
+use crate::link::session::Endpoint;
 use crate::observe::mcap_log::MissionLog;
 use crate::observe::report::Recorder;
 
@@ -76,6 +77,18 @@ pub struct RunArgs {
     /// so tools started by hand (a monitor) can join the run.
     #[arg(long, value_name = "FILE")]
     pub key_file: Option<PathBuf>,
+    /// Split the run as across two computers: the emulator in one iceoryx2 domain (the front
+    /// seat), both planners in another (the back seat), joined only by two zenoh bridges
+    /// over TCP on loopback (supervised like the roles: `--kill bridge-back@T` works).
+    #[arg(long)]
+    pub split: bool,
+    /// With --split: the vehicle's name on the link (keys `auv/<vehicle>/<topic>`).
+    #[arg(long, default_value = "v1", requires = "split")]
+    pub vehicle: String,
+    /// With --split: where the front bridge listens (default: a free port on 127.0.0.1); a
+    /// shore station (`monitor --connect`) can connect there too.
+    #[arg(long, value_name = "ENDPOINT", requires = "split")]
+    pub link: Option<String>,
     /// Run PROGRAM instead of `auv-stack ROLE` for a role (test fixtures), ROLE=PROGRAM.
     #[arg(long, value_name = "ROLE=PROGRAM", hide = true)]
     pub exec: Vec<String>,
@@ -99,12 +112,22 @@ impl RunArgs {
         )
         .context("cannot install the SIGCHLD handler")
         .map_err(Failure::internal)?;
-        let removed = shared_types::ipc::cleanup_dead_nodes(&run.id).map_err(Failure::internal)?;
-        if removed > 0 && !self.quiet {
-            eprintln!("removed stale resources of {removed} dead node(s)");
+        let mut seats: Vec<Option<&str>> = run.procs.iter().map(|p| p.seat.as_deref()).collect();
+        seats.dedup();
+        seats.sort();
+        seats.dedup();
+        let mut buses = Vec::new();
+        for seat in seats {
+            let id = in_seat(&run.id, seat)?;
+            let removed = shared_types::ipc::cleanup_dead_nodes(&id).map_err(Failure::internal)?;
+            if removed > 0 && !self.quiet {
+                eprintln!("removed stale resources of {removed} dead node(s)");
+            }
+            let bus = Bus::join(&id, &run.key, "launcher", false).map_err(Failure::internal)?;
+            buses.push((seat.map(str::to_string), bus));
         }
-        let bus = Bus::join(&run.id, &run.key, "launcher", false).map_err(Failure::internal)?;
-        let subs = LauncherSubscribers::new(&bus, run.ids).map_err(Failure::internal)?;
+        let subs =
+            LauncherSubscribers::new(&buses, &run.procs, run.ids).map_err(Failure::internal)?;
         if !self.quiet {
             eprintln!(
                 "run {} (seed {}, {}), run directory {}",
@@ -120,10 +143,20 @@ impl RunArgs {
             run.mission_file.clone(),
             run.dir.clone(),
             run.mission.supervision.clone(),
-            run.overrides.clone(),
             run.faults.clone(),
+            run.procs.clone(),
         )
         .map_err(Failure::internal)?;
+        if self.split
+            && !self.quiet
+            && let Some(front) = run.procs.iter().find(|p| p.role == Role::BridgeFront)
+        {
+            eprintln!(
+                "split: emulator in seat {FRONT}, planners in seat {BACK}; the front bridge listens on {} (vehicle {})",
+                front.args.last().map_or("-", String::as_str),
+                self.vehicle
+            );
+        }
         if let Err(e) = sup.start_all() {
             sup.stop_all(GRACE);
             return Err(Failure::internal(e));
@@ -160,7 +193,55 @@ struct Prepared {
     dir: PathBuf,
     mission_file: PathBuf,
     faults: Vec<FaultSpec>,
-    overrides: Vec<(Role, PathBuf)>,
+    /// The processes to supervise (three, or five with --split).
+    procs: Vec<ProcSpec>,
+}
+
+/// The seats of `run --split`.
+const FRONT: &str = "front";
+const BACK: &str = "back";
+
+/// The processes of a run: the three roles, or with `--split` the emulator and the front
+/// bridge in seat `front`, the planners and the back bridge in seat `back`.
+fn processes(args: &RunArgs) -> Result<Vec<ProcSpec>, Failure> {
+    if !args.split {
+        return Ok(Role::MISSION.into_iter().map(ProcSpec::new).collect());
+    }
+    crate::launch::bridge::check_vehicle(&args.vehicle)?;
+    let link = match &args.link {
+        Some(e) => Endpoint::parse("--link", e).map_err(Failure::bad_input)?,
+        None => Endpoint::free_loopback().map_err(Failure::internal)?,
+    };
+    let seat = |role: Role, seat: &str, args: Vec<String>| ProcSpec {
+        seat: Some(seat.to_string()),
+        args,
+        ..ProcSpec::new(role)
+    };
+    let bridge = |side: &str, flag: &str| {
+        vec![
+            "--vehicle".to_string(),
+            args.vehicle.clone(),
+            "--side".into(),
+            side.into(),
+            flag.into(),
+            link.to_string(),
+        ]
+    };
+    Ok(vec![
+        seat(Role::RoutePlanner, BACK, Vec::new()),
+        seat(Role::PathPlanner, BACK, Vec::new()),
+        seat(Role::VehicleEmulator, FRONT, Vec::new()),
+        seat(Role::BridgeFront, FRONT, bridge("front", "--listen")),
+        seat(Role::BridgeBack, BACK, bridge("back", "--connect")),
+    ])
+}
+
+/// The run in `seat` (or the run's one domain).
+fn in_seat(id: &RunId, seat: Option<&str>) -> Result<RunId, Failure> {
+    match seat {
+        Some(s) => id.in_seat(s).map_err(Failure::internal),
+        None => Ok(id.clone()),
+    }
 }
 
 /// The mission and run directory (checked fresh, with the effective mission written into it),
@@ -194,7 +275,22 @@ fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
     if let Some(seed) = args.chaos {
         faults.extend(chaos(seed, scenario.t_available_s));
     }
-    let overrides = parse_overrides(&args.exec)?;
+    let mut procs = processes(args)?;
+    for (role, program) in parse_overrides(&args.exec)? {
+        for p in procs.iter_mut().filter(|p| p.role == role) {
+            p.program = Some(program.clone());
+        }
+    }
+    if let Some(f) = faults
+        .iter()
+        .find(|f| !procs.iter().any(|p| p.role == f.role))
+    {
+        return Err(Failure::bad_input(anyhow::anyhow!(
+            "--kill/--stop {}: this run has no {} process (bridges run with --split)",
+            f.describe(),
+            f.role.as_str()
+        )));
+    }
     let dir = args.out.clone().unwrap_or_else(|| default_run_dir(seed));
     check_run_dir_is_fresh(&dir)?;
     std::fs::create_dir_all(&dir)
@@ -216,7 +312,7 @@ fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
         dir,
         mission_file,
         faults,
-        overrides,
+        procs,
     })
 }
 
@@ -269,21 +365,42 @@ struct LauncherSubscribers {
     path: Subscriber<LocalPath>,
     progress: Subscriber<MissionProgress>,
     state: Subscriber<VehicleState>,
-    /// One heartbeat service per role.
-    heartbeats: Vec<Subscriber<Heartbeat>>,
+    /// One heartbeat service per process, in its seat.
+    heartbeats: Vec<(Role, Subscriber<Heartbeat>)>,
     snapshot: Subscriber<ObstacleSnapshot>,
 }
 
 impl LauncherSubscribers {
-    fn new(bus: &Bus, ids: IdRange) -> Result<Self, shared_types::ipc::IpcError> {
+    /// The mission's topics where the emulator is (with --split its seat also has the
+    /// planners' topics, through the front bridge); each heartbeat where its process is.
+    fn new(
+        buses: &[(Option<String>, Bus)],
+        procs: &[ProcSpec],
+        ids: IdRange,
+    ) -> Result<Self, shared_types::ipc::IpcError> {
+        let bus_of = |seat: &Option<String>| {
+            buses
+                .iter()
+                .find(|(s, _)| s == seat)
+                .map(|(_, b)| b)
+                .unwrap_or(&buses[0].1)
+        };
+        let emulator_seat = procs
+            .iter()
+            .find(|p| p.role == Role::VehicleEmulator)
+            .and_then(|p| p.seat.clone());
+        let bus = bus_of(&emulator_seat);
         Ok(LauncherSubscribers {
             route: Subscriber::new(bus, ids)?,
             path: Subscriber::new(bus, ids)?,
             progress: Subscriber::new(bus, ids)?,
             state: Subscriber::new(bus, ids)?,
-            heartbeats: Role::ALL
+            heartbeats: procs
                 .iter()
-                .map(|&r| Subscriber::on(bus, &heartbeat_topic(r), ids))
+                .map(|p| {
+                    Subscriber::on(bus_of(&p.seat), &heartbeat_topic(p.role), ids)
+                        .map(|s| (p.role, s))
+                })
                 .collect::<Result<_, _>>()?,
             snapshot: Subscriber::new(bus, ids)?,
         })
@@ -300,7 +417,7 @@ impl LauncherSubscribers {
         ] {
             latency.entry(name.to_string()).or_default().merge(&t);
         }
-        for h in &self.heartbeats {
+        for (_, h) in &self.heartbeats {
             latency
                 .entry("heartbeat".to_string())
                 .or_default()
@@ -317,7 +434,7 @@ impl LauncherSubscribers {
         stats.add_subscriber(&self.progress);
         stats.add_subscriber(&self.state);
         stats.add_subscriber(&self.snapshot);
-        for h in &self.heartbeats {
+        for (_, h) in &self.heartbeats {
             stats.add_subscriber(h);
         }
         stats.rejected
@@ -461,7 +578,8 @@ impl Follow {
         for o in snapshots {
             self.log.snapshot(&o)?;
         }
-        for (sub, &role) in subs.heartbeats.iter().zip(Role::ALL.iter()) {
+        for (role, sub) in &subs.heartbeats {
+            let role = *role;
             for h in sub.collect()? {
                 // A beat counts for the role whose service it came on only.
                 if Role::from_code(h.role) == Some(role) {

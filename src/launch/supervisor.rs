@@ -23,8 +23,33 @@ use shared_types::mission::{RestartPolicy, RoleRestart, SupervisionConfig};
 use super::faults::{FaultKind, FaultRecord, FaultSpec, Observed, Trigger};
 use crate::exit::FOREIGN_WRITER;
 
+/// One process the supervisor keeps running: its role, its iceoryx2 seat and the arguments
+/// beyond the ones every role gets.
+#[derive(Debug, Clone)]
+pub struct ProcSpec {
+    pub role: Role,
+    /// `run --split`: the seat (iceoryx2 domain) the process joins.
+    pub seat: Option<String>,
+    /// Bridges: `--vehicle`, `--side`, endpoints.
+    pub args: Vec<String>,
+    /// A replacement for `auv-stack` (test fixtures, `run --exec`).
+    pub program: Option<PathBuf>,
+}
+
+impl ProcSpec {
+    pub fn new(role: Role) -> ProcSpec {
+        ProcSpec {
+            role,
+            seat: None,
+            args: Vec::new(),
+            program: None,
+        }
+    }
+}
+
 struct RoleProc {
     role: Role,
+    spec: ProcSpec,
     policy: RoleRestart,
     child: Option<Child>,
     pid: Option<u32>,
@@ -43,8 +68,6 @@ pub struct Supervisor {
     mission_file: PathBuf,
     run_dir: PathBuf,
     exe: PathBuf,
-    /// Replacement programs for roles (test fixtures), by role.
-    overrides: Vec<(Role, PathBuf)>,
     cfg: SupervisionConfig,
     procs: Vec<RoleProc>,
     pub faults: Vec<FaultRecord>,
@@ -65,19 +88,21 @@ impl Supervisor {
         mission_file: PathBuf,
         run_dir: PathBuf,
         cfg: SupervisionConfig,
-        overrides: Vec<(Role, PathBuf)>,
         planned: Vec<FaultSpec>,
+        specs: Vec<ProcSpec>,
     ) -> anyhow::Result<Supervisor> {
         let exe = std::env::current_exe().context("cannot find the auv-stack executable")?;
-        let procs = Role::ALL
-            .iter()
-            .map(|&role| RoleProc {
-                role,
-                policy: match role {
+        let procs = specs
+            .into_iter()
+            .map(|spec| RoleProc {
+                role: spec.role,
+                policy: match spec.role {
                     Role::RoutePlanner => cfg.route_planner.clone(),
                     Role::PathPlanner => cfg.path_planner.clone(),
                     Role::VehicleEmulator => cfg.vehicle_emulator.clone(),
+                    Role::BridgeFront | Role::BridgeBack | Role::BridgeShore => cfg.bridge.clone(),
                 },
+                spec,
                 child: None,
                 pid: None,
                 started: Instant::now(),
@@ -94,7 +119,6 @@ impl Supervisor {
             mission_file,
             run_dir,
             exe,
-            overrides,
             cfg,
             procs,
             faults: Vec::new(),
@@ -107,30 +131,35 @@ impl Supervisor {
         self.run_dir.join(format!("{}.log", role.as_str()))
     }
 
-    fn spawn(&self, role: Role, resume: bool) -> anyhow::Result<Child> {
+    fn spawn(&self, spec: &ProcSpec, resume: bool) -> anyhow::Result<Child> {
+        let role = spec.role;
         let log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(self.log_path(role))
             .context("cannot open the role's log file")?;
-        let program = self
-            .overrides
-            .iter()
-            .find(|(r, _)| *r == role)
-            .map_or(self.exe.clone(), |(_, p)| p.clone());
+        let program = spec.program.clone().unwrap_or_else(|| self.exe.clone());
         let mut cmd = Command::new(program);
-        cmd.arg(role.as_str())
-            .arg("--run-id")
-            .arg(self.run.as_str())
-            .arg("--mission")
-            .arg(&self.mission_file)
-            .arg("--run-dir")
-            .arg(&self.run_dir)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::from(log));
+        cmd.arg(if role.is_bridge() {
+            "bridge"
+        } else {
+            role.as_str()
+        })
+        .args(&spec.args)
+        .arg("--run-id")
+        .arg(self.run.as_str())
+        .arg("--mission")
+        .arg(&self.mission_file)
+        .arg("--run-dir")
+        .arg(&self.run_dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::from(log));
         if resume {
             cmd.arg("--resume");
+        }
+        if let Some(seat) = &spec.seat {
+            cmd.arg("--seat").arg(seat);
         }
         let key_pipe = pass_key(&mut cmd, &self.key)?;
         // SAFETY: pre_exec runs between fork and exec; it only calls prctl(PR_SET_PDEATHSIG),
@@ -147,10 +176,10 @@ impl Supervisor {
         child
     }
 
-    /// Start all three roles.
+    /// Start every process.
     pub fn start_all(&mut self) -> anyhow::Result<()> {
         for i in 0..self.procs.len() {
-            let child = self.spawn(self.procs[i].role, false)?;
+            let child = self.spawn(&self.procs[i].spec, false)?;
             let p = &mut self.procs[i];
             p.pid = Some(child.id());
             p.child = Some(child);
@@ -367,9 +396,12 @@ impl Supervisor {
     /// Start role `i` again with `--resume`, after freeing its dead node's ports.
     fn respawn(&mut self, i: usize) {
         self.procs[i].respawn_at = None;
-        let _ = shared_types::ipc::cleanup_dead_nodes(&self.run);
-        let role = self.procs[i].role;
-        match self.spawn(role, true) {
+        let run = match &self.procs[i].spec.seat {
+            Some(seat) => self.run.in_seat(seat).unwrap_or_else(|_| self.run.clone()),
+            None => self.run.clone(),
+        };
+        let _ = shared_types::ipc::cleanup_dead_nodes(&run);
+        match self.spawn(&self.procs[i].spec, true) {
             Ok(child) => {
                 let p = &mut self.procs[i];
                 p.pid = Some(child.id());

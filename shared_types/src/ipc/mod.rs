@@ -24,7 +24,7 @@ pub use raw::{
 };
 /// A topic's event listener (what a [`Waiter`] blocks on).
 pub type Listener = iceoryx2::port::listener::Listener<Ipc>;
-pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos};
+pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos, authentic};
 pub use wait::{HYBRID_SPIN, WaitOutcome, Waiter};
 
 use iceoryx2::node::NodeView;
@@ -82,20 +82,38 @@ impl IpcError {
 }
 
 /// A run's identity: names its services and isolates its shared memory.
+///
+/// A run may span several iceoryx2 domains on one host (`run --split`: the front seat's
+/// emulator and the back seat's planners, joined only by their zenoh bridges). The seat
+/// separates the shared memory; the run id, carried in every header, stays the run's own, so
+/// a message crossing the link belongs to the same run on both sides.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
-pub struct RunId(String);
+pub struct RunId {
+    id: String,
+    seat: Option<String>,
+}
 
 impl RunId {
     pub fn new(s: &str) -> Result<RunId, IpcError> {
-        let ok = !s.is_empty()
-            && s.len() <= 40
-            && s.bytes()
-                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
-        if ok {
-            Ok(RunId(s.to_string()))
+        if valid_name(s) {
+            Ok(RunId {
+                id: s.to_string(),
+                seat: None,
+            })
         } else {
             Err(IpcError::InvalidRunId(s.to_string()))
         }
+    }
+
+    /// The same run in the iceoryx2 domain of `seat` (a name like the run id's).
+    pub fn in_seat(&self, seat: &str) -> Result<RunId, IpcError> {
+        if !valid_name(seat) || seat.len() > 16 {
+            return Err(IpcError::InvalidRunId(format!("{}.{seat}", self.id)));
+        }
+        Ok(RunId {
+            id: self.id.clone(),
+            seat: Some(seat.to_string()),
+        })
     }
 
     /// A fresh id from the seed, the process id and the clock.
@@ -104,31 +122,42 @@ impl RunId {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as u64);
         let tag = crate::rng::mix64(nanos ^ (u64::from(std::process::id()) << 32));
-        RunId(format!("s{seed}-{:08x}", tag as u32))
+        RunId {
+            id: format!("s{seed}-{:08x}", tag as u32),
+            seat: None,
+        }
     }
 
     pub fn as_str(&self) -> &str {
-        &self.0
+        &self.id
     }
 
-    /// 64-bit hash carried in every message header.
+    pub fn seat(&self) -> Option<&str> {
+        self.seat.as_deref()
+    }
+
+    /// 64-bit hash carried in every message header (the run's, whatever the seat).
     pub fn hash(&self) -> u64 {
-        self.0.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        self.id.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
             (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
         })
     }
 
     /// The service name of `topic` in this run.
     pub fn service_name(&self, topic: &str) -> String {
-        format!("auv/{}/{}", self.0, topic)
+        format!("auv/{}/{}", self.id, topic)
     }
 
     /// iceoryx2 config of this run: default settings (never a system-wide config file, so a
-    /// run is reproducible) with a per-run file prefix.
+    /// run is reproducible) with a per-run (and per-seat) file prefix.
     pub fn config(&self) -> Result<Config, IpcError> {
         let mut config = Config::default();
-        // iceoryx2 file names allow [A-Za-z0-9._-]; the run id is a subset of that.
-        let prefix = format!("auv_{}_", self.0);
+        // iceoryx2 file names allow [A-Za-z0-9._-]; run ids and seats are a subset without
+        // '.', so `<id>.<seat>` cannot collide with another run's prefix.
+        let prefix = match &self.seat {
+            Some(seat) => format!("auv_{}.{seat}_", self.id),
+            None => format!("auv_{}_", self.id),
+        };
         config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Node {
             node: prefix.clone(),
             reason: format!("invalid file prefix: {e:?}"),
@@ -137,9 +166,19 @@ impl RunId {
     }
 }
 
+fn valid_name(s: &str) -> bool {
+    !s.is_empty()
+        && s.len() <= 40
+        && s.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+}
+
 impl std::fmt::Display for RunId {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        match &self.seat {
+            Some(seat) => write!(f, "{} ({seat} seat)", self.id),
+            None => f.write_str(&self.id),
+        }
     }
 }
 

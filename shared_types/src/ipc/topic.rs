@@ -42,6 +42,9 @@ impl TopicQos {
             "route" | "mission_progress" | "obstacle_snapshot" => (1, 64),
             // The next edge's path and the pipelined one after it, plus re-plans.
             "local_path" => (4, 64),
+            // A bridge that restarts (`auv-stack bridge`) must still find the verdicts sent
+            // while it was down; receivers ignore verdicts on other snapshots.
+            "path_ack" => (16, 64),
             "vehicle_state" => (0, 1024),
             _ => (0, 64),
         };
@@ -142,6 +145,12 @@ fn mac_content<T: Message>(msg: &T) -> &[u8] {
     let bytes =
         unsafe { std::slice::from_raw_parts((msg as *const T).cast::<u8>(), size_of::<T>()) };
     &bytes[KEY_LEN..]
+}
+
+/// Whether `msg` carries a MAC under `key` over its content: the first check a receiver
+/// makes (a bridge makes it too, before it lets a message from the network into its host).
+pub fn authentic<T: Message>(key: &RunKey, msg: &T) -> bool {
+    key.verify(T::NAME, mac_content(msg), &msg.header().mac)
 }
 
 /// Publishing end of a topic.

@@ -1,0 +1,226 @@
+//! Host → link: the bridge's subscribers on its host's topics, forwarding to zenoh.
+//!
+//! * Order: messages are forwarded in publish-time order across topics (a path before the
+//!   verdict that names it), and a message stamped after the current drain began waits for
+//!   the next drain — anything its publisher sent before it is then surely drained too.
+//! * Recent frames stay in a cache (the last [`CACHE_PER_TOPIC`] per topic) that a peer
+//!   queries when it (re)connects or finds a gap, so a bridge that was down misses nothing.
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+
+use shared_types::ipc::{Bus, IpcError, Listener, Subscriber};
+use shared_types::messages::{IdRange, Message, MissionProgress, MissionStatus};
+use shared_types::node::RoleStats;
+use zenoh::Wait;
+
+/// Frames kept per topic for peers that ask (the iceoryx2 subscriber buffer's size).
+pub const CACHE_PER_TOPIC: usize = 64;
+
+/// A drained message waiting to be forwarded.
+pub struct Pending {
+    pub publish_ns: u64,
+    pub topic: usize,
+    pub frame: Vec<u8>,
+}
+
+/// One outgoing topic, whatever its payload type.
+pub trait Outgoing {
+    fn topic(&self) -> &'static str;
+    fn listener(&self) -> &Listener;
+    fn has_samples(&self) -> bool;
+    /// Drain every accepted message as a frame into `out`; returns whether one of them says
+    /// the mission is over.
+    fn drain_frames(&self, index: usize, out: &mut Vec<Pending>) -> Result<bool, IpcError>;
+    fn rejected(&self) -> u64;
+    fn report(&self, stats: &mut RoleStats);
+}
+
+struct Topic<T: Message> {
+    sub: Subscriber<T>,
+    ended: fn(&T) -> bool,
+}
+
+impl<T: Message> Outgoing for Topic<T> {
+    fn topic(&self) -> &'static str {
+        T::TOPIC
+    }
+    fn listener(&self) -> &Listener {
+        self.sub.listener()
+    }
+    fn has_samples(&self) -> bool {
+        self.sub.has_samples()
+    }
+    fn drain_frames(&self, index: usize, out: &mut Vec<Pending>) -> Result<bool, IpcError> {
+        let mut over = false;
+        self.sub.drain(|m, _| {
+            over |= (self.ended)(m);
+            let mut frame = Vec::new();
+            shared_types::wire::encode(m, &mut frame);
+            out.push(Pending {
+                publish_ns: m.header().publish_ns,
+                topic: index,
+                frame,
+            });
+        })?;
+        Ok(over)
+    }
+    fn rejected(&self) -> u64 {
+        self.sub.stats().rejected
+    }
+    fn report(&self, stats: &mut RoleStats) {
+        stats.add_subscriber(&self.sub);
+    }
+}
+
+/// Whether a progress message ends the mission.
+pub fn progress_ends(p: &MissionProgress) -> bool {
+    MissionStatus::from_code(p.status).is_some_and(|s| s != MissionStatus::Running)
+}
+
+fn never<T>(_: &T) -> bool {
+    false
+}
+
+/// The subscriber of `topic` on `bus` (one of [`shared_types::wire::BRIDGED_TOPICS`]).
+pub fn subscribe(bus: &Bus, topic: &str, ids: IdRange) -> Result<Box<dyn Outgoing>, IpcError> {
+    use shared_types::messages::{LocalPath, ObstacleSnapshot, PathAck, Route, VehicleState};
+    fn boxed<T: Message>(
+        bus: &Bus,
+        ids: IdRange,
+        ended: fn(&T) -> bool,
+    ) -> Result<Box<dyn Outgoing>, IpcError> {
+        Ok(Box::new(Topic {
+            sub: Subscriber::<T>::new(bus, ids)?,
+            ended,
+        }))
+    }
+    match topic {
+        "route" => boxed::<Route>(bus, ids, never),
+        "local_path" => boxed::<LocalPath>(bus, ids, never),
+        "path_ack" => boxed::<PathAck>(bus, ids, never),
+        "mission_progress" => boxed::<MissionProgress>(bus, ids, progress_ends),
+        "obstacle_snapshot" => boxed::<ObstacleSnapshot>(bus, ids, never),
+        "vehicle_state" => boxed::<VehicleState>(bus, ids, never),
+        other => Err(IpcError::Service {
+            service: other.to_string(),
+            reason: "not a bridged topic".into(),
+        }),
+    }
+}
+
+/// The frames a peer can ask for again, in the order they were forwarded.
+#[derive(Default)]
+pub struct Cache {
+    frames: VecDeque<(usize, Arc<Vec<u8>>)>,
+    per_topic: Vec<usize>,
+}
+
+impl Cache {
+    fn push(&mut self, topic: usize, frame: Arc<Vec<u8>>) {
+        if self.per_topic.len() <= topic {
+            self.per_topic.resize(topic + 1, 0);
+        }
+        self.per_topic[topic] += 1;
+        self.frames.push_back((topic, frame));
+        if self.per_topic[topic] > CACHE_PER_TOPIC
+            && let Some(i) = self.frames.iter().position(|(t, _)| *t == topic)
+            && let Some((t, _)) = self.frames.remove(i)
+        {
+            self.per_topic[t] -= 1;
+        }
+    }
+
+    /// Every cached frame, oldest first.
+    pub fn frames(&self) -> Vec<Arc<Vec<u8>>> {
+        self.frames.iter().map(|(_, f)| Arc::clone(f)).collect()
+    }
+}
+
+/// The zenoh end: one publisher per outgoing topic, and the cache.
+pub struct Sender {
+    publishers: Vec<zenoh::pubsub::Publisher<'static>>,
+    cache: Arc<Mutex<Cache>>,
+    pending: Vec<Pending>,
+    pub forwarded: u64,
+}
+
+impl Sender {
+    pub fn new(
+        session: &zenoh::Session,
+        keys: &[String],
+        cache: Arc<Mutex<Cache>>,
+    ) -> anyhow::Result<Sender> {
+        let publishers = keys
+            .iter()
+            .map(|k| {
+                session
+                    .declare_publisher(k.clone())
+                    // A lockstep mission must not lose a message: wait for the link instead.
+                    .congestion_control(zenoh::qos::CongestionControl::Block)
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("cannot declare the zenoh publisher {k}: {e}"))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        Ok(Sender {
+            publishers,
+            cache,
+            pending: Vec::new(),
+            forwarded: 0,
+        })
+    }
+
+    /// Drain `topics`, forward what is due in publish-time order; returns (mission over,
+    /// frames still held for the next drain).
+    pub fn turn(&mut self, topics: &[Box<dyn Outgoing>]) -> anyhow::Result<(bool, usize)> {
+        let began = shared_types::ipc::monotonic_ns();
+        let mut over = false;
+        for (i, t) in topics.iter().enumerate() {
+            over |= t.drain_frames(i, &mut self.pending)?;
+        }
+        self.pending.sort_by_key(|p| p.publish_ns);
+        let due = self.pending.partition_point(|p| p.publish_ns <= began);
+        for p in self.pending.drain(..due) {
+            let frame = Arc::new(p.frame);
+            // Cached before it is sent: a peer that asks now gets it either way (and
+            // drops the copy it already has).
+            if let Ok(mut c) = self.cache.lock() {
+                c.push(p.topic, Arc::clone(&frame));
+            }
+            self.publishers[p.topic]
+                .put(frame.as_slice())
+                .wait()
+                .map_err(|e| {
+                    anyhow::anyhow!("cannot send {} to zenoh: {e}", topics[p.topic].topic())
+                })?;
+            self.forwarded += 1;
+        }
+        Ok((over, self.pending.len()))
+    }
+}
+
+/// Answer peers' queries for the cache, on a thread of its own (a query must not wait for
+/// the bridge's next turn).
+pub fn serve_cache(
+    session: &zenoh::Session,
+    key: String,
+    cache: Arc<Mutex<Cache>>,
+) -> anyhow::Result<std::thread::JoinHandle<()>> {
+    let queryable = session
+        .declare_queryable(key.clone())
+        .wait()
+        .map_err(|e| anyhow::anyhow!("cannot declare the zenoh queryable {key}: {e}"))?;
+    Ok(std::thread::Builder::new()
+        .name("bridge-cache".into())
+        .spawn(move || {
+            // Ends when the session closes (the queryable's channel disconnects).
+            while let Ok(query) = queryable.recv() {
+                let frames = cache.lock().map(|c| c.frames()).unwrap_or_default();
+                for f in frames {
+                    if query.reply(key.clone(), f.as_slice()).wait().is_err() {
+                        break;
+                    }
+                }
+            }
+        })?)
+}

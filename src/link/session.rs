@@ -1,0 +1,163 @@
+//! zenoh sessions the stack opens: endpoints the user names, nothing else.
+//!
+//! zenoh's defaults scout for peers with UDP multicast (224.0.0.224:7446), gossip the peers
+//! they learn, and a default peer listens on `tcp/[::]:0` (every interface). Every session
+//! the stack opens turns scouting and gossip off and listens and connects exactly where its
+//! flags say; `--zenoh-config FILE` is the explicit way to ask for anything else (discovery on
+//! a vehicle LAN, TLS), and then the file's settings win except for the named endpoints.
+
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::Context;
+
+/// A TCP endpoint in zenoh's spelling, `tcp/HOST:PORT`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Endpoint(String);
+
+impl Endpoint {
+    /// Parse `tcp/HOST:PORT` (an IP address or a host name, a port 1-65535); `flag` names the
+    /// option in the error.
+    pub fn parse(flag: &str, s: &str) -> anyhow::Result<Endpoint> {
+        let rest = s.strip_prefix("tcp/").ok_or_else(|| {
+            anyhow::anyhow!("{flag} {s:?}: expected tcp/HOST:PORT (e.g. tcp/127.0.0.1:7447); only TCP is built in")
+        })?;
+        let (host, port) = rest
+            .rsplit_once(':')
+            .ok_or_else(|| anyhow::anyhow!("{flag} {s:?}: no port (expected tcp/HOST:PORT)"))?;
+        let port: u16 = port
+            .parse()
+            .ok()
+            .filter(|p| *p > 0)
+            .ok_or_else(|| anyhow::anyhow!("{flag} {s:?}: port {port:?} is not 1-65535"))?;
+        if host.is_empty() {
+            anyhow::bail!("{flag} {s:?}: no host (expected tcp/HOST:PORT)");
+        }
+        Ok(Endpoint(format!("tcp/{host}:{port}")))
+    }
+
+    /// A free TCP port on 127.0.0.1 as an endpoint (the kernel's pick, released at once).
+    pub fn free_loopback() -> anyhow::Result<Endpoint> {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free port on 127.0.0.1")?;
+        let port = l.local_addr()?.port();
+        Ok(Endpoint(format!("tcp/127.0.0.1:{port}")))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// The configuration of a session that listens on `listen` and connects to `connect` and
+/// does nothing else: peer mode, no multicast scouting, no gossip, quick reconnection (a
+/// restarted bridge is back within a second).
+pub fn config(
+    listen: &[Endpoint],
+    connect: &[Endpoint],
+    file: Option<&Path>,
+) -> anyhow::Result<zenoh::Config> {
+    let mut config = match file {
+        Some(path) => zenoh::Config::from_file(path)
+            .map_err(|e| anyhow::anyhow!("--zenoh-config {}: {e}", path.display()))?,
+        None => {
+            let mut c = zenoh::Config::default();
+            for (key, value) in [
+                ("mode", r#""peer""#),
+                ("scouting/multicast/enabled", "false"),
+                ("scouting/gossip/enabled", "false"),
+                // Do not wait for a peer at start-up; keep trying in the background.
+                ("connect/timeout_ms", "0"),
+                ("connect/exit_on_failure", "false"),
+                (
+                    "connect/retry",
+                    "{period_init_ms: 50, period_max_ms: 500, period_increase_factor: 2}",
+                ),
+                // Plugins and the admin space answer queries on the session: not ours.
+                ("adminspace/enabled", "false"),
+            ] {
+                set(&mut c, key, value)?;
+            }
+            c
+        }
+    };
+    let list = |eps: &[Endpoint]| {
+        serde_json::to_string(&eps.iter().map(|e| e.as_str()).collect::<Vec<_>>())
+            .unwrap_or_else(|_| "[]".into())
+    };
+    // Always explicit, also when empty: the default would listen on every interface.
+    if file.is_none() || !listen.is_empty() {
+        set(&mut config, "listen/endpoints", &list(listen))?;
+    }
+    if file.is_none() || !connect.is_empty() {
+        set(&mut config, "connect/endpoints", &list(connect))?;
+    }
+    Ok(config)
+}
+
+fn set(config: &mut zenoh::Config, key: &str, value: &str) -> anyhow::Result<()> {
+    config
+        .insert_json5(key, value)
+        .map_err(|e| anyhow::anyhow!("zenoh config {key} = {value}: {e}"))
+}
+
+/// Open a session with [`config`].
+pub fn open(
+    listen: &[Endpoint],
+    connect: &[Endpoint],
+    file: Option<&Path>,
+) -> anyhow::Result<zenoh::Session> {
+    use zenoh::Wait;
+    let config = config(listen, connect, file)?;
+    zenoh::open(config).wait().map_err(|e| {
+        let names: Vec<&str> = listen.iter().map(|e| e.as_str()).collect();
+        anyhow::anyhow!("cannot open the zenoh session (listen {names:?}): {e}")
+    })
+}
+
+/// How long a query for a peer's recent messages may take before the bridge goes on without
+/// the answer (and asks again at the next gap).
+pub const QUERY_TIMEOUT: Duration = Duration::from_secs(2);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints_are_tcp_host_port_and_errors_name_the_flag() {
+        assert_eq!(
+            Endpoint::parse("--listen", "tcp/127.0.0.1:7447")
+                .unwrap()
+                .as_str(),
+            "tcp/127.0.0.1:7447"
+        );
+        for bad in [
+            "udp/127.0.0.1:7447",
+            "tcp/127.0.0.1",
+            "tcp/:7447",
+            "tcp/h:0",
+        ] {
+            let e = Endpoint::parse("--connect", bad).unwrap_err().to_string();
+            assert!(e.starts_with("--connect"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn the_default_configuration_scouts_nowhere_and_listens_only_where_named() {
+        let ep = Endpoint::parse("--listen", "tcp/127.0.0.1:7447").unwrap();
+        let c = config(std::slice::from_ref(&ep), &[], None).unwrap();
+        let get = |k: &str| c.get_json(k).unwrap();
+        assert_eq!(get("scouting/multicast/enabled"), "false");
+        assert_eq!(get("scouting/gossip/enabled"), "false");
+        assert!(get("listen/endpoints").contains("tcp/127.0.0.1:7447"));
+        assert_eq!(get("connect/endpoints"), "[]");
+        // Nothing named: nothing listened on (zenoh's own default is tcp/[::]:0).
+        let c = config(&[], &[], None).unwrap();
+        assert_eq!(c.get_json("listen/endpoints").unwrap(), "[]");
+    }
+}
