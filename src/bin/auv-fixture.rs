@@ -6,6 +6,7 @@
 //! * `wrong-type`: opens a run's `route` service with a different payload type;
 //! * `rogue grab-slot`: waits for a topic's publisher slot to fall free (its role dead) and
 //!   holds it, without the run key;
+//! * `rogue link-peer`: a zenoh peer of another build, sending a bridge foreign frames;
 //! * `rogue open-services`: creates every service of a run before the stack does (as a
 //!   subscriber only), to check who ends up owning the files.
 //!
@@ -75,6 +76,14 @@ enum RogueCmd {
         topic: String,
         #[arg(long, default_value_t = 60_000)]
         hold_ms: u64,
+    },
+    /// A zenoh peer of another build: connect to a bridge and put on `auv/<vehicle>/route`
+    /// a frame with a foreign layout hash, then a well-formed frame signed with no key.
+    LinkPeer {
+        #[arg(long)]
+        connect: String,
+        #[arg(long)]
+        vehicle: String,
     },
     /// Create every service of the run first (subscribers only) and hold them.
     OpenServices {
@@ -518,6 +527,45 @@ mod proxy {
     }
 }
 
+/// See [`RogueCmd::LinkPeer`]. Its own zenoh configuration, loopback and scouting off like
+/// the stack's (the fixture does not share the binary's modules).
+fn link_peer(connect: &str, vehicle: &str) -> anyhow::Result<()> {
+    use zenoh::Wait;
+    let mut config = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", r#""peer""#.to_string()),
+        ("scouting/multicast/enabled", "false".into()),
+        ("scouting/gossip/enabled", "false".into()),
+        ("listen/endpoints", "[]".into()),
+        ("connect/endpoints", format!("[{connect:?}]")),
+    ] {
+        config
+            .insert_json5(k, &v)
+            .map_err(|e| anyhow::anyhow!("{k}: {e}"))?;
+    }
+    let session = zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let key = format!("auv/{vehicle}/route");
+    let mut foreign = Vec::new();
+    shared_types::wire::encode(&Route::default(), &mut foreign);
+    // Another build: the layout hash (bytes 8..16) differs.
+    foreign[8] ^= 0x5a;
+    let mut unsigned = Vec::new();
+    shared_types::wire::encode(&Route::default(), &mut unsigned);
+    // Give the connection a moment to carry the subscriber declarations.
+    std::thread::sleep(Duration::from_millis(700));
+    for frame in [&foreign, &unsigned] {
+        session
+            .put(&key, frame.as_slice())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = session.close().wait();
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     shared_types::ipc::owner_only_files();
     let args: Vec<String> = std::env::args().collect();
@@ -537,6 +585,7 @@ fn main() -> anyhow::Result<()> {
                 hold_ms,
             } => grab_slot(&run_id, &topic, hold_ms),
             RogueCmd::OpenServices { run_id, hold_ms } => open_services(&run_id, hold_ms),
+            RogueCmd::LinkPeer { connect, vehicle } => link_peer(&connect, &vehicle),
         },
         Cmd::WrongType { run_id } => wrong_type(&run_id),
     }

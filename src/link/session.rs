@@ -71,8 +71,9 @@ pub fn config(
                 ("mode", r#""peer""#),
                 ("scouting/multicast/enabled", "false"),
                 ("scouting/gossip/enabled", "false"),
-                // Do not wait for a peer at start-up; keep trying in the background.
-                ("connect/timeout_ms", "0"),
+                // Do not wait for a peer at start-up; keep trying in the background (a
+                // timeout of 0 would mean one attempt and no retry).
+                ("connect/timeout_ms", "-1"),
                 ("connect/exit_on_failure", "false"),
                 (
                     "connect/retry",

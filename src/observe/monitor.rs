@@ -23,9 +23,22 @@ const POLL: Duration = Duration::from_millis(100);
 
 #[derive(Debug, Args, Clone)]
 pub struct MonitorArgs {
-    /// The run to watch.
-    #[arg(long)]
-    pub run_id: String,
+    /// The run to watch on this host.
+    #[arg(long, required_unless_present = "connect", conflicts_with = "connect")]
+    pub run_id: Option<String>,
+    /// With --run-id: the seat to watch in a `run --split` (the emulator's is `front`).
+    #[arg(long, value_name = "NAME", requires = "run_id")]
+    pub seat: Option<String>,
+    /// A shore station instead: join the vehicles' zenoh network at ENDPOINT (repeatable,
+    /// e.g. the front bridge's tcp/127.0.0.1:7447) and keep one line per vehicle.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// With --connect: exit once N vehicles have been seen and every mission is over.
+    #[arg(long, value_name = "N", requires = "connect")]
+    pub vehicles: Option<usize>,
+    /// With --connect: a zenoh configuration file instead of the loopback-only default.
+    #[arg(long, value_name = "FILE", requires = "connect")]
+    pub zenoh_config: Option<std::path::PathBuf>,
     /// The run's mission (to check ids and edges against; the same as the roles').
     #[command(flatten)]
     pub mission: MissionArgs,
@@ -39,7 +52,19 @@ pub struct MonitorArgs {
 impl MonitorArgs {
     pub fn run(&self) -> CmdResult {
         let key = self.key.load()?;
-        let run = RunId::new(&self.run_id).map_err(Failure::bad_input)?;
+        let Some(run_id) = &self.run_id else {
+            return crate::observe::shore::run(crate::observe::shore::ShoreArgs {
+                connect: &self.connect,
+                key,
+                zenoh_config: self.zenoh_config.as_deref(),
+                vehicles: self.vehicles,
+                timeout_s: self.timeout,
+            });
+        };
+        let mut run = RunId::new(run_id).map_err(Failure::bad_input)?;
+        if let Some(seat) = &self.seat {
+            run = run.in_seat(seat).map_err(Failure::bad_input)?;
+        }
         let (mission, scenario) = self.mission.load_scenario()?;
         let bus = Bus::join(&run, &key, "monitor", true).map_err(Failure::internal)?;
         let ids = IdRange {

@@ -135,7 +135,7 @@ pub struct Recorder {
     budget: f64,
 }
 
-fn reason_name(r: RouteReason) -> &'static str {
+pub fn reason_name(r: RouteReason) -> &'static str {
     match r {
         RouteReason::Initial => "initial",
         RouteReason::Continue => "continue",

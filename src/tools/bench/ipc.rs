@@ -10,6 +10,8 @@
 //! * `uds` — a Unix stream socket: `raw` writes the bytes with `write_all` and reads them with
 //!   `read_exact` into a reused buffer (the fastest a socket can be), `serde` serialises them
 //!   with serde/postcard (what the stack would otherwise do).
+//! * `zenoh` / `tcp` — a zenoh session in each process, TCP on 127.0.0.1: what leaving the
+//!   host costs (`ipc_zenoh`).
 //! * `memcpy` / `floor` — one in-process copy of the payload: the physical floor for producing
 //!   it. Its p50 is every row's `floor_us`.
 //!
@@ -52,11 +54,12 @@ pub struct IpcArgs {
     /// `pingpong` or `periodic:HZ`.
     #[arg(long, default_value = "pingpong")]
     pub pattern: String,
-    /// Rows: iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, uds-raw, uds-serde, memcpy.
+    /// Rows: iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, uds-raw, uds-serde,
+    /// zenoh-tcp, memcpy.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "memcpy,iceoryx2-waitset,iceoryx2-hybrid,iceoryx2-spin,uds-raw,uds-serde"
+        default_value = "memcpy,iceoryx2-waitset,iceoryx2-hybrid,iceoryx2-spin,uds-raw,uds-serde,zenoh-tcp"
     )]
     pub cells: Vec<String>,
     /// Bench one of the stack's messages through its real publisher and subscriber instead of
@@ -89,7 +92,7 @@ pub struct PeerArgs {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum Pattern {
+pub enum Pattern {
     PingPong,
     Periodic(f64),
 }
@@ -112,6 +115,7 @@ pub(super) enum Row {
     Iceoryx2(WaitStrategy),
     UdsRaw,
     UdsSerde,
+    ZenohTcp,
     Memcpy,
 }
 
@@ -123,6 +127,7 @@ impl Row {
             "iceoryx2-spin" => Row::Iceoryx2(WaitStrategy::Spin),
             "uds-raw" => Row::UdsRaw,
             "uds-serde" => Row::UdsSerde,
+            "zenoh-tcp" => Row::ZenohTcp,
             "memcpy" => Row::Memcpy,
             _ => return None,
         })
@@ -132,6 +137,7 @@ impl Row {
             Row::Iceoryx2(s) => ("iceoryx2", s.name()),
             Row::UdsRaw => ("uds", "raw"),
             Row::UdsSerde => ("uds", "serde"),
+            Row::ZenohTcp => ("zenoh", "tcp"),
             Row::Memcpy => ("memcpy", "floor"),
         }
     }
@@ -322,6 +328,7 @@ impl PeerArgs {
                     }
                 }
             }
+            Row::ZenohTcp => return super::ipc_zenoh::peer(self, pattern, total),
             Row::Memcpy => {
                 return Err(Failure::bad_input(anyhow::anyhow!(
                     "memcpy runs in one process"
@@ -504,6 +511,10 @@ fn run_row(
             }
             peer.finish()?
         }
+        Row::ZenohTcp => {
+            let (h, cpu, report) = super::ipc_zenoh::run_row(cell, payload, samples, pattern_s)?;
+            return Ok((h, cpu, Some(report)));
+        }
         Row::UdsRaw | Row::UdsSerde => {
             let dir = std::env::temp_dir().join(format!("auv-bench-{}", run.as_str()));
             std::fs::create_dir_all(&dir)?;
@@ -591,7 +602,7 @@ impl IpcArgs {
                 c.clone(),
                 Row::parse(c).ok_or_else(|| {
                     Failure::bad_input(anyhow::anyhow!(
-                        "--cells {c:?}: use iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, uds-raw, uds-serde or memcpy"
+                        "--cells {c:?}: use iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, uds-raw, uds-serde, zenoh-tcp or memcpy"
                     ))
                 })?,
             ));

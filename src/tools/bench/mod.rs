@@ -4,6 +4,7 @@
 mod emulator;
 mod ipc;
 mod ipc_messages;
+mod ipc_zenoh;
 mod path;
 mod route;
 
@@ -19,8 +20,8 @@ pub enum BenchCommand {
     /// (`--seed S`: the first scenario seed, default 1; 50 edges per scenario.)
     Path(path::PathArgs),
     /// IPC latency between two processes, like for like: iceoryx2 (the stack's wait
-    /// strategies), a Unix socket (raw bytes, serde) and the memcpy floor; or the stack's own
-    /// messages (`--message`).
+    /// strategies), a Unix socket (raw bytes, serde), zenoh over loopback TCP and the memcpy
+    /// floor; or the stack's own messages (`--message`).
     Ipc(ipc::IpcArgs),
     /// The emulator alone: simulated seconds per wall second, wall time per step.
     Emulator(emulator::EmulatorArgs),
