@@ -395,3 +395,67 @@ fn a_shore_monitor_shows_every_vehicle_on_the_network() {
         );
     }
 }
+
+#[test]
+fn a_link_outage_at_the_vehicles_pace_is_survived() {
+    // The back bridge killed and its restart held for 1.5 s (the supervisor's back-off) while
+    // the mission flies at 300× real time: 450 s of mission time without the link.
+    let dir = temp_dir("outage");
+    let printed = stack(&["mission", "--print"], T);
+    assert!(printed.status.success());
+    let mut mission = String::from_utf8(printed.stdout).unwrap();
+    mission.push_str(
+        "\n[supervision.bridge]\npolicy = \"on-failure\"\nmax_restarts = 5\nwindow_s = 60.0\nbackoff_initial_ms = 1500\nbackoff_max_ms = 1500\n",
+    );
+    let file = dir.join("outage.toml");
+    std::fs::write(&file, mission).unwrap();
+    let out_dir = dir.join("run");
+    let run_id = unique_run_id("outage");
+    let out = stack(
+        &[
+            "run",
+            "--quiet",
+            "--no-plots",
+            "--no-mcap",
+            "--split",
+            "--mission",
+            file.to_str().unwrap(),
+            "--realtime",
+            "300",
+            "--kill",
+            "bridge-back@3000",
+            "--run-id",
+            &run_id,
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--timeout",
+            "120",
+        ],
+        T,
+    );
+    let report = read_report(&out_dir);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(report["status"], "succeeded");
+    assert_eq!(report["collisions"], 0);
+    assert_eq!(report["restarts"]["bridge-back"], 1);
+    let fault = &report["faults"][0];
+    assert!(
+        fault["recovery_ms"].as_f64().unwrap() >= 1500.0,
+        "the outage lasted the held back-off: {fault}"
+    );
+    // Both ends re-synchronised from each other's caches after the outage.
+    for role in ["bridge-front", "bridge-back"] {
+        let stats = bridge_counters(&out_dir, role);
+        assert!(
+            stats
+                .iter()
+                .any(|s| s["counters"]["syncs"].as_u64().unwrap() >= 1),
+            "{role}: {stats:?}"
+        );
+    }
+}
