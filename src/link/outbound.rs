@@ -8,6 +8,7 @@
 
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use shared_types::ipc::{Bus, IpcError, Listener, Subscriber};
 use shared_types::messages::{IdRange, Message, MissionProgress, MissionStatus};
@@ -29,9 +30,14 @@ pub trait Outgoing {
     fn topic(&self) -> &'static str;
     fn listener(&self) -> &Listener;
     fn has_samples(&self) -> bool;
-    /// Drain every accepted message as a frame into `out`; returns whether one of them says
-    /// the mission is over.
-    fn drain_frames(&self, index: usize, out: &mut Vec<Pending>) -> Result<bool, IpcError>;
+    /// Drain every accepted message as a frame into `out` (`encode` false: drain only);
+    /// returns whether one of them says the mission is over.
+    fn drain_frames(
+        &self,
+        index: usize,
+        encode: bool,
+        out: &mut Vec<Pending>,
+    ) -> Result<bool, IpcError>;
     fn rejected(&self) -> u64;
     fn report(&self, stats: &mut RoleStats);
 }
@@ -51,10 +57,18 @@ impl<T: Message> Outgoing for Topic<T> {
     fn has_samples(&self) -> bool {
         self.sub.has_samples()
     }
-    fn drain_frames(&self, index: usize, out: &mut Vec<Pending>) -> Result<bool, IpcError> {
+    fn drain_frames(
+        &self,
+        index: usize,
+        encode: bool,
+        out: &mut Vec<Pending>,
+    ) -> Result<bool, IpcError> {
         let mut over = false;
         self.sub.drain(|m, _| {
             over |= (self.ended)(m);
+            if !encode {
+                return;
+            }
             let mut frame = Vec::new();
             shared_types::wire::encode(m, &mut frame);
             out.push(Pending {
@@ -137,9 +151,16 @@ impl Cache {
     }
 }
 
+/// How long a "nobody subscribes" answer is trusted before zenoh is asked again.
+const MATCHING_TTL: Duration = Duration::from_millis(100);
+
 /// The zenoh end: one publisher per outgoing topic, and the cache.
 pub struct Sender {
     publishers: Vec<zenoh::pubsub::Publisher<'static>>,
+    /// Periodic topics (vehicle states) are only encoded and sent while a subscriber
+    /// matches: thousands per lockstep mission that nobody may be reading.
+    periodic: Vec<bool>,
+    matching: Vec<Option<(bool, Instant)>>,
     cache: Arc<Mutex<Cache>>,
     pending: Vec<Pending>,
     pub forwarded: u64,
@@ -151,7 +172,7 @@ impl Sender {
         keys: &[String],
         cache: Arc<Mutex<Cache>>,
     ) -> anyhow::Result<Sender> {
-        let publishers = keys
+        let publishers: Vec<zenoh::pubsub::Publisher<'static>> = keys
             .iter()
             .map(|k| {
                 session
@@ -162,7 +183,10 @@ impl Sender {
                     .map_err(|e| anyhow::anyhow!("cannot declare the zenoh publisher {k}: {e}"))
             })
             .collect::<anyhow::Result<_>>()?;
+        let periodic: Vec<bool> = keys.iter().map(|k| k.ends_with("/vehicle_state")).collect();
         Ok(Sender {
+            matching: vec![None; publishers.len()],
+            periodic,
             publishers,
             cache,
             pending: Vec::new(),
@@ -176,7 +200,8 @@ impl Sender {
         let began = shared_types::ipc::monotonic_ns();
         let mut over = false;
         for (i, t) in topics.iter().enumerate() {
-            over |= t.drain_frames(i, &mut self.pending)?;
+            let encode = !self.periodic[i] || self.matched(i);
+            over |= t.drain_frames(i, encode, &mut self.pending)?;
         }
         self.pending.sort_by_key(|p| p.publish_ns);
         let due = self.pending.partition_point(|p| p.publish_ns <= began);
@@ -196,6 +221,25 @@ impl Sender {
             self.forwarded += 1;
         }
         Ok((over, self.pending.len()))
+    }
+}
+
+impl Sender {
+    /// Whether a subscriber anywhere matches topic `i` (asked at most every [`MATCHING_TTL`]).
+    fn matched(&mut self, i: usize) -> bool {
+        let now = Instant::now();
+        if let Some((m, at)) = self.matching[i]
+            && now.duration_since(at) < MATCHING_TTL
+        {
+            return m;
+        }
+        let m = self.publishers[i]
+            .matching_status()
+            .wait()
+            .map(|s| s.matching())
+            .unwrap_or(true);
+        self.matching[i] = Some((m, now));
+        m
     }
 }
 
