@@ -373,7 +373,8 @@ fn a_process_with_the_wrong_payload_type_gets_a_clear_error() {
 
 #[test]
 fn a_planning_call_of_several_seconds_is_not_a_hang() {
-    // A swarm 500 times the paper's: the first path call alone takes over 5 s of CPU.
+    // A swarm 500 times the paper's: the first path call alone takes seconds of CPU (≈ 5 s on
+    // this VM), twenty times the 250 ms liveness deadline.
     let dir = temp_dir("long-call");
     let mission = dir.join("big-swarm.toml");
     let text = shared_types::mission::PAPER_MISSION_TOML.replacen(
@@ -407,7 +408,7 @@ fn a_planning_call_of_several_seconds_is_not_a_hang() {
         .as_f64()
         .expect("a path call");
     assert!(
-        first > 5000.0,
+        first > 2000.0,
         "the call took {first} ms: not long enough to test"
     );
     assert_eq!(

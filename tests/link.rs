@@ -459,3 +459,145 @@ fn a_link_outage_at_the_vehicles_pace_is_survived() {
         );
     }
 }
+
+#[test]
+fn a_bridge_started_by_hand_beside_a_single_host_run_serves_it_to_peers() {
+    let dir = temp_dir("beside");
+    let key = dir.join("run.key");
+    assert!(
+        stack(&["keygen", key.to_str().unwrap()], T)
+            .status
+            .success()
+    );
+    let run_id = unique_run_id("beside");
+    let port = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().port()
+    };
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let out = dir.join("run");
+    let mut mission = ChildGuard::spawn(
+        Command::new(stack_bin())
+            .args([
+                "run",
+                "--quiet",
+                "--no-plots",
+                "--no-mcap",
+                "--realtime",
+                "400",
+                "--key-file",
+                key.to_str().unwrap(),
+                "--run-id",
+                &run_id,
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+    );
+    // Beside a *running* mission: its planners hold their topics' publisher slots (a bridge
+    // that came first would take them and be the run's foreign writer). The route planner
+    // saves its state before its first route is visible.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !out.join("route-planner.state.json").exists() {
+        assert!(Instant::now() < deadline, "the run did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let bridge_log = dir.join("bridge.log");
+    let _bridge = ChildGuard::spawn(
+        Command::new(stack_bin())
+            .args([
+                "bridge",
+                "--run-id",
+                &run_id,
+                "--key-file",
+                key.to_str().unwrap(),
+                "--vehicle",
+                "v1",
+                "--side",
+                "front",
+                "--listen",
+                &endpoint,
+            ])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&bridge_log).unwrap()),
+    );
+    let shore = common::run_with_timeout(
+        Command::new(stack_bin()).args([
+            "monitor",
+            "--connect",
+            &endpoint,
+            "--key-file",
+            key.to_str().unwrap(),
+            "--vehicles",
+            "1",
+            "--timeout",
+            "150",
+        ]),
+        T,
+    );
+    let text = String::from_utf8_lossy(&shore.stdout).to_string();
+    assert!(shore.status.success(), "{text}");
+    assert!(mission.wait_timeout(T).is_some_and(|s| s.success()));
+    let report = read_report(&out);
+    let last = text
+        .lines()
+        .rfind(|l| l.starts_with("v1 "))
+        .unwrap_or_else(|| panic!("no line for v1: {text}"));
+    assert!(last.contains("succeeded"), "{last}");
+    // The routes come from the run's own route planner, served out by the bridge.
+    let routes = report["route_calls"].as_array().unwrap().len();
+    assert!(
+        last.contains(&format!("route v{routes:<3}")),
+        "{last} vs {routes} route calls"
+    );
+    let log = std::fs::read_to_string(&bridge_log).unwrap();
+    assert!(
+        log.contains("route has its own publisher on this host"),
+        "{log}"
+    );
+}
+
+#[test]
+fn bad_link_flags_are_refused_naming_the_flag() {
+    let dir = temp_dir("flags");
+    let key = dir.join("run.key");
+    assert!(
+        stack(&["keygen", key.to_str().unwrap()], T)
+            .status
+            .success()
+    );
+    let k = key.to_str().unwrap();
+    for (args, says) in [
+        (
+            vec!["--side", "front", "--listen", "udp/127.0.0.1:7447"],
+            "--listen",
+        ),
+        (
+            vec!["--side", "back", "--connect", "tcp/127.0.0.1"],
+            "--connect",
+        ),
+        (
+            vec!["--side", "front", "--topics", "route,nonsense"],
+            "--topics",
+        ),
+        (vec!["--side", "front", "--vehicle", "a/b"], "--vehicle"),
+        (
+            vec!["--side", "front", "--zenoh-config", "/nonexistent.json5"],
+            "--zenoh-config",
+        ),
+    ] {
+        let mut all = vec!["bridge", "--run-id", "flags", "--key-file", k];
+        all.extend(args.iter().copied());
+        let out = stack(&all, T);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let out = stack(
+        &["run", "--split", "--link", "tcp/127.0.0.1:0", "--quiet"],
+        T,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--link"));
+}

@@ -700,6 +700,8 @@ impl RoleLogic for PathNode {
 
     fn refresh(&self) {
         self.path_pub.refresh();
+        // Verdicts have history too (a restarted bridge must find the ones it missed).
+        self.ack_pub.refresh();
     }
 }
 

@@ -32,6 +32,12 @@ pub struct BridgeArgs {
     /// Topics to bridge, comma-separated (default: what the other side needs).
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub topics: Vec<String>,
+    /// This bridge is the only publisher of the other side's topics on its host (a seat of
+    /// `run --split`): a publisher slot found taken is a foreign writer (exit 4), not a
+    /// local role. Without it, a bridge beside a complete run on one host leaves topics that
+    /// have their own publisher alone (it then only serves the run to peers).
+    #[arg(long)]
+    pub sole_publisher: bool,
     /// A zenoh configuration file (JSON5) instead of the stack's loopback-only default; the
     /// endpoints named by --listen/--connect still apply.
     #[arg(long, value_name = "FILE")]
@@ -79,7 +85,14 @@ impl BridgeArgs {
         let session = session::open(&listen, &connect, self.zenoh_config.as_deref())
             .map_err(Failure::bad_input)?;
         let started = std::time::Instant::now();
-        let result = bridge(&ctx, &session, &self.vehicle, self.side, &topics);
+        let result = bridge(
+            &ctx,
+            &session,
+            &self.vehicle,
+            self.side,
+            &topics,
+            self.sole_publisher,
+        );
         let _ = session.close().wait();
         if self.role.key.key_fd.is_none() {
             eprintln!(

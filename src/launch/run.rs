@@ -223,6 +223,7 @@ fn processes(args: &RunArgs) -> Result<Vec<ProcSpec>, Failure> {
             args.vehicle.clone(),
             "--side".into(),
             side.into(),
+            "--sole-publisher".into(),
             flag.into(),
             link.to_string(),
         ]

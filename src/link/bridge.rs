@@ -4,6 +4,8 @@
 //! Which way a topic goes follows from who publishes it ([`Side::owns`]): a bridge
 //! subscribes on its host to the topics its side owns and publishes there the ones it does
 //! not, and on zenoh the other way round, so nothing it received from zenoh goes back out.
+//! Beside a complete run on one host (a bridge started to let peers watch it), a topic of the
+//! other side that a role of this host already publishes is served outbound instead.
 //!
 //! Keys: `auv/<vehicle>/<topic>` carry frames ([`shared_types::wire`]);
 //! `auv/<vehicle>/_bridge/<side>` is each bridge's liveliness token and
@@ -49,11 +51,17 @@ pub fn bridge(
     vehicle: &str,
     side: Side,
     topics: &[&'static str],
+    sole_publisher: bool,
 ) -> Result<(), BridgeError> {
     let v = vehicle;
     let (outgoing, incoming): (Vec<&str>, Vec<&str>) =
         topics.iter().copied().partition(|t| side.owns(t));
     let bus = Bus::join(&ctx.run, &ctx.key, ctx.role.as_str(), true)?;
+    let shared = Arc::new(Shared::default());
+    let (inbound_thread, local) =
+        start_inbound(ctx, session, (v, side), &incoming, &shared, sole_publisher)?;
+    // What the other side owns but a role of this host publishes goes out, not in.
+    let outgoing: Vec<&str> = outgoing.into_iter().chain(local).collect();
     let subs: Vec<Box<dyn Outgoing>> = outgoing
         .iter()
         .map(|t| outbound::subscribe(&bus, t, ctx.ids))
@@ -63,8 +71,6 @@ pub fn bridge(
     let sender = Sender::new(session, &keys, Arc::clone(&cache))?;
     outbound::serve_cache(session, format!("auv/{v}/_recent/{}", side.as_str()), cache)?;
 
-    let shared = Arc::new(Shared::default());
-    let inbound_thread = start_inbound(ctx, session, v, side, &incoming, &shared)?;
     // Announce this bridge last: a peer that sees the token finds the cache and the taps up.
     let token_key = format!("auv/{v}/_bridge/{}", side.as_str());
     let _token = session
@@ -91,11 +97,11 @@ pub fn bridge(
 fn start_inbound(
     ctx: &RoleContext,
     session: &zenoh::Session,
-    vehicle: &str,
-    side: Side,
+    (vehicle, side): (&str, Side),
     incoming: &[&'static str],
     shared: &Arc<Shared>,
-) -> Result<std::thread::JoinHandle<()>, BridgeError> {
+    sole_publisher: bool,
+) -> Result<(std::thread::JoinHandle<()>, Vec<&'static str>), BridgeError> {
     let (events_tx, events_rx) = std::sync::mpsc::sync_channel::<Event>(4096);
     let keys: Vec<String> = incoming
         .iter()
@@ -113,7 +119,7 @@ fn start_inbound(
         },
         events_tx,
     )?;
-    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), String>>();
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<Vec<&'static str>, BridgeError>>();
     let (ctx, session, shared) = (ctx.clone(), session.clone(), Arc::clone(shared));
     let incoming: Vec<&'static str> = incoming.to_vec();
     let slice = ctx.wait_slice();
@@ -127,21 +133,24 @@ fn start_inbound(
                 &format!("{}-inbound", ctx.role.as_str()),
                 false,
             )
-            .map_err(anyhow::Error::from)
-            .and_then(|bus| Ok((Inbound::new(&ctx, session, &bus, &incoming, shared)?, bus)));
+            .map_err(BridgeError::from)
+            .and_then(|bus| {
+                let inbound = Inbound::new(&ctx, session, &bus, &incoming, shared, sole_publisher)?;
+                Ok((inbound, bus))
+            });
             match started {
                 Ok((inbound, _bus)) => {
-                    let _ = ready_tx.send(Ok(()));
+                    let _ = ready_tx.send(Ok(inbound.local.clone()));
                     inbound.run(events_rx, slice);
                 }
                 Err(e) => {
-                    let _ = ready_tx.send(Err(format!("{e:#}")));
+                    let _ = ready_tx.send(Err(e));
                 }
             }
         })?;
     match ready_rx.recv() {
-        Ok(Ok(())) => Ok(thread),
-        Ok(Err(e)) => Err(BridgeError::Link(anyhow::anyhow!(e))),
+        Ok(Ok(local)) => Ok((thread, local)),
+        Ok(Err(e)) => Err(e),
         Err(_) => Err(BridgeError::Link(anyhow::anyhow!(
             "the inbound thread ended before it started"
         ))),

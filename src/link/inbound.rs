@@ -55,6 +55,8 @@ pub trait Incoming {
         frame: &[u8],
         admit: &mut dyn FnMut(u64, u64) -> Admit,
     ) -> Result<(Admit, bool), Refusal>;
+    /// Deliver history to host subscribers that joined since the last send.
+    fn refresh(&self);
 }
 
 struct Topic<T: Message> {
@@ -99,6 +101,9 @@ impl<T: Message> Incoming for Topic<T> {
                 .map_err(|e| refuse("host_publish", e.to_string()))?;
         }
         Ok((verdict, (self.ended)(&msg)))
+    }
+    fn refresh(&self) {
+        self.publisher.refresh();
     }
 }
 
@@ -179,6 +184,8 @@ pub struct Inbound {
     held: Vec<Vec<u8>>,
     /// Vehicle states are periodic: a lost one is not worth a query.
     lossy_topic: Option<u16>,
+    /// Carried topics that already have a publisher on this host (served outbound instead).
+    pub local: Vec<&'static str>,
 }
 
 impl Inbound {
@@ -188,14 +195,29 @@ impl Inbound {
         bus: &Bus,
         carried: &[&str],
         shared: Arc<Shared>,
-    ) -> anyhow::Result<Inbound> {
+        sole_publisher: bool,
+    ) -> Result<Inbound, super::bridge::BridgeError> {
         let mut topics: Vec<Option<Box<dyn Incoming>>> = Vec::new();
+        let mut local = Vec::new();
         for t in wire::BRIDGED_TOPICS {
-            topics.push(if carried.contains(&t) {
-                Some(publisher(bus, t, ctx.ids)?)
-            } else {
-                None
-            });
+            if !carried.contains(&t) {
+                topics.push(None);
+                continue;
+            }
+            match publisher(bus, t, ctx.ids) {
+                Ok(p) => topics.push(Some(p)),
+                // Beside a complete run on one host (a bridge started to let peers watch
+                // it), the topic's own role publishes here: serve it to peers instead.
+                Err(IpcError::SlotTaken { service }) if !sole_publisher => {
+                    eprintln!(
+                        "{}: {service} has its own publisher on this host; bridged outbound",
+                        ctx.role.as_str()
+                    );
+                    local.push(t);
+                    topics.push(None);
+                }
+                Err(e) => return Err(e.into()),
+            }
         }
         let journal = Journal::open(ctx)?;
         let mut last = BTreeMap::new();
@@ -214,6 +236,7 @@ impl Inbound {
             shared,
             held: Vec::new(),
             lossy_topic: wire::topic_code("vehicle_state"),
+            local,
         })
     }
 
@@ -221,6 +244,9 @@ impl Inbound {
     pub fn run(mut self, events: Receiver<Event>, slice: Duration) {
         while !self.shared.stop.load(Ordering::Relaxed) {
             shared_types::liveness::advance();
+            for t in self.topics.iter().flatten() {
+                t.refresh();
+            }
             match events.recv_timeout(slice) {
                 Ok(Event::Frame(f)) => self.on_frame(f),
                 Ok(Event::PeerUp(key)) => {
