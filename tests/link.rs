@@ -404,8 +404,11 @@ fn a_link_outage_at_the_vehicles_pace_is_survived() {
     let printed = stack(&["mission", "--print"], T);
     assert!(printed.status.success());
     let mut mission = String::from_utf8(printed.stdout).unwrap();
-    mission.push_str(
-        "\n[supervision.bridge]\npolicy = \"on-failure\"\nmax_restarts = 5\nwindow_s = 60.0\nbackoff_initial_ms = 1500\nbackoff_max_ms = 1500\n",
+    let default = "bridge = { policy = \"on-failure\", max_restarts = 5, window_s = 60.0, backoff_initial_ms = 20, backoff_max_ms = 2000 }";
+    assert!(mission.contains(default), "the embedded mission's bridge policy changed");
+    mission = mission.replace(
+        default,
+        "bridge = { policy = \"on-failure\", max_restarts = 5, window_s = 60.0, backoff_initial_ms = 1500, backoff_max_ms = 1500 }",
     );
     let file = dir.join("outage.toml");
     std::fs::write(&file, mission).unwrap();
