@@ -405,7 +405,10 @@ fn a_link_outage_at_the_vehicles_pace_is_survived() {
     assert!(printed.status.success());
     let mut mission = String::from_utf8(printed.stdout).unwrap();
     let default = "bridge = { policy = \"on-failure\", max_restarts = 5, window_s = 60.0, backoff_initial_ms = 20, backoff_max_ms = 2000 }";
-    assert!(mission.contains(default), "the embedded mission's bridge policy changed");
+    assert!(
+        mission.contains(default),
+        "the embedded mission's bridge policy changed"
+    );
     mission = mission.replace(
         default,
         "bridge = { policy = \"on-failure\", max_restarts = 5, window_s = 60.0, backoff_initial_ms = 1500, backoff_max_ms = 1500 }",
