@@ -228,7 +228,9 @@ fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
         // The liveness deadline is 250 ms (beats every 20 ms while the role makes progress).
         let d = f["detection_ms"].as_f64().unwrap();
         assert!((200.0..300.0).contains(&d), "{f}");
-        assert!(f["recovery_ms"].as_f64().unwrap() < 500.0, "{f}");
+        // Recovery = detection + a fresh process opening its ≈ 20 iceoryx2 services and
+        // beating (≈ 150–250 ms here: 380–490 ms in all for the emulator, measured).
+        assert!(f["recovery_ms"].as_f64().unwrap() < 750.0, "{f}");
         assert_eq!(strip(&report), strip(&base), "{spec}");
     }
 }

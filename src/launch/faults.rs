@@ -108,6 +108,10 @@ pub struct FaultRecord {
     pub recovery_ms: Option<f64>,
     #[serde(skip)]
     pub(super) at: Option<Instant>,
+    /// CLOCK_MONOTONIC at the fault: a beat published before it (still queued when the
+    /// fault hit) says nothing about recovery.
+    #[serde(skip)]
+    pub(super) at_ns: u64,
     #[serde(skip)]
     pub(super) detected_at: Option<Instant>,
 }

@@ -584,7 +584,7 @@ impl Follow {
             for h in sub.collect()? {
                 // A beat counts for the role whose service it came on only.
                 if Role::from_code(h.role) == Some(role) {
-                    sup.on_heartbeat(role, h.pid);
+                    sup.on_heartbeat(role, h.pid, h.header.publish_ns);
                 }
             }
         }

@@ -188,13 +188,19 @@ impl Supervisor {
         Ok(())
     }
 
-    /// A heartbeat from `role` with `pid`.
-    pub fn on_heartbeat(&mut self, role: Role, pid: u32) {
+    /// A heartbeat from `role` with `pid`, published at `publish_ns` (CLOCK_MONOTONIC).
+    pub fn on_heartbeat(&mut self, role: Role, pid: u32, publish_ns: u64) {
         let now = Instant::now();
         let Some(p) = self.procs.iter_mut().find(|p| p.role == role) else {
             return;
         };
         if p.pid != Some(pid) {
+            return;
+        }
+        // A beat sent before the open fault (read only now) is not a sign of life after it.
+        if let Some(f) = p.open_fault.and_then(|i| self.faults.get(i))
+            && publish_ns < f.at_ns
+        {
             return;
         }
         p.last_beat = Some(now);
@@ -216,6 +222,7 @@ impl Supervisor {
             detection_ms: None,
             recovery_ms: None,
             at: Some(Instant::now()),
+            at_ns: shared_types::clock::monotonic_ns(),
             detected_at: None,
         });
         self.faults.len() - 1
