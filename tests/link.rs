@@ -393,6 +393,12 @@ fn a_shore_monitor_shows_every_vehicle_on_the_network() {
             last.contains(&format!("waypoint {dest:>3}")),
             "{last} vs {dest}"
         );
+        // The back seat's routes reach the shore through the front seat's bridge.
+        let routes = report["route_calls"].as_array().unwrap().len();
+        assert!(
+            last.contains(&format!("route v{routes:<3}")),
+            "{last} vs {routes} route calls"
+        );
     }
 }
 

@@ -82,7 +82,13 @@ impl BridgeArgs {
         }
         let role = self.side.role();
         let ctx = self.role.context(role)?;
-        let session = session::open(&listen, &connect, self.zenoh_config.as_deref())
+        // A bridge that listens is where the vehicle's seats and shore stations meet.
+        let mode = if listen.is_empty() {
+            session::Mode::Client
+        } else {
+            session::Mode::Router
+        };
+        let session = session::open(mode, &listen, &connect, self.zenoh_config.as_deref())
             .map_err(Failure::bad_input)?;
         let started = std::time::Instant::now();
         let result = bridge(

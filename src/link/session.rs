@@ -54,10 +54,24 @@ impl std::fmt::Display for Endpoint {
     }
 }
 
+/// What a session is to the others on the network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Talks to the sessions it is connected to (both ends of `bench ipc`'s zenoh row).
+    Peer,
+    /// Also forwards between the sessions connected to it: a bridge that listens is where a
+    /// vehicle's other seat and shore stations meet.
+    Router,
+    /// Everything goes through the router it connects to (zenoh peers do not forward for
+    /// each other): a bridge that only connects, a shore station.
+    Client,
+}
+
 /// The configuration of a session that listens on `listen` and connects to `connect` and
-/// does nothing else: peer mode, no multicast scouting, no gossip, quick reconnection (a
-/// restarted bridge is back within a second).
+/// does nothing else: no multicast scouting, no gossip, quick reconnection (a restarted
+/// bridge is back within a second).
 pub fn config(
+    mode: Mode,
     listen: &[Endpoint],
     connect: &[Endpoint],
     file: Option<&Path>,
@@ -67,8 +81,13 @@ pub fn config(
             .map_err(|e| anyhow::anyhow!("--zenoh-config {}: {e}", path.display()))?,
         None => {
             let mut c = zenoh::Config::default();
+            let mode = match mode {
+                Mode::Peer => r#""peer""#,
+                Mode::Router => r#""router""#,
+                Mode::Client => r#""client""#,
+            };
             for (key, value) in [
-                ("mode", r#""peer""#),
+                ("mode", mode),
                 ("scouting/multicast/enabled", "false"),
                 ("scouting/gossip/enabled", "false"),
                 // Do not wait for a peer at start-up; keep trying in the background (a
@@ -109,12 +128,13 @@ fn set(config: &mut zenoh::Config, key: &str, value: &str) -> anyhow::Result<()>
 
 /// Open a session with [`config`].
 pub fn open(
+    mode: Mode,
     listen: &[Endpoint],
     connect: &[Endpoint],
     file: Option<&Path>,
 ) -> anyhow::Result<zenoh::Session> {
     use zenoh::Wait;
-    let config = config(listen, connect, file)?;
+    let config = config(mode, listen, connect, file)?;
     zenoh::open(config).wait().map_err(|e| {
         let names: Vec<&str> = listen.iter().map(|e| e.as_str()).collect();
         anyhow::anyhow!("cannot open the zenoh session (listen {names:?}): {e}")
@@ -151,14 +171,14 @@ mod tests {
     #[test]
     fn the_default_configuration_scouts_nowhere_and_listens_only_where_named() {
         let ep = Endpoint::parse("--listen", "tcp/127.0.0.1:7447").unwrap();
-        let c = config(std::slice::from_ref(&ep), &[], None).unwrap();
+        let c = config(Mode::Router, std::slice::from_ref(&ep), &[], None).unwrap();
         let get = |k: &str| c.get_json(k).unwrap();
         assert_eq!(get("scouting/multicast/enabled"), "false");
         assert_eq!(get("scouting/gossip/enabled"), "false");
         assert!(get("listen/endpoints").contains("tcp/127.0.0.1:7447"));
         assert_eq!(get("connect/endpoints"), "[]");
         // Nothing named: nothing listened on (zenoh's own default is tcp/[::]:0).
-        let c = config(&[], &[], None).unwrap();
+        let c = config(Mode::Client, &[], &[], None).unwrap();
         assert_eq!(c.get_json("listen/endpoints").unwrap(), "[]");
     }
 }

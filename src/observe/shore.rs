@@ -93,7 +93,8 @@ pub fn run(args: ShoreArgs) -> CmdResult {
         .map(|s| Endpoint::parse("--connect", s))
         .collect::<anyhow::Result<Vec<_>>>()
         .map_err(Failure::bad_input)?;
-    let session = session::open(&[], &connect, args.zenoh_config).map_err(Failure::bad_input)?;
+    let session = session::open(session::Mode::Client, &[], &connect, args.zenoh_config)
+        .map_err(Failure::bad_input)?;
     let (tx, rx) = std::sync::mpsc::sync_channel::<Event>(4096);
     let mut taps = Vec::new();
     for topic in [Route::TOPIC, MissionProgress::TOPIC] {
@@ -129,14 +130,42 @@ pub fn run(args: ShoreArgs) -> CmdResult {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let code = follow(&rx, &args);
+    let code = follow(&session, &rx, &args);
     drop(tokens);
     drop(taps);
     let _ = session.close().wait();
     code
 }
 
-fn follow(rx: &Receiver<Event>, args: &ShoreArgs) -> CmdResult {
+/// A bridge's recent frames (its `_recent` cache): what a shore that joined late missed.
+fn recent(session: &zenoh::Session, token: &str) -> Vec<Event> {
+    let Some(name) = vehicle_of(token) else {
+        return Vec::new();
+    };
+    let side = token.rsplit('/').next().unwrap_or("");
+    let key = format!("auv/{name}/_recent/{side}");
+    let Ok(replies) = session
+        .get(key.clone())
+        .target(zenoh::query::QueryTarget::All)
+        .consolidation(zenoh::query::ConsolidationMode::None)
+        .timeout(session::QUERY_TIMEOUT)
+        .wait()
+    else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    while let Ok(reply) = replies.recv() {
+        if let Ok(sample) = reply.result() {
+            out.push(Event::Frame(
+                key.clone(),
+                sample.payload().to_bytes().into_owned(),
+            ));
+        }
+    }
+    out
+}
+
+fn follow(session: &zenoh::Session, rx: &Receiver<Event>, args: &ShoreArgs) -> CmdResult {
     let ids = IdRange {
         waypoints: MAX_WAYPOINTS as u32,
     };
@@ -150,7 +179,13 @@ fn follow(rx: &Receiver<Event>, args: &ShoreArgs) -> CmdResult {
             Err(RecvTimeoutError::Timeout) => None,
             Err(RecvTimeoutError::Disconnected) => return Ok(INTERNAL),
         };
-        if let Some(event) = event {
+        // A bridge that appears: first what it sent before this shore was listening.
+        let mut events: Vec<Event> = match &event {
+            Some(Event::Token(token, true)) => recent(session, token),
+            _ => Vec::new(),
+        };
+        events.extend(event);
+        for event in events {
             let (name, changed) = apply(&mut fleet, event, &args.key, &ids);
             if changed && let Some(name) = name {
                 if terminal {

@@ -44,7 +44,7 @@ impl End {
         inp: &str,
         payload: usize,
     ) -> anyhow::Result<End> {
-        let session = session::open(listen, connect, None)?;
+        let session = session::open(session::Mode::Peer, listen, connect, None)?;
         let publisher = session
             .declare_publisher(format!("bench/{}/{out}", run.as_str()))
             .congestion_control(zenoh::qos::CongestionControl::Block)
