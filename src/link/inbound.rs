@@ -15,13 +15,13 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 use shared_types::ipc::{Bus, IpcError, Publisher, RunKey, authentic};
-use shared_types::messages::{IdRange, Message, MissionProgress};
+use shared_types::messages::{IdRange, Message};
 use shared_types::node::{Journal, RoleContext};
 use shared_types::wire::{self, WireError};
 use zenoh::Wait;
 
-use super::outbound::progress_ends;
 use super::session::QUERY_TIMEOUT;
+use super::{Ends, ForTopic, for_topic, not_bridged};
 
 /// What the zenoh callbacks hand the inbound thread.
 pub enum Event {
@@ -64,7 +64,7 @@ struct Topic<T: Message> {
     key: RunKey,
     run_hash: u64,
     ids: IdRange,
-    ended: fn(&T) -> bool,
+    ended: Ends<T>,
 }
 
 impl<T: Message> Incoming for Topic<T> {
@@ -107,38 +107,22 @@ impl<T: Message> Incoming for Topic<T> {
     }
 }
 
-fn never<T>(_: &T) -> bool {
-    false
-}
-
 /// The publisher of `topic` on `bus`.
 pub fn publisher(bus: &Bus, topic: &str, ids: IdRange) -> Result<Box<dyn Incoming>, IpcError> {
-    use shared_types::messages::{LocalPath, ObstacleSnapshot, PathAck, Route, VehicleState};
-    fn boxed<T: Message>(
-        bus: &Bus,
-        ids: IdRange,
-        ended: fn(&T) -> bool,
-    ) -> Result<Box<dyn Incoming>, IpcError> {
-        Ok(Box::new(Topic {
-            publisher: Publisher::<T>::new(bus)?,
-            key: bus.key().clone(),
-            run_hash: bus.run().hash(),
-            ids,
-            ended,
-        }))
+    struct Make<'a>(&'a Bus, IdRange);
+    impl ForTopic for Make<'_> {
+        type Out = Result<Box<dyn Incoming>, IpcError>;
+        fn with<T: Message>(self, ended: Ends<T>) -> Self::Out {
+            Ok(Box::new(Topic {
+                publisher: Publisher::<T>::new(self.0)?,
+                key: self.0.key().clone(),
+                run_hash: self.0.run().hash(),
+                ids: self.1,
+                ended,
+            }))
+        }
     }
-    match topic {
-        "route" => boxed::<Route>(bus, ids, never),
-        "local_path" => boxed::<LocalPath>(bus, ids, never),
-        "path_ack" => boxed::<PathAck>(bus, ids, never),
-        "mission_progress" => boxed::<MissionProgress>(bus, ids, progress_ends),
-        "obstacle_snapshot" => boxed::<ObstacleSnapshot>(bus, ids, never),
-        "vehicle_state" => boxed::<VehicleState>(bus, ids, never),
-        other => Err(IpcError::Service {
-            service: other.to_string(),
-            reason: "not a bridged topic".into(),
-        }),
-    }
+    for_topic(topic, Make(bus, ids)).unwrap_or_else(|| Err(not_bridged(topic)))
 }
 
 /// One journal record: a message delivered to the host.

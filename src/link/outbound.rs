@@ -11,9 +11,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use shared_types::ipc::{Bus, IpcError, Listener, Subscriber};
-use shared_types::messages::{IdRange, Message, MissionProgress, MissionStatus};
+use shared_types::messages::{IdRange, Message};
 use shared_types::node::RoleStats;
 use zenoh::Wait;
+
+use super::{Ends, ForTopic, for_topic, not_bridged};
 
 /// Frames kept per topic for peers that ask (the iceoryx2 subscriber buffer's size).
 pub const CACHE_PER_TOPIC: usize = 64;
@@ -44,7 +46,7 @@ pub trait Outgoing {
 
 struct Topic<T: Message> {
     sub: Subscriber<T>,
-    ended: fn(&T) -> bool,
+    ended: Ends<T>,
 }
 
 impl<T: Message> Outgoing for Topic<T> {
@@ -87,40 +89,19 @@ impl<T: Message> Outgoing for Topic<T> {
     }
 }
 
-/// Whether a progress message ends the mission.
-pub fn progress_ends(p: &MissionProgress) -> bool {
-    MissionStatus::from_code(p.status).is_some_and(|s| s != MissionStatus::Running)
-}
-
-fn never<T>(_: &T) -> bool {
-    false
-}
-
 /// The subscriber of `topic` on `bus` (one of [`shared_types::wire::BRIDGED_TOPICS`]).
 pub fn subscribe(bus: &Bus, topic: &str, ids: IdRange) -> Result<Box<dyn Outgoing>, IpcError> {
-    use shared_types::messages::{LocalPath, ObstacleSnapshot, PathAck, Route, VehicleState};
-    fn boxed<T: Message>(
-        bus: &Bus,
-        ids: IdRange,
-        ended: fn(&T) -> bool,
-    ) -> Result<Box<dyn Outgoing>, IpcError> {
-        Ok(Box::new(Topic {
-            sub: Subscriber::<T>::new(bus, ids)?,
-            ended,
-        }))
+    struct Make<'a>(&'a Bus, IdRange);
+    impl ForTopic for Make<'_> {
+        type Out = Result<Box<dyn Outgoing>, IpcError>;
+        fn with<T: Message>(self, ended: Ends<T>) -> Self::Out {
+            Ok(Box::new(Topic {
+                sub: Subscriber::<T>::new(self.0, self.1)?,
+                ended,
+            }))
+        }
     }
-    match topic {
-        "route" => boxed::<Route>(bus, ids, never),
-        "local_path" => boxed::<LocalPath>(bus, ids, never),
-        "path_ack" => boxed::<PathAck>(bus, ids, never),
-        "mission_progress" => boxed::<MissionProgress>(bus, ids, progress_ends),
-        "obstacle_snapshot" => boxed::<ObstacleSnapshot>(bus, ids, never),
-        "vehicle_state" => boxed::<VehicleState>(bus, ids, never),
-        other => Err(IpcError::Service {
-            service: other.to_string(),
-            reason: "not a bridged topic".into(),
-        }),
-    }
+    for_topic(topic, Make(bus, ids)).unwrap_or_else(|| Err(not_bridged(topic)))
 }
 
 /// The frames a peer can ask for again, in the order they were forwarded.
