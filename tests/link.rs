@@ -39,6 +39,23 @@ fn run(dir: &Path, seed: u64, extra: &[&str]) -> (Option<i32>, serde_json::Value
     (out.status.code(), read_report(dir), stderr)
 }
 
+/// A fresh run key in `dir`.
+fn keygen(dir: &Path) -> std::path::PathBuf {
+    let key = dir.join("run.key");
+    assert!(
+        stack(&["keygen", key.to_str().unwrap()], T)
+            .status
+            .success()
+    );
+    key
+}
+
+/// A TCP port on 127.0.0.1 that was free a moment ago.
+fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().port()
+}
+
 /// A bridge's statistics file in `dir` (the last one written for that role).
 fn bridge_counters(dir: &Path, role: &str) -> Vec<serde_json::Value> {
     let mut out = Vec::new();
@@ -200,17 +217,9 @@ fn assert_only_loopback_tcp_on(pid: u32, port: u16) -> usize {
 #[test]
 fn bridges_open_only_the_named_loopback_endpoint_and_refuse_foreign_frames() {
     let dir = temp_dir("sockets");
-    let key = dir.join("run.key");
-    assert!(
-        stack(&["keygen", key.to_str().unwrap()], T)
-            .status
-            .success()
-    );
+    let key = keygen(&dir);
     let run_id = unique_run_id("sock");
-    let port = {
-        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        l.local_addr().unwrap().port()
-    };
+    let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let bridge = |side: &str, flag: &str, seat: &str, log: &str| {
         let log = std::fs::File::create(dir.join(log)).unwrap();
@@ -301,17 +310,8 @@ fn bridges_open_only_the_named_loopback_endpoint_and_refuse_foreign_frames() {
 #[test]
 fn a_shore_monitor_shows_every_vehicle_on_the_network() {
     let dir = temp_dir("shore");
-    let key = dir.join("fleet.key");
-    assert!(
-        stack(&["keygen", key.to_str().unwrap()], T)
-            .status
-            .success()
-    );
-    let free = || {
-        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
-    };
-    let links = [free(), free()];
+    let key = keygen(&dir);
+    let links = [free_port(), free_port()].map(|p| format!("tcp/127.0.0.1:{p}"));
     let monitor_out = dir.join("monitor.out");
     let mut monitor = ChildGuard::spawn(
         Command::new(stack_bin())
@@ -475,17 +475,9 @@ fn a_link_outage_at_the_vehicles_pace_is_survived() {
 #[test]
 fn a_bridge_started_by_hand_beside_a_single_host_run_serves_it_to_peers() {
     let dir = temp_dir("beside");
-    let key = dir.join("run.key");
-    assert!(
-        stack(&["keygen", key.to_str().unwrap()], T)
-            .status
-            .success()
-    );
+    let key = keygen(&dir);
     let run_id = unique_run_id("beside");
-    let port = {
-        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        l.local_addr().unwrap().port()
-    };
+    let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let out = dir.join("run");
     let mut mission = ChildGuard::spawn(
@@ -573,12 +565,7 @@ fn a_bridge_started_by_hand_beside_a_single_host_run_serves_it_to_peers() {
 #[test]
 fn bad_link_flags_are_refused_naming_the_flag() {
     let dir = temp_dir("flags");
-    let key = dir.join("run.key");
-    assert!(
-        stack(&["keygen", key.to_str().unwrap()], T)
-            .status
-            .success()
-    );
+    let key = keygen(&dir);
     let k = key.to_str().unwrap();
     for (args, says) in [
         (

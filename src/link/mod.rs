@@ -1,5 +1,5 @@
 //! Off the host: zenoh sessions on named endpoints only ([`session`]), the bridge that
-//! mirrors a run's iceoryx2 topics to zenoh and back ([`bridge`], [`outbound`], [`inbound`])
+//! mirrors a run's iceoryx2 topics to zenoh and back ([`bridge`], [`outbound`], [`inbound`]),
 //! the side a bridge sits on ([`side`]), and [`for_topic`], the one map from a topic name to
 //! its payload type. No clap commands here: `launch/bridge.rs` is the
 //! role's entry point, `observe/monitor.rs` the shore view.
