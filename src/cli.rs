@@ -31,7 +31,7 @@ pub enum Command {
     Batch(BatchArgs),
     /// Write a run directory's plots (SVG and PNG): map, depth, path calls, time budget.
     Plot(PlotArgs),
-    /// Read a run's mission.mcap back and check every message against its schema.
+    /// Read a run's mission.mcap back and check every message (SDK types, JSON schemas).
     CheckLog(CheckLogArgs),
     /// Show the embedded default mission (the paper's scenario).
     Mission(MissionShowArgs),

@@ -10,7 +10,8 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{
-    ChildGuard, FAULT_FIELDS, TIMING_FIELDS, read_report, stack, stack_bin, temp_dir, unique_run_id,
+    ChildGuard, FAULT_FIELDS, TIMING_FIELDS, free_port, read_report, stack, stack_bin, temp_dir,
+    unique_run_id,
 };
 
 const T: Duration = Duration::from_secs(240);
@@ -48,12 +49,6 @@ fn keygen(dir: &Path) -> std::path::PathBuf {
             .success()
     );
     key
-}
-
-/// A TCP port on 127.0.0.1 that was free a moment ago.
-fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
 }
 
 /// A bridge's statistics file in `dir` (the last one written for that role).

@@ -123,17 +123,21 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
         "{text}{}",
         String::from_utf8_lossy(&check.stderr)
     );
-    for topic in [
-        "/scene/graph",
-        "/scene/route",
-        "/scene/path",
-        "/vehicle/pose",
-        "/trajectory",
-        "/mission_progress",
+    // Foxglove's well-known schemas where Foxglove has a type, the stack's own elsewhere.
+    for (topic, schema) in [
+        ("/scene/graph", "foxglove.SceneUpdate (protobuf)"),
+        ("/scene/route", "foxglove.SceneUpdate (protobuf)"),
+        ("/scene/path", "foxglove.SceneUpdate (protobuf)"),
+        ("/scene/obstacles", "foxglove.SceneUpdate (protobuf)"),
+        ("/vehicle/pose", "foxglove.PoseInFrame (protobuf)"),
+        ("/trajectory", "foxglove.PosesInFrame (protobuf)"),
+        ("/log", "foxglove.Log (protobuf)"),
+        ("/mission_progress", "auv.MissionProgress (json)"),
     ] {
         assert!(
-            text.lines().any(|l| l.starts_with(topic)),
-            "no {topic} in the log: {text}"
+            text.lines()
+                .any(|l| l.starts_with(topic) && l.ends_with(schema)),
+            "no {topic} with {schema} in the log: {text}"
         );
     }
     // Plots, as SVG and PNG, non-trivial.

@@ -36,7 +36,8 @@ use super::supervisor::{ProcSpec, Supervisor};
 use crate::args::{ClockArgs, MissionArgs, mode_name};
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
 use crate::link::session::Endpoint;
-use crate::observe::mcap_log::MissionLog;
+use crate::observe::live::{DEFAULT_ADDRESS, Live};
+use crate::observe::mission_view::MissionView;
 use crate::observe::report::Recorder;
 
 #[derive(Debug, Args, Clone)]
@@ -73,6 +74,11 @@ pub struct RunArgs {
     /// No mission.mcap.
     #[arg(long)]
     pub no_mcap: bool,
+    /// Serve the mission live over the Foxglove WebSocket protocol at HOST:PORT (default
+    /// 127.0.0.1:8765; port 0 picks a free one): the channels of mission.mcap, while it runs.
+    /// Open it in Foxglove with "Open connection" → ws://HOST:PORT.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = DEFAULT_ADDRESS)]
+    pub live: Option<String>,
     /// Use the run key in FILE (owner-only, from `auv-stack keygen`) instead of a fresh one,
     /// so tools started by hand (a monitor) can join the run.
     #[arg(long, value_name = "FILE")]
@@ -98,6 +104,9 @@ impl RunArgs {
     pub fn run(&self) -> CmdResult {
         let started = Instant::now();
         let run = prepare(self)?;
+        // Before any process starts: a viewer can be connected from the first message, and an
+        // address in use fails the run before anything ran.
+        let live = start_live(self)?;
         let stop = Arc::new(AtomicBool::new(false));
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             signal_hook::flag::register(sig, Arc::clone(&stop))
@@ -161,7 +170,7 @@ impl RunArgs {
             sup.stop_all(GRACE);
             return Err(Failure::internal(e));
         }
-        let mut follow = Follow::new(self, &run)?;
+        let mut follow = Follow::new(self, &run, live)?;
         let deadline = started + Duration::from_secs_f64(self.timeout.max(1.0));
         let failure = follow.run(&subs, &mut sup, &stop, (deadline, self.timeout))?;
         sup.stop_all(GRACE);
@@ -235,6 +244,22 @@ fn processes(args: &RunArgs) -> Result<Vec<ProcSpec>, Failure> {
         seat(Role::BridgeFront, FRONT, bridge("front", "--listen")),
         seat(Role::BridgeBack, BACK, bridge("back", "--connect")),
     ])
+}
+
+/// The live view of `--live`, serving.
+fn start_live(args: &RunArgs) -> Result<Option<Live>, Failure> {
+    let Some(a) = &args.live else {
+        return Ok(None);
+    };
+    let address = crate::observe::live::parse_address(a).map_err(Failure::bad_input)?;
+    let live = Live::start(address).map_err(Failure::bad_input)?;
+    if !args.quiet {
+        eprintln!(
+            "live: Foxglove WebSocket on ws://{} (in Foxglove: Open connection)",
+            live.address()
+        );
+    }
+    Ok(Some(live))
 }
 
 /// The run in `seat` (or the run's one domain).
@@ -449,14 +474,14 @@ struct Follow {
     poll: Duration,
     scenario: Scenario,
     rec: Recorder,
-    log: MissionLog,
+    log: MissionView,
     seen: Observed,
     /// (t, x, y, z) every 2 s of simulated time.
     trajectory: Vec<[f64; 4]>,
 }
 
 impl Follow {
-    fn new(args: &RunArgs, run: &Prepared) -> Result<Follow, Failure> {
+    fn new(args: &RunArgs, run: &Prepared, live: Option<Live>) -> Result<Follow, Failure> {
         let rec = Recorder::new(
             run.id.as_str(),
             run.mission.simulation.seed,
@@ -464,12 +489,23 @@ impl Follow {
             &mode_name(&run.mission),
             run.scenario.t_available_s,
         );
-        let log = if args.no_mcap {
-            MissionLog::off()
-        } else {
-            MissionLog::create(&run.dir.join("mission.mcap"), &run.scenario)
-                .map_err(Failure::internal)?
-        };
+        let mcap = run.dir.join("mission.mcap");
+        let role_logs = run
+            .procs
+            .iter()
+            .map(|p| {
+                let name = p.role.as_str().to_string();
+                let file = run.dir.join(format!("{name}.log"));
+                (name, file)
+            })
+            .collect();
+        let log = MissionView::new(
+            &run.scenario,
+            (!args.no_mcap).then_some(mcap.as_path()),
+            live,
+            role_logs,
+        )
+        .map_err(Failure::internal)?;
         let poll = match run.mission.simulation.mode {
             shared_types::mission::ClockMode::Lockstep => POLL_LOCKSTEP,
             shared_types::mission::ClockMode::Realtime => POLL_REALTIME,
@@ -548,7 +584,7 @@ impl Follow {
             if self.rec.on_route(&r) {
                 self.log.route(&r, &self.scenario)?;
                 self.seen.route_calls += 1;
-                self.print_route_call();
+                self.print_route_call()?;
             }
         }
         for p in paths {
@@ -564,7 +600,7 @@ impl Follow {
             self.seen.sim_time = self.seen.sim_time.max(p.elapsed_s);
             self.seen.waypoints = self.seen.waypoints.max(p.edges_done);
             if new_waypoint {
-                self.print_waypoint(&p);
+                self.print_waypoint(&p)?;
             }
         }
         for v in subs.state.collect()? {
@@ -579,6 +615,7 @@ impl Follow {
         for o in snapshots {
             self.log.snapshot(&o)?;
         }
+        self.log.follow_role_logs(false)?;
         for (role, sub) in &subs.heartbeats {
             let role = *role;
             for h in sub.collect()? {
@@ -591,16 +628,25 @@ impl Follow {
         Ok(())
     }
 
-    fn print_route_call(&self) {
-        if let Some(line) = self.rec.route_line().filter(|_| !self.quiet) {
+    fn print_route_call(&mut self) -> Result<(), crate::observe::mcap_log::LogError> {
+        let Some(line) = self.rec.route_line() else {
+            return Ok(());
+        };
+        if !self.quiet {
             eprintln!("{line}");
         }
+        self.log.launcher_line(&line)
     }
 
-    fn print_waypoint(&self, p: &MissionProgress) {
+    fn print_waypoint(
+        &mut self,
+        p: &MissionProgress,
+    ) -> Result<(), crate::observe::mcap_log::LogError> {
+        let line = self.rec.waypoint_line(p);
         if !self.quiet {
-            eprintln!("{}", self.rec.waypoint_line(p));
+            eprintln!("{line}");
         }
+        self.log.launcher_line(&line)
     }
 }
 
@@ -657,7 +703,10 @@ fn finish(
     for f in &report.faults {
         follow.log.fault(f).map_err(Failure::internal)?;
     }
-    follow.log.finish().map_err(Failure::internal)?;
+    for line in fault_lines(&sup.faults) {
+        follow.log.launcher_line(&line).map_err(Failure::internal)?;
+    }
+    report.live = follow.log.finish().map_err(Failure::internal)?;
     write_trajectory(&run.dir, &follow.trajectory)?;
     report.wall_s = started.elapsed().as_secs_f64();
     let report_path = run.dir.join("report.json");
@@ -688,7 +737,9 @@ fn finish(
         eprintln!("error: {f}");
         return Ok(INTERNAL);
     }
-    print_faults(&sup.faults);
+    for line in fault_lines(&sup.faults) {
+        eprintln!("{line}");
+    }
     Ok(match report.status {
         Some(MissionStatus::Succeeded) => SUCCESS,
         _ => MISSION_FAILED,
@@ -721,9 +772,10 @@ fn write_trajectory(dir: &Path, trajectory: &[[f64; 4]]) -> Result<(), Failure> 
     std::fs::write(dir.join("trajectory.csv"), csv).map_err(Failure::internal)
 }
 
-fn print_faults(faults: &[FaultRecord]) {
+/// The fault summary: one line over all faults, then one per fault (none without faults).
+fn fault_lines(faults: &[FaultRecord]) -> Vec<String> {
     if faults.is_empty() {
-        return;
+        return Vec::new();
     }
     let worst = |by: &str, pick: fn(&FaultRecord) -> Option<f64>| {
         faults
@@ -733,16 +785,16 @@ fn print_faults(faults: &[FaultRecord]) {
             .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
     };
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} ms"));
-    eprintln!(
+    let mut lines = vec![format!(
         "faults: {} injected or seen; process ends detected within {}, recovered within {}; hangs detected within {}, recovered within {}",
         faults.len(),
         show(worst("reaped", |f| f.detection_ms)),
         show(worst("reaped", |f| f.recovery_ms)),
         show(worst("heartbeat", |f| f.detection_ms)),
         show(worst("heartbeat", |f| f.recovery_ms)),
-    );
-    for f in faults {
-        eprintln!(
+    )];
+    lines.extend(faults.iter().map(|f| {
+        format!(
             "fault: {} {} ({}) at t = {:.1} s: detected by {} after {} ms, recovered after {} ms",
             f.role,
             f.kind,
@@ -751,8 +803,9 @@ fn print_faults(faults: &[FaultRecord]) {
             f.detected_by.as_deref().unwrap_or("-"),
             f.detection_ms.map_or("-".into(), |v| format!("{v:.1}")),
             f.recovery_ms.map_or("-".into(), |v| format!("{v:.1}"))
-        );
-    }
+        )
+    }));
+    lines
 }
 
 /// The statistics files every role left in the run directory, in name order.

@@ -111,6 +111,9 @@ pub struct Report {
     /// world::Coverage`).
     #[serde(default)]
     pub prediction: Prediction,
+    /// The live Foxglove view (`run --live`): where it served, what it sent and dropped.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub live: Option<crate::observe::live::LiveSummary>,
 }
 
 /// Moving-obstacle prediction against the truth, over every (obstacle, sonar period).

@@ -26,7 +26,8 @@ impl PlotArgs {
     }
 }
 
-/// Read a run's mission.mcap back and check every message against its schema.
+/// Read a run's mission.mcap back and check every message: Foxglove's (protobuf) decoded with
+/// the SDK's types, the stack's own (JSON) against their schemas.
 #[derive(Debug, Args, Clone)]
 pub struct CheckLogArgs {
     /// The MCAP file (or a run directory holding mission.mcap).
@@ -42,9 +43,12 @@ impl CheckLogArgs {
         };
         let counts = crate::observe::mcap_log::check(&file)
             .map_err(|e| Failure::bad_input(anyhow::anyhow!(e)))?;
-        let total: u64 = counts.values().sum();
-        for (topic, n) in &counts {
-            println!("{topic:<20} {n:>7} messages");
+        let total: u64 = counts.values().map(|c| c.messages).sum();
+        for (topic, c) in &counts {
+            println!(
+                "{topic:<20} {:>7} messages  {} ({})",
+                c.messages, c.schema, c.encoding
+            );
         }
         println!(
             "{}: {total} messages, all valid against their schemas",

@@ -117,6 +117,12 @@ pub fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("JSON on stdout")
 }
 
+/// A TCP port on 127.0.0.1 that was free a moment ago.
+pub fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().port()
+}
+
 /// A fresh directory under the system's temporary directory, unique to this call.
 pub fn temp_dir(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(unique_run_id(tag));
