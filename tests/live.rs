@@ -226,6 +226,59 @@ fn a_foxglove_client_decodes_the_scene_and_trajectory_of_a_realtime_mission() {
     assert!(live["dropped"].as_u64().is_some(), "{live}");
 }
 
+#[test]
+fn a_viewer_that_stops_reading_does_not_hold_up_the_mission() {
+    let dir = temp_dir("live-stalled");
+    let port = free_port();
+    let run_id = unique_run_id("live");
+    let err = std::fs::File::create(dir.join("stderr.txt")).unwrap();
+    let mut run = ChildGuard::spawn(
+        Command::new(stack_bin())
+            .args([
+                "run",
+                "--realtime",
+                "1000",
+                "--seed",
+                "3",
+                "--no-plots",
+                "--no-mcap",
+            ])
+            .args(["--run-id", &run_id, "--out", dir.to_str().unwrap()])
+            .args(["--timeout", "60", "--live", &format!("127.0.0.1:{port}")])
+            .stdout(Stdio::null())
+            .stderr(err),
+    );
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut ws = connect(port, deadline);
+    // Subscribe to every channel, then never read again: the socket and the server's outbox
+    // fill up while the mission flies.
+    loop {
+        let Message::Text(text) = ws.read().expect("advertise") else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&text).unwrap();
+        if v["op"] == "advertise" {
+            let subs: Vec<Value> = v["channels"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .enumerate()
+                .map(|(i, ch)| json!({"id": i + 1, "channelId": ch["id"]}))
+                .collect();
+            let msg = json!({"op": "subscribe", "subscriptions": subs});
+            ws.send(Message::text(msg.to_string())).unwrap();
+            break;
+        }
+    }
+    let status = run.wait_timeout(T).expect("the run ends");
+    let stderr = std::fs::read_to_string(dir.join("stderr.txt")).unwrap();
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    let report = read_report(&dir);
+    assert_eq!(report["success"], true);
+    assert_eq!(report["live"]["clients"], 1, "{}", report["live"]);
+    drop(ws);
+}
+
 fn lockstep(dir: &Path, extra: &[&str]) -> (Option<i32>, Value, String) {
     let run_id = unique_run_id("live");
     let mut args = vec!["run", "--lockstep", "--quiet", "--no-plots", "--seed", "2"];

@@ -532,13 +532,15 @@ impl Follow {
     ) -> Result<Option<String>, Failure> {
         let (deadline, timeout_s) = deadline;
         let waiter = Waiter::new(false).map_err(Failure::internal)?;
-        // Woken by decisions and waypoints only: vehicle states, snapshots (thousands per
-        // lockstep mission) and heartbeats are read at the next turn, at the latest after
-        // `poll`, from their queues.
+        // Woken by decisions, waypoints and snapshots: in lockstep a snapshot comes every
+        // ≈ 0.4 ms and its queue holds 64, more than a turn of `poll` apart under load
+        // (`mission.mcap` lost one in three). Vehicle states (1024 queued) and heartbeats are
+        // read at the next turn, at the latest after `poll`.
         let listeners = [
             subs.route.listener(),
             subs.path.listener(),
             subs.progress.listener(),
+            subs.snapshot.listener(),
         ];
         let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
         let mut over_at: Option<Instant> = None;

@@ -6,9 +6,9 @@
 //! | `/scene/graph` | `foxglove.SceneUpdate` | waypoints (spheres) and task edges (lines, width by weight), once |
 //! | `/scene/route` | `foxglove.SceneUpdate` | the route, at every (re-)plan |
 //! | `/scene/path` | `foxglove.SceneUpdate` | every local path |
-//! | `/scene/obstacles` | `foxglove.SceneUpdate` | what the vehicle knows of obstacles (every 10th snapshot) |
+//! | `/scene/obstacles` | `foxglove.SceneUpdate` | what the vehicle knows of obstacles (one snapshot per 50 s) |
 //! | `/vehicle/pose` | `foxglove.PoseInFrame` | the vehicle, every 2 s of simulation time |
-//! | `/trajectory` | `foxglove.PosesInFrame` | the trajectory so far (20 s spacing), at every waypoint and every 250 s |
+//! | `/trajectory` | `foxglove.PosesInFrame` | the trajectory so far (20 s spacing), every 250 s |
 //! | `/log` | `foxglove.Log` | the launcher's progress lines, faults, and every line a role writes to its log |
 //! | `/vehicle_state`, `/route`, `/local_path`, `/mission_progress`, `/faults` | `auv.*` (JSON) | the messages themselves |
 //!
@@ -129,10 +129,16 @@ pub struct EncodeError {
 pub const STATE_PERIOD_S: f64 = 2.0;
 /// Spacing of the trajectory's poses.
 const TRAJECTORY_SPACING_S: f64 = 20.0;
-/// The trajectory is re-sent at least this often (and at every waypoint).
+/// The trajectory is re-sent in every period of this much simulation time.
 const TRAJECTORY_PERIOD_S: f64 = 250.0;
-/// Every how many obstacle snapshots one is shown.
-const SNAPSHOT_EVERY: u64 = 10;
+/// One obstacle snapshot is shown per period of this much simulation time.
+const SNAPSHOT_PERIOD_S: f64 = 50.0;
+
+/// Which period `t` falls in. Thinning by simulation time, not by arrival, keeps the log the
+/// same from run to run of one seed (the launcher reads its topics in turns of varying size).
+fn period(t: f64, every: f64) -> u64 {
+    (t.max(0.0) / every) as u64
+}
 
 fn nanos(t: f64) -> u64 {
     (t.max(0.0) * 1e9) as u64
@@ -216,9 +222,9 @@ fn scene(e: SceneEntity) -> SceneUpdate {
 #[derive(Debug, Default)]
 pub struct Scene {
     trajectory: Vec<([f64; 3], f64, f64)>,
-    snapshots: u64,
+    snapshot_period: Option<u64>,
     last_state: Option<f64>,
-    last_trajectory: f64,
+    trajectory_period: u64,
     last_t: f64,
 }
 
@@ -365,14 +371,14 @@ impl Scene {
             Self::sdk(Topic::Pose, t, &p)?,
             Self::json(Topic::VehicleState, t, &raw)?,
         ];
-        if t - self.last_trajectory >= TRAJECTORY_PERIOD_S {
+        if period(t, TRAJECTORY_PERIOD_S) > self.trajectory_period {
+            self.trajectory_period = period(t, TRAJECTORY_PERIOD_S);
             frames.push(self.trajectory_frame(t)?);
         }
         Ok(frames)
     }
 
-    fn trajectory_frame(&mut self, t: f64) -> Result<Frame, EncodeError> {
-        self.last_trajectory = t;
+    fn trajectory_frame(&self, t: f64) -> Result<Frame, EncodeError> {
         let m = PosesInFrame {
             timestamp: time(t),
             frame_id: "world".into(),
@@ -386,11 +392,11 @@ impl Scene {
     }
 
     pub fn snapshot(&mut self, s: &ObstacleSnapshot) -> Result<Vec<Frame>, EncodeError> {
-        self.snapshots += 1;
-        if self.snapshots % SNAPSHOT_EVERY != 1 {
+        let t = s.header.sim_time_s;
+        if self.snapshot_period == Some(period(t, SNAPSHOT_PERIOD_S)) {
             return Ok(Vec::new());
         }
-        let t = s.header.sim_time_s;
+        self.snapshot_period = Some(period(t, SNAPSHOT_PERIOD_S));
         self.last_t = self.last_t.max(t);
         let mut e = entity(t, "obstacles");
         e.spheres = s
@@ -418,10 +424,7 @@ impl Scene {
             "collected_weight": p.collected_weight, "collisions": p.collisions,
             "visited": p.visited.as_slice(),
         });
-        Ok(vec![
-            Self::json(Topic::Progress, t, &raw)?,
-            self.trajectory_frame(t)?,
-        ])
+        Ok(vec![Self::json(Topic::Progress, t, &raw)?])
     }
 
     /// A fault record as the report holds it (role, kind, trigger, sim_time_s, …).
