@@ -67,7 +67,8 @@ impl Vehicle {
 
 enum Event {
     Frame(String, Vec<u8>),
-    Token(String, bool),
+    /// A bridge's liveliness token (key, up), seen on the session with this index.
+    Token(usize, String, bool),
 }
 
 /// The vehicle chunk of `auv/<vehicle>/...`.
@@ -93,13 +94,51 @@ pub fn run(args: ShoreArgs) -> CmdResult {
         .map(|s| Endpoint::parse("--connect", s))
         .collect::<anyhow::Result<Vec<_>>>()
         .map_err(Failure::bad_input)?;
-    let session = session::open(session::Mode::Client, &[], &connect, args.zenoh_config)
-        .map_err(Failure::bad_input)?;
+    // One client session per endpoint: a zenoh client attaches to one router only (the
+    // first of its endpoints that answers), and each vehicle's front bridge is its own router.
     let (tx, rx) = std::sync::mpsc::sync_channel::<Event>(4096);
+    let mut sessions = Vec::new();
     let mut taps = Vec::new();
+    for (index, endpoint) in connect.iter().enumerate() {
+        let session = session::open(
+            session::Mode::Client,
+            &[],
+            std::slice::from_ref(endpoint),
+            args.zenoh_config,
+        )
+        .map_err(Failure::bad_input)?;
+        taps.push(tap(&session, index, &tx)?);
+        sessions.push(session);
+    }
+    drop(tx);
+    println!(
+        "shore: connecting to {}",
+        connect
+            .iter()
+            .map(|e| e.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let code = follow(&sessions, &rx, &args);
+    drop(taps);
+    for s in sessions {
+        let _ = s.close().wait();
+    }
+    code
+}
+
+/// What one session listens to: routes, progress and the bridges' liveliness tokens.
+type Taps = Vec<zenoh::pubsub::Subscriber<()>>;
+
+fn tap(
+    session: &zenoh::Session,
+    index: usize,
+    tx: &std::sync::mpsc::SyncSender<Event>,
+) -> Result<Taps, Failure> {
+    let mut subs = Vec::new();
     for topic in [Route::TOPIC, MissionProgress::TOPIC] {
         let tx = tx.clone();
-        taps.push(
+        subs.push(
             session
                 .declare_subscriber(format!("auv/*/{topic}"))
                 .callback(move |s| {
@@ -112,29 +151,19 @@ pub fn run(args: ShoreArgs) -> CmdResult {
                 .map_err(|e| Failure::internal(anyhow::anyhow!("cannot subscribe: {e}")))?,
         );
     }
+    let tx = tx.clone();
     let tokens = session
         .liveliness()
         .declare_subscriber("auv/*/_bridge/*")
         .history(true)
         .callback(move |s| {
             let up = s.kind() == zenoh::sample::SampleKind::Put;
-            let _ = tx.send(Event::Token(s.key_expr().as_str().to_string(), up));
+            let _ = tx.send(Event::Token(index, s.key_expr().as_str().to_string(), up));
         })
         .wait()
         .map_err(|e| Failure::internal(anyhow::anyhow!("cannot watch the bridges: {e}")))?;
-    println!(
-        "shore: connecting to {}",
-        connect
-            .iter()
-            .map(|e| e.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    let code = follow(&session, &rx, &args);
-    drop(tokens);
-    drop(taps);
-    let _ = session.close().wait();
-    code
+    subs.push(tokens);
+    Ok(subs)
 }
 
 /// A bridge's recent frames (its `_recent` cache): what a shore that joined late missed.
@@ -165,7 +194,7 @@ fn recent(session: &zenoh::Session, token: &str) -> Vec<Event> {
     out
 }
 
-fn follow(session: &zenoh::Session, rx: &Receiver<Event>, args: &ShoreArgs) -> CmdResult {
+fn follow(sessions: &[zenoh::Session], rx: &Receiver<Event>, args: &ShoreArgs) -> CmdResult {
     let ids = IdRange {
         waypoints: MAX_WAYPOINTS as u32,
     };
@@ -181,7 +210,7 @@ fn follow(session: &zenoh::Session, rx: &Receiver<Event>, args: &ShoreArgs) -> C
         };
         // A bridge that appears: first what it sent before this shore was listening.
         let mut events: Vec<Event> = match &event {
-            Some(Event::Token(token, true)) => recent(session, token),
+            Some(Event::Token(index, token, true)) => recent(&sessions[*index], token),
             _ => Vec::new(),
         };
         events.extend(event);
@@ -224,7 +253,7 @@ fn apply(
     ids: &IdRange,
 ) -> (Option<String>, bool) {
     match event {
-        Event::Token(token, up) => {
+        Event::Token(_, token, up) => {
             let Some(name) = vehicle_of(&token) else {
                 return (None, false);
             };
