@@ -22,6 +22,23 @@ pub struct Decoded {
     pub weight: f64,
 }
 
+/// Buffers one decoding reuses from the last (the swarm decodes thousands of particles per
+/// call: allocating them per particle cost more than a tenth of the call).
+#[derive(Debug, Clone, Default)]
+pub struct DecodeScratch {
+    route: Vec<Wp>,
+    times: Vec<f64>,
+    visited: Vec<u64>,
+    tried: Vec<u64>,
+}
+
+impl DecodeScratch {
+    /// The route of the last successful [`Decoder::decode_with`].
+    pub fn route(&self) -> &[Wp] {
+        &self.route
+    }
+}
+
 /// Everything the decoder needs for one planning call.
 pub struct Decoder<'a> {
     pub graph: &'a RouteGraph,
@@ -33,7 +50,11 @@ pub struct Decoder<'a> {
     /// Dead-end backtracking budget (steps).
     pub step_budget: usize,
     /// Waypoints the decoder may choose (see [`Decoder::focus_on_tasks`]).
-    pub candidate: Vec<bool>,
+    candidate: Vec<bool>,
+    /// Per waypoint u, the candidates v among its neighbours (in adjacency order) with the
+    /// edge time u → v and v's shortest time to the destination: the decoder's inner loop
+    /// reads one array instead of three tables.
+    moves: Vec<Vec<(Wp, f64, f64)>>,
 }
 
 impl<'a> Decoder<'a> {
@@ -41,6 +62,7 @@ impl<'a> Decoder<'a> {
         let to_dest = graph.shortest_to(dest);
         Decoder {
             candidate: vec![true; graph.len()],
+            moves: Vec::new(),
             step_budget: 20 * graph.len() * graph.len(),
             graph,
             to_dest,
@@ -48,6 +70,21 @@ impl<'a> Decoder<'a> {
             dest,
             t_available,
         }
+        .with_moves()
+    }
+
+    fn with_moves(mut self) -> Self {
+        let g = self.graph;
+        self.moves = (0..g.len())
+            .map(|u| {
+                g.neighbours(u)
+                    .iter()
+                    .filter(|&&v| self.candidate[v])
+                    .map(|&v| (v, g.time(u, v), self.to_dest[v]))
+                    .collect()
+            })
+            .collect();
+        self
     }
 
     /// Restrict the choice to task endpoints and the destination (memetic mode). Only on
@@ -63,7 +100,7 @@ impl<'a> Decoder<'a> {
             self.candidate[self.start] = true;
             self.candidate[self.dest] = true;
         }
-        self
+        self.with_moves()
     }
 
     /// True when some route within T_available exists at all.
@@ -74,19 +111,41 @@ impl<'a> Decoder<'a> {
     /// Decode `priority` (one value per waypoint). `None` only when no feasible route was
     /// found within the step budget (or none exists).
     pub fn decode(&self, priority: &[f64]) -> Option<Decoded> {
+        let mut s = DecodeScratch::default();
+        let (time, weight) = self.decode_with(priority, &mut s)?;
+        Some(Decoded {
+            route: s.route,
+            time,
+            weight,
+        })
+    }
+
+    /// [`Decoder::decode`] into reused buffers: the route's (time, weight), the route itself
+    /// in [`DecodeScratch::route`].
+    pub fn decode_with(&self, priority: &[f64], s: &mut DecodeScratch) -> Option<(f64, f64)> {
         if !self.has_feasible_route() {
             return None;
         }
         let g = self.graph;
         // Visited waypoints, and the candidates already tried from each route position (for
-        // backtracking), as bit sets: one allocation each instead of one per step.
+        // backtracking), as bit sets.
         let words = g.len().div_ceil(64);
         let bit = |set: &[u64], v: Wp| set[v / 64] >> (v % 64) & 1 == 1;
-        let mut route: Vec<Wp> = vec![self.start];
-        let mut times: Vec<f64> = vec![0.0];
-        let mut visited = vec![0u64; words];
+        let DecodeScratch {
+            route,
+            times,
+            visited,
+            tried,
+        } = s;
+        route.clear();
+        route.push(self.start);
+        times.clear();
+        times.push(0.0);
+        visited.clear();
+        visited.resize(words, 0);
         visited[self.start / 64] |= 1 << (self.start % 64);
-        let mut tried: Vec<u64> = vec![0; words];
+        tried.clear();
+        tried.resize(words, 0);
         let mut steps = 0;
         while let Some(&u) = route.last() {
             if u == self.dest {
@@ -99,29 +158,30 @@ impl<'a> Decoder<'a> {
             let t = times[times.len() - 1];
             let depth = route.len() - 1;
             let tried_here = &tried[depth * words..(depth + 1) * words];
-            let mut best: Option<Wp> = None;
+            let mut best: Option<(Wp, f64)> = None;
             let mut best_p = f64::NEG_INFINITY;
-            for &v in g.neighbours(u) {
-                if !self.candidate[v] || bit(&visited, v) || bit(tried_here, v) {
+            let latest = self.t_available + TIME_EPS;
+            for &(v, t_uv, v_to_dest) in &self.moves[u] {
+                if bit(visited, v) || bit(tried_here, v) {
                     continue;
                 }
-                let arrive = t + g.time(u, v);
-                if arrive + self.to_dest[v] > self.t_available + TIME_EPS {
+                let arrive = t + t_uv;
+                if arrive + v_to_dest > latest {
                     continue;
                 }
                 let p = priority[v];
-                // Ties break towards the lower index so decoding is deterministic.
+                // Ties break towards the earlier neighbour so decoding is deterministic.
                 if p > best_p {
                     best_p = p;
-                    best = Some(v);
+                    best = Some((v, arrive));
                 }
             }
             match best {
-                Some(v) => {
+                Some((v, arrive)) => {
                     tried[depth * words + v / 64] |= 1 << (v % 64);
                     visited[v / 64] |= 1 << (v % 64);
                     route.push(v);
-                    times.push(t + g.time(u, v));
+                    times.push(arrive);
                     tried.extend(std::iter::repeat_n(0, words));
                 }
                 None => {
@@ -136,11 +196,6 @@ impl<'a> Decoder<'a> {
                 }
             }
         }
-        let (time, weight) = g.evaluate(&route)?;
-        Some(Decoded {
-            route,
-            time,
-            weight,
-        })
+        g.evaluate(route)
     }
 }

@@ -7,7 +7,7 @@ use shared_types::pso::Swarm;
 use shared_types::rng::Rng;
 
 use crate::cost::{OVERRUN_PENALTY, RouteCost};
-use crate::decode::{Decoded, Decoder};
+use crate::decode::{DecodeScratch, Decoded, Decoder};
 use crate::exact::pad_route;
 use crate::local_search::{TaskSequenceSearch, encode_route};
 
@@ -57,10 +57,11 @@ pub fn pso_route(
         rng,
     );
     let mut evaluations = 0u64;
+    let mut scratch = DecodeScratch::default();
     let mut f = |x: &[f64], _bound: f64| -> f64 {
         evaluations += 1;
-        match decoder.decode(x) {
-            Some(d) => cost.cost(d.time, d.weight),
+        match decoder.decode_with(x, &mut scratch) {
+            Some((time, weight)) => cost.cost(time, weight),
             None => UNDECODABLE,
         }
     };

@@ -2,7 +2,7 @@
 //! re-planning removes what it must, results are reproducible.
 
 use rand::RngExt;
-use route_planner::decode::Decoder;
+use route_planner::decode::{DecodeScratch, Decoder};
 use route_planner::exact::{ExactLimits, exact_route};
 use route_planner::feasibility::violations;
 use route_planner::graph::{RouteGraph, Wp};
@@ -85,12 +85,18 @@ fn every_decoded_route_is_feasible_on_random_graphs_and_priorities() {
         }
         let t = quickest * rng.random_range(1.0..4.0);
         let dec = Decoder::new(&g, s, d, t);
+        // One scratch reused over every particle, as the swarm does: nothing of one decoding
+        // leaks into the next.
+        let mut scratch = DecodeScratch::default();
         for _ in 0..20 {
             let p: Vec<f64> = (0..n).map(|_| rng.random_range(-100.0..100.0)).collect();
             let r = dec
                 .decode(&p)
                 .expect("a feasible route exists, so decoding must find one");
             assert_feasible(&g, &r.route, s, d, t);
+            let reused = dec.decode_with(&p, &mut scratch);
+            assert_eq!(reused, Some((r.time, r.weight)));
+            assert_eq!(scratch.route(), r.route.as_slice());
             decoded += 1;
         }
         // The focused decoder (memetic mode) too, on complete graphs.

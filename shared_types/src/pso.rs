@@ -58,6 +58,8 @@ pub struct Swarm {
     vmax: Vec<f64>,
     /// The last batch's costs (kept to reuse the allocation).
     costs: Vec<f64>,
+    /// One particle's random draws (r1, r2 per dimension) as the generator's bytes.
+    draws: Vec<u8>,
 }
 
 impl Swarm {
@@ -98,6 +100,7 @@ impl Swarm {
             hi,
             vmax,
             costs: Vec::new(),
+            draws: vec![0; 16 * dim],
         }
     }
 
@@ -156,11 +159,14 @@ impl Swarm {
         crate::liveness::advance();
         let w = cfg.inertia(it);
         let d = self.dim;
+        // The draws are the ones 2·d calls of `rng.random::<f64>()` would give, in the same
+        // order (r1, r2 per dimension), taken in one copy (see [`unit`]).
         for p in 0..self.particles {
+            rand::Rng::fill_bytes(rng, &mut self.draws);
             for k in 0..d {
                 let i = p * d + k;
-                let r1: f64 = rng.random();
-                let r2: f64 = rng.random();
+                let r1 = unit(&self.draws[16 * k..16 * k + 8]);
+                let r2 = unit(&self.draws[16 * k + 8..16 * k + 16]);
                 let mut vel = w * self.v[i]
                     + cfg.c1 * r1 * (self.pbest_x[i] - self.x[i])
                     + cfg.c2 * r2 * (self.gbest_x[k] - self.x[i]);
@@ -215,10 +221,45 @@ impl Swarm {
     }
 }
 
+/// What `rng.random::<f64>()` makes of the u64 whose little-endian bytes are `b`: (u64 >> 11)
+/// · 2⁻⁵³. The generator's bytes are its successive u64s in little-endian order, so a
+/// `fill_bytes` of 8·k bytes read this way gives the same k draws.
+#[inline]
+fn unit(b: &[u8]) -> f64 {
+    let mut w = [0u8; 8];
+    w.copy_from_slice(b);
+    (u64::from_le_bytes(w) >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::rng::{Stream, stream};
+
+    #[test]
+    fn bulk_draws_are_the_draws_of_random() {
+        // Misaligned starts (an odd number of u32 words used) and lengths across the
+        // generator's block boundary.
+        for (skip, count) in [(0, 1), (1, 7), (3, 64), (5, 70), (0, 129)] {
+            let mut a = stream(9, Stream::Bench, &[skip, count]);
+            for _ in 0..skip {
+                rand::Rng::next_u32(&mut a);
+            }
+            let mut b = a.clone();
+            let mut bytes = vec![0u8; 8 * count as usize];
+            for _ in 0..3 {
+                rand::Rng::fill_bytes(&mut a, &mut bytes);
+                for chunk in bytes.chunks(8) {
+                    let want: f64 = b.random();
+                    assert_eq!(
+                        unit(chunk).to_bits(),
+                        want.to_bits(),
+                        "skip {skip}, count {count}"
+                    );
+                }
+            }
+        }
+    }
 
     fn cfg() -> PsoConfig {
         PsoConfig {
