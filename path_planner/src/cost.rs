@@ -110,6 +110,7 @@ impl BasisSoa {
     }
 
     /// `out[a][k]` = Σ_i w[i][k] · ctrl[first + i][a], summed in i order from 0.
+    #[inline(always)]
     fn combine(&self, w: &[Vec<f64>; 4], ctrl: &[P3], out: &mut [Vec<f64>; 3]) {
         for r in &self.runs {
             let c = &ctrl[r.first..r.first + 4];
@@ -151,6 +152,9 @@ pub struct Scratch {
     chord: [Vec<f64>; 3],
     chord_l2: Vec<f64>,
     chord_time: Vec<f64>,
+    /// Each chord's length, and the middle of its time of passage (stage 3).
+    chord_len: Vec<f64>,
+    chord_mid_time: Vec<f64>,
     /// Time of passage of each sample.
     pub time: Vec<f64>,
     spans: Vec<SpanInfo>,
@@ -202,6 +206,8 @@ impl Scratch {
         }
         self.chord_l2.resize(n.saturating_sub(1), 0.0);
         self.chord_time.resize(n.saturating_sub(1), 0.0);
+        self.chord_len.resize(n.saturating_sub(1), 0.0);
+        self.chord_mid_time.resize(n.saturating_sub(1), 0.0);
         self.time.resize(n, 0.0);
     }
 }
@@ -220,6 +226,22 @@ impl PathCost {
     }
 
     pub fn evaluate(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Breakdown {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.evaluate_avx2(ctrl, bound, s) };
+        }
+        self.evaluate_here(ctrl, bound, s)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn evaluate_avx2(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Breakdown {
+        self.evaluate_here(ctrl, bound, s)
+    }
+
+    #[inline(always)]
+    fn evaluate_here(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Breakdown {
         let n = self.table.u.len();
         s.resize(n);
         let t_straight = self.params.t_straight;
@@ -265,6 +287,7 @@ impl PathCost {
     /// Sample positions and their times of passage, and the path time; `Err(time so far)`
     /// once the partial time alone reaches the bound: the rest of the curve only adds time,
     /// so the candidate cannot win whatever its penalties.
+    #[inline(always)]
     fn timed_positions(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Result<f64, f64> {
         let p = &self.params;
         self.soa.combine(&self.soa.n, ctrl, &mut s.pos);
@@ -297,6 +320,7 @@ impl PathCost {
 
     /// REMUS-100 limits: curvature and pitch at every sample, compared squared (a root and a
     /// division only where a limit is exceeded). Σ of the relative excesses.
+    #[inline(always)]
     fn dynamics_excess(&self, s: &Scratch) -> f64 {
         let (max_curvature, sin_max_pitch) = (self.params.max_curvature, self.params.sin_max_pitch);
         let max_curv2 = max_curvature * max_curvature;
@@ -331,6 +355,7 @@ impl PathCost {
     }
 
     /// Per-span quantities (they do not depend on the obstacle), and the timing lag bound.
+    #[inline(always)]
     fn span_facts(&self, ctrl: &[P3], s: &mut Scratch) {
         let t = &self.table;
         let spans = t.span_start.len() - 1;
@@ -373,10 +398,13 @@ impl PathCost {
         // true time of passage is late by at most `lag`. A moving obstacle covers at most
         // speed · lag in that time.
         let polygon: f64 = ctrl.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
-        for l in s.chord_l2.iter_mut() {
-            *l = l.sqrt();
+        for (len, l2) in s.chord_len.iter_mut().zip(&s.chord_l2) {
+            *len = l2.sqrt();
         }
-        let length: f64 = s.chord_l2.iter().sum();
+        let length: f64 = s.chord_len.iter().sum();
+        for (mid, t) in s.chord_mid_time.iter_mut().zip(s.time.windows(2)) {
+            *mid = 0.5 * (t[0] + t[1]);
+        }
         let p = &self.params;
         let slowest = (p.speed - norm(p.current)).max(0.01 * p.speed);
         s.lag = ((polygon - length) / slowest).max(0.0);
@@ -384,6 +412,7 @@ impl PathCost {
 
     /// Add every obstacle's deepest relative penetration to `b`; false when the cost reached
     /// the bound before every obstacle was tested.
+    #[inline(always)]
     fn collisions(&self, bound: f64, s: &mut Scratch, b: &mut Breakdown) -> bool {
         let lag = s.lag;
         s.conflicts.clear();
@@ -399,10 +428,18 @@ impl PathCost {
             if !box_reached(&whole, o.center_at(ta), o.center_at(tb), reach) {
                 continue;
             }
+            let reach_any = reach;
             for sp in &s.spans {
                 let (ta, tb) = (s.time[sp.k0], s.time[sp.k1] + lag);
+                let (ca, cb) = (o.center_at(ta), o.center_at(tb));
+                // First with the whole curve's reach: every term of it is at least the span's
+                // (a later time, the largest allowances), so a miss is a miss, found without
+                // the span's radius (a square root for an uncertain obstacle).
+                if !box_reached(sp, ca, cb, reach_any) {
+                    continue;
+                }
                 let reach = o.radius_at(tb) + sp.chord_max + speed * (0.5 * sp.dt_max + lag);
-                if !box_reached(sp, o.center_at(ta), o.center_at(tb), reach) {
+                if !box_reached(sp, ca, cb, reach) {
                     continue;
                 }
                 // One radius for the whole span: the radius grows with time, so its value at
@@ -433,11 +470,11 @@ impl PathCost {
 
 /// The smallest squared distance from `o`'s centre, at the middle of each chord's time, to
 /// the chords k → k + 1 for k in `k0..k1`.
-#[inline]
+#[inline(always)]
 fn nearest_chord_sq(o: &PlannedObstacle, s: &Scratch, k0: usize, k1: usize) -> f64 {
     let [px, py, pz] = &s.pos;
     let [cx, cy, cz] = &s.chord;
-    let time = &s.time;
+    let (mid_time, chord_l2) = (&s.chord_mid_time, &s.chord_l2);
     let mut nearest = f64::INFINITY;
     // In blocks of SAMPLES_PER_SPAN: distances in a loop without a carried dependency (the
     // compiler vectorises it), then their minimum.
@@ -447,11 +484,12 @@ fn nearest_chord_sq(o: &PlannedObstacle, s: &Scratch, k0: usize, k1: usize) -> f
         let mut d2 = [f64::INFINITY; SAMPLES_PER_SPAN];
         for (i, out) in d2.iter_mut().enumerate().take(m) {
             let j = k + i;
-            let tm = 0.5 * (time[j] + time[j + 1]);
-            let c = o.center_at(tm);
+            // The chord's squared length and middle time do not depend on the obstacle: taken
+            // from stage 1 and [`PathCost::span_facts`], computed there the same way.
+            let c = o.center_at(mid_time[j]);
             let ab = [cx[j], cy[j], cz[j]];
             let ac = [c[0] - px[j], c[1] - py[j], c[2] - pz[j]];
-            let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+            let len2 = chord_l2[j];
             let t = if len2 > 0.0 {
                 ((ac[0] * ab[0] + ac[1] * ab[1] + ac[2] * ab[2]) / len2).clamp(0.0, 1.0)
             } else {
@@ -482,7 +520,80 @@ pub struct SpanInfo {
 /// Broad phase: does a sphere of radius `reach` centred anywhere on [ca, cb] touch the box
 /// of a span's samples? Every chord between them lies in that box, so a miss means no chord
 /// of the span can be within `reach`.
-#[inline]
+#[inline(always)]
 fn box_reached(sp: &SpanInfo, ca: P3, cb: P3, reach: f64) -> bool {
     (0..3).all(|a| ca[a].max(cb[a]) + reach >= sp.lo[a] && ca[a].min(cb[a]) - reach <= sp.hi[a])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::RngExt;
+    use shared_types::obstacle::ObstacleKind;
+    use shared_types::rng::{Stream, stream};
+
+    /// The cost compiled for AVX2 (taken when the CPU has it) and the baseline build of the
+    /// same code give the same bits: the plans do not depend on the host's vector unit.
+    #[test]
+    fn the_vector_build_scores_every_candidate_like_the_baseline() {
+        let mut rng = stream(5, Stream::Bench, &[]);
+        let obstacles: Vec<PlannedObstacle> = (0..14)
+            .map(|i| {
+                let moving = i % 3 == 0;
+                PlannedObstacle {
+                    id: i,
+                    kind: if moving {
+                        ObstacleKind::Moving
+                    } else {
+                        ObstacleKind::Static
+                    },
+                    center0: [
+                        rng.random_range(0.0..2000.0),
+                        rng.random_range(-300.0..300.0),
+                        50.0,
+                    ],
+                    velocity: if moving { [0.3, -0.2, 0.0] } else { [0.0; 3] },
+                    t0: 0.0,
+                    radius: rng.random_range(20.0..120.0),
+                    true_radius: 20.0,
+                    sigma0: 2.0,
+                    sigma_growth: if moving { 0.05 } else { 0.0 },
+                }
+            })
+            .collect();
+        let params = CostParams {
+            speed: 2.5,
+            current: [0.2, 0.1, 0.0],
+            depart_time: 100.0,
+            t_straight: 800.0,
+            max_curvature: 1.0 / 20.0,
+            sin_max_pitch: 0.5,
+        };
+        let cost = PathCost::new(BasisTable::new(8, SAMPLES_PER_SPAN), obstacles, params);
+        let (mut a, mut b) = (Scratch::default(), Scratch::default());
+        for _ in 0..2000 {
+            let mut ctrl = vec![[0.0, 0.0, 50.0]];
+            for k in 1..7 {
+                let along = 2000.0 * k as f64 / 7.0;
+                ctrl.push([
+                    along,
+                    rng.random_range(-400.0..400.0),
+                    rng.random_range(20.0..90.0),
+                ]);
+            }
+            ctrl.push([2000.0, 0.0, 50.0]);
+            let bound = if rng.random::<bool>() {
+                f64::INFINITY
+            } else {
+                rng.random_range(1.0..3.0)
+            };
+            let x = cost.evaluate(&ctrl, bound, &mut a);
+            let y = cost.evaluate_here(&ctrl, bound, &mut b);
+            let bits = |z: &Breakdown| {
+                [z.cost, z.t_path, z.violation, z.dynamics_excess].map(f64::to_bits)
+            };
+            assert_eq!(bits(&x), bits(&y));
+            assert_eq!(x.complete, y.complete);
+        }
+    }
 }

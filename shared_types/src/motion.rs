@@ -64,6 +64,7 @@ impl ChordTimer {
 
     /// [`ChordTimer::time`] of many chords given per axis (`dx[i]`, `dy[i]`, `dz[i]`), with
     /// their squared lengths: the same arithmetic, in a loop the compiler vectorises.
+    #[inline(always)]
     pub fn times(&self, dx: &[f64], dy: &[f64], dz: &[f64], l2: &mut [f64], out: &mut [f64]) {
         let n = out
             .len()
