@@ -30,6 +30,8 @@ pub struct DecodeScratch {
     times: Vec<f64>,
     visited: Vec<u64>,
     tried: Vec<u64>,
+    /// Visited or tried from the current position: the one set the inner loop reads.
+    blocked: Vec<u64>,
 }
 
 impl DecodeScratch {
@@ -136,6 +138,7 @@ impl<'a> Decoder<'a> {
             times,
             visited,
             tried,
+            blocked,
         } = s;
         route.clear();
         route.push(self.start);
@@ -158,11 +161,13 @@ impl<'a> Decoder<'a> {
             let t = times[times.len() - 1];
             let depth = route.len() - 1;
             let tried_here = &tried[depth * words..(depth + 1) * words];
+            blocked.clear();
+            blocked.extend(visited.iter().zip(tried_here).map(|(a, b)| a | b));
             let mut best: Option<(Wp, f64)> = None;
             let mut best_p = f64::NEG_INFINITY;
             let latest = self.t_available + TIME_EPS;
             for &(v, t_uv, v_to_dest) in &self.moves[u] {
-                if bit(visited, v) || bit(tried_here, v) {
+                if bit(blocked, v) {
                     continue;
                 }
                 let arrive = t + t_uv;
