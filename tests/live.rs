@@ -162,28 +162,34 @@ fn watch(
     (seen, advertised, times)
 }
 
-#[test]
-fn a_foxglove_client_decodes_the_scene_and_trajectory_of_a_realtime_mission() {
-    let dir = temp_dir("live");
-    let port = free_port();
+/// `run --realtime FACTOR --seed SEED --live 127.0.0.1:PORT` in `dir`, its stderr in
+/// `dir/stderr.txt`.
+fn realtime_live_run(dir: &Path, port: u16, factor: &str, seed: &str, timeout: &str) -> ChildGuard {
     let run_id = unique_run_id("live");
     let err = std::fs::File::create(dir.join("stderr.txt")).unwrap();
-    let mut run = ChildGuard::spawn(
+    ChildGuard::spawn(
         Command::new(stack_bin())
             .args([
                 "run",
                 "--realtime",
-                "400",
+                factor,
                 "--seed",
-                "1",
+                seed,
                 "--no-plots",
                 "--no-mcap",
             ])
             .args(["--run-id", &run_id, "--out", dir.to_str().unwrap()])
-            .args(["--timeout", "120", "--live", &format!("127.0.0.1:{port}")])
+            .args(["--timeout", timeout, "--live", &format!("127.0.0.1:{port}")])
             .stdout(Stdio::null())
             .stderr(err),
-    );
+    )
+}
+
+#[test]
+fn a_foxglove_client_decodes_the_scene_and_trajectory_of_a_realtime_mission() {
+    let dir = temp_dir("live");
+    let port = free_port();
+    let mut run = realtime_live_run(&dir, port, "400", "1", "120");
     let deadline = Instant::now() + Duration::from_secs(90);
     let mut ws = connect(port, deadline);
     let wanted = [
@@ -230,24 +236,7 @@ fn a_foxglove_client_decodes_the_scene_and_trajectory_of_a_realtime_mission() {
 fn a_viewer_that_stops_reading_does_not_hold_up_the_mission() {
     let dir = temp_dir("live-stalled");
     let port = free_port();
-    let run_id = unique_run_id("live");
-    let err = std::fs::File::create(dir.join("stderr.txt")).unwrap();
-    let mut run = ChildGuard::spawn(
-        Command::new(stack_bin())
-            .args([
-                "run",
-                "--realtime",
-                "1000",
-                "--seed",
-                "3",
-                "--no-plots",
-                "--no-mcap",
-            ])
-            .args(["--run-id", &run_id, "--out", dir.to_str().unwrap()])
-            .args(["--timeout", "60", "--live", &format!("127.0.0.1:{port}")])
-            .stdout(Stdio::null())
-            .stderr(err),
-    );
+    let mut run = realtime_live_run(&dir, port, "1000", "3", "60");
     let deadline = Instant::now() + Duration::from_secs(60);
     let mut ws = connect(port, deadline);
     // Subscribe to every channel, then never read again: the socket and the server's outbox

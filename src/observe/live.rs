@@ -19,8 +19,7 @@ use foxglove::WebSocketServer;
 use foxglove::websocket::{Capability, ChannelView, Client, ServerListener};
 use serde::{Deserialize, Serialize};
 
-use super::mcap_log::Channels;
-use super::scene::{Frame, Topic};
+use super::scene::{Channels, Frame, Topic};
 
 /// Foxglove's default WebSocket address.
 pub const DEFAULT_ADDRESS: &str = "127.0.0.1:8765";

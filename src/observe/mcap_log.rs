@@ -8,14 +8,13 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
-use std::sync::Arc;
 
 use foxglove::messages::{Log, PoseInFrame, PosesInFrame, SceneUpdate};
-use foxglove::{Context, Decode, McapWriteOptions, McapWriter, McapWriterHandle, RawChannel};
+use foxglove::{Decode, McapWriteOptions, McapWriter, McapWriterHandle};
 use serde_json::Value;
 
 use super::raw_schema::validate;
-use super::scene::{Frame, Topic};
+use super::scene::{Channels, Frame};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
@@ -23,48 +22,6 @@ pub enum LogError {
     Io(String, String),
     #[error(transparent)]
     Encode(#[from] super::scene::EncodeError),
-}
-
-/// One channel per [`Topic`] in a fresh SDK context (so two sinks of one launcher, the file and
-/// the live view, never see each other's channels).
-pub struct Channels {
-    pub context: Arc<Context>,
-    channels: BTreeMap<Topic, Arc<RawChannel>>,
-}
-
-impl Channels {
-    pub fn new() -> Result<Channels, String> {
-        let context = Context::new();
-        let mut channels = BTreeMap::new();
-        for topic in Topic::ALL {
-            let (schema, encoding) = topic.schema();
-            let ch = context
-                .channel_builder(topic.name())
-                .message_encoding(encoding)
-                .schema(schema)
-                .build_raw()
-                .map_err(|e| format!("channel {}: {e}", topic.name()))?;
-            channels.insert(topic, ch);
-        }
-        Ok(Channels { context, channels })
-    }
-
-    pub fn log(&self, f: &Frame) {
-        if let Some(ch) = self.channels.get(&f.topic) {
-            ch.log_with_meta(
-                &f.data,
-                foxglove::PartialMetadata::with_log_time(f.log_time_ns),
-            );
-        }
-    }
-
-    /// `f` to one sink only (a viewer that just subscribed).
-    pub fn log_to(&self, f: &Frame, sink: foxglove::SinkId) {
-        if let Some(ch) = self.channels.get(&f.topic) {
-            let meta = foxglove::PartialMetadata::with_log_time(f.log_time_ns);
-            ch.log_with_meta_to_sink(&f.data, meta, Some(sink));
-        }
-    }
 }
 
 pub struct McapLog {
@@ -257,7 +214,7 @@ pub fn check(path: &Path) -> Result<BTreeMap<String, ChannelCheck>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::observe::scene::Scene;
+    use crate::observe::scene::{Scene, Topic};
     use shared_types::messages::VehicleState;
 
     #[test]

@@ -16,11 +16,14 @@
 //! with [`super::raw_schema`]. Log time is simulation time. Foxglove's z axis points up, ours
 //! (depth) down: the scene shows z = −depth in frame `world`.
 
-use foxglove::Encode;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
 use foxglove::messages::{
     Color, Duration, LinePrimitive, Log, Point3, Pose, PoseInFrame, PosesInFrame, Quaternion,
     SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3, line_primitive, log,
 };
+use foxglove::{Context, Encode, RawChannel};
 use serde_json::{Value, json};
 use shared_types::Scenario;
 use shared_types::messages::{LocalPath, MissionProgress, ObstacleSnapshot, Route, VehicleState};
@@ -105,6 +108,48 @@ impl Topic {
             Topic::LocalPath => own(raw_schema::local_path()),
             Topic::Progress => own(raw_schema::progress()),
             Topic::Faults => own(raw_schema::fault()),
+        }
+    }
+}
+
+/// One channel per [`Topic`] in a fresh SDK context (so two sinks of one launcher, the file and
+/// the live view, never see each other's channels).
+pub struct Channels {
+    pub context: Arc<Context>,
+    channels: BTreeMap<Topic, Arc<RawChannel>>,
+}
+
+impl Channels {
+    pub fn new() -> Result<Channels, String> {
+        let context = Context::new();
+        let mut channels = BTreeMap::new();
+        for topic in Topic::ALL {
+            let (schema, encoding) = topic.schema();
+            let ch = context
+                .channel_builder(topic.name())
+                .message_encoding(encoding)
+                .schema(schema)
+                .build_raw()
+                .map_err(|e| format!("channel {}: {e}", topic.name()))?;
+            channels.insert(topic, ch);
+        }
+        Ok(Channels { context, channels })
+    }
+
+    pub fn log(&self, f: &Frame) {
+        if let Some(ch) = self.channels.get(&f.topic) {
+            ch.log_with_meta(
+                &f.data,
+                foxglove::PartialMetadata::with_log_time(f.log_time_ns),
+            );
+        }
+    }
+
+    /// `f` to one sink only (a viewer that just subscribed).
+    pub fn log_to(&self, f: &Frame, sink: foxglove::SinkId) {
+        if let Some(ch) = self.channels.get(&f.topic) {
+            let meta = foxglove::PartialMetadata::with_log_time(f.log_time_ns);
+            ch.log_with_meta_to_sink(&f.data, meta, Some(sink));
         }
     }
 }
