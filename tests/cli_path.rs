@@ -67,7 +67,8 @@ fn plan_path_json_contract() {
         }
     }
     let history = v["history"].as_array().unwrap();
-    assert_eq!(history.len(), 101);
+    // The initial swarm, then one record per iteration run (at most 100; fewer when it stalls).
+    assert!((2..=101).contains(&history.len()), "{}", history.len());
     assert!(history[0]["cost"].is_f64() && history[0]["violation"].is_f64());
 }
 

@@ -375,16 +375,18 @@ fn a_process_with_the_wrong_payload_type_gets_a_clear_error() {
 
 #[test]
 fn a_planning_call_of_several_seconds_is_not_a_hang() {
-    // A swarm 500 times the paper's: the first path call alone takes seconds of CPU (≈ 5 s on
-    // this VM), twenty times the 250 ms liveness deadline.
+    // A swarm 500 times the paper's, run to its last iteration: the first path call alone
+    // takes seconds of CPU (≈ 5 s on this VM), twenty times the 250 ms liveness deadline.
     let dir = temp_dir("long-call");
     let mission = dir.join("big-swarm.toml");
-    let text = shared_types::mission::PAPER_MISSION_TOML.replacen(
-        "[path_planner]\nparticles = 80\niterations = 100",
-        "[path_planner]\nparticles = 4000\niterations = 1000",
-        1,
-    );
-    assert!(text.contains("particles = 4000"));
+    let text = shared_types::mission::PAPER_MISSION_TOML
+        .replacen(
+            "[path_planner]\nparticles = 80\niterations = 100",
+            "[path_planner]\nparticles = 4000\niterations = 1000",
+            1,
+        )
+        .replacen("stall_iterations = 20", "stall_iterations = 0", 1);
+    assert!(text.contains("particles = 4000") && text.contains("stall_iterations = 0"));
     std::fs::write(&mission, text).unwrap();
     let out_dir = dir.join("run");
     let out = stack(

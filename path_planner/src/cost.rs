@@ -472,38 +472,65 @@ impl PathCost {
 /// the chords k → k + 1 for k in `k0..k1`.
 #[inline(always)]
 fn nearest_chord_sq(o: &PlannedObstacle, s: &Scratch, k0: usize, k1: usize) -> f64 {
-    let [px, py, pz] = &s.pos;
-    let [cx, cy, cz] = &s.chord;
-    let (mid_time, chord_l2) = (&s.chord_mid_time, &s.chord_l2);
     let mut nearest = f64::INFINITY;
-    // In blocks of SAMPLES_PER_SPAN: distances in a loop without a carried dependency (the
-    // compiler vectorises it), then their minimum.
+    // In blocks of SAMPLES_PER_SPAN (a span's chords: every block but a short last one):
+    // distances in a fixed-length loop without branches or a carried dependency, which the
+    // compiler vectorises, then their minimum.
     let mut k = k0;
-    while k < k1 {
-        let m = (k1 - k).min(SAMPLES_PER_SPAN);
-        let mut d2 = [f64::INFINITY; SAMPLES_PER_SPAN];
-        for (i, out) in d2.iter_mut().enumerate().take(m) {
-            let j = k + i;
-            // The chord's squared length and middle time do not depend on the obstacle: taken
-            // from stage 1 and [`PathCost::span_facts`], computed there the same way.
-            let c = o.center_at(mid_time[j]);
-            let ab = [cx[j], cy[j], cz[j]];
-            let ac = [c[0] - px[j], c[1] - py[j], c[2] - pz[j]];
-            let len2 = chord_l2[j];
-            let t = if len2 > 0.0 {
-                ((ac[0] * ab[0] + ac[1] * ab[1] + ac[2] * ab[2]) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let e = [ac[0] - t * ab[0], ac[1] - t * ab[1], ac[2] - t * ab[2]];
-            *out = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
-        }
-        for v in d2 {
-            nearest = nearest.min(v);
-        }
-        k += m;
+    while k + SAMPLES_PER_SPAN <= k1 {
+        nearest = nearest.min(nearest_in_block(o, s, k));
+        k += SAMPLES_PER_SPAN;
+    }
+    for j in k..k1 {
+        nearest = nearest.min(chord_sq(o, s, j));
     }
     nearest
+}
+
+/// [`chord_sq`] of the SAMPLES_PER_SPAN chords from `k`, and their minimum.
+#[inline(always)]
+fn nearest_in_block(o: &PlannedObstacle, s: &Scratch, k: usize) -> f64 {
+    const B: usize = SAMPLES_PER_SPAN;
+    let block = |v: &[f64]| -> [f64; B] {
+        let mut a = [0.0; B];
+        a.copy_from_slice(&v[k..k + B]);
+        a
+    };
+    let (px, py, pz) = (block(&s.pos[0]), block(&s.pos[1]), block(&s.pos[2]));
+    let (cx, cy, cz) = (block(&s.chord[0]), block(&s.chord[1]), block(&s.chord[2]));
+    let (mid, len2) = (block(&s.chord_mid_time), block(&s.chord_l2));
+    let mut d2 = [0.0; B];
+    for i in 0..B {
+        d2[i] = point_chord_sq(
+            o,
+            mid[i],
+            [px[i], py[i], pz[i]],
+            [cx[i], cy[i], cz[i]],
+            len2[i],
+        );
+    }
+    d2.into_iter().fold(f64::INFINITY, f64::min)
+}
+
+/// Squared distance from `o`'s centre at the middle of chord `j`'s time to the chord.
+#[inline(always)]
+fn chord_sq(o: &PlannedObstacle, s: &Scratch, j: usize) -> f64 {
+    let p = [s.pos[0][j], s.pos[1][j], s.pos[2][j]];
+    let ab = [s.chord[0][j], s.chord[1][j], s.chord[2][j]];
+    point_chord_sq(o, s.chord_mid_time[j], p, ab, s.chord_l2[j])
+}
+
+/// Squared distance from `o`'s centre at `time` to the chord from `a` along `ab`
+/// (`len2` = |ab|², computed once in stage 1). Written without branches: a zero-length
+/// chord's projection is discarded by a select, not skipped.
+#[inline(always)]
+fn point_chord_sq(o: &PlannedObstacle, time: f64, a: P3, ab: P3, len2: f64) -> f64 {
+    let c = o.center_at(time);
+    let ac = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    let projected = ((ac[0] * ab[0] + ac[1] * ab[1] + ac[2] * ab[2]) / len2).clamp(0.0, 1.0);
+    let t = if len2 > 0.0 { projected } else { 0.0 };
+    let e = [ac[0] - t * ab[0], ac[1] - t * ab[1], ac[2] - t * ab[2]];
+    e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
 }
 
 /// Per-span facts shared by all obstacle tests of one candidate.

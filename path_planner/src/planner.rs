@@ -13,7 +13,7 @@
 
 use shared_types::domain::{ObstacleEstimate, PathPlan};
 use shared_types::limits::MAX_PATH_SAMPLES;
-use shared_types::mission::PsoConfig;
+use shared_types::mission::{PsoConfig, StopRule};
 use shared_types::obstacle::drift_sigma_growth;
 use shared_types::pso::Swarm;
 use shared_types::rng::{Stream, stream};
@@ -197,6 +197,7 @@ impl Effort {
 #[derive(Debug, Clone)]
 pub struct PathPlanner {
     pso: PsoConfig,
+    stop: StopRule,
     control_points: usize,
     half_width: f64,
     safety_margin: f64,
@@ -216,6 +217,7 @@ impl PathPlanner {
     pub fn new(m: &Mission) -> PathPlanner {
         PathPlanner {
             pso: m.path_planner.pso(),
+            stop: m.path_planner.stop_rule(),
             control_points: m.path_planner.control_points as usize,
             half_width: m.path_planner.window_half_width_m,
             safety_margin: m.path_planner.safety_margin_m,
@@ -290,7 +292,7 @@ impl PathPlanner {
         } else if run.breakdown.dynamics_excess > 0.0 {
             self.climb_first(&frame, req, &mut effort)
         } else if blocked_by_moving {
-            self.hold_first(&frame, req, t_straight, &mut effort)
+            self.hold_first(&frame, req, t_straight, &run.control, &mut effort)
         } else {
             None
         };
@@ -341,20 +343,24 @@ impl PathPlanner {
     }
 
     /// The hold of [`HOLD_LAPS`] after which a clear curve exists, with the least total time
-    /// within `req.hold_budget_s`; `None` if no hold gives one.
+    /// within `req.hold_budget_s`; `None` if no hold gives one. `unheld` is the best curve
+    /// found without a hold: each hold's swarm starts with it (flown later, it is often
+    /// clear of the obstacle it met).
     fn hold_first(
         &self,
         frame: &EdgeFrame,
         req: &PathRequest,
         t_straight: f64,
+        unheld: &[P3],
         effort: &mut Effort,
     ) -> Option<(Loiter, Optimised)> {
         let all = self.planned_obstacles(&req.obstacles);
         let radius = self.loiter_radius();
         let blocked = |p: P3, t: f64| all.iter().any(|o| dist(p, o.center_at(t)) < o.radius_at(t));
         // Shortest total time wins; a hold alone longer than the best total so far (minus the
-        // straight-line time, a lower bound on any curve) cannot win.
-        let mut best: Option<(f64, Loiter, Optimised)> = None;
+        // straight-line time, a lower bound on any curve) cannot win. Each hold's swarm is
+        // screened with a short flight; only the best one is flown to the end.
+        let mut best: Option<(f64, Loiter, HeldFlight)> = None;
         for (i, &laps) in HOLD_LAPS.iter().enumerate() {
             let l = loiter(
                 req.start,
@@ -385,14 +391,67 @@ impl PathPlanner {
             {
                 continue;
             }
-            let held = self.optimise(frame, req, depart, t_straight, i as u32 + 1);
-            effort.add(&held);
-            let total = l.duration_s + held.breakdown.t_path;
-            if held.feasible() && total < best_total && total <= req.hold_budget_s {
+            let cost = self.edge_cost(frame, req, depart, t_straight);
+            let mut held = self.held_flight(frame, req, cost, i as u32 + 1, unheld);
+            self.fly(
+                frame,
+                &held.cost,
+                &mut held.flight,
+                self.screen_iterations(),
+            );
+            effort.attempts += 1;
+            effort.evaluations += held.flight.evaluations;
+            let b = held.flight.best();
+            let feasible = b.violation == 0.0 && b.dynamics_excess == 0.0;
+            // A longer flight only shortens the curve (a feasible cost is its time).
+            let total = l.duration_s + b.t_path;
+            if feasible && total < best_total && total <= req.hold_budget_s {
                 best = Some((total, l, held));
             }
         }
-        best.map(|(_, l, held)| (l, held))
+        let (_, l, mut held) = best?;
+        let screened = held.flight.evaluations;
+        self.fly(frame, &held.cost, &mut held.flight, self.pso.iterations);
+        effort.evaluations += held.flight.evaluations - screened;
+        let (control, breakdown, history, _) = held.flight.result(frame);
+        let mut scratch = Scratch::default();
+        held.cost.evaluate(&control, f64::INFINITY, &mut scratch);
+        Some((
+            l,
+            Optimised {
+                control,
+                breakdown,
+                history,
+                conflicts: scratch.conflicts,
+                attempts: 1,
+                evaluations: 0,
+            },
+        ))
+    }
+
+    /// Iterations a hold's swarm is screened with: as many as a swarm gets to find a feasible
+    /// path ([`StopRule::feasible_within`]), all of them when it has no such limit.
+    fn screen_iterations(&self) -> u32 {
+        match self.stop.feasible_within {
+            0 => self.pso.iterations,
+            n => n,
+        }
+    }
+
+    /// The swarm of hold `hold_index`'s curve, scored with `cost` (in the widest window,
+    /// starting from the `unheld` curve too), not yet flown.
+    fn held_flight(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        cost: PathCost,
+        hold_index: u32,
+        unheld: &[P3],
+    ) -> HeldFlight {
+        let width = self.half_width * 1.5f64.powi(MAX_ATTEMPTS as i32 - 1);
+        let key = hold_index * MAX_ATTEMPTS + MAX_ATTEMPTS - 1;
+        let flight = self.take_off(frame, req, width, key, Some(unheld));
+        HeldFlight { cost, flight }
     }
 
     /// For an edge too steep for the pitch limit: a [`helix`] over the start to a depth from
@@ -454,20 +513,7 @@ impl PathPlanner {
         t_straight: f64,
         hold_index: u32,
     ) -> Optimised {
-        let obstacles = self.relevant_obstacles(frame, req, depart);
-        let m = self.control_points + 2;
-        let cost = PathCost::new(
-            BasisTable::new(m, SAMPLES_PER_SPAN),
-            obstacles,
-            CostParams {
-                speed: self.speed,
-                current: self.current,
-                depart_time: depart,
-                t_straight,
-                max_curvature: self.max_curvature,
-                sin_max_pitch: self.max_pitch.sin(),
-            },
-        );
+        let cost = self.edge_cost(frame, req, depart, t_straight);
         let mut best: Option<(Vec<P3>, Breakdown, Vec<IterationRecord>)> = None;
         let mut evaluations = 0;
         let mut attempts = 0;
@@ -505,6 +551,29 @@ impl PathPlanner {
         }
     }
 
+    /// What a curve of `frame` leaving at `depart` is scored with.
+    fn edge_cost(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        depart: f64,
+        t_straight: f64,
+    ) -> PathCost {
+        let obstacles = self.relevant_obstacles(frame, req, depart);
+        PathCost::new(
+            BasisTable::new(self.control_points + 2, SAMPLES_PER_SPAN),
+            obstacles,
+            CostParams {
+                speed: self.speed,
+                current: self.current,
+                depart_time: depart,
+                t_straight,
+                max_curvature: self.max_curvature,
+                sin_max_pitch: self.max_pitch.sin(),
+            },
+        )
+    }
+
     /// Obstacles that could matter: within reach of the widest window during the flight.
     fn relevant_obstacles(
         &self,
@@ -532,6 +601,21 @@ impl PathPlanner {
         half_width: f64,
         stream_key: u32,
     ) -> (Vec<P3>, Breakdown, Vec<IterationRecord>, u64) {
+        let mut flight = self.take_off(frame, req, half_width, stream_key, None);
+        self.fly(frame, cost, &mut flight, self.pso.iterations);
+        flight.result(frame)
+    }
+
+    /// A swarm for the curves of `frame` within `half_width`, not yet scored: particle 0
+    /// on the straight line, particle 1 on the `seed` curve if any.
+    fn take_off(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        half_width: f64,
+        stream_key: u32,
+        seed: Option<&[P3]>,
+    ) -> Flight {
         let n = self.control_points;
         let mut rng = stream(
             self.seed,
@@ -541,58 +625,123 @@ impl PathPlanner {
         let (lo, hi) = frame.window(n, half_width);
         let mut swarm = Swarm::new(&self.pso, lo, hi, 0.2, &mut rng);
         swarm.set_position(0, &frame.straight(n));
-        let particles = self.pso.particles as usize;
-        let ((best, b, history, evaluations), helper_cpu_ns) =
-            SwarmCost::with(frame, cost, particles, self.threads, |f| {
-                self.fly_swarm(frame, cost, &mut swarm, &mut rng, f)
-            });
-        self.helper_cpu_ns
-            .fetch_add(helper_cpu_ns, Ordering::Relaxed);
-        (best, b, history, evaluations)
+        if let Some(curve) = seed {
+            swarm.set_position(1, &interior_coordinates(frame, curve));
+        }
+        Flight {
+            swarm,
+            rng,
+            history: Vec::with_capacity(self.pso.iterations as usize + 1),
+            best_costs: Vec::with_capacity(self.pso.iterations as usize + 1),
+            last: None,
+            iteration: 0,
+            evaluations: 0,
+            landed: false,
+            control: vec![[0.0; 3]; n + 2],
+            scratch: Scratch::default(),
+        }
     }
 
-    /// The swarm's iterations, scored by `f`.
-    fn fly_swarm(
-        &self,
-        frame: &EdgeFrame,
-        cost: &PathCost,
-        swarm: &mut Swarm,
-        rng: &mut Rng,
-        f: &mut SwarmCost,
-    ) -> (Vec<P3>, Breakdown, Vec<IterationRecord>, u64) {
-        let n = self.control_points;
-        swarm.evaluate_batch(f);
-        let mut history = Vec::with_capacity(self.pso.iterations as usize + 1);
-        let mut best = vec![[0.0; 3]; n + 2];
-        let mut scratch = Scratch::default();
-        // The global best changes only when a strictly lower cost is found: while its cost
-        // stays the same, so do its position and breakdown.
-        let mut last: Option<(f64, Breakdown)> = None;
-        let mut record = |swarm: &Swarm, history: &mut Vec<IterationRecord>| {
-            let (x, c) = swarm.best();
-            let b = match last {
-                Some((lc, lb)) if lc.to_bits() == c.to_bits() => lb,
-                _ => {
-                    control_points(frame, x, &mut best);
-                    cost.evaluate(&best, f64::INFINITY, &mut scratch)
-                }
-            };
-            last = Some((c, b));
-            history.push(IterationRecord {
-                cost: b.cost,
-                violation: b.violation,
-                t_path: b.t_path,
-            });
-            b
-        };
-        let mut b = record(swarm, &mut history);
-        for it in 0..self.pso.iterations {
-            swarm.step_batch(&self.pso, it, rng, f);
-            b = record(swarm, &mut history);
+    /// Fly `flight` until iteration `until`, or until it lands: the last iteration, or the
+    /// stop rule (stalled, or given up without a feasible path).
+    fn fly(&self, frame: &EdgeFrame, cost: &PathCost, flight: &mut Flight, until: u32) {
+        let until = until.min(self.pso.iterations);
+        if flight.landed || (flight.iteration >= until && !flight.history.is_empty()) {
+            return;
         }
-        control_points(frame, swarm.best().0, &mut best);
-        (best, b, history, f.evaluations)
+        let particles = self.pso.particles as usize;
+        let (evaluations, helper_cpu_ns) =
+            SwarmCost::with(frame, cost, particles, self.threads, |f| {
+                if flight.history.is_empty() {
+                    flight.swarm.evaluate_batch(f);
+                    flight.record(frame, cost);
+                }
+                while !flight.landed && flight.iteration < until {
+                    flight
+                        .swarm
+                        .step_batch(&self.pso, flight.iteration, &mut flight.rng, f);
+                    flight.iteration += 1;
+                    let b = flight.record(frame, cost);
+                    let feasible = b.violation == 0.0 && b.dynamics_excess == 0.0;
+                    flight.landed = flight.iteration >= self.pso.iterations
+                        || self.stop.should_stop(&flight.best_costs, feasible);
+                }
+                f.evaluations
+            });
+        flight.evaluations += evaluations;
+        self.helper_cpu_ns
+            .fetch_add(helper_cpu_ns, Ordering::Relaxed);
     }
+}
+
+/// A hold's swarm and what it is scored with.
+struct HeldFlight {
+    cost: PathCost,
+    flight: Flight,
+}
+
+/// A swarm between phases of its flight (a hold is screened with a short flight and only the
+/// best one flown on).
+struct Flight {
+    swarm: Swarm,
+    rng: Rng,
+    history: Vec<IterationRecord>,
+    /// The global best's cost after the initial scoring and each iteration.
+    best_costs: Vec<f64>,
+    /// The global best's cost and breakdown when last recorded.
+    last: Option<(f64, Breakdown)>,
+    iteration: u32,
+    evaluations: u64,
+    landed: bool,
+    control: Vec<P3>,
+    scratch: Scratch,
+}
+
+impl Flight {
+    /// Record the global best (scored again only when it changed: while its cost stays the
+    /// same, so do its position and breakdown).
+    fn record(&mut self, frame: &EdgeFrame, cost: &PathCost) -> Breakdown {
+        let (x, c) = self.swarm.best();
+        let b = match self.last {
+            Some((lc, lb)) if lc.to_bits() == c.to_bits() => lb,
+            _ => {
+                control_points(frame, x, &mut self.control);
+                cost.evaluate(&self.control, f64::INFINITY, &mut self.scratch)
+            }
+        };
+        self.last = Some((c, b));
+        self.history.push(IterationRecord {
+            cost: b.cost,
+            violation: b.violation,
+            t_path: b.t_path,
+        });
+        self.best_costs.push(b.cost);
+        b
+    }
+
+    /// The best breakdown so far (default before the first scoring).
+    fn best(&self) -> Breakdown {
+        self.last.map(|(_, b)| b).unwrap_or_default()
+    }
+
+    fn result(self, frame: &EdgeFrame) -> (Vec<P3>, Breakdown, Vec<IterationRecord>, u64) {
+        let mut control = self.control;
+        control_points(frame, self.swarm.best().0, &mut control);
+        let b = self.last.map(|(_, b)| b).unwrap_or_default();
+        (control, b, self.history, self.evaluations)
+    }
+}
+
+/// A particle's position for a curve of `frame` (all control points): the interior ones'
+/// (along, cross, depth).
+fn interior_coordinates(frame: &EdgeFrame, curve: &[P3]) -> Vec<f64> {
+    let interior = &curve[1..curve.len().saturating_sub(1).max(1)];
+    let mut x = Vec::with_capacity(3 * interior.len());
+    for &p in interior {
+        let (s, q) = frame.local(p);
+        x.extend_from_slice(&[s, q, p[2]]);
+    }
+    x
 }
 
 /// All control points of a particle: start, the interior ones, end.
@@ -658,4 +807,28 @@ pub fn sample_by_arc_length(
         out.push((depart + times[j] + f * (times[j + 1] - times[j]), p));
     }
     (out, time)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_seed_curve_becomes_the_particle_that_rebuilds_it() {
+        let frame = EdgeFrame::new([100.0, 200.0, 30.0], [900.0, -400.0, 60.0], 100.0);
+        let curve = vec![
+            frame.start,
+            frame.world(150.0, 40.0, 35.0),
+            frame.world(420.0, -75.0, 52.0),
+            frame.world(800.0, 10.0, 58.0),
+            frame.end,
+        ];
+        let x = interior_coordinates(&frame, &curve);
+        assert_eq!(x.len(), 9);
+        let mut rebuilt = vec![[0.0; 3]; 5];
+        control_points(&frame, &x, &mut rebuilt);
+        for (a, b) in rebuilt.iter().zip(&curve) {
+            assert!(dist(*a, *b) < 1e-9, "{a:?} vs {b:?}");
+        }
+    }
 }

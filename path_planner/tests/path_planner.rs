@@ -91,9 +91,14 @@ fn goes_around_an_obstacle_on_the_straight_line() {
     // A detour, but a short one.
     assert!(out.plan.t_path_s > out.t_straight);
     assert!(out.plan.t_path_s < 1.05 * out.t_straight);
-    // History: violation ends at zero, cost never rises.
+    // History: violation ends at zero, cost never rises; the swarm stopped early only after
+    // 20 iterations that gained at most 0.1 % (the embedded mission's stop rule).
     let h = &out.history;
-    assert_eq!(h.len(), 101);
+    assert!(h.len() <= 101, "{} records", h.len());
+    if h.len() < 101 {
+        let last = h.last().unwrap().cost;
+        assert!(h[h.len() - 21].cost - last <= 1e-3 * last);
+    }
     assert_eq!(h.last().unwrap().violation, 0.0);
     assert!(h.windows(2).all(|w| w[1].cost <= w[0].cost + 1e-12));
 }

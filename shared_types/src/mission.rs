@@ -251,6 +251,54 @@ pub struct PathPlannerConfig {
     /// Threads that evaluate the swarm: 0 = one per core. The plans do not depend on it.
     #[serde(default = "one_thread")]
     pub threads: u32,
+    /// A swarm stops once its best path's cost fell by at most `stall_tolerance` (relative)
+    /// over the last `stall_iterations` iterations; 0 = always run `iterations` (the paper).
+    #[serde(default = "default_stall_iterations")]
+    pub stall_iterations: u32,
+    #[serde(default = "default_stall_tolerance")]
+    pub stall_tolerance: f64,
+    /// A swarm that has no clear and feasible path after this many iterations is given up
+    /// (the next, wider attempt or hold is tried); 0 = never.
+    #[serde(default = "default_feasible_within")]
+    pub feasible_within: u32,
+}
+
+fn default_stall_iterations() -> u32 {
+    20
+}
+
+fn default_stall_tolerance() -> f64 {
+    1e-3
+}
+
+fn default_feasible_within() -> u32 {
+    30
+}
+
+/// When a path swarm stops before its last iteration ([`PathPlannerConfig::stall_iterations`],
+/// [`PathPlannerConfig::feasible_within`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopRule {
+    pub stall_iterations: u32,
+    pub stall_tolerance: f64,
+    pub feasible_within: u32,
+}
+
+impl StopRule {
+    /// Stop after this history of best costs (the initial swarm's, then one per iteration),
+    /// the last of which is `feasible` or not?
+    pub fn should_stop(&self, best_costs: &[f64], feasible: bool) -> bool {
+        let iterations = best_costs.len().saturating_sub(1);
+        if !feasible {
+            return self.feasible_within > 0 && iterations >= self.feasible_within as usize;
+        }
+        let w = self.stall_iterations as usize;
+        if w == 0 || iterations < w {
+            return false;
+        }
+        let now = best_costs[iterations];
+        best_costs[iterations - w] - now <= self.stall_tolerance * now
+    }
 }
 
 impl RoutePlannerConfig {
@@ -290,6 +338,14 @@ impl PathPlannerConfig {
             c2: self.c2,
             inertia_start: self.inertia_start,
             inertia_end: self.inertia_end,
+        }
+    }
+
+    pub fn stop_rule(&self) -> StopRule {
+        StopRule {
+            stall_iterations: self.stall_iterations,
+            stall_tolerance: self.stall_tolerance,
+            feasible_within: self.feasible_within,
         }
     }
 }
@@ -744,6 +800,21 @@ impl Mission {
             pp.threads <= MAX_PATH_THREADS,
             format!("must be in 0..={MAX_PATH_THREADS} (0 = one per core)"),
         );
+        v.check(
+            "path_planner.stall_iterations",
+            pp.stall_iterations <= pp.iterations,
+            "must be at most path_planner.iterations (0 = never stop early)".into(),
+        );
+        v.check(
+            "path_planner.stall_tolerance",
+            pp.stall_tolerance.is_finite() && (0.0..1.0).contains(&pp.stall_tolerance),
+            "must be in [0, 1)".into(),
+        );
+        v.check(
+            "path_planner.feasible_within",
+            pp.feasible_within <= pp.iterations,
+            "must be at most path_planner.iterations (0 = never give up early)".into(),
+        );
     }
 
     fn validate_simulation(&self, v: &mut Validator) {
@@ -972,5 +1043,46 @@ mod tests {
         let p = &m.route_planner.pso();
         assert_eq!(p.inertia(0), p.inertia_start);
         assert!((p.inertia(p.iterations - 1) - p.inertia_end).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_swarm_stops_when_its_best_stalls_or_stays_infeasible() {
+        let rule = StopRule {
+            stall_iterations: 3,
+            stall_tolerance: 1e-3,
+            feasible_within: 4,
+        };
+        // Three iterations after 1.5 the best is 1.2: a 25 % gain, keep going; three
+        // iterations after the first 1.2 it is still 1.2 (or 0.05 % lower): stop.
+        assert!(!rule.should_stop(&[2.0, 1.5, 1.2, 1.2, 1.2], true));
+        assert!(rule.should_stop(&[2.0, 1.5, 1.2, 1.2, 1.2, 1.2], true));
+        assert!(rule.should_stop(&[2.0, 1.5, 1.2, 1.2, 1.2, 1.1994], true));
+        assert!(!rule.should_stop(&[2.0, 1.5, 1.2, 1.2, 1.2, 1.198], true));
+        // Not feasible after 4 iterations: give up, however it improves.
+        assert!(!rule.should_stop(&[9.0, 8.0, 7.0, 6.0], false));
+        assert!(rule.should_stop(&[9.0, 8.0, 7.0, 6.0, 5.0], false));
+        let paper = StopRule {
+            stall_iterations: 0,
+            stall_tolerance: 1e-3,
+            feasible_within: 0,
+        };
+        assert!(!paper.should_stop(&[1.2; 100], true));
+        assert!(!paper.should_stop(&[9.0; 100], false));
+    }
+
+    #[test]
+    fn stop_rule_fields_are_validated_against_the_iterations() {
+        let mut m = Mission::paper().unwrap();
+        m.path_planner.stall_iterations = m.path_planner.iterations + 1;
+        m.path_planner.stall_tolerance = -0.1;
+        m.path_planner.feasible_within = m.path_planner.iterations + 1;
+        let err = format!("{:?}", m.validate());
+        for field in [
+            "path_planner.stall_iterations",
+            "path_planner.stall_tolerance",
+            "path_planner.feasible_within",
+        ] {
+            assert!(err.contains(field), "{field} not named in: {err}");
+        }
     }
 }
