@@ -23,7 +23,19 @@ fn plan_route_json_contract_for_both_solvers() {
     assert_eq!(pso["feasible"], true);
     assert!(pso["t_route_s"].as_f64().unwrap() <= pso["t_available_s"].as_f64().unwrap());
     assert!(pso["cpu_ms"].as_f64().unwrap() > 0.0);
-    assert_eq!(pso["history"].as_array().unwrap().len(), 101);
+    // The initial swarm, then one best per iteration: all 100, or fewer once 50 in a row
+    // found no better route (the embedded mission's stop rule), and never a worse one.
+    let history: Vec<f64> = pso["history"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!((51..=101).contains(&history.len()), "{}", history.len());
+    assert!(history.windows(2).all(|w| w[1] <= w[0]));
+    if history.len() < 101 {
+        assert_eq!(history[history.len() - 51], history[history.len() - 1]);
+    }
     assert!(pso["weight"].as_f64().unwrap() > 0.0);
 
     // The mission's own solver by default: the exact one, which proves its route optimal.

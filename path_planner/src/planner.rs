@@ -434,7 +434,7 @@ impl PathPlanner {
     fn screen_iterations(&self) -> u32 {
         match self.stop.feasible_within {
             0 => self.pso.iterations,
-            n => n,
+            n => (n / 2).max(1),
         }
     }
 

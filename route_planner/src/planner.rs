@@ -355,6 +355,7 @@ impl RoutePlanner {
                             enabled: self.cfg.memetic,
                             kicks: self.cfg.kicks,
                         },
+                        self.cfg.stop_rule(),
                         &mut rng,
                     )
                     .map(|o| {

@@ -2,7 +2,7 @@
 //! moved by eq. 10 and scored by decoding them into routes.
 
 use rand::RngExt;
-use shared_types::mission::PsoConfig;
+use shared_types::mission::{PsoConfig, StopRule};
 use shared_types::pso::Swarm;
 use shared_types::rng::Rng;
 
@@ -46,6 +46,7 @@ pub fn pso_route(
     cfg: &PsoConfig,
     priority_bound: f64,
     memetic: Memetic,
+    stop: StopRule,
     rng: &mut Rng,
 ) -> Option<PsoOutcome> {
     let n = decoder.graph.len();
@@ -123,6 +124,9 @@ pub fn pso_route(
         swarm.step(cfg, it, rng, &mut f);
         learn(&mut swarm, rng);
         history.push(swarm.best().1);
+        if stop.should_stop(&history, true) {
+            break;
+        }
     }
     let (x, c) = swarm.best();
     let mut best = decoder.decode(x)?;

@@ -233,11 +233,13 @@ fn pso_matches_exact_on_small_missions_and_is_always_feasible() {
         assert_eq!(exact.proven, Some(true));
         assert!(pso.plan.weight <= exact.plan.weight + 1e-9);
         assert_eq!(pso.plan.weight, exact.plan.weight, "seed {seed}");
-        assert_eq!(pso.history.len(), m.route_planner.iterations as usize + 1);
-        assert!(
-            pso.history.windows(2).all(|w| w[1] <= w[0]),
-            "gbest never worsens"
-        );
+        // Every iteration, or stopped after `stall_iterations` without a better route.
+        let (h, stall) = (&pso.history, m.route_planner.stall_iterations as usize);
+        assert!(h.len() <= m.route_planner.iterations as usize + 1);
+        if h.len() < m.route_planner.iterations as usize + 1 {
+            assert_eq!(h[h.len() - 1 - stall], h[h.len() - 1], "seed {seed}");
+        }
+        assert!(h.windows(2).all(|w| w[1] <= w[0]), "gbest never worsens");
     }
 }
 

@@ -234,6 +234,14 @@ pub struct RoutePlannerConfig {
     pub memetic: bool,
     /// Perturbation restarts per global-best improvement in the memetic step.
     pub kicks: u32,
+    /// The swarm stops after this many iterations without a better route; 0 = always run
+    /// `iterations` (the paper).
+    #[serde(default = "default_route_stall_iterations")]
+    pub stall_iterations: u32,
+}
+
+fn default_route_stall_iterations() -> u32 {
+    50
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -302,6 +310,16 @@ impl StopRule {
 }
 
 impl RoutePlannerConfig {
+    /// Any better route counts: route costs are sums of task weights and times, and the
+    /// swarm often holds one route for dozens of iterations before a better one.
+    pub fn stop_rule(&self) -> StopRule {
+        StopRule {
+            stall_iterations: self.stall_iterations,
+            stall_tolerance: 0.0,
+            feasible_within: 0,
+        }
+    }
+
     pub fn pso(&self) -> PsoConfig {
         PsoConfig {
             particles: self.particles,
@@ -782,6 +800,11 @@ impl Mission {
         v.positive(
             "route_planner.priority_bound",
             self.route_planner.priority_bound,
+        );
+        v.check(
+            "route_planner.stall_iterations",
+            self.route_planner.stall_iterations <= self.route_planner.iterations,
+            "must be at most route_planner.iterations (0 = never stop early)".into(),
         );
         v.pso("path_planner", &self.path_planner.pso());
         let pp = &self.path_planner;
