@@ -292,7 +292,7 @@ impl PathPlanner {
         } else if run.breakdown.dynamics_excess > 0.0 {
             self.climb_first(&frame, req, &mut effort)
         } else if blocked_by_moving {
-            self.hold_first(&frame, req, t_straight, &run.control, &mut effort)
+            self.hold_first(&frame, req, t_straight, &mut effort)
         } else {
             None
         };
@@ -343,15 +343,12 @@ impl PathPlanner {
     }
 
     /// The hold of [`HOLD_LAPS`] after which a clear curve exists, with the least total time
-    /// within `req.hold_budget_s`; `None` if no hold gives one. `unheld` is the best curve
-    /// found without a hold: each hold's swarm starts with it (flown later, it is often
-    /// clear of the obstacle it met).
+    /// within `req.hold_budget_s`; `None` if no hold gives one.
     fn hold_first(
         &self,
         frame: &EdgeFrame,
         req: &PathRequest,
         t_straight: f64,
-        unheld: &[P3],
         effort: &mut Effort,
     ) -> Option<(Loiter, Optimised)> {
         let all = self.planned_obstacles(&req.obstacles);
@@ -392,7 +389,7 @@ impl PathPlanner {
                 continue;
             }
             let cost = self.edge_cost(frame, req, depart, t_straight);
-            let mut held = self.held_flight(frame, req, cost, i as u32 + 1, unheld);
+            let mut held = self.held_flight(frame, req, cost, i as u32 + 1);
             self.fly(
                 frame,
                 &held.cost,
@@ -438,19 +435,18 @@ impl PathPlanner {
         }
     }
 
-    /// The swarm of hold `hold_index`'s curve, scored with `cost` (in the widest window,
-    /// starting from the `unheld` curve too), not yet flown.
+    /// The swarm of hold `hold_index`'s curve, scored with `cost` (in the widest window), not
+    /// yet flown.
     fn held_flight(
         &self,
         frame: &EdgeFrame,
         req: &PathRequest,
         cost: PathCost,
         hold_index: u32,
-        unheld: &[P3],
     ) -> HeldFlight {
         let width = self.half_width * 1.5f64.powi(MAX_ATTEMPTS as i32 - 1);
         let key = hold_index * MAX_ATTEMPTS + MAX_ATTEMPTS - 1;
-        let flight = self.take_off(frame, req, width, key, Some(unheld));
+        let flight = self.take_off(frame, req, width, key);
         HeldFlight { cost, flight }
     }
 
@@ -601,20 +597,19 @@ impl PathPlanner {
         half_width: f64,
         stream_key: u32,
     ) -> (Vec<P3>, Breakdown, Vec<IterationRecord>, u64) {
-        let mut flight = self.take_off(frame, req, half_width, stream_key, None);
+        let mut flight = self.take_off(frame, req, half_width, stream_key);
         self.fly(frame, cost, &mut flight, self.pso.iterations);
         flight.result(frame)
     }
 
-    /// A swarm for the curves of `frame` within `half_width`, not yet scored: particle 0
-    /// on the straight line, particle 1 on the `seed` curve if any.
+    /// A swarm for the curves of `frame` within `half_width`, not yet scored (particle 0 on
+    /// the straight line).
     fn take_off(
         &self,
         frame: &EdgeFrame,
         req: &PathRequest,
         half_width: f64,
         stream_key: u32,
-        seed: Option<&[P3]>,
     ) -> Flight {
         let n = self.control_points;
         let mut rng = stream(
@@ -625,9 +620,6 @@ impl PathPlanner {
         let (lo, hi) = frame.window(n, half_width);
         let mut swarm = Swarm::new(&self.pso, lo, hi, 0.2, &mut rng);
         swarm.set_position(0, &frame.straight(n));
-        if let Some(curve) = seed {
-            swarm.set_position(1, &interior_coordinates(frame, curve));
-        }
         Flight {
             swarm,
             rng,
@@ -732,18 +724,6 @@ impl Flight {
     }
 }
 
-/// A particle's position for a curve of `frame` (all control points): the interior ones'
-/// (along, cross, depth).
-fn interior_coordinates(frame: &EdgeFrame, curve: &[P3]) -> Vec<f64> {
-    let interior = &curve[1..curve.len().saturating_sub(1).max(1)];
-    let mut x = Vec::with_capacity(3 * interior.len());
-    for &p in interior {
-        let (s, q) = frame.local(p);
-        x.extend_from_slice(&[s, q, p[2]]);
-    }
-    x
-}
-
 /// All control points of a particle: start, the interior ones, end.
 pub fn control_points(frame: &EdgeFrame, x: &[f64], out: &mut [P3]) {
     let n = x.len() / 3;
@@ -807,28 +787,4 @@ pub fn sample_by_arc_length(
         out.push((depart + times[j] + f * (times[j + 1] - times[j]), p));
     }
     (out, time)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_seed_curve_becomes_the_particle_that_rebuilds_it() {
-        let frame = EdgeFrame::new([100.0, 200.0, 30.0], [900.0, -400.0, 60.0], 100.0);
-        let curve = vec![
-            frame.start,
-            frame.world(150.0, 40.0, 35.0),
-            frame.world(420.0, -75.0, 52.0),
-            frame.world(800.0, 10.0, 58.0),
-            frame.end,
-        ];
-        let x = interior_coordinates(&frame, &curve);
-        assert_eq!(x.len(), 9);
-        let mut rebuilt = vec![[0.0; 3]; 5];
-        control_points(&frame, &x, &mut rebuilt);
-        for (a, b) in rebuilt.iter().zip(&curve) {
-            assert!(dist(*a, *b) < 1e-9, "{a:?} vs {b:?}");
-        }
-    }
 }

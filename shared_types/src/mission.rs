@@ -272,7 +272,7 @@ pub struct PathPlannerConfig {
 }
 
 fn default_stall_iterations() -> u32 {
-    20
+    0
 }
 
 fn default_stall_tolerance() -> f64 {
@@ -280,7 +280,7 @@ fn default_stall_tolerance() -> f64 {
 }
 
 fn default_feasible_within() -> u32 {
-    30
+    0
 }
 
 /// When a path swarm stops before its last iteration ([`PathPlannerConfig::stall_iterations`],
