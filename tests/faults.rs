@@ -96,7 +96,9 @@ fn kill_matrix(role: &str) {
             let f = &faults[0];
             assert_eq!(f["detected_by"], "reaped");
             assert!(f["detection_ms"].as_f64().unwrap() < 50.0, "{f}");
-            assert!(f["recovery_ms"].as_f64().unwrap() < 500.0, "{f}");
+            // A bound on recovery, not a speed target: ≈ 200–400 ms on an idle VM, 501 ms once
+            // with both vCPUs busy elsewhere.
+            assert!(f["recovery_ms"].as_f64().unwrap() < 1500.0, "{f}");
             assert_eq!(report["restarts"][role], 1);
             assert_eq!(
                 strip(&report),
@@ -229,8 +231,9 @@ fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
         let d = f["detection_ms"].as_f64().unwrap();
         assert!((200.0..300.0).contains(&d), "{f}");
         // Recovery = detection + a fresh process opening its ≈ 20 iceoryx2 services and
-        // beating (≈ 150–250 ms here: 380–490 ms in all for the emulator, measured).
-        assert!(f["recovery_ms"].as_f64().unwrap() < 750.0, "{f}");
+        // beating (≈ 150–250 ms here: 380–490 ms in all for the emulator on an idle VM, 774 ms
+        // once with both vCPUs busy elsewhere): a bound, not a speed target.
+        assert!(f["recovery_ms"].as_f64().unwrap() < 1500.0, "{f}");
         assert_eq!(strip(&report), strip(&base), "{spec}");
     }
 }

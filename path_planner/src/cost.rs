@@ -559,11 +559,8 @@ mod tests {
     use shared_types::obstacle::ObstacleKind;
     use shared_types::rng::{Stream, stream};
 
-    /// The cost compiled for AVX2 (taken when the CPU has it) and the baseline build of the
-    /// same code give the same bits: the plans do not depend on the host's vector unit.
-    #[test]
-    fn the_vector_build_scores_every_candidate_like_the_baseline() {
-        let mut rng = stream(5, Stream::Bench, &[]);
+    /// 14 obstacles (every third one moving) along a 2 km edge, REMUS-like limits.
+    fn fixture_cost(rng: &mut shared_types::rng::Rng) -> PathCost {
         let obstacles: Vec<PlannedObstacle> = (0..14)
             .map(|i| {
                 let moving = i % 3 == 0;
@@ -596,19 +593,34 @@ mod tests {
             max_curvature: 1.0 / 20.0,
             sin_max_pitch: 0.5,
         };
-        let cost = PathCost::new(BasisTable::new(8, SAMPLES_PER_SPAN), obstacles, params);
+        PathCost::new(BasisTable::new(8, SAMPLES_PER_SPAN), obstacles, params)
+    }
+
+    /// A random curve of the fixture's edge (6 interior control points up to `cross` m off
+    /// the line and `depth` m off 50 m depth).
+    fn random_curve(rng: &mut shared_types::rng::Rng, cross: f64, depth: f64) -> Vec<P3> {
+        let mut ctrl = vec![[0.0, 0.0, 50.0]];
+        for k in 1..7 {
+            let along = 2000.0 * k as f64 / 7.0;
+            ctrl.push([
+                along,
+                rng.random_range(-cross..cross),
+                rng.random_range(50.0 - depth..50.0 + depth),
+            ]);
+        }
+        ctrl.push([2000.0, 0.0, 50.0]);
+        ctrl
+    }
+
+    /// The cost compiled for AVX2 (taken when the CPU has it) and the baseline build of the
+    /// same code give the same bits: the plans do not depend on the host's vector unit.
+    #[test]
+    fn the_vector_build_scores_every_candidate_like_the_baseline() {
+        let mut rng = stream(5, Stream::Bench, &[]);
+        let cost = fixture_cost(&mut rng);
         let (mut a, mut b) = (Scratch::default(), Scratch::default());
         for _ in 0..2000 {
-            let mut ctrl = vec![[0.0, 0.0, 50.0]];
-            for k in 1..7 {
-                let along = 2000.0 * k as f64 / 7.0;
-                ctrl.push([
-                    along,
-                    rng.random_range(-400.0..400.0),
-                    rng.random_range(20.0..90.0),
-                ]);
-            }
-            ctrl.push([2000.0, 0.0, 50.0]);
+            let ctrl = random_curve(&mut rng, 400.0, 35.0);
             let bound = if rng.random::<bool>() {
                 f64::INFINITY
             } else {
@@ -622,5 +634,57 @@ mod tests {
             assert_eq!(bits(&x), bits(&y));
             assert_eq!(x.complete, y.complete);
         }
+    }
+
+    /// The dynamics excess against its definition — Σ over samples of κ/κ_max − 1 where the
+    /// curvature κ = |C′ × C″| / |C′|³ is above κ_max, and of sin θ / sin θ_max − 1 where the
+    /// pitch θ (sin θ = |C′_z| / |C′|) is above θ_max — on curves that exceed and curves that
+    /// do not.
+    #[test]
+    fn the_dynamics_excess_follows_its_definition() {
+        let mut rng = stream(6, Stream::Bench, &[]);
+        // Limits this edge's curves can break: a 1.5 km turn radius, a 4.6° pitch.
+        let mut cost = fixture_cost(&mut rng);
+        cost.params.max_curvature = 1.0 / 1500.0;
+        cost.params.sin_max_pitch = 0.08;
+        let (kmax, smax) = (cost.params.max_curvature, cost.params.sin_max_pitch);
+        let mut s = Scratch::default();
+        let (mut exceeding, mut within) = (0, 0);
+        for i in 0..2000 {
+            let ctrl = if i % 2 == 0 {
+                random_curve(&mut rng, 400.0, 35.0)
+            } else {
+                random_curve(&mut rng, 10.0, 2.0)
+            };
+            let b = cost.evaluate(&ctrl, f64::INFINITY, &mut s);
+            let mut expected = 0.0;
+            for k in 0..s.d1[0].len() {
+                let d1 = [s.d1[0][k], s.d1[1][k], s.d1[2][k]];
+                let d2 = [s.d2[0][k], s.d2[1][k], s.d2[2][k]];
+                let speed = norm(d1);
+                if speed < 1e-9 {
+                    continue;
+                }
+                let cross = [
+                    d1[1] * d2[2] - d1[2] * d2[1],
+                    d1[2] * d2[0] - d1[0] * d2[2],
+                    d1[0] * d2[1] - d1[1] * d2[0],
+                ];
+                let kappa = norm(cross) / speed.powi(3);
+                expected += (kappa / kmax - 1.0).max(0.0);
+                expected += ((d1[2].abs() / speed - smax) / smax).max(0.0);
+            }
+            if expected > 0.0 {
+                exceeding += 1;
+            } else {
+                within += 1;
+            }
+            assert!(
+                (b.dynamics_excess - expected).abs() <= 1e-9 * expected.max(1.0),
+                "{} vs {expected}",
+                b.dynamics_excess
+            );
+        }
+        assert!(exceeding > 100 && within > 100, "{exceeding} / {within}");
     }
 }
