@@ -444,8 +444,9 @@ impl PathPlanner {
         cost: PathCost,
         hold_index: u32,
     ) -> HeldFlight {
-        let width = self.half_width * 1.5f64.powi(MAX_ATTEMPTS as i32 - 1);
-        let key = hold_index * MAX_ATTEMPTS + MAX_ATTEMPTS - 1;
+        let attempt = MAX_ATTEMPTS - 1;
+        let width = self.window_half_width(attempt);
+        let key = hold_index * MAX_ATTEMPTS + attempt;
         let flight = self.take_off(frame, req, width, key);
         HeldFlight { cost, flight }
     }
@@ -518,7 +519,7 @@ impl PathPlanner {
         let first = if hold_index == 0 { 0 } else { MAX_ATTEMPTS - 1 };
         for attempt in first..MAX_ATTEMPTS {
             attempts = attempt + 1;
-            let width = self.half_width * 1.5f64.powi(attempt as i32);
+            let width = self.window_half_width(attempt);
             let key = hold_index * MAX_ATTEMPTS + attempt;
             let (ctrl, b, hist, evals) = self.run_swarm(frame, &cost, req, width, key);
             evaluations += evals;
@@ -545,6 +546,11 @@ impl PathPlanner {
             attempts,
             evaluations,
         }
+    }
+
+    /// The eq. 8 window's half width at `attempt` (0-based): 1.5× wider per attempt.
+    fn window_half_width(&self, attempt: u32) -> f64 {
+        self.half_width * 1.5f64.powi(attempt as i32)
     }
 
     /// What a curve of `frame` leaving at `depart` is scored with.
@@ -577,7 +583,7 @@ impl PathPlanner {
         req: &PathRequest,
         depart: f64,
     ) -> Vec<PlannedObstacle> {
-        let reach = self.half_width * 1.5f64.powi(MAX_ATTEMPTS as i32 - 1);
+        let reach = self.window_half_width(MAX_ATTEMPTS - 1);
         let horizon = depart + 4.0 * (frame.length_h + 2.0 * reach) / self.speed;
         self.planned_obstacles(&req.obstacles)
             .into_iter()
@@ -624,7 +630,6 @@ impl PathPlanner {
             swarm,
             rng,
             history: Vec::with_capacity(self.pso.iterations as usize + 1),
-            best_costs: Vec::with_capacity(self.pso.iterations as usize + 1),
             last: None,
             iteration: 0,
             evaluations: 0,
@@ -656,7 +661,9 @@ impl PathPlanner {
                     let b = flight.record(frame, cost);
                     let feasible = b.violation == 0.0 && b.dynamics_excess == 0.0;
                     flight.landed = flight.iteration >= self.pso.iterations
-                        || self.stop.should_stop(&flight.best_costs, feasible);
+                        || self
+                            .stop
+                            .should_stop_over(&flight.history, |r| r.cost, feasible);
                 }
                 f.evaluations
             });
@@ -678,8 +685,6 @@ struct Flight {
     swarm: Swarm,
     rng: Rng,
     history: Vec<IterationRecord>,
-    /// The global best's cost after the initial scoring and each iteration.
-    best_costs: Vec<f64>,
     /// The global best's cost and breakdown when last recorded.
     last: Option<(f64, Breakdown)>,
     iteration: u32,
@@ -707,7 +712,6 @@ impl Flight {
             violation: b.violation,
             t_path: b.t_path,
         });
-        self.best_costs.push(b.cost);
         b
     }
 
@@ -717,9 +721,9 @@ impl Flight {
     }
 
     fn result(self, frame: &EdgeFrame) -> (Vec<P3>, Breakdown, Vec<IterationRecord>, u64) {
+        let b = self.best();
         let mut control = self.control;
         control_points(frame, self.swarm.best().0, &mut control);
-        let b = self.last.map(|(_, b)| b).unwrap_or_default();
         (control, b, self.history, self.evaluations)
     }
 }

@@ -296,7 +296,17 @@ impl StopRule {
     /// Stop after this history of best costs (the initial swarm's, then one per iteration),
     /// the last of which is `feasible` or not?
     pub fn should_stop(&self, best_costs: &[f64], feasible: bool) -> bool {
-        let iterations = best_costs.len().saturating_sub(1);
+        self.should_stop_over(best_costs, |c| *c, feasible)
+    }
+
+    /// [`StopRule::should_stop`] over any per-iteration record holding the best `cost`.
+    pub fn should_stop_over<T>(
+        &self,
+        history: &[T],
+        cost: impl Fn(&T) -> f64,
+        feasible: bool,
+    ) -> bool {
+        let iterations = history.len().saturating_sub(1);
         if !feasible {
             return self.feasible_within > 0 && iterations >= self.feasible_within as usize;
         }
@@ -304,8 +314,8 @@ impl StopRule {
         if w == 0 || iterations < w {
             return false;
         }
-        let now = best_costs[iterations];
-        best_costs[iterations - w] - now <= self.stall_tolerance * now
+        let now = cost(&history[iterations]);
+        cost(&history[iterations - w]) - now <= self.stall_tolerance * now
     }
 }
 
