@@ -53,6 +53,23 @@ fn point_segment_distance(c: P3, a: P3, b: P3) -> f64 {
     distance(c, [a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]])
 }
 
+/// Legs `k` and `k + 1` of `waypoints` as segments. The first leg of a mid-edge route starts
+/// at waypoint 0, which the scenario does not have: it is covered from `here` (without it, the
+/// snapshots of that leg would carry only the next leg's obstacles, and the vehicle would fly
+/// it blind).
+fn legs_to_cover(scenario: &Scenario, waypoints: &[u32], k: usize, here: P3) -> Vec<(P3, P3)> {
+    let position = |id: u32| match id {
+        0 => Some(here),
+        id => scenario.waypoint(id).map(|w| w.pos()),
+    };
+    (k..k + 2)
+        .filter_map(|i| {
+            let (a, b) = (*waypoints.get(i)?, *waypoints.get(i + 1)?);
+            Some((position(a)?, position(b)?))
+        })
+        .collect()
+}
+
 /// A route decision as the world uses it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RouteIn {
@@ -633,23 +650,20 @@ impl World {
 
     /// The segments the snapshot must cover: the edge being flown and the next one.
     fn relevant_segments(&self) -> Vec<(P3, P3)> {
-        let s = &self.cfg.scenario;
-        let mut segs = Vec::new();
-        if let Some(r) = &self.st.route {
-            let k = self
-                .st
-                .edge
-                .as_ref()
-                .map_or(self.st.route_pos, |e| e.edge_index) as usize;
-            for i in k..k + 2 {
-                if let (Some(a), Some(b)) = (r.waypoints.get(i), r.waypoints.get(i + 1))
-                    && let (Some(pa), Some(pb)) = (s.waypoint(*a), s.waypoint(*b))
-                {
-                    segs.push((pa.pos(), pb.pos()));
-                }
-            }
-        }
-        segs
+        let Some(r) = &self.st.route else {
+            return Vec::new();
+        };
+        let k = self
+            .st
+            .edge
+            .as_ref()
+            .map_or(self.st.route_pos, |e| e.edge_index) as usize;
+        legs_to_cover(
+            &self.cfg.scenario,
+            &r.waypoints,
+            k,
+            self.st.vehicle.position(),
+        )
     }
 
     /// Run up to `max_steps` steps. Lockstep: stops early when it needs an answer.
@@ -917,4 +931,30 @@ fn follower_for(plan: &PathPlan, cfg: &WorldConfig) -> PathFollower {
         cfg.mission.simulation.acceptance_radius_m,
     )
     .with_hold(hold_end)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_mid_edge_route_is_covered_from_where_the_vehicle_is() {
+        let mission = Mission::paper().unwrap();
+        let scenario = Scenario::generate(&mission).unwrap();
+        let at = |id: u32| scenario.waypoint(id).unwrap().pos();
+        let here = [1234.0, 567.0, 40.0];
+        assert_eq!(
+            legs_to_cover(&scenario, &[0, 24, 30], 0, here),
+            vec![(here, at(24)), (at(24), at(30))]
+        );
+        // From a waypoint, the vehicle's position plays no part; the last leg has no next one.
+        assert_eq!(
+            legs_to_cover(&scenario, &[1, 24, 30], 0, here),
+            vec![(at(1), at(24)), (at(24), at(30))]
+        );
+        assert_eq!(
+            legs_to_cover(&scenario, &[1, 24, 30], 1, here),
+            vec![(at(24), at(30))]
+        );
+    }
 }
