@@ -428,3 +428,69 @@ fn a_planning_call_of_several_seconds_is_not_a_hang() {
         assert_eq!(report["restarts"][role], 0, "{role}");
     }
 }
+
+/// The test process itself killed (a harness timed out, or a user's `pkill`): its drops never
+/// run, so only the kernel can take its children down with it.
+#[test]
+fn a_killed_test_process_leaves_no_child_behind() {
+    let dir = temp_dir("orphan");
+    let pid_file = dir.join("child.pid");
+    let mut spawner = ChildGuard::spawn(
+        Command::new(std::env::current_exe().unwrap())
+            .args(["--ignored", "--exact", "spawn_a_child_and_wait"])
+            .args(["--test-threads", "1"])
+            .env(SPAWNER_PID_FILE, &pid_file)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()),
+    );
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let child: i32 = loop {
+        if let Some(pid) = std::fs::read_to_string(&pid_file)
+            .ok()
+            .and_then(|s| s.trim().parse().ok())
+        {
+            break pid;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the spawner never started its child"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(is_running(child), "the child is running before the kill");
+    let spawner_pid = nix::unistd::Pid::from_raw(spawner.pid() as i32);
+    nix::sys::signal::kill(spawner_pid, nix::sys::signal::Signal::SIGKILL).unwrap();
+    assert!(spawner.wait_timeout(Duration::from_secs(10)).is_some());
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while is_running(child) {
+        assert!(
+            Instant::now() < deadline,
+            "child {child} outlived the killed test process"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+const SPAWNER_PID_FILE: &str = "AUV_TEST_SPAWNER_PID_FILE";
+
+/// Run only by `a_killed_test_process_leaves_no_child_behind`, in a copy of this binary: a
+/// test that starts a long-lived child through [`ChildGuard`], says which, and waits.
+#[test]
+#[ignore = "a fixture of a_killed_test_process_leaves_no_child_behind"]
+fn spawn_a_child_and_wait() {
+    let pid_file = std::env::var(SPAWNER_PID_FILE).expect("run by the orphan test");
+    let child = ChildGuard::spawn(Command::new("sleep").arg("120"));
+    std::fs::write(pid_file, child.pid().to_string()).unwrap();
+    std::thread::sleep(Duration::from_secs(120));
+}
+
+/// Alive and not a zombie (a reaped or dying process no longer counts).
+fn is_running(pid: i32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| {
+            let state = s.rsplit_once(')')?.1.split_whitespace().next()?.to_string();
+            Some(state != "Z" && state != "X")
+        })
+        .unwrap_or(false)
+}

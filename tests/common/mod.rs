@@ -27,13 +27,24 @@ pub fn unique_run_id(tag: &str) -> String {
     format!("t-{tag}-{}-{n}-{:x}", std::process::id(), nanos)
 }
 
-/// A child process killed and reaped on drop.
+/// A child process killed and reaped on drop, and killed by the kernel when the test
+/// process dies first (a harness killed by a signal runs no drop).
 pub struct ChildGuard {
     pub child: Option<Child>,
 }
 
 impl ChildGuard {
     pub fn spawn(cmd: &mut Command) -> ChildGuard {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: pre_exec runs between fork and exec; it only calls prctl(PR_SET_PDEATHSIG),
+        // which is async-signal-safe, and allocates nothing. The signal follows the thread
+        // that spawned the child: every test keeps its children on its own thread.
+        unsafe {
+            cmd.pre_exec(|| {
+                nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGKILL)
+                    .map_err(std::io::Error::from)
+            });
+        }
         let child = cmd
             .stdin(Stdio::null())
             .spawn()
