@@ -151,15 +151,15 @@ fn killing_any_role_during_a_hold_changes_nothing() {
 
 #[test]
 fn a_mid_edge_re_route_abandons_the_edge_and_survives_any_role_dying_at_it() {
-    // Seed 27: on edge 24-22 a late detour (T_path 779 s for T_expected 265 s) leaves too little
-    // time to reach 22 and then home, so the vehicle stops and asks for a route from where it is.
-    let seed = 27;
+    // Seed 271: on edge 9-14 a detour (T_path 2586 s for T_expected 1236 s) leaves too little
+    // time to reach 14 and then home, so the vehicle stops and asks for a route from where it is.
+    let seed = 271;
     let base = baseline(seed);
     let calls = base["route_calls"].as_array().unwrap();
     let k = calls
         .iter()
         .position(|c| c["reason"] == "mid_edge")
-        .expect("seed 27 no longer re-routes mid-edge");
+        .expect("seed 271 no longer re-routes mid-edge");
     let mid = &calls[k];
     let seq = mid["sequence"].as_array().unwrap();
     assert_eq!(

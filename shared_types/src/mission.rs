@@ -260,11 +260,17 @@ pub struct PathPlannerConfig {
     #[serde(default = "one_thread")]
     pub threads: u32,
     /// A swarm stops once its best path's cost fell by at most `stall_tolerance` (relative)
-    /// over the last `stall_iterations` iterations; 0 = always run `iterations` (the paper).
+    /// over the last `stall_iterations` iterations (within `stall_below`); 0 = always run
+    /// `iterations` (the paper).
     #[serde(default = "default_stall_iterations")]
     pub stall_iterations: u32,
     #[serde(default = "default_stall_tolerance")]
     pub stall_tolerance: f64,
+    /// The stall rule stops only a swarm whose best cost is at most this (a clear path's cost
+    /// is T_path / T_straight ≥ 1, so a stop can then lose at most `stall_below − 1` of the
+    /// straight-line time); 0 = at any cost.
+    #[serde(default = "default_stall_below")]
+    pub stall_below: f64,
     /// A swarm that has no clear and feasible path after this many iterations is given up
     /// (the next, wider attempt or hold is tried); 0 = never.
     #[serde(default = "default_feasible_within")]
@@ -272,11 +278,15 @@ pub struct PathPlannerConfig {
 }
 
 fn default_stall_iterations() -> u32 {
-    0
+    20
 }
 
 fn default_stall_tolerance() -> f64 {
     1e-3
+}
+
+fn default_stall_below() -> f64 {
+    1.02
 }
 
 fn default_feasible_within() -> u32 {
@@ -289,6 +299,8 @@ fn default_feasible_within() -> u32 {
 pub struct StopRule {
     pub stall_iterations: u32,
     pub stall_tolerance: f64,
+    /// 0 = no limit.
+    pub stall_below: f64,
     pub feasible_within: u32,
 }
 
@@ -315,6 +327,9 @@ impl StopRule {
             return false;
         }
         let now = cost(&history[iterations]);
+        if self.stall_below > 0.0 && now > self.stall_below {
+            return false;
+        }
         cost(&history[iterations - w]) - now <= self.stall_tolerance * now
     }
 }
@@ -326,6 +341,7 @@ impl RoutePlannerConfig {
         StopRule {
             stall_iterations: self.stall_iterations,
             stall_tolerance: 0.0,
+            stall_below: 0.0,
             feasible_within: 0,
         }
     }
@@ -373,6 +389,7 @@ impl PathPlannerConfig {
         StopRule {
             stall_iterations: self.stall_iterations,
             stall_tolerance: self.stall_tolerance,
+            stall_below: self.stall_below,
             feasible_within: self.feasible_within,
         }
     }
@@ -844,6 +861,11 @@ impl Mission {
             "must be in [0, 1)".into(),
         );
         v.check(
+            "path_planner.stall_below",
+            pp.stall_below == 0.0 || (pp.stall_below.is_finite() && pp.stall_below > 1.0),
+            "must be 0 (no limit) or a cost above 1 (the straight line's)".into(),
+        );
+        v.check(
             "path_planner.feasible_within",
             pp.feasible_within <= pp.iterations,
             "must be at most path_planner.iterations (0 = never give up early)".into(),
@@ -1083,6 +1105,7 @@ mod tests {
         let rule = StopRule {
             stall_iterations: 3,
             stall_tolerance: 1e-3,
+            stall_below: 0.0,
             feasible_within: 4,
         };
         // Three iterations after 1.5 the best is 1.2: a 25 % gain, keep going; three
@@ -1094,9 +1117,17 @@ mod tests {
         // Not feasible after 4 iterations: give up, however it improves.
         assert!(!rule.should_stop(&[9.0, 8.0, 7.0, 6.0], false));
         assert!(rule.should_stop(&[9.0, 8.0, 7.0, 6.0, 5.0], false));
+        // Only below 1.1: a stalled 1.2 runs on, a stalled 1.05 stops.
+        let near_straight = StopRule {
+            stall_below: 1.1,
+            ..rule
+        };
+        assert!(!near_straight.should_stop(&[2.0, 1.5, 1.2, 1.2, 1.2, 1.2], true));
+        assert!(near_straight.should_stop(&[2.0, 1.5, 1.05, 1.05, 1.05, 1.05], true));
         let paper = StopRule {
             stall_iterations: 0,
             stall_tolerance: 1e-3,
+            stall_below: 0.0,
             feasible_within: 0,
         };
         assert!(!paper.should_stop(&[1.2; 100], true));
@@ -1108,11 +1139,13 @@ mod tests {
         let mut m = Mission::paper().unwrap();
         m.path_planner.stall_iterations = m.path_planner.iterations + 1;
         m.path_planner.stall_tolerance = -0.1;
+        m.path_planner.stall_below = 0.9;
         m.path_planner.feasible_within = m.path_planner.iterations + 1;
         let err = format!("{:?}", m.validate());
         for field in [
             "path_planner.stall_iterations",
             "path_planner.stall_tolerance",
+            "path_planner.stall_below",
             "path_planner.feasible_within",
         ] {
             assert!(err.contains(field), "{field} not named in: {err}");
