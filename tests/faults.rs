@@ -225,8 +225,12 @@ fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
         let (code, report, err) = run(&temp_dir("stop"), 1, &["--stop", &spec]);
         assert_eq!(code, Some(0), "{spec}: {err}");
         let f = &report["faults"][0];
-        assert_eq!(f["kind"], "sigstop");
-        assert_eq!(f["detected_by"], "heartbeat");
+        assert_eq!(f["kind"], "sigstop", "{spec}: {}", report["faults"]);
+        assert_eq!(
+            f["detected_by"], "heartbeat",
+            "{spec}: {}",
+            report["faults"]
+        );
         // The liveness deadline is 250 ms (beats every 20 ms while the role makes progress).
         let d = f["detection_ms"].as_f64().unwrap();
         assert!((200.0..300.0).contains(&d), "{f}");

@@ -347,6 +347,12 @@ pub fn write_stats(ctx: &RoleContext, stats: &RoleStats) -> std::io::Result<()> 
 /// writer uses, fsync, rename, fsync of the directory. A crash (of the process or the host)
 /// leaves either the old file or the new one, never a torn one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    // Waiting for the disk is not a hang (a busy disk can hold an fsync for longer than the
+    // liveness deadline, and a restarted role would wait for the same disk).
+    liveness::waiting(|| write_atomic_now(path, bytes))
+}
+
+fn write_atomic_now(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
     static NEXT: AtomicU64 = AtomicU64::new(0);
     let n = NEXT.fetch_add(1, Ordering::Relaxed);

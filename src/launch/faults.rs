@@ -114,6 +114,10 @@ pub struct FaultRecord {
     pub(super) at_ns: u64,
     #[serde(skip)]
     pub(super) detected_at: Option<Instant>,
+    /// The process the fault hit: its own beats never count as recovery (on a busy VM a
+    /// stopped process can still publish a beat stamped just after the SIGSTOP was sent).
+    #[serde(skip)]
+    pub(super) pid: Option<u32>,
 }
 
 /// Random faults for `--chaos SEED`: three faults on random roles at random times.

@@ -197,9 +197,10 @@ impl Supervisor {
         if p.pid != Some(pid) {
             return;
         }
-        // A beat sent before the open fault (read only now) is not a sign of life after it.
+        // A beat sent before the open fault (read only now), or by the process the fault hit,
+        // is not a sign of the replacement's life.
         if let Some(f) = p.open_fault.and_then(|i| self.faults.get(i))
-            && publish_ns < f.at_ns
+            && (publish_ns < f.at_ns || f.pid == Some(pid))
         {
             return;
         }
@@ -213,6 +214,11 @@ impl Supervisor {
     }
 
     fn record_fault(&mut self, role: Role, kind: &str, trigger: String, sim_time: f64) -> usize {
+        let pid = self
+            .procs
+            .iter()
+            .find(|p| p.role == role)
+            .and_then(|p| p.pid);
         self.faults.push(FaultRecord {
             role: role.as_str().into(),
             kind: kind.into(),
@@ -224,6 +230,7 @@ impl Supervisor {
             at: Some(Instant::now()),
             at_ns: shared_types::clock::monotonic_ns(),
             detected_at: None,
+            pid,
         });
         self.faults.len() - 1
     }
@@ -504,5 +511,33 @@ mod tests {
         };
         let ms: Vec<u128> = (1..=5).map(|n| r.backoff(n).as_millis()).collect();
         assert_eq!(ms, vec![20, 40, 80, 100, 100]);
+    }
+
+    #[test]
+    fn only_the_replacement_beating_is_a_recovery() {
+        let mission = shared_types::Mission::paper().unwrap();
+        let mut sup = Supervisor::new(
+            RunId::generate(1),
+            RunKey::generate().unwrap(),
+            PathBuf::new(),
+            PathBuf::new(),
+            mission.supervision.clone(),
+            Vec::new(),
+            vec![ProcSpec::new(Role::RoutePlanner)],
+        )
+        .unwrap();
+        sup.procs[0].pid = Some(100);
+        let idx = sup.record_fault(Role::RoutePlanner, "sigstop", "test".into(), 0.0);
+        sup.procs[0].open_fault = Some(idx);
+        let after = sup.faults[idx].at_ns + 1;
+        // The stopped process itself, with a beat stamped after the signal: still faulty.
+        sup.on_heartbeat(Role::RoutePlanner, 100, after);
+        assert_eq!(sup.faults[idx].recovery_ms, None);
+        assert_eq!(sup.procs[0].open_fault, Some(idx));
+        // Its replacement: recovered.
+        sup.procs[0].pid = Some(200);
+        sup.on_heartbeat(Role::RoutePlanner, 200, after + 1);
+        assert!(sup.faults[idx].recovery_ms.is_some());
+        assert_eq!(sup.procs[0].open_fault, None);
     }
 }
