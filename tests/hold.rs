@@ -52,6 +52,7 @@ fn request(o: ObstacleEstimate) -> PathRequest {
         obstacles: vec![o],
         keys: [1, 0, 0],
         hold_budget_s: f64::INFINITY,
+        warm_start: None,
     }
 }
 
@@ -204,6 +205,7 @@ fn an_edge_too_steep_for_the_pitch_limit_is_climbed_on_a_helix_first() {
         obstacles: vec![],
         keys: [1, 0, 0],
         hold_budget_s: f64::INFINITY,
+        warm_start: None,
     };
     assert!((30.0f64 / 40.0).atan() > max_pitch);
     let out = planner.plan(&req);

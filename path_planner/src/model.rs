@@ -77,6 +77,22 @@ impl EdgeFrame {
         (lo, hi)
     }
 
+    /// A curve's interior control points as (s, q, z) triples, if its `control` points are
+    /// `n + 2` ones from this frame's start to its end (the same edge, from the same place).
+    pub fn interior(&self, control: &[P3]) -> Option<Vec<f64>> {
+        let same = |a: P3, b: P3| dist(a, b) < 1e-6;
+        let (first, last) = (control.first()?, control.last()?);
+        if control.len() < 3 || !same(*first, self.start) || !same(*last, self.end) {
+            return None;
+        }
+        let mut x = Vec::with_capacity(3 * (control.len() - 2));
+        for p in &control[1..control.len() - 1] {
+            let (s, q) = self.local(*p);
+            x.extend_from_slice(&[s, q, p[2]]);
+        }
+        Some(x)
+    }
+
     /// The straight line as interior control points: slice centres on the segment.
     pub fn straight(&self, n: usize) -> Vec<f64> {
         let mut x = Vec::with_capacity(3 * n);

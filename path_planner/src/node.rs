@@ -123,6 +123,22 @@ struct PlannerState {
     /// Simulation time of the last review of a hold being flown ([`HOLD_REVIEW_S`]).
     #[serde(default)]
     hold_reviewed_at: Option<f64>,
+    /// The latest curve planned from each waypoint edge, any route version: a re-plan of the
+    /// edge starts from it ([`PathRequest::warm_start`]).
+    #[serde(default)]
+    warm: Vec<WarmStart>,
+}
+
+/// Edges whose latest curve is kept for warm starts (the oldest is forgotten first): more
+/// than a route re-planned a few times touches.
+const WARM_STARTS_KEPT: usize = 64;
+
+/// An edge's latest curve, leaving its waypoint `from`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct WarmStart {
+    from: u32,
+    to: u32,
+    control_points: Vec<[f64; 3]>,
 }
 
 impl PlannerState {
@@ -131,6 +147,30 @@ impl PlannerState {
             .iter()
             .find(|p| p.version == version && p.edge_index == edge_index && p.path_id == path_id)
     }
+    fn warm_start(&self, from: u32, to: u32) -> Option<Vec<[f64; 3]>> {
+        self.warm
+            .iter()
+            .find(|w| w.from == from && w.to == to)
+            .map(|w| w.control_points.clone())
+    }
+
+    /// Remember `plan` as its edge's latest curve, if it leaves a waypoint and was clear.
+    fn remember_curve(&mut self, plan: &PathPlan, mid_edge: bool) {
+        if mid_edge || !plan.feasible {
+            return;
+        }
+        self.warm
+            .retain(|w| !(w.from == plan.from && w.to == plan.to));
+        if self.warm.len() >= WARM_STARTS_KEPT {
+            self.warm.remove(0);
+        }
+        self.warm.push(WarmStart {
+            from: plan.from,
+            to: plan.to,
+            control_points: plan.control_points.clone(),
+        });
+    }
+
     fn latest(&self, version: u32, edge_index: u32) -> Option<&Planned> {
         self.paths
             .iter()
@@ -207,6 +247,9 @@ impl Inner {
         if let Some(bound) = job.only_if_faster {
             req.hold_budget_s = req.hold_budget_s.min(bound);
         }
+        if start.is_none() && m.path_planner.warm_start {
+            req.warm_start = self.st.warm_start(from, to);
+        }
         let out = self.planner.plan(&req);
         if let Some(bound) = job.only_if_faster
             && !(out.plan.feasible && out.plan.t_path_s < bound)
@@ -214,6 +257,7 @@ impl Inner {
             return None;
         }
         self.st.call_no += 1;
+        self.st.remember_curve(&out.plan, start.is_some());
         self.log_history(version, edge_index, path_id, from, to, &out.history);
         if !out.plan.feasible {
             let detail: Vec<String> = out

@@ -9,7 +9,9 @@
 //! help), holds of [`HOLD_LAPS`] loiter laps before the curve are tried, shortest first
 //! (not in the paper, see docs/ARCHITECTURE.md); an edge too steep for the pitch limit gets a
 //! climbing or diving helix over its start first. A path that is still infeasible is returned
-//! flagged, so the route planner can drop the edge.
+//! flagged, so the route planner can drop the edge. A re-plan of an edge planned before
+//! starts from the earlier curve ([`PathRequest::warm_start`]), and keeps it without a search
+//! while it is clear and within the stall rule's bound.
 
 use shared_types::domain::{ObstacleEstimate, PathPlan};
 use shared_types::limits::MAX_PATH_SAMPLES;
@@ -63,6 +65,12 @@ pub struct PathRequest {
     /// afford only trades a predicted collision for a certain failure. `f64::INFINITY` =
     /// no limit.
     pub hold_budget_s: f64,
+    /// An earlier curve of this edge (all its control points, `start` to `end`). Kept as it
+    /// is when, flown from this departure, it is still clear and a swarm would stop on it at
+    /// once (within the stall rule's bound); otherwise every swarm of the call gets it as one
+    /// particle, so a re-plan starts from what was planned before (and ends no worse while
+    /// that curve is clear). `None`: a cold start.
+    pub warm_start: Option<Vec<P3>>,
 }
 
 /// A request names a waypoint the scenario does not have, or an edge from a waypoint to itself.
@@ -121,6 +129,7 @@ impl PathRequest {
             obstacles,
             keys,
             hold_budget_s: scenario.t_available_s - depart_time_s - home_s,
+            warm_start: None,
         })
     }
 
@@ -277,7 +286,10 @@ impl PathPlanner {
     fn plan_here(&self, req: &PathRequest) -> PathOutcome {
         let t_straight = straight_time(self.speed, self.current, req.start, req.end).max(1e-6);
         let frame = EdgeFrame::new(req.start, req.end, self.depth_max);
-        let mut run = self.optimise(&frame, req, req.depart_time_s, t_straight, 0);
+        let mut run = match self.kept_warm_start(&frame, req, t_straight) {
+            Some(kept) => kept,
+            None => self.optimise(&frame, req, req.depart_time_s, t_straight, 0),
+        };
         let mut effort = Effort {
             evaluations: run.evaluations,
             attempts: run.attempts,
@@ -340,6 +352,38 @@ impl PathPlanner {
             attempts: effort.attempts,
             evaluations: effort.evaluations,
         }
+    }
+
+    /// The warm start as it is, when a swarm would stop on it at once: flown from this
+    /// departure it is clear, feasible and within the stall rule's bound
+    /// ([`StopRule::stall_below`]), so a search could gain at most what the rule gives away.
+    /// `None` without a warm start of this edge, or without the stall rule (the paper).
+    fn kept_warm_start(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        t_straight: f64,
+    ) -> Option<Optimised> {
+        let control = req.warm_start.as_ref()?;
+        let n = self.control_points;
+        if self.stop.stall_iterations == 0 || frame.interior(control)?.len() != 3 * n {
+            return None;
+        }
+        let cost = self.edge_cost(frame, req, req.depart_time_s, t_straight);
+        let b = cost.evaluate(control, f64::INFINITY, &mut Scratch::default());
+        let within = self.stop.stall_below == 0.0 || b.cost <= self.stop.stall_below;
+        (b.violation == 0.0 && b.dynamics_excess == 0.0 && within).then(|| Optimised {
+            control: control.clone(),
+            breakdown: b,
+            history: vec![IterationRecord {
+                cost: b.cost,
+                violation: b.violation,
+                t_path: b.t_path,
+            }],
+            conflicts: Vec::new(),
+            attempts: 0,
+            evaluations: 1,
+        })
     }
 
     /// The hold of [`HOLD_LAPS`] after which a clear curve exists, with the least total time
@@ -626,6 +670,12 @@ impl PathPlanner {
         let (lo, hi) = frame.window(n, half_width);
         let mut swarm = Swarm::new(&self.pso, lo, hi, 0.2, &mut rng);
         swarm.set_position(0, &frame.straight(n));
+        if let Some(x) = req.warm_start.as_deref().and_then(|c| frame.interior(c))
+            && x.len() == 3 * n
+            && swarm.particles() > 1
+        {
+            swarm.set_position(1, &x);
+        }
         Flight {
             swarm,
             rng,

@@ -44,6 +44,7 @@ fn request(obstacles: Vec<ObstacleEstimate>) -> PathRequest {
         obstacles,
         keys: [1, 0, 0],
         hold_budget_s: f64::INFINITY,
+        warm_start: None,
     }
 }
 
@@ -114,6 +115,88 @@ fn planning_is_reproducible_per_keys() {
     r.keys = [2, 0, 0];
     let c = planner.plan(&r);
     assert_ne!(a.plan.control_points, c.plan.control_points);
+}
+
+#[test]
+fn a_re_plan_keeps_the_earlier_curve_or_starts_from_it() {
+    let rocks = vec![
+        obstacle(7, ObstacleKind::Static, [2000.0, 1000.0, 50.0], 90.0),
+        obstacle(8, ObstacleKind::Static, [3000.0, 1060.0, 50.0], 90.0),
+    ];
+    let keyed = |k: u64| {
+        let mut r = request(rocks.clone());
+        r.keys = [k, 0, 0];
+        r
+    };
+    let planner = PathPlanner::new(&mission());
+    let first = planner.plan(&keyed(1));
+    assert!(first.plan.feasible);
+    // The embedded stop rule would stop a swarm on it (clear, ≤ 1.02): kept as it is.
+    assert!(first.plan.cost <= 1.02, "{}", first.plan.cost);
+    let mut again = keyed(2);
+    again.warm_start = Some(first.plan.control_points.clone());
+    let kept = planner.plan(&again);
+    assert_eq!(kept.plan.control_points, first.plan.control_points);
+    assert_eq!((kept.attempts, kept.evaluations), (0, 1));
+    assert_eq!(kept.plan.t_path_s, first.plan.t_path_s);
+
+    // With a bound below it, the swarms run, seeded with it: never worse, though the
+    // stream of the re-plan alone (found below) ends worse.
+    let mut strict = mission();
+    strict.path_planner.stall_below = 1.000_001;
+    // A short search, so that streams end apart.
+    strict.path_planner.iterations = 12;
+    strict.path_planner.stall_iterations = 10;
+    let planner = PathPlanner::new(&strict);
+    let first = planner.plan(&keyed(1));
+    let worse = (2..60)
+        .find(|&k| planner.plan(&keyed(k)).plan.cost > first.plan.cost + 1e-9)
+        .expect("some stream ends worse than the first plan");
+    let mut warm = keyed(worse);
+    warm.warm_start = Some(first.plan.control_points.clone());
+    let re = planner.plan(&warm);
+    assert!(re.plan.feasible && re.attempts >= 1);
+    assert!(
+        re.history[0].cost <= first.plan.cost + 1e-12,
+        "the earlier curve is in the first swarm: {} vs {}",
+        re.history[0].cost,
+        first.plan.cost
+    );
+    assert!(re.plan.cost <= first.plan.cost + 1e-12);
+
+    // A curve that does not start here (another edge's) is no warm start: the cold plan.
+    let mut elsewhere = keyed(worse);
+    let shifted: Vec<P3> = first
+        .plan
+        .control_points
+        .iter()
+        .map(|p| [p[0], p[1] + 10.0, p[2]])
+        .collect();
+    elsewhere.warm_start = Some(shifted);
+    assert_eq!(
+        planner.plan(&elsewhere).plan.control_points,
+        planner.plan(&keyed(worse)).plan.control_points
+    );
+}
+
+#[test]
+fn a_kept_curve_is_checked_at_the_new_departure() {
+    // A boulder drifting onto the straight line: 300 m off it when the first plan passes
+    // (at t ≈ 500 s), on it when a re-plan leaving 600 s later passes. The earlier curve
+    // is not kept then.
+    let planner = PathPlanner::new(&mission());
+    let mut drifter = obstacle(9, ObstacleKind::Moving, [2500.0, 1550.0, 50.0], 40.0);
+    drifter.velocity = [0.0, -0.5, 0.0];
+    let first = planner.plan(&request(vec![drifter]));
+    assert!(first.plan.feasible);
+    let mut later = request(vec![drifter]);
+    later.depart_time_s = 600.0;
+    later.keys = [2, 0, 0];
+    later.warm_start = Some(first.plan.control_points.clone());
+    let re = planner.plan(&later);
+    assert!(re.plan.feasible, "violation {}", re.plan.violation);
+    assert!(re.evaluations > 1, "searched, not kept");
+    assert_ne!(re.plan.control_points, first.plan.control_points);
 }
 
 #[test]
@@ -342,6 +425,7 @@ fn scenario_edges_are_planned_collision_free() {
             obstacles,
             keys: [1, 0, 0],
             hold_budget_s: f64::INFINITY,
+            warm_start: None,
         };
         let out = planner.plan(&req);
         let planned = planner.planned_obstacles(&req.obstacles);

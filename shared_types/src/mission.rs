@@ -275,6 +275,25 @@ pub struct PathPlannerConfig {
     /// (the next, wider attempt or hold is tried); 0 = never.
     #[serde(default = "default_feasible_within")]
     pub feasible_within: u32,
+    /// A swarm whose best path still collides or breaks a vehicle limit stops once that
+    /// cost fell by at most this (relative) over the last `stall_iterations` iterations: it
+    /// has settled on a blocked path (the next, wider attempt or a hold is tried); 0 = never
+    /// (the default: it also stops swarms still closing a small violation).
+    #[serde(default = "default_blocked_stall_tolerance")]
+    pub blocked_stall_tolerance: f64,
+    /// A re-plan of an edge starts from the latest clear curve planned for it, and keeps that
+    /// curve while a swarm would stop on it at once ([`StopRule::stall_below`]); false = every
+    /// call from scratch (the paper).
+    #[serde(default = "yes")]
+    pub warm_start: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn default_blocked_stall_tolerance() -> f64 {
+    0.0
 }
 
 fn default_stall_iterations() -> u32 {
@@ -302,6 +321,8 @@ pub struct StopRule {
     /// 0 = no limit.
     pub stall_below: f64,
     pub feasible_within: u32,
+    /// 0 = a blocked swarm never stalls.
+    pub blocked_stall_tolerance: f64,
 }
 
 impl StopRule {
@@ -319,18 +340,25 @@ impl StopRule {
         feasible: bool,
     ) -> bool {
         let iterations = history.len().saturating_sub(1);
-        if !feasible {
-            return self.feasible_within > 0 && iterations >= self.feasible_within as usize;
+        if !feasible && self.feasible_within > 0 && iterations >= self.feasible_within as usize {
+            return true;
         }
         let w = self.stall_iterations as usize;
         if w == 0 || iterations < w {
             return false;
         }
         let now = cost(&history[iterations]);
-        if self.stall_below > 0.0 && now > self.stall_below {
+        let tolerance = if feasible {
+            if self.stall_below > 0.0 && now > self.stall_below {
+                return false;
+            }
+            self.stall_tolerance
+        } else if self.blocked_stall_tolerance > 0.0 {
+            self.blocked_stall_tolerance
+        } else {
             return false;
-        }
-        cost(&history[iterations - w]) - now <= self.stall_tolerance * now
+        };
+        cost(&history[iterations - w]) - now <= tolerance * now
     }
 }
 
@@ -343,6 +371,7 @@ impl RoutePlannerConfig {
             stall_tolerance: 0.0,
             stall_below: 0.0,
             feasible_within: 0,
+            blocked_stall_tolerance: 0.0,
         }
     }
 
@@ -391,6 +420,7 @@ impl PathPlannerConfig {
             stall_tolerance: self.stall_tolerance,
             stall_below: self.stall_below,
             feasible_within: self.feasible_within,
+            blocked_stall_tolerance: self.blocked_stall_tolerance,
         }
     }
 }
@@ -870,6 +900,12 @@ impl Mission {
             pp.feasible_within <= pp.iterations,
             "must be at most path_planner.iterations (0 = never give up early)".into(),
         );
+        v.check(
+            "path_planner.blocked_stall_tolerance",
+            pp.blocked_stall_tolerance.is_finite()
+                && (0.0..1.0).contains(&pp.blocked_stall_tolerance),
+            "must be in [0, 1) (0 = a blocked swarm never stops early)".into(),
+        );
     }
 
     fn validate_simulation(&self, v: &mut Validator) {
@@ -1107,6 +1143,7 @@ mod tests {
             stall_tolerance: 1e-3,
             stall_below: 0.0,
             feasible_within: 4,
+            blocked_stall_tolerance: 0.0,
         };
         // Three iterations after 1.5 the best is 1.2: a 25 % gain, keep going; three
         // iterations after the first 1.2 it is still 1.2 (or 0.05 % lower): stop.
@@ -1129,9 +1166,35 @@ mod tests {
             stall_tolerance: 1e-3,
             stall_below: 0.0,
             feasible_within: 0,
+            blocked_stall_tolerance: 1e-2,
         };
         assert!(!paper.should_stop(&[1.2; 100], true));
         assert!(!paper.should_stop(&[9.0; 100], false));
+    }
+
+    #[test]
+    fn a_blocked_swarm_stops_once_it_has_settled() {
+        let rule = StopRule {
+            stall_iterations: 3,
+            stall_tolerance: 1e-3,
+            stall_below: 1.02,
+            feasible_within: 0,
+            blocked_stall_tolerance: 1e-2,
+        };
+        // Blocked (cost 9 and up, penalties included): 6.0 → 5.5 over three iterations is an
+        // 8 % gain, keep going; 5.5 → 5.46 is 0.7 %: settled, stop.
+        assert!(!rule.should_stop(&[9.0, 7.0, 6.0, 5.8, 5.6, 5.5], false));
+        assert!(rule.should_stop(&[9.0, 7.0, 6.0, 5.5, 5.5, 5.48, 5.46], false));
+        // Not before the window is full, and never with a tolerance of 0.
+        assert!(!rule.should_stop(&[5.5, 5.5, 5.5], false));
+        let never = StopRule {
+            blocked_stall_tolerance: 0.0,
+            ..rule
+        };
+        assert!(!never.should_stop(&[5.5; 100], false));
+        // The clear swarm's rule is unchanged: the same 0.7 % on a clear path below 1.02
+        // runs on (its tolerance is 0.1 %).
+        assert!(!rule.should_stop(&[1.019, 1.019, 1.0185, 1.0183, 1.015, 1.0119], true));
     }
 
     #[test]
@@ -1141,12 +1204,14 @@ mod tests {
         m.path_planner.stall_tolerance = -0.1;
         m.path_planner.stall_below = 0.9;
         m.path_planner.feasible_within = m.path_planner.iterations + 1;
+        m.path_planner.blocked_stall_tolerance = f64::NAN;
         let err = format!("{:?}", m.validate());
         for field in [
             "path_planner.stall_iterations",
             "path_planner.stall_tolerance",
             "path_planner.stall_below",
             "path_planner.feasible_within",
+            "path_planner.blocked_stall_tolerance",
         ] {
             assert!(err.contains(field), "{field} not named in: {err}");
         }

@@ -4,8 +4,8 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -143,6 +143,8 @@ pub fn run_role<L: RoleLogic>(
     let mut finished_at: Option<Instant> = None;
     let exit = loop {
         let turn = logic.turn(inputs)?;
+        // What the turn saved before publishing is on disk before the next turn.
+        sync_staged()?;
         if turn.mission_over && finished_at.is_none() {
             finished_at = Some(Instant::now());
         }
@@ -349,10 +351,45 @@ pub fn write_stats(ctx: &RoleContext, stats: &RoleStats) -> std::io::Result<()> 
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     // Waiting for the disk is not a hang (a busy disk can hold an fsync for longer than the
     // liveness deadline, and a restarted role would wait for the same disk).
-    liveness::waiting(|| write_atomic_now(path, bytes))
+    liveness::waiting(|| {
+        replace(path, bytes, true)?;
+        sync_dir(path)
+    })
 }
 
-fn write_atomic_now(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+/// Write `bytes` to `path` atomically, durable later: a temporary file renamed into place,
+/// both fsyncs left to [`sync_staged`]. Once this returns, a restart after the process is
+/// killed finds the new file (the page cache outlives the process), so a decision may be
+/// published right after; a host crash before [`sync_staged`] may lose it. [`run_role`]
+/// syncs after every turn.
+pub fn stage_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    liveness::waiting(|| replace(path, bytes, false))?;
+    let mut staged = STAGED.lock().unwrap_or_else(PoisonError::into_inner);
+    if !staged.iter().any(|p| p == path) {
+        staged.push(path.to_path_buf());
+    }
+    Ok(())
+}
+
+/// Files written by [`stage_atomic`] and not yet synced.
+static STAGED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Make every file written by [`stage_atomic`] durable (fsync of the file, then of its
+/// directory, which holds the rename).
+pub fn sync_staged() -> std::io::Result<()> {
+    let staged = std::mem::take(&mut *STAGED.lock().unwrap_or_else(PoisonError::into_inner));
+    liveness::waiting(|| {
+        for path in &staged {
+            std::fs::File::open(path)?.sync_all()?;
+            sync_dir(path)?;
+        }
+        Ok(())
+    })
+}
+
+/// Write `bytes` to a fresh temporary file next to `path` (fsynced if `durable`) and rename
+/// it over `path`.
+fn replace(path: &Path, bytes: &[u8], durable: bool) -> std::io::Result<()> {
     use std::io::Write;
     static NEXT: AtomicU64 = AtomicU64::new(0);
     let n = NEXT.fetch_add(1, Ordering::Relaxed);
@@ -363,13 +400,18 @@ fn write_atomic_now(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()));
     let mut f = std::fs::File::create(&tmp)?;
     f.write_all(bytes)?;
-    f.sync_all()?;
-    drop(f);
-    std::fs::rename(&tmp, path)?;
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::File::open(dir)?.sync_all()?;
+    if durable {
+        f.sync_all()?;
     }
-    Ok(())
+    drop(f);
+    std::fs::rename(&tmp, path)
+}
+
+fn sync_dir(path: &Path) -> std::io::Result<()> {
+    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => std::fs::File::open(dir)?.sync_all(),
+        None => Ok(()),
+    }
 }
 
 /// An append-only log of small records next to a role's state file: what changed since the
@@ -452,13 +494,14 @@ pub fn state_path(run_dir: &Path, role: Role) -> PathBuf {
     run_dir.join(format!("{}.state.json", role.as_str()))
 }
 
-/// Persist the role's resumable state (no-op without a run directory).
+/// Persist the role's resumable state (no-op without a run directory): safe against a kill
+/// at once, durable once [`sync_staged`] ran ([`stage_atomic`]).
 pub fn save_state<T: Serialize>(ctx: &RoleContext, state: &T) -> std::io::Result<()> {
     let Some(dir) = &ctx.run_dir else {
         return Ok(());
     };
     let bytes = serde_json::to_vec(state).map_err(std::io::Error::other)?;
-    write_atomic(&state_path(dir, ctx.role), &bytes)
+    stage_atomic(&state_path(dir, ctx.role), &bytes)
 }
 
 /// The state saved by a previous incarnation of this role, when resuming.
@@ -472,5 +515,60 @@ pub fn load_state<T: for<'de> Deserialize<'de>>(ctx: &RoleContext) -> std::io::R
             .map_err(std::io::Error::other),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("auv-node-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn a_staged_file_is_in_place_at_once_and_synced_once() {
+        let dir = scratch_dir("staged");
+        let path = dir.join("role.state.json");
+        stage_atomic(&path, b"first").unwrap();
+        stage_atomic(&path, b"second").unwrap();
+        // Readable by a restarted process before any fsync, with no temporary file left.
+        assert_eq!(std::fs::read(&path).unwrap(), b"second");
+        assert_eq!(names(&dir), ["role.state.json"]);
+        let pending = |p: &Path| {
+            STAGED
+                .lock()
+                .unwrap()
+                .iter()
+                .filter(|q| q.as_path() == p)
+                .count()
+        };
+        assert_eq!(pending(&path), 1, "one sync per file, however often staged");
+        sync_staged().unwrap();
+        assert_eq!(pending(&path), 0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_durable_write_replaces_the_file_and_leaves_no_temporary() {
+        let dir = scratch_dir("durable");
+        let path = dir.join("stats.json");
+        write_atomic(&path, b"old").unwrap();
+        write_atomic(&path, b"new").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"new");
+        assert_eq!(names(&dir), ["stats.json"]);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

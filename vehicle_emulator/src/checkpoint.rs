@@ -39,13 +39,15 @@ pub fn path_in(dir: &Path) -> PathBuf {
     dir.join(FILE_NAME)
 }
 
+/// Checkpoint the world in `dir`: in place at once, durable after the turn
+/// ([`shared_types::node::stage_atomic`]).
 pub fn write(dir: &Path, cp: &Checkpoint) -> Result<(), CheckpointError> {
     let path = path_in(dir);
     let bytes = serde_json::to_vec(cp).map_err(|e| CheckpointError::Format {
         path: path.clone(),
         reason: e.to_string(),
     })?;
-    shared_types::node::write_atomic(&path, &bytes)
+    shared_types::node::stage_atomic(&path, &bytes)
         .map_err(|source| CheckpointError::Io { path, source })
 }
 

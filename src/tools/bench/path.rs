@@ -32,6 +32,9 @@ impl PathArgs {
     }
 }
 
+/// The slowest calls listed (what the tail of `wall_ms` is made of).
+const SLOWEST_LISTED: usize = 12;
+
 fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdResult {
     use rand::RngExt;
     let base = args.load()?;
@@ -45,6 +48,7 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
     let mut free = 0usize;
     let mut feasible = 0usize;
     let mut failures = Vec::new();
+    let mut tail = Tail::default();
     let per_scenario = 50;
     let mut scenario = None;
     for k in 0..edges {
@@ -69,8 +73,13 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
         let planner = path_planner::PathPlanner::new(m);
         let started = std::time::Instant::now();
         let out = planner.plan(&req);
-        wall.push(started.elapsed().as_secs_f64() * 1e3);
+        let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+        wall.push(wall_ms);
         threads = planner.threads();
+        tail.add(serde_json::json!({
+            "wall_ms": wall_ms, "seed": s.seed, "from": a, "to": b,
+            "attempts": out.attempts, "evaluations": out.evaluations, "hold_s": out.plan.hold_s,
+        }));
         let Checked {
             out,
             check,
@@ -117,6 +126,8 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
         "mean_violation": mean(&violations),
         "planner_feasible_rate": feasible as f64 / n as f64,
         "failures": failures,
+        "calls_by_attempts": tail.by_attempts(),
+        "slowest": tail.slowest(),
     });
     if json {
         crate::exit::print_json(&out)?;
@@ -124,6 +135,33 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
         print_text(&out, per_scenario);
     }
     Ok(SUCCESS)
+}
+
+/// What the tail of `wall_ms` is made of: calls counted by attempts, the slowest listed.
+#[derive(Default)]
+struct Tail {
+    calls: Vec<serde_json::Value>,
+}
+
+impl Tail {
+    fn add(&mut self, call: serde_json::Value) {
+        self.calls.push(call);
+    }
+
+    fn by_attempts(&self) -> serde_json::Value {
+        let mut counts = std::collections::BTreeMap::<String, usize>::new();
+        for c in &self.calls {
+            *counts.entry(c["attempts"].to_string()).or_default() += 1;
+        }
+        serde_json::json!(counts)
+    }
+
+    fn slowest(&self) -> Vec<serde_json::Value> {
+        let wall = |c: &serde_json::Value| c["wall_ms"].as_f64().unwrap_or(0.0);
+        let mut v: Vec<&serde_json::Value> = self.calls.iter().collect();
+        v.sort_by(|x, y| wall(y).total_cmp(&wall(x)));
+        v.into_iter().take(SLOWEST_LISTED).cloned().collect()
+    }
 }
 
 /// The summary for a terminal, from the JSON result.
