@@ -18,7 +18,8 @@ pub struct MissionArgs {
     /// Override `simulation.seed`.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Override `path_planner.threads` (0 = one per core; the plans do not depend on it).
+    /// Override `path_planner.threads` and `path_planner.urgent_threads` (0 = one per core;
+    /// the plans do not depend on it).
     #[arg(long, value_name = "N",
         value_parser = clap::value_parser!(u32).range(0..=shared_types::mission::MAX_PATH_THREADS as i64))]
     pub path_threads: Option<u32>,
@@ -30,6 +31,7 @@ impl MissionArgs {
         let mut m = Mission::load(self.mission.as_deref())?.with_seed(self.seed);
         if let Some(t) = self.path_threads {
             m.path_planner.threads = t;
+            m.path_planner.urgent_threads = t;
         }
         vehicle_emulator::remus100::check_mission(&m)?;
         Ok(m)

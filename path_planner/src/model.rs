@@ -77,8 +77,8 @@ impl EdgeFrame {
         (lo, hi)
     }
 
-    /// A curve's interior control points as (s, q, z) triples, if its `control` points are
-    /// `n + 2` ones from this frame's start to its end (the same edge, from the same place).
+    /// A curve's interior control points as (s, q, z) triples, if its `control` points run
+    /// from this frame's start to its end (the same edge, from the same place).
     pub fn interior(&self, control: &[P3]) -> Option<Vec<f64>> {
         let same = |a: P3, b: P3| dist(a, b) < 1e-6;
         let (first, last) = (control.first()?, control.last()?);

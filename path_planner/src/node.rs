@@ -100,6 +100,8 @@ struct Job {
     sim_time: f64,
     /// Publish only a clear path faster than this (s); `None` = publish whatever is found.
     only_if_faster: Option<f64>,
+    /// Planned ahead, while the vehicle flies (else the vehicle waits for it).
+    ahead: bool,
 }
 
 /// Verdicts remembered for snapshots that may be asked about again.
@@ -181,7 +183,10 @@ impl PlannerState {
 
 struct Inner {
     ctx: Arc<RoleContext>,
+    /// For calls planned ahead (`path_planner.threads`).
     planner: PathPlanner,
+    /// For calls the vehicle waits for (`path_planner.urgent_threads`).
+    urgent: PathPlanner,
     st: PlannerState,
 }
 
@@ -226,6 +231,7 @@ impl Inner {
             reason,
             sim_time,
             only_if_faster: _,
+            ahead: _,
         } = job;
         if let Some(done) = self.st.path(version, edge_index, path_id) {
             return Some(done.clone());
@@ -250,7 +256,12 @@ impl Inner {
         if start.is_none() && m.path_planner.warm_start {
             req.warm_start = self.st.warm_start(from, to);
         }
-        let out = self.planner.plan(&req);
+        let planner = if job.ahead {
+            &self.planner
+        } else {
+            &self.urgent
+        };
+        let out = planner.plan(&req);
         if let Some(bound) = job.only_if_faster
             && !(out.plan.feasible && out.plan.t_path_s < bound)
         {
@@ -356,6 +367,7 @@ impl Inner {
                 reason: PathReason::Initial,
                 sim_time: now,
                 only_if_faster: None,
+                ahead: false,
             }) {
                 Some(p) => {
                     let t = p.plan.depart_time_s + p.plan.t_path_s;
@@ -386,6 +398,7 @@ impl Inner {
             reason: PathReason::Initial,
             sim_time,
             only_if_faster: None,
+            ahead: true,
         })
     }
 
@@ -514,6 +527,7 @@ impl Inner {
             reason: PathReason::ObstacleChange,
             sim_time: now,
             only_if_faster,
+            ahead: false,
         };
         match still_valid(&samples, now, &obstacles, self.planner.safety_margin()) {
             Validity::Conflict { .. } => self.plan_edge(replan(None)),
@@ -764,6 +778,8 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
     let mut logic = PathNode {
         inner: Inner {
             planner: PathPlanner::new(&ctx.mission),
+            urgent: PathPlanner::new(&ctx.mission)
+                .on_threads(ctx.mission.path_planner.urgent_thread_count()),
             ctx: Arc::new(ctx.clone()),
             st,
         },

@@ -241,6 +241,12 @@ impl PathPlanner {
         }
     }
 
+    /// The same planner, scoring its swarms on `threads` threads (the same plans).
+    pub fn on_threads(mut self, threads: usize) -> PathPlanner {
+        self.threads = threads.max(1);
+        self
+    }
+
     /// The threads the swarm is scored on.
     pub fn threads(&self) -> usize {
         self.threads

@@ -256,9 +256,14 @@ pub struct PathPlannerConfig {
     pub control_points: u32,
     pub window_half_width_m: f64,
     pub safety_margin_m: f64,
-    /// Threads that evaluate the swarm: 0 = one per core. The plans do not depend on it.
+    /// Threads that evaluate the swarm of a call planned ahead, while the vehicle flies (the
+    /// emulator needs its core): 0 = one per core. The plans do not depend on it.
     #[serde(default = "one_thread")]
     pub threads: u32,
+    /// Threads for a call the vehicle waits for (the edge it is at, a replacement of the path
+    /// it flies; in lockstep the other roles are idle then): 0 = one per core.
+    #[serde(default)]
+    pub urgent_threads: u32,
     /// A swarm stops once its best path's cost fell by at most `stall_tolerance` (relative)
     /// over the last `stall_iterations` iterations (within `stall_below`); 0 = always run
     /// `iterations` (the paper).
@@ -391,16 +396,25 @@ fn one_thread() -> u32 {
     1
 }
 
+fn per_core_if_zero(threads: u32) -> usize {
+    match threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        t => t as usize,
+    }
+}
+
 /// More swarm threads than this only add overhead (80 particles per iteration).
 pub const MAX_PATH_THREADS: u32 = 64;
 
 impl PathPlannerConfig {
-    /// The threads to use: `threads`, or one per core when 0.
+    /// The threads to use ahead: `threads`, or one per core when 0.
     pub fn thread_count(&self) -> usize {
-        match self.threads {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-            t => t as usize,
-        }
+        per_core_if_zero(self.threads)
+    }
+
+    /// The threads to use when the vehicle waits: `urgent_threads`, or one per core when 0.
+    pub fn urgent_thread_count(&self) -> usize {
+        per_core_if_zero(self.urgent_threads)
     }
 
     pub fn pso(&self) -> PsoConfig {
@@ -881,6 +895,11 @@ impl Mission {
             format!("must be in 0..={MAX_PATH_THREADS} (0 = one per core)"),
         );
         v.check(
+            "path_planner.urgent_threads",
+            pp.urgent_threads <= MAX_PATH_THREADS,
+            format!("must be in 0..={MAX_PATH_THREADS} (0 = one per core)"),
+        );
+        v.check(
             "path_planner.stall_iterations",
             pp.stall_iterations <= pp.iterations,
             "must be at most path_planner.iterations (0 = never stop early)".into(),
@@ -1195,6 +1214,20 @@ mod tests {
         // The clear swarm's rule is unchanged: the same 0.7 % on a clear path below 1.02
         // runs on (its tolerance is 0.1 %).
         assert!(!rule.should_stop(&[1.019, 1.019, 1.0185, 1.0183, 1.015, 1.0119], true));
+    }
+
+    #[test]
+    fn thread_counts_are_bounded_and_zero_means_one_per_core() {
+        let mut m = Mission::paper().unwrap();
+        assert_eq!(m.path_planner.thread_count(), 1);
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        assert_eq!(m.path_planner.urgent_thread_count(), cores);
+        m.path_planner.threads = MAX_PATH_THREADS + 1;
+        m.path_planner.urgent_threads = MAX_PATH_THREADS + 1;
+        let err = format!("{:?}", m.validate());
+        for field in ["path_planner.threads", "path_planner.urgent_threads"] {
+            assert!(err.contains(field), "{field} not named in: {err}");
+        }
     }
 
     #[test]
