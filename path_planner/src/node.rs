@@ -230,8 +230,8 @@ impl Inner {
             path_id,
             reason,
             sim_time,
-            only_if_faster: _,
-            ahead: _,
+            only_if_faster,
+            ahead,
         } = job;
         if let Some(done) = self.st.path(version, edge_index, path_id) {
             return Some(done.clone());
@@ -250,19 +250,15 @@ impl Inner {
         ];
         let (m, s) = (&self.ctx.mission, &self.ctx.scenario);
         let mut req = PathRequest::for_edge(m, s, from, to, start, depart, obstacles, keys).ok()?;
-        if let Some(bound) = job.only_if_faster {
+        if let Some(bound) = only_if_faster {
             req.hold_budget_s = req.hold_budget_s.min(bound);
         }
         if start.is_none() && m.path_planner.warm_start {
             req.warm_start = self.st.warm_start(from, to);
         }
-        let planner = if job.ahead {
-            &self.planner
-        } else {
-            &self.urgent
-        };
+        let planner = if ahead { &self.planner } else { &self.urgent };
         let out = planner.plan(&req);
-        if let Some(bound) = job.only_if_faster
+        if let Some(bound) = only_if_faster
             && !(out.plan.feasible && out.plan.t_path_s < bound)
         {
             return None;

@@ -378,6 +378,9 @@ static STAGED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 /// directory, which holds the rename).
 pub fn sync_staged() -> std::io::Result<()> {
     let staged = std::mem::take(&mut *STAGED.lock().unwrap_or_else(PoisonError::into_inner));
+    if staged.is_empty() {
+        return Ok(());
+    }
     liveness::waiting(|| {
         for path in &staged {
             std::fs::File::open(path)?.sync_all()?;
