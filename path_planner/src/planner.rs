@@ -15,7 +15,7 @@
 
 use shared_types::domain::{ObstacleEstimate, PathPlan};
 use shared_types::limits::MAX_PATH_SAMPLES;
-use shared_types::mission::{PsoConfig, StopRule};
+use shared_types::mission::{BestSoFar, PsoConfig, StopRule};
 use shared_types::obstacle::drift_sigma_growth;
 use shared_types::pso::Swarm;
 use shared_types::rng::{Stream, stream};
@@ -156,6 +156,16 @@ pub struct IterationRecord {
     pub cost: f64,
     pub violation: f64,
     pub t_path: f64,
+}
+
+impl IterationRecord {
+    /// What the stop rule looks at.
+    fn best(&self) -> BestSoFar {
+        BestSoFar {
+            cost: self.cost,
+            violation: self.violation,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -717,9 +727,11 @@ impl PathPlanner {
                     let b = flight.record(frame, cost);
                     let feasible = b.violation == 0.0 && b.dynamics_excess == 0.0;
                     flight.landed = flight.iteration >= self.pso.iterations
-                        || self
-                            .stop
-                            .should_stop_over(&flight.history, |r| r.cost, feasible);
+                        || self.stop.should_stop_over(
+                            &flight.history,
+                            IterationRecord::best,
+                            feasible,
+                        );
                 }
                 f.evaluations
             });

@@ -105,6 +105,31 @@ fn goes_around_an_obstacle_on_the_straight_line() {
 }
 
 #[test]
+fn a_swarm_blocked_for_good_stops_once_its_violation_settles() {
+    // The goal inside a rock: every curve ends at its centre, so the deepest penetration is
+    // 1 whatever the swarm does. Each of the three attempts should stop as soon as the stall
+    // window is full, 20 iterations after the initial swarm, instead of running all 100.
+    let m = mission();
+    let (particles, iterations) = (m.path_planner.particles, m.path_planner.iterations);
+    let window = m.path_planner.stall_iterations;
+    assert!(m.path_planner.blocked_stall_tolerance > 0.0 && window < iterations);
+    let rock = obstacle(7, ObstacleKind::Static, [4000.0, 1000.0, 50.0], 80.0);
+    let req = request(vec![rock]);
+    let settled = PathPlanner::new(&m).plan(&req);
+    let mut paper = m.clone();
+    paper.path_planner.blocked_stall_tolerance = 0.0;
+    let full = PathPlanner::new(&paper).plan(&req);
+    for out in [&settled, &full] {
+        assert!(!out.plan.feasible);
+        assert_eq!(out.attempts, 3);
+        assert_eq!(out.conflicts, vec![(7, 1.0)]);
+    }
+    let per_attempt = |iterations: u32| u64::from(3 * particles * (iterations + 1));
+    assert_eq!(settled.evaluations, per_attempt(window));
+    assert_eq!(full.evaluations, per_attempt(iterations));
+}
+
+#[test]
 fn planning_is_reproducible_per_keys() {
     let planner = PathPlanner::new(&mission());
     let rock = obstacle(7, ObstacleKind::Static, [2500.0, 1000.0, 50.0], 80.0);

@@ -280,10 +280,11 @@ pub struct PathPlannerConfig {
     /// (the next, wider attempt or hold is tried); 0 = never.
     #[serde(default = "default_feasible_within")]
     pub feasible_within: u32,
-    /// A swarm whose best path still collides or breaks a vehicle limit stops once that
-    /// cost fell by at most this (relative) over the last `stall_iterations` iterations: it
-    /// has settled on a blocked path (the next, wider attempt or a hold is tried); 0 = never
-    /// (the default: it also stops swarms still closing a small violation).
+    /// A swarm whose best path still collides stops once that path's violation fell by at
+    /// most this (relative) over the last `stall_iterations` iterations: it has settled on a
+    /// blocked path (the next, wider attempt or a hold is tried); 0 = never. On the violation,
+    /// not the whole cost: the collision step makes a small violation a tiny share of the
+    /// cost, and a relative stop on the cost ended swarms still closing one.
     #[serde(default = "default_blocked_stall_tolerance")]
     pub blocked_stall_tolerance: f64,
     /// A re-plan of an edge starts from the latest clear curve planned for it, and keeps that
@@ -298,7 +299,7 @@ fn yes() -> bool {
 }
 
 fn default_blocked_stall_tolerance() -> f64 {
-    0.0
+    0.03
 }
 
 fn default_stall_iterations() -> u32 {
@@ -318,7 +319,7 @@ fn default_feasible_within() -> u32 {
 }
 
 /// When a path swarm stops before its last iteration ([`PathPlannerConfig::stall_iterations`],
-/// [`PathPlannerConfig::feasible_within`]).
+/// [`PathPlannerConfig::feasible_within`], [`PathPlannerConfig::blocked_stall_tolerance`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StopRule {
     pub stall_iterations: u32,
@@ -330,18 +331,34 @@ pub struct StopRule {
     pub blocked_stall_tolerance: f64,
 }
 
+/// The swarm's best after one iteration, as far as a [`StopRule`] looks at it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BestSoFar {
+    pub cost: f64,
+    /// Collision penalty of the best path (0 = clear of every obstacle).
+    pub violation: f64,
+}
+
 impl StopRule {
     /// Stop after this history of best costs (the initial swarm's, then one per iteration),
-    /// the last of which is `feasible` or not?
+    /// the last of which is `feasible` or not? For swarms without obstacles (the route
+    /// planner): no violation.
     pub fn should_stop(&self, best_costs: &[f64], feasible: bool) -> bool {
-        self.should_stop_over(best_costs, |c| *c, feasible)
+        self.should_stop_over(
+            best_costs,
+            |&cost| BestSoFar {
+                cost,
+                violation: 0.0,
+            },
+            feasible,
+        )
     }
 
-    /// [`StopRule::should_stop`] over any per-iteration record holding the best `cost`.
+    /// [`StopRule::should_stop`] over any per-iteration record of the best.
     pub fn should_stop_over<T>(
         &self,
         history: &[T],
-        cost: impl Fn(&T) -> f64,
+        best: impl Fn(&T) -> BestSoFar,
         feasible: bool,
     ) -> bool {
         let iterations = history.len().saturating_sub(1);
@@ -352,18 +369,17 @@ impl StopRule {
         if w == 0 || iterations < w {
             return false;
         }
-        let now = cost(&history[iterations]);
-        let tolerance = if feasible {
-            if self.stall_below > 0.0 && now > self.stall_below {
+        let (now, then) = (best(&history[iterations]), best(&history[iterations - w]));
+        if feasible {
+            if self.stall_below > 0.0 && now.cost > self.stall_below {
                 return false;
             }
-            self.stall_tolerance
-        } else if self.blocked_stall_tolerance > 0.0 {
-            self.blocked_stall_tolerance
+            then.cost - now.cost <= self.stall_tolerance * now.cost
+        } else if self.blocked_stall_tolerance > 0.0 && now.violation > 0.0 {
+            then.violation - now.violation <= self.blocked_stall_tolerance * now.violation
         } else {
-            return false;
-        };
-        cost(&history[iterations - w]) - now <= tolerance * now
+            false
+        }
     }
 }
 
@@ -1192,27 +1208,49 @@ mod tests {
     }
 
     #[test]
-    fn a_blocked_swarm_stops_once_it_has_settled() {
+    fn a_blocked_swarm_stops_once_its_violation_has_settled() {
         let rule = StopRule {
             stall_iterations: 3,
             stall_tolerance: 1e-3,
             stall_below: 1.02,
             feasible_within: 0,
-            blocked_stall_tolerance: 1e-2,
+            blocked_stall_tolerance: 0.03,
         };
-        // Blocked (cost 9 and up, penalties included): 6.0 → 5.5 over three iterations is an
-        // 8 % gain, keep going; 5.5 → 5.46 is 0.7 %: settled, stop.
-        assert!(!rule.should_stop(&[9.0, 7.0, 6.0, 5.8, 5.6, 5.5], false));
-        assert!(rule.should_stop(&[9.0, 7.0, 6.0, 5.5, 5.5, 5.48, 5.46], false));
-        // Not before the window is full, and never with a tolerance of 0.
-        assert!(!rule.should_stop(&[5.5, 5.5, 5.5], false));
+        let best = |&(cost, violation): &(f64, f64)| BestSoFar { cost, violation };
+        let stops =
+            |r: &StopRule, h: &[(f64, f64)], feasible| r.should_stop_over(h, best, feasible);
+        // The violation fell 10 % over three iterations: closing, keep going; 1 %: settled.
+        let closing = [
+            (3.0, 0.2),
+            (2.6, 0.15),
+            (2.6, 0.15),
+            (2.6, 0.15),
+            (2.55, 0.135),
+        ];
+        assert!(!stops(&rule, &closing, false));
+        let settled = [
+            (3.0, 0.2),
+            (2.6, 0.15),
+            (2.6, 0.15),
+            (2.6, 0.15),
+            (2.599, 0.1485),
+        ];
+        assert!(stops(&rule, &settled, false));
+        // A small violation being closed is a tiny share of the cost (the collision step
+        // alone is 1): 0.4 % of the cost, but a quarter of the violation. Keep going.
+        let small = [(2.1, 0.004), (2.1, 0.004), (2.095, 0.0035), (2.09, 0.003)];
+        assert!(!stops(&rule, &small, false));
+        // Not before the window is full; a path that only breaks a vehicle limit (violation
+        // 0) is not blocked; a tolerance of 0 never stops.
+        assert!(!stops(&rule, &settled[..3], false));
+        assert!(!stops(&rule, &[(1.6, 0.0); 10], false));
         let never = StopRule {
             blocked_stall_tolerance: 0.0,
             ..rule
         };
-        assert!(!never.should_stop(&[5.5; 100], false));
-        // The clear swarm's rule is unchanged: the same 0.7 % on a clear path below 1.02
-        // runs on (its tolerance is 0.1 %).
+        assert!(!stops(&never, &[(2.5, 0.1); 100], false));
+        // The clear swarm's rule is unchanged: 0.7 % on a clear path below 1.02 runs on (its
+        // tolerance is 0.1 %).
         assert!(!rule.should_stop(&[1.019, 1.019, 1.0185, 1.0183, 1.015, 1.0119], true));
     }
 
