@@ -349,7 +349,31 @@ fn a_batch_summarises_its_missions() {
             .filter(|c| c["hold_s"].as_f64().unwrap() > 0.0)
             .count();
         assert_eq!(r["loiter_plans"], loiters, "seed {seed}");
+        let reaction = &report["latency"]["replan_reaction"];
+        assert_eq!(r["replan_reactions"], reaction["count"], "seed {seed}");
+        let ms = |k: &str| r[k].as_f64().unwrap();
+        if reaction["count"].as_u64().unwrap() > 0 {
+            let p50_ms = reaction["p50_us"].as_f64().unwrap() / 1e3;
+            assert!(
+                (ms("replan_reaction_ms_p50") - p50_ms).abs() < 1e-9,
+                "seed {seed}"
+            );
+            assert!(
+                0.0 < p50_ms && p50_ms <= ms("replan_reaction_ms_max"),
+                "seed {seed}"
+            );
+        }
     }
+    let reacted = runs
+        .iter()
+        .filter(|r| r["replan_reactions"].as_u64().unwrap() > 0)
+        .count();
+    assert_eq!(s["replan_reaction_missions"], reacted);
+    let slowest = runs
+        .iter()
+        .map(|r| r["replan_reaction_ms_max"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert_eq!(s["replan_reaction_ms_max"].as_f64().unwrap(), slowest);
 }
 
 #[test]

@@ -36,6 +36,14 @@ pub struct RunRow {
     pub route_cpu_ms: Vec<f64>,
     #[serde(default)]
     pub path_cpu_ms: Vec<f64>,
+    /// The run's re-plan reactions (`report.json` → `latency.replan_reaction`): how many, their
+    /// p50 and the slowest, wall ms (0 when the mission did not re-plan).
+    #[serde(default)]
+    pub replan_reactions: u64,
+    #[serde(default)]
+    pub replan_reaction_ms_p50: f64,
+    #[serde(default)]
+    pub replan_reaction_ms_max: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -68,6 +76,17 @@ pub struct Summary {
     /// The same for the centre within 3σ per horizontal axis (the model's calibration;
     /// 0.9973² ≈ 0.995 if the spread is what the planner predicts).
     pub prediction_sigma_coverage: f64,
+    /// Missions that re-planned, and over them: the median and the 90th percentile of each
+    /// mission's p50 re-plan reaction, and the slowest reaction of all (wall ms; with
+    /// `--jobs` > 1 missions share the cores, so this is a loaded host).
+    #[serde(default)]
+    pub replan_reaction_missions: usize,
+    #[serde(default)]
+    pub replan_reaction_ms_p50: f64,
+    #[serde(default)]
+    pub replan_reaction_ms_p90: f64,
+    #[serde(default)]
+    pub replan_reaction_ms_max: f64,
     pub restarts: u32,
     pub wall_s: f64,
     pub per_run: Vec<RunRow>,
@@ -99,6 +118,8 @@ impl Summary {
         let route_cpu: Vec<f64> = rows.iter().flat_map(|r| r.route_cpu_ms.clone()).collect();
         let path_cpu: Vec<f64> = rows.iter().flat_map(|r| r.path_cpu_ms.clone()).collect();
         let succeeded = rows.iter().filter(|r| r.success).count();
+        let reacted: Vec<&RunRow> = rows.iter().filter(|r| r.replan_reactions > 0).collect();
+        let reaction_p50s: Vec<f64> = reacted.iter().map(|r| r.replan_reaction_ms_p50).collect();
         Summary {
             mission_digest,
             runs: rows.len(),
@@ -135,6 +156,13 @@ impl Summary {
             prediction_sigma_coverage: ratio(
                 rows.iter().map(|r| (r.prediction[2], r.prediction[0])),
             ),
+            replan_reaction_missions: reacted.len(),
+            replan_reaction_ms_p50: percentile(&reaction_p50s, 0.5),
+            replan_reaction_ms_p90: percentile(&reaction_p50s, 0.9),
+            replan_reaction_ms_max: reacted
+                .iter()
+                .map(|r| r.replan_reaction_ms_max)
+                .fold(0.0, f64::max),
             restarts: rows.iter().map(|r| r.restarts).sum(),
             wall_s,
             per_run: rows,
@@ -171,7 +199,7 @@ impl Summary {
     pub fn headline(&self) -> String {
         let s = self;
         format!(
-            "{} missions: {} succeeded ({:.1} %), {} collisions; mission time / T_available {:.3} (T_remaining {:.1} % on average, at most {:.1} %); total weight {:.2} on average, {:.3} of the initial plan's optimum (worst {:.3}); {:.2} re-plans per mission; route-planner CPU p50 {:.2} ms / p99 {:.2} ms, path-planner CPU p50 {:.2} ms / p99 {:.2} ms; {} missions planned a loiter; moving-obstacle prediction covered the truth in {:.4} of {} (obstacle, sonar period) pairs (centre within 3 sigma: {:.4}); {} restarts; {:.0} s wall",
+            "{} missions: {} succeeded ({:.1} %), {} collisions; mission time / T_available {:.3} (T_remaining {:.1} % on average, at most {:.1} %); total weight {:.2} on average, {:.3} of the initial plan's optimum (worst {:.3}); {:.2} re-plans per mission; re-plan reaction p50 {:.1} ms (median over the {} missions that re-planned; p90 {:.1} ms, slowest {:.1} ms); route-planner CPU p50 {:.2} ms / p99 {:.2} ms, path-planner CPU p50 {:.2} ms / p99 {:.2} ms; {} missions planned a loiter; moving-obstacle prediction covered the truth in {:.4} of {} (obstacle, sonar period) pairs (centre within 3 sigma: {:.4}); {} restarts; {:.0} s wall",
             s.runs,
             s.succeeded,
             100.0 * s.success_rate,
@@ -183,6 +211,10 @@ impl Summary {
             s.mean_weight_ratio_to_initial_optimum,
             s.min_weight_ratio_to_initial_optimum,
             s.mean_replans,
+            s.replan_reaction_ms_p50,
+            s.replan_reaction_missions,
+            s.replan_reaction_ms_p90,
+            s.replan_reaction_ms_max,
             s.route_cpu_ms_p50,
             s.route_cpu_ms_p99,
             s.path_cpu_ms_p50,

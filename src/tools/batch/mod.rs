@@ -157,7 +157,7 @@ fn start(
     exe: &Path,
     args: &BatchArgs,
     out: &Path,
-    path_threads: usize,
+    path_threads: Option<usize>,
     seed: u64,
 ) -> anyhow::Result<Running> {
     let dir = out.join(format!("seed-{seed}"));
@@ -184,7 +184,9 @@ fn start(
         cmd.arg("--no-mcap");
     }
     cmd.arg("--no-plots");
-    cmd.arg("--path-threads").arg(path_threads.to_string());
+    if let Some(n) = path_threads {
+        cmd.arg("--path-threads").arg(n.to_string());
+    }
     Ok(Running {
         seed,
         child: cmd.spawn().context("cannot start a mission")?,
@@ -206,6 +208,11 @@ fn row(args: &BatchArgs, out: &Path, seed: u64, code: Option<i32>) -> Result<Run
         .map(|o| o.plan.weight)
         .unwrap_or(0.0);
     let costs: Vec<f64> = report.route_calls.iter().map(|c| c.cost).collect();
+    let reaction = report
+        .latency
+        .get("replan_reaction")
+        .cloned()
+        .unwrap_or_default();
     Ok(RunRow {
         seed,
         exit_code: code,
@@ -237,6 +244,9 @@ fn row(args: &BatchArgs, out: &Path, seed: u64, code: Option<i32>) -> Result<Run
         ],
         route_cpu_ms: report.route_calls.iter().map(|c| c.cpu_ms).collect(),
         path_cpu_ms: report.path_calls.iter().map(|c| c.cpu_ms).collect(),
+        replan_reactions: reaction.count,
+        replan_reaction_ms_p50: reaction.p50_us / 1e3,
+        replan_reaction_ms_max: reaction.max_us / 1e3,
     })
 }
 
@@ -268,13 +278,15 @@ fn batch(args: &BatchArgs, seeds: &[u64], out: &Path) -> CmdResult {
     let (mission, _) = args.mission.load_scenario()?;
     let digest = mission_digest(&mission)?;
     // The swarm's helper threads spin while a swarm runs: with several missions at once,
-    // share the cores between them instead of oversubscribing (the plans are the same).
+    // share the cores between them instead of oversubscribing (the plans are the same); a
+    // mission that fits its share keeps its own thread counts.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let path_threads = mission
+    let share = (cores / args.jobs).max(1);
+    let wanted = mission
         .path_planner
         .thread_count()
-        .min(cores / args.jobs)
-        .max(1);
+        .max(mission.path_planner.urgent_thread_count());
+    let path_threads = (wanted > share).then_some(share);
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create {}", out.display()))
         .map_err(Failure::bad_input)?;
