@@ -502,7 +502,8 @@ fn sharded_batches_merge_into_the_single_batch() {
     assert_eq!(seeds(&a), vec![1, 3, 5]);
     assert_eq!(seeds(&b), vec![2, 4, 6]);
     batch_ok(&["merge", &p(&a), &p(&b), "--out", &p(&merged)]);
-    // Timing aside (wall clock and CPU per call), the merge is the single batch.
+    // Timing aside (wall clock, CPU per call, re-plan reactions), the merge is the single
+    // batch.
     let timing: &[&str] = &[
         "wall_s",
         "route_cpu_ms_p50",
@@ -511,6 +512,9 @@ fn sharded_batches_merge_into_the_single_batch() {
         "path_cpu_ms_p99",
         "route_cpu_ms",
         "path_cpu_ms",
+        "replan_reaction_ms_p50",
+        "replan_reaction_ms_p90",
+        "replan_reaction_ms_max",
     ];
     assert_eq!(
         strip(&summary(&merged), &[timing]),
