@@ -133,10 +133,11 @@ fn node_alive(run_id: &str, name: &str) -> bool {
         .unwrap_or(false)
 }
 
-#[test]
-fn a_publisher_that_takes_a_dead_roles_slot_ends_the_run_naming_the_topic() {
-    let run_id = unique_run_id("grab");
-    let dir = temp_dir("grab");
+/// Kill the route planner at waypoint 2 of a seed-1 run while a rogue waits for its `route`
+/// publisher slot: the run's id, directory and exit status.
+fn run_with_a_slot_grabber(tag: &str) -> (String, std::path::PathBuf, Option<i32>) {
+    let run_id = unique_run_id(tag);
+    let dir = temp_dir(tag);
     let mut launcher = ChildGuard::spawn(
         Command::new(stack_bin())
             .args([
@@ -167,7 +168,7 @@ fn a_publisher_that_takes_a_dead_roles_slot_ends_the_run_naming_the_topic() {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    let mut rogue = ChildGuard::spawn(Command::new(fixture_bin()).args([
+    let _rogue = ChildGuard::spawn(Command::new(fixture_bin()).args([
         "rogue",
         "grab-slot",
         "--run-id",
@@ -178,7 +179,34 @@ fn a_publisher_that_takes_a_dead_roles_slot_ends_the_run_naming_the_topic() {
         "60000",
     ]));
     let status = launcher.wait_timeout(T).expect("the run ends");
-    assert_eq!(status.code(), Some(3));
+    (run_id, dir, status.code())
+}
+
+#[test]
+fn a_publisher_that_takes_a_dead_roles_slot_ends_the_run_naming_the_topic() {
+    // Who takes the free slot first, the rogue or the role's replacement, is up to the
+    // scheduler (on a loaded host the replacement sometimes wins). When the replacement wins
+    // the mission goes on as after any kill; try again until the rogue has the slot.
+    const TRIES: usize = 3;
+    let mut grabbed = None;
+    for k in 0..TRIES {
+        let (run_id, dir, code) = run_with_a_slot_grabber(&format!("grab{k}"));
+        if code == Some(0) {
+            let report = read_report(&dir);
+            assert_eq!(report["success"], true);
+            assert_eq!(
+                report["restarts"]["route-planner"], 1,
+                "{}",
+                report["restarts"]
+            );
+            continue;
+        }
+        assert_eq!(code, Some(3));
+        grabbed = Some((run_id, dir));
+        break;
+    }
+    let (run_id, dir) =
+        grabbed.unwrap_or_else(|| panic!("the rogue never took the slot in {TRIES} runs"));
     let report = read_report(&dir);
     let log = std::fs::read_to_string(dir.join("route-planner.log")).unwrap();
     assert!(
@@ -200,10 +228,6 @@ fn a_publisher_that_takes_a_dead_roles_slot_ends_the_run_naming_the_topic() {
         let bytes = std::fs::read(dir.join(f)).unwrap();
         serde_json::from_slice::<serde_json::Value>(&bytes).unwrap_or_else(|e| panic!("{f}: {e}"));
     }
-    drop(rogue.child.take().map(|mut c| {
-        let _ = c.kill();
-        c.wait()
-    }));
 }
 
 /// Every file of run `run_id` under iceoryx2's directories, with its mode.
