@@ -226,6 +226,8 @@ pub struct PathPlanner {
     max_curvature: f64,
     max_pitch: f64,
     seed: u64,
+    hold_screen_iterations: u32,
+    hold_finalists: usize,
     /// Threads that score the swarm (1 = the calling thread only).
     threads: usize,
     /// CPU time of the swarm's helper threads so far (ns).
@@ -246,6 +248,8 @@ impl PathPlanner {
             max_curvature: 1.0 / m.vehicle.min_turn_radius_m,
             max_pitch: m.vehicle.max_pitch_deg.to_radians(),
             seed: m.simulation.seed,
+            hold_screen_iterations: m.path_planner.hold_screen_iterations,
+            hold_finalists: (m.path_planner.hold_finalists as usize).max(1),
             threads: m.path_planner.thread_count(),
             helper_cpu_ns: Arc::new(AtomicU64::new(0)),
         }
@@ -404,6 +408,11 @@ impl PathPlanner {
 
     /// The hold of [`HOLD_LAPS`] after which a clear curve exists, with the least total time
     /// within `req.hold_budget_s`; `None` if no hold gives one.
+    ///
+    /// Each hold's swarm is screened with a short flight ([`Self::hold_screen_iterations`]),
+    /// and only the `hold_finalists` best are flown to the end (ranked by total time, a still
+    /// blocked one after every clear one by its cost): the winner is usually clear within a
+    /// few iterations, and a longer flight only shortens a clear curve.
     fn hold_first(
         &self,
         frame: &EdgeFrame,
@@ -414,10 +423,10 @@ impl PathPlanner {
         let all = self.planned_obstacles(&req.obstacles);
         let radius = self.loiter_radius();
         let blocked = |p: P3, t: f64| all.iter().any(|o| dist(p, o.center_at(t)) < o.radius_at(t));
-        // Shortest total time wins; a hold alone longer than the best total so far (minus the
-        // straight-line time, a lower bound on any curve) cannot win. Each hold's swarm is
-        // screened with a short flight; only the best one is flown to the end.
-        let mut best: Option<(f64, Loiter, HeldFlight)> = None;
+        // Shortest total time wins; a hold alone longer than the best total screened so far
+        // (minus the straight-line time, a lower bound on any curve) cannot win.
+        let mut screened: Vec<ScreenedHold> = Vec::new();
+        let mut best_total = f64::INFINITY;
         for (i, &laps) in HOLD_LAPS.iter().enumerate() {
             let l = loiter(
                 req.start,
@@ -431,9 +440,9 @@ impl PathPlanner {
             // Longer holds cannot win, or would not leave room in the message for the
             // curve's samples.
             let room = MAX_PATH_SAMPLES.saturating_sub(l.samples.len());
-            let best_total = best.as_ref().map_or(f64::INFINITY, |b| b.0);
-            let bound = best_total.min(req.hold_budget_s);
-            if l.duration_s + t_straight >= bound || room < MIN_CURVE_SAMPLES {
+            if l.duration_s + t_straight >= best_total.min(req.hold_budget_s)
+                || room < MIN_CURVE_SAMPLES
+            {
                 break;
             }
             let depart = req.depart_time_s + l.duration_s;
@@ -454,22 +463,42 @@ impl PathPlanner {
                 frame,
                 &held.cost,
                 &mut held.flight,
-                self.screen_iterations(),
+                self.hold_screen_iterations(),
             );
             effort.attempts += 1;
             effort.evaluations += held.flight.evaluations;
-            let b = held.flight.best();
-            let feasible = b.violation == 0.0 && b.dynamics_excess == 0.0;
-            // A longer flight only shortens the curve (a feasible cost is its time).
-            let total = l.duration_s + b.t_path;
-            if feasible && total < best_total && total <= req.hold_budget_s {
-                best = Some((total, l, held));
+            let hold = ScreenedHold::new(l, held);
+            if let Some(total) = hold.clear_total() {
+                best_total = best_total.min(total);
+            }
+            screened.push(hold);
+        }
+        // A hold that cannot beat the best screened total is not flown on; the one that set
+        // it is kept even if its curve beats the straight-line time's bound by rounding.
+        screened.retain(|h| {
+            h.loiter.duration_s + t_straight <= best_total || h.clear_total() == Some(best_total)
+        });
+        // Stable: equal ranks keep the shorter hold first.
+        screened.sort_by(|a, b| {
+            let (ra, rb) = (a.rank(), b.rank());
+            ra.0.cmp(&rb.0).then(ra.1.total_cmp(&rb.1))
+        });
+        screened.truncate(self.hold_finalists);
+        let mut best: Option<(f64, ScreenedHold)> = None;
+        for mut hold in screened {
+            let before = hold.held.flight.evaluations;
+            let f = &mut hold.held;
+            self.fly(frame, &f.cost, &mut f.flight, self.pso.iterations);
+            effort.evaluations += hold.held.flight.evaluations - before;
+            let Some(total) = hold.clear_total() else {
+                continue;
+            };
+            let wins = best.as_ref().is_none_or(|(t, _)| total < *t);
+            if total <= req.hold_budget_s && wins {
+                best = Some((total, hold));
             }
         }
-        let (_, l, mut held) = best?;
-        let screened = held.flight.evaluations;
-        self.fly(frame, &held.cost, &mut held.flight, self.pso.iterations);
-        effort.evaluations += held.flight.evaluations - screened;
+        let (_, ScreenedHold { loiter: l, held }) = best?;
         let (control, breakdown, history, _) = held.flight.result(frame);
         let mut scratch = Scratch::default();
         held.cost.evaluate(&control, f64::INFINITY, &mut scratch);
@@ -486,12 +515,12 @@ impl PathPlanner {
         ))
     }
 
-    /// Iterations a hold's swarm is screened with: as many as a swarm gets to find a feasible
-    /// path ([`StopRule::feasible_within`]), all of them when it has no such limit.
-    fn screen_iterations(&self) -> u32 {
-        match self.stop.feasible_within {
+    /// Iterations a hold's swarm is screened with: `hold_screen_iterations`, all of them
+    /// when 0.
+    fn hold_screen_iterations(&self) -> u32 {
+        match self.hold_screen_iterations {
             0 => self.pso.iterations,
-            n => (n / 2).max(1),
+            n => n,
         }
     }
 
@@ -745,6 +774,35 @@ impl PathPlanner {
 struct HeldFlight {
     cost: PathCost,
     flight: Flight,
+}
+
+/// A hold and its swarm, flown for the screen (or further).
+struct ScreenedHold {
+    loiter: Loiter,
+    held: HeldFlight,
+}
+
+impl ScreenedHold {
+    fn new(loiter: Loiter, held: HeldFlight) -> ScreenedHold {
+        ScreenedHold { loiter, held }
+    }
+
+    /// Hold plus curve time when the best curve so far is clear and feasible (a feasible
+    /// cost is its time).
+    fn clear_total(&self) -> Option<f64> {
+        let b = self.held.flight.best();
+        (b.violation == 0.0 && b.dynamics_excess == 0.0)
+            .then_some(self.loiter.duration_s + b.t_path)
+    }
+
+    /// Smaller is better: every clear hold before a blocked one; a clear one by its total
+    /// time, a blocked one by its cost (penalties included).
+    fn rank(&self) -> (bool, f64) {
+        match self.clear_total() {
+            Some(total) => (false, total),
+            None => (true, self.held.flight.best().cost),
+        }
+    }
 }
 
 /// A swarm between phases of its flight (a hold is screened with a short flight and only the

@@ -488,6 +488,16 @@ fn plan_fields(p: &shared_types::domain::PathPlan) -> impl PartialEq + std::fmt:
     )
 }
 
+/// The paper mission of `seed` and the request for its edge `a` → `b` at time 0, with the
+/// edge's a-priori obstacles.
+fn scenario_edge(seed: u64, a: u32, b: u32) -> (Mission, PathRequest) {
+    let m = Mission::paper().unwrap().with_seed(Some(seed));
+    let s = shared_types::Scenario::generate(&m).unwrap();
+    let obstacles = PathRequest::apriori_obstacles(&m, &s, a, b, 0.0);
+    let req = PathRequest::for_edge(&m, &s, a, b, None, 0.0, obstacles, [1, 0, 0]).unwrap();
+    (m, req)
+}
+
 #[test]
 fn the_swarm_on_several_threads_returns_the_same_paths_to_the_bit() {
     // Edges of the paper's scenarios with their generated obstacles, including seed 15's
@@ -500,10 +510,7 @@ fn the_swarm_on_several_threads_returns_the_same_paths_to_the_bit() {
     }
     let mut held = 0;
     for (seed, a, b) in cases {
-        let m = Mission::paper().unwrap().with_seed(Some(seed));
-        let s = shared_types::Scenario::generate(&m).unwrap();
-        let obstacles = PathRequest::apriori_obstacles(&m, &s, a, b, 0.0);
-        let req = PathRequest::for_edge(&m, &s, a, b, None, 0.0, obstacles, [1, 0, 0]).unwrap();
+        let (m, req) = scenario_edge(seed, a, b);
         let plan_on = |threads: u32| {
             let mut m = m.clone();
             m.path_planner.threads = threads;
@@ -526,4 +533,37 @@ fn the_swarm_on_several_threads_returns_the_same_paths_to_the_bit() {
         }
     }
     assert!(held >= 1, "no case exercised a hold");
+}
+
+#[test]
+fn holds_screened_short_pick_the_hold_and_curve_of_holds_flown_to_the_end() {
+    // Edges whose every attempt is blocked by a moving obstacle (the slowest calls of
+    // `bench path`): several holds are clear, and the shortest total is not the first.
+    for (seed, a, b) in [(15, 6, 30), (8, 2, 25), (18, 25, 5)] {
+        let (m, req) = scenario_edge(seed, a, b);
+        let plan_with = |screen: u32| {
+            let mut m = m.clone();
+            m.path_planner.hold_screen_iterations = screen;
+            PathPlanner::new(&m).plan(&req)
+        };
+        let (full, screened) = (
+            plan_with(0),
+            plan_with(m.path_planner.hold_screen_iterations),
+        );
+        assert!(
+            full.plan.hold_s > 0.0 && full.plan.feasible,
+            "seed {seed} {a}-{b}"
+        );
+        assert_eq!(
+            plan_fields(&full.plan),
+            plan_fields(&screened.plan),
+            "seed {seed} edge {a}-{b}"
+        );
+        assert!(
+            screened.evaluations < full.evaluations,
+            "seed {seed} {a}-{b}: {} vs {}",
+            screened.evaluations,
+            full.evaluations
+        );
+    }
 }

@@ -287,6 +287,13 @@ pub struct PathPlannerConfig {
     /// cost, and a relative stop on the cost ended swarms still closing one.
     #[serde(default = "default_blocked_stall_tolerance")]
     pub blocked_stall_tolerance: f64,
+    /// A hold's swarm is first flown this many iterations (0 = all of them); only the
+    /// `hold_finalists` best holds then (by total time, a still blocked one by its violation)
+    /// are flown to the end.
+    #[serde(default = "default_hold_screen_iterations")]
+    pub hold_screen_iterations: u32,
+    #[serde(default = "default_hold_finalists")]
+    pub hold_finalists: u32,
     /// A re-plan of an edge starts from the latest clear curve planned for it, and keeps that
     /// curve while a swarm would stop on it at once ([`StopRule::stall_below`]); false = every
     /// call from scratch (the paper).
@@ -300,6 +307,14 @@ fn yes() -> bool {
 
 fn default_blocked_stall_tolerance() -> f64 {
     0.03
+}
+
+fn default_hold_screen_iterations() -> u32 {
+    20
+}
+
+fn default_hold_finalists() -> u32 {
+    2
 }
 
 fn default_stall_iterations() -> u32 {
@@ -941,6 +956,17 @@ impl Mission {
                 && (0.0..1.0).contains(&pp.blocked_stall_tolerance),
             "must be in [0, 1) (0 = a blocked swarm never stops early)".into(),
         );
+        v.check(
+            "path_planner.hold_screen_iterations",
+            pp.hold_screen_iterations <= pp.iterations,
+            "must be at most path_planner.iterations (0 = screen holds with every iteration)"
+                .into(),
+        );
+        v.check(
+            "path_planner.hold_finalists",
+            pp.hold_finalists >= 1,
+            "must be at least 1 (the holds flown to the end after the screen)".into(),
+        );
     }
 
     fn validate_simulation(&self, v: &mut Validator) {
@@ -1276,6 +1302,8 @@ mod tests {
         m.path_planner.stall_below = 0.9;
         m.path_planner.feasible_within = m.path_planner.iterations + 1;
         m.path_planner.blocked_stall_tolerance = f64::NAN;
+        m.path_planner.hold_screen_iterations = m.path_planner.iterations + 1;
+        m.path_planner.hold_finalists = 0;
         let err = format!("{:?}", m.validate());
         for field in [
             "path_planner.stall_iterations",
@@ -1283,6 +1311,8 @@ mod tests {
             "path_planner.stall_below",
             "path_planner.feasible_within",
             "path_planner.blocked_stall_tolerance",
+            "path_planner.hold_screen_iterations",
+            "path_planner.hold_finalists",
         ] {
             assert!(err.contains(field), "{field} not named in: {err}");
         }
