@@ -4,8 +4,8 @@
 //! the edge's frame, initialised uniformly in the eq. 8 window; the curve's end points are
 //! the edge's start and end. Particle 0 starts on the straight segment (a clear straight line
 //! is then found at once). When the best path still collides or breaks the vehicle limits,
-//! the call is repeated (at most [`MAX_ATTEMPTS`] times) with a fresh stream and a window
-//! 1.5× wider. When the best path is still blocked by a moving obstacle (only timing can
+//! the call is repeated (at most [`MAX_ATTEMPTS`] times) with a fresh stream: in a window
+//! 2.25× wider, then 1.5× wider. When the best path is still blocked by a moving obstacle (only timing can
 //! help), holds of [`HOLD_LAPS`] loiter laps before the curve are tried, shortest first
 //! (not in the paper, see docs/ARCHITECTURE.md); an edge too steep for the pitch limit gets a
 //! climbing or diving helix over its start first. A path that is still infeasible is returned
@@ -34,7 +34,16 @@ use shared_types::rng::Rng;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-pub const MAX_ATTEMPTS: u32 = 3;
+/// Widening steps of the eq. 8 window (1.5× each); each step has its own random stream.
+const WINDOW_STEPS: u32 = 3;
+/// The steps the attempts of a call use, in order, while the best path still collides or
+/// breaks the vehicle limits: the paper's window, the widest (where a hold or a helix
+/// starts), then the middle one. Of the 25 calls of `bench path --edges 3000` whose first
+/// attempt failed, the widest cleared 3 and the middle one 1 (the other 21 held); the middle
+/// one last still finds the curves the widest misses (one within the turn limits in batch
+/// seed 326, whose mission failed without it). docs/ARCHITECTURE.md, "Planner speed".
+const ATTEMPT_STEPS: [u32; 3] = [0, WINDOW_STEPS - 1, 1];
+pub const MAX_ATTEMPTS: u32 = ATTEMPT_STEPS.len() as u32;
 /// Holds tried, in loiter laps, when every path found conflicts with a moving obstacle: the
 /// first hold after which a clear curve exists is flown ([`crate::loiter`]). A lap of the
 /// 50 m circle takes ≈ 105 s at 3 m/s, so the longest hold is ≈ 14 min.
@@ -533,9 +542,9 @@ impl PathPlanner {
         cost: PathCost,
         hold_index: u32,
     ) -> HeldFlight {
-        let attempt = MAX_ATTEMPTS - 1;
-        let width = self.window_half_width(attempt);
-        let key = hold_index * MAX_ATTEMPTS + attempt;
+        let step = WINDOW_STEPS - 1;
+        let width = self.window_half_width(step);
+        let key = hold_index * WINDOW_STEPS + step;
         let flight = self.take_off(frame, req, width, key);
         HeldFlight { cost, flight }
     }
@@ -605,11 +614,15 @@ impl PathPlanner {
         let mut attempts = 0;
         // A hold is only tried once the widening attempts failed without one: a held curve
         // gets the widest window at once.
-        let first = if hold_index == 0 { 0 } else { MAX_ATTEMPTS - 1 };
-        for attempt in first..MAX_ATTEMPTS {
-            attempts = attempt + 1;
-            let width = self.window_half_width(attempt);
-            let key = hold_index * MAX_ATTEMPTS + attempt;
+        let steps = if hold_index == 0 {
+            &ATTEMPT_STEPS[..]
+        } else {
+            &[WINDOW_STEPS - 1][..]
+        };
+        for &step in steps {
+            attempts += 1;
+            let width = self.window_half_width(step);
+            let key = hold_index * WINDOW_STEPS + step;
             let (ctrl, b, hist, evals) = self.run_swarm(frame, &cost, req, width, key);
             evaluations += evals;
             let better = best.as_ref().is_none_or(|(_, bb, _)| b.cost < bb.cost);
@@ -623,7 +636,7 @@ impl PathPlanner {
                 break;
             }
         }
-        // MAX_ATTEMPTS ≥ 1, so the loop ran and `best` is set.
+        // ATTEMPT_STEPS is not empty, so the loop ran and `best` is set.
         let (control, breakdown, history) = best.expect("at least one attempt");
         let mut scratch = Scratch::default();
         cost.evaluate(&control, f64::INFINITY, &mut scratch);
@@ -637,9 +650,9 @@ impl PathPlanner {
         }
     }
 
-    /// The eq. 8 window's half width at `attempt` (0-based): 1.5× wider per attempt.
-    fn window_half_width(&self, attempt: u32) -> f64 {
-        self.half_width * 1.5f64.powi(attempt as i32)
+    /// The eq. 8 window's half width at widening `step` (0 = the paper's): 1.5× wider per step.
+    fn window_half_width(&self, step: u32) -> f64 {
+        self.half_width * 1.5f64.powi(step as i32)
     }
 
     /// What a curve of `frame` leaving at `depart` is scored with.
@@ -672,7 +685,7 @@ impl PathPlanner {
         req: &PathRequest,
         depart: f64,
     ) -> Vec<PlannedObstacle> {
-        let reach = self.window_half_width(MAX_ATTEMPTS - 1);
+        let reach = self.window_half_width(WINDOW_STEPS - 1);
         let horizon = depart + 4.0 * (frame.length_h + 2.0 * reach) / self.speed;
         self.planned_obstacles(&req.obstacles)
             .into_iter()
