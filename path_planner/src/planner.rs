@@ -5,13 +5,14 @@
 //! the edge's start and end. Particle 0 starts on the straight segment (a clear straight line
 //! is then found at once). When the best path still collides or breaks the vehicle limits,
 //! the call is repeated (at most [`MAX_ATTEMPTS`] times) with a fresh stream: in a window
-//! 2.25× wider, then 1.5× wider. When the best path is still blocked by a moving obstacle (only timing can
-//! help), holds of [`HOLD_LAPS`] loiter laps before the curve are tried, shortest first
-//! (not in the paper, see docs/ARCHITECTURE.md); an edge too steep for the pitch limit gets a
-//! climbing or diving helix over its start first. A path that is still infeasible is returned
-//! flagged, so the route planner can drop the edge. A re-plan of an edge planned before
-//! starts from the earlier curve ([`PathRequest::warm_start`]), and keeps it without a search
-//! while it is clear and within the stall rule's bound.
+//! 2.25× wider, then 1.5× wider. When the best path is still blocked by a moving obstacle
+//! (only timing can help), holds of [`HOLD_LAPS`] loiter laps before the curve are tried,
+//! each screened briefly, the best flown on (not in the paper, see docs/ARCHITECTURE.md);
+//! an edge too steep for the pitch limit gets a climbing or diving helix over its start
+//! first. A path that is still infeasible is returned flagged, so the route planner can drop
+//! the edge. A re-plan of an edge planned before starts from the earlier curve
+//! ([`PathRequest::warm_start`]), and keeps it without a search while it is clear and within
+//! the stall rule's bound.
 
 use shared_types::domain::{ObstacleEstimate, PathPlan};
 use shared_types::limits::MAX_PATH_SAMPLES;
