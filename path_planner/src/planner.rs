@@ -41,8 +41,8 @@ const WINDOW_STEPS: u32 = 3;
 /// breaks the vehicle limits: the paper's window, the widest (where a hold or a helix
 /// starts), then the middle one. Of the 25 calls of `bench path --edges 3000` whose first
 /// attempt failed, the widest cleared 3 and the middle one 1 (the other 21 held); the middle
-/// one last still finds the curves the widest misses (one within the turn limits in batch
-/// seed 326, whose mission failed without it). docs/ARCHITECTURE.md, "Planner speed".
+/// one last still clears edges both others leave blocked (batch seed 326, whose mission
+/// failed without it). docs/ARCHITECTURE.md, "Planner speed".
 const ATTEMPT_STEPS: [u32; 3] = [0, WINDOW_STEPS - 1, 1];
 pub const MAX_ATTEMPTS: u32 = ATTEMPT_STEPS.len() as u32;
 /// Holds tried, in loiter laps, when every path found conflicts with a moving obstacle: the
