@@ -236,6 +236,7 @@ pub struct PathPlanner {
     max_curvature: f64,
     max_pitch: f64,
     seed: u64,
+    /// Iterations a hold's swarm is screened with (all of them when the mission says 0).
     hold_screen_iterations: u32,
     hold_finalists: usize,
     /// Threads that score the swarm (1 = the calling thread only).
@@ -258,7 +259,10 @@ impl PathPlanner {
             max_curvature: 1.0 / m.vehicle.min_turn_radius_m,
             max_pitch: m.vehicle.max_pitch_deg.to_radians(),
             seed: m.simulation.seed,
-            hold_screen_iterations: m.path_planner.hold_screen_iterations,
+            hold_screen_iterations: match m.path_planner.hold_screen_iterations {
+                0 => m.path_planner.iterations,
+                n => n,
+            },
             hold_finalists: (m.path_planner.hold_finalists as usize).max(1),
             threads: m.path_planner.thread_count(),
             helper_cpu_ns: Arc::new(AtomicU64::new(0)),
@@ -419,7 +423,7 @@ impl PathPlanner {
     /// The hold of [`HOLD_LAPS`] after which a clear curve exists, with the least total time
     /// within `req.hold_budget_s`; `None` if no hold gives one.
     ///
-    /// Each hold's swarm is screened with a short flight ([`Self::hold_screen_iterations`]),
+    /// Each hold's swarm is screened with a short flight (`hold_screen_iterations`),
     /// and only the `hold_finalists` best are flown to the end (ranked by total time, a still
     /// blocked one after every clear one by its cost): the winner is usually clear within a
     /// few iterations, and a longer flight only shortens a clear curve.
@@ -473,11 +477,11 @@ impl PathPlanner {
                 frame,
                 &held.cost,
                 &mut held.flight,
-                self.hold_screen_iterations(),
+                self.hold_screen_iterations,
             );
             effort.attempts += 1;
             effort.evaluations += held.flight.evaluations;
-            let hold = ScreenedHold::new(l, held);
+            let hold = ScreenedHold { loiter: l, held };
             if let Some(total) = hold.clear_total() {
                 best_total = best_total.min(total);
             }
@@ -523,15 +527,6 @@ impl PathPlanner {
                 evaluations: 0,
             },
         ))
-    }
-
-    /// Iterations a hold's swarm is screened with: `hold_screen_iterations`, all of them
-    /// when 0.
-    fn hold_screen_iterations(&self) -> u32 {
-        match self.hold_screen_iterations {
-            0 => self.pso.iterations,
-            n => n,
-        }
     }
 
     /// The swarm of hold `hold_index`'s curve, scored with `cost` (in the widest window), not
@@ -797,10 +792,6 @@ struct ScreenedHold {
 }
 
 impl ScreenedHold {
-    fn new(loiter: Loiter, held: HeldFlight) -> ScreenedHold {
-        ScreenedHold { loiter, held }
-    }
-
     /// Hold plus curve time when the best curve so far is clear and feasible (a feasible
     /// cost is its time).
     fn clear_total(&self) -> Option<f64> {
@@ -820,7 +811,7 @@ impl ScreenedHold {
 }
 
 /// A swarm between phases of its flight (a hold is screened with a short flight and only the
-/// best one flown on).
+/// best flown on).
 struct Flight {
     swarm: Swarm,
     rng: Rng,

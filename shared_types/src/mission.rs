@@ -288,10 +288,11 @@ pub struct PathPlannerConfig {
     #[serde(default = "default_blocked_stall_tolerance")]
     pub blocked_stall_tolerance: f64,
     /// A hold's swarm is first flown this many iterations (0 = all of them); only the
-    /// `hold_finalists` best holds then (by total time, a still blocked one by its violation)
-    /// are flown to the end.
+    /// `hold_finalists` best holds then are flown to the end.
     #[serde(default = "default_hold_screen_iterations")]
     pub hold_screen_iterations: u32,
+    /// How many screened holds are flown to the end: the clear ones by total time first, then
+    /// still blocked ones by their cost (penalties included).
     #[serde(default = "default_hold_finalists")]
     pub hold_finalists: u32,
     /// A re-plan of an edge starts from the latest clear curve planned for it, and keeps that
