@@ -112,19 +112,40 @@ impl BasisSoa {
     /// `out[a][k]` = Σ_i w[i][k] · ctrl[first + i][a], summed in i order from 0.
     #[inline(always)]
     fn combine(&self, w: &[Vec<f64>; 4], ctrl: &[P3], out: &mut [Vec<f64>; 3]) {
+        const B: usize = SAMPLES_PER_SPAN;
         for r in &self.runs {
             let c = &ctrl[r.first..r.first + 4];
-            for (a, o) in out.iter_mut().enumerate() {
-                let o = &mut o[r.k0..r.k1];
-                let (w0, w1, w2, w3) = (
-                    &w[0][r.k0..r.k1],
-                    &w[1][r.k0..r.k1],
-                    &w[2][r.k0..r.k1],
-                    &w[3][r.k0..r.k1],
-                );
-                for k in 0..o.len() {
-                    o[k] =
-                        0.0 + w0[k] * c[0][a] + w1[k] * c[1][a] + w2[k] * c[2][a] + w3[k] * c[3][a];
+            // In blocks of B samples (a span's: every run has one, the last one more), copied
+            // into fixed-size arrays: no bounds checks or reloads in the loop, which the
+            // compiler unrolls into vector operations.
+            let mut k = r.k0;
+            while k + B <= r.k1 {
+                let block = |v: &[f64]| -> [f64; B] {
+                    let mut a = [0.0; B];
+                    a.copy_from_slice(&v[k..k + B]);
+                    a
+                };
+                let (w0, w1, w2, w3) = (block(&w[0]), block(&w[1]), block(&w[2]), block(&w[3]));
+                for (a, o) in out.iter_mut().enumerate() {
+                    let mut v = [0.0; B];
+                    for i in 0..B {
+                        v[i] = 0.0
+                            + w0[i] * c[0][a]
+                            + w1[i] * c[1][a]
+                            + w2[i] * c[2][a]
+                            + w3[i] * c[3][a];
+                    }
+                    o[k..k + B].copy_from_slice(&v);
+                }
+                k += B;
+            }
+            for k in k..r.k1 {
+                for (a, o) in out.iter_mut().enumerate() {
+                    o[k] = 0.0
+                        + w[0][k] * c[0][a]
+                        + w[1][k] * c[1][a]
+                        + w[2][k] * c[2][a]
+                        + w[3][k] * c[3][a];
                 }
             }
         }
@@ -177,11 +198,11 @@ impl Scratch {
             hi: [f64::NEG_INFINITY; 3],
         };
         for sp in &self.spans {
-            w.chord_max = w.chord_max.max(sp.chord_max);
-            w.dt_max = w.dt_max.max(sp.dt_max);
+            w.chord_max = larger(w.chord_max, sp.chord_max);
+            w.dt_max = larger(w.dt_max, sp.dt_max);
             for a in 0..3 {
-                w.lo[a] = w.lo[a].min(sp.lo[a]);
-                w.hi[a] = w.hi[a].max(sp.hi[a]);
+                w.lo[a] = smaller(w.lo[a], sp.lo[a]);
+                w.hi[a] = larger(w.hi[a], sp.hi[a]);
             }
         }
         w
@@ -193,6 +214,9 @@ impl Scratch {
     }
 
     fn resize(&mut self, n: usize) {
+        if self.time.len() == n {
+            return;
+        }
         for v in self
             .pos
             .iter_mut()
@@ -292,10 +316,9 @@ impl PathCost {
         let p = &self.params;
         self.soa.combine(&self.soa.n, ctrl, &mut s.pos);
         let n = s.time.len();
-        for a in 0..3 {
-            let (pos, chord) = (&s.pos[a], &mut s.chord[a]);
-            for k in 1..n {
-                chord[k - 1] = pos[k] - pos[k - 1];
+        for (pos, chord) in s.pos.iter().zip(s.chord.iter_mut()) {
+            for (c, w) in chord.iter_mut().zip(pos.windows(2)) {
+                *c = w[1] - w[0];
             }
         }
         ChordTimer::new(p.speed, p.current).times(
@@ -325,9 +348,29 @@ impl PathCost {
         let (max_curvature, sin_max_pitch) = (self.params.max_curvature, self.params.sin_max_pitch);
         let max_curv2 = max_curvature * max_curvature;
         let sin_max2 = sin_max_pitch * sin_max_pitch;
-        let mut excess = 0.0;
         let ([d1x, d1y, d1z], [d2x, d2y, d2z]) = (&s.d1, &s.d2);
-        for k in 0..d1x.len() {
+        let n = d1x.len().min(d1y.len()).min(d1z.len());
+        let n = n.min(d2x.len()).min(d2y.len()).min(d2z.len());
+        let (d1x, d1y, d1z) = (&d1x[..n], &d1y[..n], &d1z[..n]);
+        let (d2x, d2y, d2z) = (&d2x[..n], &d2y[..n], &d2z[..n]);
+        // Most candidates break neither limit: find that without branches first (a loop the
+        // compiler vectorises; it flags every sample the exact loop below could count).
+        let mut over = false;
+        for k in 0..n {
+            let sp2 = d1x[k] * d1x[k] + d1y[k] * d1y[k] + d1z[k] * d1z[k];
+            let cx = d1y[k] * d2z[k] - d1z[k] * d2y[k];
+            let cy = d1z[k] * d2x[k] - d1x[k] * d2z[k];
+            let cz = d1x[k] * d2y[k] - d1y[k] * d2x[k];
+            let cross2 = cx * cx + cy * cy + cz * cz;
+            let curving = cross2 > max_curv2 * sp2 * sp2 * sp2;
+            let pitching = d1z[k] * d1z[k] > sin_max2 * sp2;
+            over |= curving | pitching;
+        }
+        if !over {
+            return 0.0;
+        }
+        let mut excess = 0.0;
+        for k in 0..n {
             let d1 = [d1x[k], d1y[k], d1z[k]];
             let d2 = [d2x[k], d2y[k], d2z[k]];
             let sp2 = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2];
@@ -366,24 +409,54 @@ impl PathCost {
         for j in 0..spans {
             let (k0, k1) = (t.span_start[j], t.span_start[j + 1]);
             // A chord's bound is h²/8 · the larger |C''| at its ends; the span's largest is
-            // taken on the squared norms (the root is monotonic).
-            let mut d2_max: f64 = 0.0;
-            for k in k0..=k1 {
-                d2_max = d2_max.max(d2x[k] * d2x[k] + d2y[k] * d2y[k] + d2z[k] * d2z[k]);
-            }
-            let mut dt_max: f64 = 0.0;
-            for k in k0..k1 {
-                dt_max = dt_max.max(s.time[k + 1] - s.time[k]);
-            }
-            // The chords tested lie in the box of their end samples.
-            let mut lo = [f64::INFINITY; 3];
-            let mut hi = [f64::NEG_INFINITY; 3];
-            for a in 0..3 {
-                for &v in &s.pos[a][k0..=k1] {
-                    lo[a] = lo[a].min(v);
-                    hi[a] = hi[a].max(v);
+            // taken on the squared norms (the root is monotonic). The chords tested lie in
+            // the box of their end samples.
+            let samples = |v: &[f64]| -> Option<SpanSamples> { v[k0..=k1].try_into().ok() };
+            let (d2_max, dt_max, lo, hi) = match (
+                samples(d2x),
+                samples(d2y),
+                samples(d2z),
+                samples(&s.time),
+                samples(&s.pos[0]),
+                samples(&s.pos[1]),
+                samples(&s.pos[2]),
+            ) {
+                (Some(x), Some(y), Some(z), Some(time), Some(px), Some(py), Some(pz)) => {
+                    let mut d2 = [0.0; SAMPLES_PER_SPAN + 1];
+                    for k in 0..d2.len() {
+                        d2[k] = x[k] * x[k] + y[k] * y[k] + z[k] * z[k];
+                    }
+                    let mut dt = [0.0; SAMPLES_PER_SPAN];
+                    for k in 0..dt.len() {
+                        dt[k] = time[k + 1] - time[k];
+                    }
+                    let dt_max = larger(0.0, largest(&dt));
+                    let (bx, by, bz) = (extremes(&px), extremes(&py), extremes(&pz));
+                    let d2_max = larger(0.0, extremes(&d2).1);
+                    (d2_max, dt_max, [bx.0, by.0, bz.0], [bx.1, by.1, bz.1])
                 }
-            }
+                // Spans of another length (a table not made with SAMPLES_PER_SPAN).
+                _ => {
+                    let mut d2_max: f64 = 0.0;
+                    for k in k0..=k1 {
+                        d2_max =
+                            larger(d2_max, d2x[k] * d2x[k] + d2y[k] * d2y[k] + d2z[k] * d2z[k]);
+                    }
+                    let mut dt_max: f64 = 0.0;
+                    for w in s.time[k0..=k1].windows(2) {
+                        dt_max = larger(dt_max, w[1] - w[0]);
+                    }
+                    let mut lo = [f64::INFINITY; 3];
+                    let mut hi = [f64::NEG_INFINITY; 3];
+                    for a in 0..3 {
+                        for &v in &s.pos[a][k0..=k1] {
+                            lo[a] = smaller(lo[a], v);
+                            hi[a] = larger(hi[a], v);
+                        }
+                    }
+                    (d2_max, dt_max, lo, hi)
+                }
+            };
             s.spans.push(SpanInfo {
                 k0,
                 k1,
@@ -447,7 +520,7 @@ impl PathCost {
                 // The deepest penetration is at the nearest chord.
                 let nearest = nearest_chord_sq(o, s, sp.k0, sp.k1);
                 if nearest < reach * reach {
-                    worst = worst.max(1.0 - nearest.sqrt() / reach);
+                    worst = larger(worst, 1.0 - nearest.sqrt() / reach);
                 }
             }
             if worst > 0.0 {
@@ -478,11 +551,11 @@ fn nearest_chord_sq(o: &PlannedObstacle, s: &Scratch, k0: usize, k1: usize) -> f
     // compiler vectorises, then their minimum.
     let mut k = k0;
     while k + SAMPLES_PER_SPAN <= k1 {
-        nearest = nearest.min(nearest_in_block(o, s, k));
+        nearest = smaller(nearest, nearest_in_block(o, s, k));
         k += SAMPLES_PER_SPAN;
     }
     for j in k..k1 {
-        nearest = nearest.min(chord_sq(o, s, j));
+        nearest = smaller(nearest, chord_sq(o, s, j));
     }
     nearest
 }
@@ -509,7 +582,7 @@ fn nearest_in_block(o: &PlannedObstacle, s: &Scratch, k: usize) -> f64 {
             len2[i],
         );
     }
-    d2.into_iter().fold(f64::INFINITY, f64::min)
+    d2.into_iter().fold(f64::INFINITY, smaller)
 }
 
 /// Squared distance from `o`'s centre at the middle of chord `j`'s time to the chord.
@@ -533,6 +606,52 @@ fn point_chord_sq(o: &PlannedObstacle, time: f64, a: P3, ab: P3, len2: f64) -> f
     e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
 }
 
+/// The samples of one span: its chords' ends.
+type SpanSamples = [f64; SAMPLES_PER_SPAN + 1];
+const _: () = assert!(SAMPLES_PER_SPAN == 8, "the trees below halve 8 chords");
+
+/// The largest of a span's chord values (not NaN), as a tree of pairwise comparisons, which
+/// the compiler turns into vector instructions (the maximum does not depend on the order).
+#[inline(always)]
+fn largest(v: &[f64; SAMPLES_PER_SPAN]) -> f64 {
+    let mut m = [0.0; 4];
+    for i in 0..4 {
+        m[i] = larger(v[i], v[i + 4]);
+    }
+    larger(larger(m[0], m[2]), larger(m[1], m[3]))
+}
+
+/// The smallest and the largest of a span's samples (not NaN), as trees (see [`largest`]).
+#[inline(always)]
+fn extremes(v: &SpanSamples) -> (f64, f64) {
+    let (mut lo, mut hi) = ([0.0; 4], [0.0; 4]);
+    for i in 0..4 {
+        lo[i] = smaller(v[i], v[i + 4]);
+        hi[i] = larger(v[i], v[i + 4]);
+    }
+    let last = SAMPLES_PER_SPAN;
+    (
+        smaller(
+            smaller(smaller(lo[0], lo[2]), smaller(lo[1], lo[3])),
+            v[last],
+        ),
+        larger(larger(larger(hi[0], hi[2]), larger(hi[1], hi[3])), v[last]),
+    )
+}
+
+/// The larger of two numbers that are not NaN (one machine instruction: `f64::max` also
+/// handles NaN, which costs a compare and a blend per call in these loops).
+#[inline(always)]
+fn larger(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// The smaller of two numbers that are not NaN (see [`larger`]).
+#[inline(always)]
+fn smaller(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
 /// Per-span facts shared by all obstacle tests of one candidate.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SpanInfo {
@@ -549,7 +668,9 @@ pub struct SpanInfo {
 /// of the span can be within `reach`.
 #[inline(always)]
 fn box_reached(sp: &SpanInfo, ca: P3, cb: P3, reach: f64) -> bool {
-    (0..3).all(|a| ca[a].max(cb[a]) + reach >= sp.lo[a] && ca[a].min(cb[a]) - reach <= sp.hi[a])
+    (0..3).all(|a| {
+        larger(ca[a], cb[a]) + reach >= sp.lo[a] && smaller(ca[a], cb[a]) - reach <= sp.hi[a]
+    })
 }
 
 #[cfg(test)]
@@ -634,6 +755,102 @@ mod tests {
             assert_eq!(bits(&x), bits(&y));
             assert_eq!(x.complete, y.complete);
         }
+    }
+
+    /// Flight time and collision penalty against their definitions, computed plainly from
+    /// the B-spline (no sample table, broad phase, blocks or early exit): T_path = Σ chord
+    /// length / speed over ground; violation = Σ over obstacles of the largest 1 − d/R over
+    /// the chords, d the distance from the centre at the chord's middle time, R the radius at
+    /// the end of the chord's span (plus the lag) with the chord and drift allowances. The
+    /// broad phase only skips what cannot reach, so it changes nothing.
+    #[test]
+    fn time_and_penalty_follow_their_definitions() {
+        use crate::bspline::BSpline;
+        use crate::model::point_segment;
+        use shared_types::motion::ground_speed;
+        let mut rng = stream(7, Stream::Bench, &[]);
+        let crowded = fixture_cost(&mut rng);
+        // Three of the obstacles, so that many curves are clear.
+        let sparse = PathCost::new(
+            crowded.table.clone(),
+            crowded.obstacles[..3].to_vec(),
+            crowded.params,
+        );
+        let p = crowded.params;
+        let table = &crowded.table;
+        let spans = table.span_start.len() - 1;
+        let h = 1.0 / (spans * SAMPLES_PER_SPAN) as f64;
+        let mut s = Scratch::default();
+        let (mut colliding, mut clear) = (0, 0);
+        for i in 0..1500 {
+            let ctrl = if i % 2 == 0 {
+                random_curve(&mut rng, 400.0, 35.0)
+            } else {
+                random_curve(&mut rng, 60.0, 5.0)
+            };
+            let cost = if i % 3 == 0 { &sparse } else { &crowded };
+            let b = cost.evaluate(&ctrl, f64::INFINITY, &mut s);
+            let spline = BSpline::clamped(4, ctrl.clone());
+            let at: Vec<(P3, P3)> = table
+                .u
+                .iter()
+                .map(|&u| {
+                    let (pos, _, d2) = spline.eval(u);
+                    (pos, d2)
+                })
+                .collect();
+            let mut time = vec![p.depart_time];
+            let mut length = 0.0;
+            for w in at.windows(2) {
+                let d = sub(w[1].0, w[0].0);
+                let l = norm(d);
+                let dt = if l > 0.0 {
+                    l / ground_speed(p.speed, p.current, [d[0] / l, d[1] / l, d[2] / l])
+                } else {
+                    0.0
+                };
+                time.push(time.last().unwrap() + dt);
+                length += l;
+            }
+            let t_path = time.last().unwrap() - p.depart_time;
+            assert!(
+                (b.t_path - t_path).abs() <= 1e-9 * t_path,
+                "{} vs {t_path}",
+                b.t_path
+            );
+            let polygon: f64 = ctrl.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
+            let slowest = (p.speed - norm(p.current)).max(0.01 * p.speed);
+            let lag = ((polygon - length) / slowest).max(0.0);
+            let mut violation = 0.0;
+            for o in &cost.obstacles {
+                let mut worst: f64 = 0.0;
+                for j in 0..spans {
+                    let (k0, k1) = (table.span_start[j], table.span_start[j + 1]);
+                    let d2_max = (k0..=k1).map(|k| norm(at[k].1)).fold(0.0, f64::max);
+                    let dt_max = (k0..k1).map(|k| time[k + 1] - time[k]).fold(0.0, f64::max);
+                    let reach = o.radius_at(time[k1] + lag)
+                        + h * h / 8.0 * d2_max
+                        + o.speed() * (0.5 * dt_max + lag);
+                    for k in k0..k1 {
+                        let c = o.center_at(0.5 * (time[k] + time[k + 1]));
+                        let (d, _) = point_segment(c, at[k].0, at[k + 1].0);
+                        worst = worst.max(1.0 - d / reach);
+                    }
+                }
+                violation += worst;
+            }
+            assert!(
+                (b.violation - violation).abs() <= 1e-9 * violation.max(1.0),
+                "curve {i}: {} vs {violation}",
+                b.violation
+            );
+            if violation > 0.0 {
+                colliding += 1;
+            } else {
+                clear += 1;
+            }
+        }
+        assert!(colliding > 100 && clear > 50, "{colliding} / {clear}");
     }
 
     /// The dynamics excess against its definition — Σ over samples of κ/κ_max − 1 where the

@@ -309,6 +309,14 @@ impl PathPlanner {
             .collect()
     }
 
+    /// The edge frame and the cost `req`'s first swarm is scored with (benchmarks of the cost).
+    pub fn first_cost(&self, req: &PathRequest) -> (EdgeFrame, PathCost) {
+        let t_straight = straight_time(self.speed, self.current, req.start, req.end).max(1e-6);
+        let frame = EdgeFrame::new(req.start, req.end, self.depth_max);
+        let cost = self.edge_cost(&frame, req, req.depart_time_s, t_straight);
+        (frame, cost)
+    }
+
     pub fn plan(&self, req: &PathRequest) -> PathOutcome {
         let cpu_start = self.cpu_ns();
         let mut out = self.plan_here(req);
