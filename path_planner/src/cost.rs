@@ -184,6 +184,10 @@ pub struct Scratch {
     /// (obstacle id, penetration) of every obstacle the candidate violates (complete
     /// evaluations only).
     pub conflicts: Vec<(u32, f64)>,
+    /// The obstacle (index) that stopped the last candidate scored with this scratch, tested
+    /// first on the next one. Only when to stop depends on it, never a complete cost: a
+    /// swarm scored on any number of threads gets the same plans.
+    suspect: Option<usize>,
 }
 
 impl Scratch {
@@ -289,9 +293,27 @@ impl PathCost {
         if b.cost >= bound {
             return b;
         }
-        // Stage 2: derivatives (for the dynamics limits and the chord bounds).
-        self.soa.combine(&self.soa.d1, ctrl, &mut s.d1);
+        // Stage 2: the chord bounds (from C''), then the obstacle that stopped this
+        // scratch's last candidate. Candidates near each other in a swarm often hit the same
+        // obstacle, and one that does cannot win whatever else it breaks: its cost is at
+        // least the time plus that penalty (every other term only adds, and rounding keeps
+        // that order), so it stops here without the limits or the other obstacles.
         self.soa.combine(&self.soa.d2, ctrl, &mut s.d2);
+        self.span_facts(ctrl, s);
+        let whole = s.whole_curve();
+        if let Some(i) = s.suspect.filter(|&i| i < self.obstacles.len()) {
+            let worst = self.penetration(i, s, &whole);
+            let floor = b.cost + COLLISION_STEP + COLLISION_WEIGHT * worst;
+            if worst > 0.0 && floor >= bound {
+                return Breakdown {
+                    cost: floor,
+                    violation: worst,
+                    ..b
+                };
+            }
+        }
+        // Stage 3: the vehicle limits.
+        self.soa.combine(&self.soa.d1, ctrl, &mut s.d1);
         let excess = self.dynamics_excess(s);
         b.dynamics_excess = excess;
         if excess > 0.0 {
@@ -300,9 +322,8 @@ impl PathCost {
                 return b;
             }
         }
-        // Stage 3: collisions, at the time of passage.
-        self.span_facts(ctrl, s);
-        if self.collisions(bound, s, &mut b) {
+        // Stage 4: collisions, at the time of passage.
+        if self.collisions(bound, s, &whole, &mut b) {
             b.complete = true;
         }
         b
@@ -484,45 +505,14 @@ impl PathCost {
     }
 
     /// Add every obstacle's deepest relative penetration to `b`; false when the cost reached
-    /// the bound before every obstacle was tested.
+    /// the bound before every obstacle was tested (the obstacle that made it is the next
+    /// candidate's [`Scratch::suspect`]).
     #[inline(always)]
-    fn collisions(&self, bound: f64, s: &mut Scratch, b: &mut Breakdown) -> bool {
-        let lag = s.lag;
+    fn collisions(&self, bound: f64, s: &mut Scratch, whole: &SpanInfo, b: &mut Breakdown) -> bool {
         s.conflicts.clear();
         let mut violation = 0.0;
-        let whole = s.whole_curve();
-        for (o, &speed) in self.obstacles.iter().zip(&self.speeds) {
-            let mut worst: f64 = 0.0;
-            // The whole curve's box first: it holds every span's, over a time interval that
-            // holds every span's, with the largest allowances; a miss there is a miss in every
-            // span.
-            let (ta, tb) = (s.time[whole.k0], s.time[whole.k1] + lag);
-            let reach = o.radius_at(tb) + whole.chord_max + speed * (0.5 * whole.dt_max + lag);
-            if !box_reached(&whole, o.center_at(ta), o.center_at(tb), reach) {
-                continue;
-            }
-            let reach_any = reach;
-            for sp in &s.spans {
-                let (ta, tb) = (s.time[sp.k0], s.time[sp.k1] + lag);
-                let (ca, cb) = (o.center_at(ta), o.center_at(tb));
-                // First with the whole curve's reach: every term of it is at least the span's
-                // (a later time, the largest allowances), so a miss is a miss, found without
-                // the span's radius (a square root for an uncertain obstacle).
-                if !box_reached(sp, ca, cb, reach_any) {
-                    continue;
-                }
-                let reach = o.radius_at(tb) + sp.chord_max + speed * (0.5 * sp.dt_max + lag);
-                if !box_reached(sp, ca, cb, reach) {
-                    continue;
-                }
-                // One radius for the whole span: the radius grows with time, so its value at
-                // the span's end bounds it; chord and drift allowances at their span maxima.
-                // The deepest penetration is at the nearest chord.
-                let nearest = nearest_chord_sq(o, s, sp.k0, sp.k1);
-                if nearest < reach * reach {
-                    worst = larger(worst, 1.0 - nearest.sqrt() / reach);
-                }
-            }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let worst = self.penetration(i, s, whole);
             if worst > 0.0 {
                 s.conflicts.push((o.id, worst));
                 if violation == 0.0 {
@@ -532,12 +522,51 @@ impl PathCost {
                 b.cost += COLLISION_WEIGHT * worst;
                 b.violation = violation;
                 if b.cost >= bound {
+                    s.suspect = Some(i);
                     return false;
                 }
             }
         }
         b.violation = violation;
         true
+    }
+
+    /// Obstacle `i`'s deepest relative penetration of the sampled curve (0 when clear);
+    /// `whole` is [`Scratch::whole_curve`].
+    #[inline(always)]
+    fn penetration(&self, i: usize, s: &Scratch, whole: &SpanInfo) -> f64 {
+        let (o, speed, lag) = (&self.obstacles[i], self.speeds[i], s.lag);
+        let mut worst: f64 = 0.0;
+        // The whole curve's box first: it holds every span's, over a time interval that
+        // holds every span's, with the largest allowances; a miss there is a miss in every
+        // span.
+        let (ta, tb) = (s.time[whole.k0], s.time[whole.k1] + lag);
+        let reach_any = o.radius_at(tb) + whole.chord_max + speed * (0.5 * whole.dt_max + lag);
+        if !box_reached(whole, o.center_at(ta), o.center_at(tb), reach_any) {
+            return worst;
+        }
+        for sp in &s.spans {
+            let (ta, tb) = (s.time[sp.k0], s.time[sp.k1] + lag);
+            let (ca, cb) = (o.center_at(ta), o.center_at(tb));
+            // First with the whole curve's reach: every term of it is at least the span's
+            // (a later time, the largest allowances), so a miss is a miss, found without
+            // the span's radius (a square root for an uncertain obstacle).
+            if !box_reached(sp, ca, cb, reach_any) {
+                continue;
+            }
+            let reach = o.radius_at(tb) + sp.chord_max + speed * (0.5 * sp.dt_max + lag);
+            if !box_reached(sp, ca, cb, reach) {
+                continue;
+            }
+            // One radius for the whole span: the radius grows with time, so its value at
+            // the span's end bounds it; chord and drift allowances at their span maxima.
+            // The deepest penetration is at the nearest chord.
+            let nearest = nearest_chord_sq(o, s, sp.k0, sp.k1);
+            if nearest < reach * reach {
+                worst = larger(worst, 1.0 - nearest.sqrt() / reach);
+            }
+        }
+        worst
     }
 }
 

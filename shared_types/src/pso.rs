@@ -159,28 +159,42 @@ impl Swarm {
         crate::liveness::advance();
         let w = cfg.inertia(it);
         let d = self.dim;
-        // The draws are the ones 2·d calls of `rng.random::<f64>()` would give, in the same
-        // order (r1, r2 per dimension), taken in one copy (see [`unit`]).
-        for p in 0..self.particles {
-            rand::Rng::fill_bytes(rng, &mut self.draws);
-            for k in 0..d {
-                let i = p * d + k;
-                let r1 = unit(&self.draws[16 * k..16 * k + 8]);
-                let r2 = unit(&self.draws[16 * k + 8..16 * k + 16]);
-                let mut vel = w * self.v[i]
-                    + cfg.c1 * r1 * (self.pbest_x[i] - self.x[i])
-                    + cfg.c2 * r2 * (self.gbest_x[k] - self.x[i]);
-                vel = vel.clamp(-self.vmax[k], self.vmax[k]);
-                let mut pos = self.x[i] + vel;
-                if pos < self.lo[k] {
-                    pos = self.lo[k];
+        if d == 0 {
+            return;
+        }
+        // Slices of one length, walked together: no bounds checks in the loop.
+        let (lo, hi, vmax, gbest) = (
+            &self.lo[..d],
+            &self.hi[..d],
+            &self.vmax[..d],
+            &self.gbest_x[..d],
+        );
+        let draws = &mut self.draws[..16 * d];
+        let particles = self
+            .x
+            .chunks_exact_mut(d)
+            .zip(self.v.chunks_exact_mut(d))
+            .zip(self.pbest_x.chunks_exact(d))
+            .take(self.particles);
+        for ((x, v), pbest) in particles {
+            // The draws are the ones 2·d calls of `rng.random::<f64>()` would give, in the
+            // same order (r1, r2 per dimension), taken in one copy (see [`unit`]).
+            rand::Rng::fill_bytes(rng, draws);
+            for (k, r) in draws.chunks_exact(16).enumerate().take(d) {
+                let (r1, r2) = (unit(&r[..8]), unit(&r[8..]));
+                let mut vel =
+                    w * v[k] + cfg.c1 * r1 * (pbest[k] - x[k]) + cfg.c2 * r2 * (gbest[k] - x[k]);
+                vel = vel.clamp(-vmax[k], vmax[k]);
+                let mut pos = x[k] + vel;
+                if pos < lo[k] {
+                    pos = lo[k];
                     vel = 0.0;
-                } else if pos > self.hi[k] {
-                    pos = self.hi[k];
+                } else if pos > hi[k] {
+                    pos = hi[k];
                     vel = 0.0;
                 }
-                self.v[i] = vel;
-                self.x[i] = pos;
+                v[k] = vel;
+                x[k] = pos;
             }
         }
     }
