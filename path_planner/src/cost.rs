@@ -161,6 +161,9 @@ pub struct PathCost {
     soa: BasisSoa,
     /// |velocity| of each obstacle.
     speeds: Vec<f64>,
+    /// Whether each obstacle neither moves nor grows: its centre and radius are the same at
+    /// every time (`center_at` adds zero), so the broad phase skips computing them.
+    still: Vec<bool>,
 }
 
 /// Scratch buffers reused across evaluations (per axis: x, y, z).
@@ -244,12 +247,17 @@ impl PathCost {
     pub fn new(table: BasisTable, obstacles: Vec<PlannedObstacle>, params: CostParams) -> PathCost {
         let soa = BasisSoa::new(&table);
         let speeds = obstacles.iter().map(PlannedObstacle::speed).collect();
+        let still = obstacles
+            .iter()
+            .map(|o| o.velocity == [0.0; 3] && o.sigma_growth == 0.0)
+            .collect();
         PathCost {
             table,
             obstacles,
             params,
             soa,
             speeds,
+            still,
         }
     }
 
@@ -351,13 +359,20 @@ impl PathCost {
         );
         let limit = bound * p.t_straight;
         let mut t_path = 0.0;
-        s.time[0] = p.depart_time;
-        for k in 1..n {
-            t_path += s.chord_time[k - 1];
-            s.time[k] = p.depart_time + t_path;
-            if k % 16 == 15 && t_path >= limit {
+        let (time, chord_time) = (&mut s.time[..n], &s.chord_time[..n - 1]);
+        time[0] = p.depart_time;
+        // Checked every 16 samples (at k = 15, 31, …): the sum runs on unchecked between.
+        let mut k = 1;
+        while k < n {
+            let end = ((k | 15) + 1).min(n);
+            for j in k..end {
+                t_path += chord_time[j - 1];
+                time[j] = p.depart_time + t_path;
+            }
+            if end % 16 == 0 && t_path >= limit {
                 return Err(t_path);
             }
+            k = end;
         }
         Ok(t_path)
     }
@@ -536,18 +551,20 @@ impl PathCost {
     #[inline(always)]
     fn penetration(&self, i: usize, s: &Scratch, whole: &SpanInfo) -> f64 {
         let (o, speed, lag) = (&self.obstacles[i], self.speeds[i], s.lag);
+        let still = self.still[i];
+        let center_at = |t: f64| if still { o.center0 } else { o.center_at(t) };
         let mut worst: f64 = 0.0;
         // The whole curve's box first: it holds every span's, over a time interval that
         // holds every span's, with the largest allowances; a miss there is a miss in every
         // span.
         let (ta, tb) = (s.time[whole.k0], s.time[whole.k1] + lag);
         let reach_any = o.radius_at(tb) + whole.chord_max + speed * (0.5 * whole.dt_max + lag);
-        if !box_reached(whole, o.center_at(ta), o.center_at(tb), reach_any) {
+        if !box_reached(whole, center_at(ta), center_at(tb), reach_any) {
             return worst;
         }
         for sp in &s.spans {
             let (ta, tb) = (s.time[sp.k0], s.time[sp.k1] + lag);
-            let (ca, cb) = (o.center_at(ta), o.center_at(tb));
+            let (ca, cb) = (center_at(ta), center_at(tb));
             // First with the whole curve's reach: every term of it is at least the span's
             // (a later time, the largest allowances), so a miss is a miss, found without
             // the span's radius (a square root for an uncertain obstacle).
