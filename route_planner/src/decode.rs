@@ -122,6 +122,37 @@ impl<'a> Decoder<'a> {
         })
     }
 
+    /// The unblocked move from `u` (reached at `t`) to the neighbour of highest priority from
+    /// which the destination is still in time, and its arrival time.
+    #[inline(always)]
+    fn best_move(
+        &self,
+        u: Wp,
+        t: f64,
+        priority: &[f64],
+        blocked: impl Fn(Wp) -> bool,
+    ) -> Option<(Wp, f64)> {
+        let mut best: Option<(Wp, f64)> = None;
+        let mut best_p = f64::NEG_INFINITY;
+        let latest = self.t_available + TIME_EPS;
+        for &(v, t_uv, v_to_dest) in &self.moves[u] {
+            if blocked(v) {
+                continue;
+            }
+            let arrive = t + t_uv;
+            if arrive + v_to_dest > latest {
+                continue;
+            }
+            let p = priority[v];
+            // Ties break towards the earlier neighbour so decoding is deterministic.
+            if p > best_p {
+                best_p = p;
+                best = Some((v, arrive));
+            }
+        }
+        best
+    }
+
     /// [`Decoder::decode`] into reused buffers: the route's (time, weight), the route itself
     /// in [`DecodeScratch::route`].
     pub fn decode_with(&self, priority: &[f64], s: &mut DecodeScratch) -> Option<(f64, f64)> {
@@ -161,26 +192,15 @@ impl<'a> Decoder<'a> {
             let t = times[times.len() - 1];
             let depth = route.len() - 1;
             let tried_here = &tried[depth * words..(depth + 1) * words];
-            blocked.clear();
-            blocked.extend(visited.iter().zip(tried_here).map(|(a, b)| a | b));
-            let mut best: Option<(Wp, f64)> = None;
-            let mut best_p = f64::NEG_INFINITY;
-            let latest = self.t_available + TIME_EPS;
-            for &(v, t_uv, v_to_dest) in &self.moves[u] {
-                if bit(blocked, v) {
-                    continue;
-                }
-                let arrive = t + t_uv;
-                if arrive + v_to_dest > latest {
-                    continue;
-                }
-                let p = priority[v];
-                // Ties break towards the earlier neighbour so decoding is deterministic.
-                if p > best_p {
-                    best_p = p;
-                    best = Some((v, arrive));
-                }
-            }
+            let best = if words == 1 {
+                // Up to 64 waypoints (the paper's 30): the set in a register.
+                let set = visited[0] | tried_here[0];
+                self.best_move(u, t, priority, |v| set >> (v % 64) & 1 == 1)
+            } else {
+                blocked.clear();
+                blocked.extend(visited.iter().zip(tried_here).map(|(a, b)| a | b));
+                self.best_move(u, t, priority, |v| bit(blocked, v))
+            };
             match best {
                 Some((v, arrive)) => {
                     tried[depth * words + v / 64] |= 1 << (v % 64);
