@@ -155,7 +155,8 @@ impl BasisSoa {
 /// Everything fixed during one planning call.
 #[derive(Debug, Clone)]
 pub struct PathCost {
-    pub table: BasisTable,
+    /// [`SAMPLES_PER_SPAN`] samples per span, which the span loops rely on.
+    table: BasisTable,
     pub obstacles: Vec<PlannedObstacle>,
     pub params: CostParams,
     soa: BasisSoa,
@@ -244,7 +245,13 @@ impl Scratch {
 }
 
 impl PathCost {
-    pub fn new(table: BasisTable, obstacles: Vec<PlannedObstacle>, params: CostParams) -> PathCost {
+    /// The cost of curves with `control_points` control points (start and end included).
+    pub fn new(
+        control_points: usize,
+        obstacles: Vec<PlannedObstacle>,
+        params: CostParams,
+    ) -> PathCost {
+        let table = BasisTable::new(control_points, SAMPLES_PER_SPAN);
         let soa = BasisSoa::new(&table);
         let speeds = obstacles.iter().map(PlannedObstacle::speed).collect();
         let still = obstacles
@@ -447,52 +454,26 @@ impl PathCost {
             // A chord's bound is h²/8 · the larger |C''| at its ends; the span's largest is
             // taken on the squared norms (the root is monotonic). The chords tested lie in
             // the box of their end samples.
-            let samples = |v: &[f64]| -> Option<SpanSamples> { v[k0..=k1].try_into().ok() };
-            let (d2_max, dt_max, lo, hi) = match (
-                samples(d2x),
-                samples(d2y),
-                samples(d2z),
-                samples(&s.time),
-                samples(&s.pos[0]),
-                samples(&s.pos[1]),
-                samples(&s.pos[2]),
-            ) {
-                (Some(x), Some(y), Some(z), Some(time), Some(px), Some(py), Some(pz)) => {
-                    let mut d2 = [0.0; SAMPLES_PER_SPAN + 1];
-                    for k in 0..d2.len() {
-                        d2[k] = x[k] * x[k] + y[k] * y[k] + z[k] * z[k];
-                    }
-                    let mut dt = [0.0; SAMPLES_PER_SPAN];
-                    for k in 0..dt.len() {
-                        dt[k] = time[k + 1] - time[k];
-                    }
-                    let dt_max = larger(0.0, largest(&dt));
-                    let (bx, by, bz) = (extremes(&px), extremes(&py), extremes(&pz));
-                    let d2_max = larger(0.0, extremes(&d2).1);
-                    (d2_max, dt_max, [bx.0, by.0, bz.0], [bx.1, by.1, bz.1])
-                }
-                // Spans of another length (a table not made with SAMPLES_PER_SPAN).
-                _ => {
-                    let mut d2_max: f64 = 0.0;
-                    for k in k0..=k1 {
-                        d2_max =
-                            larger(d2_max, d2x[k] * d2x[k] + d2y[k] * d2y[k] + d2z[k] * d2z[k]);
-                    }
-                    let mut dt_max: f64 = 0.0;
-                    for w in s.time[k0..=k1].windows(2) {
-                        dt_max = larger(dt_max, w[1] - w[0]);
-                    }
-                    let mut lo = [f64::INFINITY; 3];
-                    let mut hi = [f64::NEG_INFINITY; 3];
-                    for a in 0..3 {
-                        for &v in &s.pos[a][k0..=k1] {
-                            lo[a] = smaller(lo[a], v);
-                            hi[a] = larger(hi[a], v);
-                        }
-                    }
-                    (d2_max, dt_max, lo, hi)
-                }
+            // Every span has SAMPLES_PER_SPAN chords: the cost builds its own table.
+            let samples = |v: &[f64]| -> SpanSamples {
+                v[k0..=k1]
+                    .try_into()
+                    .expect("spans of SAMPLES_PER_SPAN chords")
             };
+            let (x, y, z) = (samples(d2x), samples(d2y), samples(d2z));
+            let time = samples(&s.time);
+            let mut d2 = [0.0; SAMPLES_PER_SPAN + 1];
+            for k in 0..d2.len() {
+                d2[k] = x[k] * x[k] + y[k] * y[k] + z[k] * z[k];
+            }
+            let mut dt = [0.0; SAMPLES_PER_SPAN];
+            for k in 0..dt.len() {
+                dt[k] = time[k + 1] - time[k];
+            }
+            let d2_max = larger(0.0, extremes(&d2).1);
+            let dt_max = larger(0.0, largest(&dt));
+            let [bx, by, bz] = [0, 1, 2].map(|a| extremes(&samples(&s.pos[a])));
+            let (lo, hi) = ([bx.0, by.0, bz.0], [bx.1, by.1, bz.1]);
             s.spans.push(SpanInfo {
                 k0,
                 k1,
@@ -760,7 +741,7 @@ mod tests {
             max_curvature: 1.0 / 20.0,
             sin_max_pitch: 0.5,
         };
-        PathCost::new(BasisTable::new(8, SAMPLES_PER_SPAN), obstacles, params)
+        PathCost::new(8, obstacles, params)
     }
 
     /// A random curve of the fixture's edge (6 interior control points up to `cross` m off
@@ -817,11 +798,7 @@ mod tests {
         let mut rng = stream(7, Stream::Bench, &[]);
         let crowded = fixture_cost(&mut rng);
         // Three of the obstacles, so that many curves are clear.
-        let sparse = PathCost::new(
-            crowded.table.clone(),
-            crowded.obstacles[..3].to_vec(),
-            crowded.params,
-        );
+        let sparse = PathCost::new(8, crowded.obstacles[..3].to_vec(), crowded.params);
         let p = crowded.params;
         let table = &crowded.table;
         let spans = table.span_start.len() - 1;

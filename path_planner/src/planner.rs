@@ -22,8 +22,8 @@ use shared_types::pso::Swarm;
 use shared_types::rng::{Stream, stream};
 use shared_types::{Mission, Scenario};
 
-use crate::bspline::{BSpline, BasisTable, P3};
-use crate::cost::{Breakdown, CostParams, PathCost, SAMPLES_PER_SPAN, Scratch};
+use crate::bspline::{BSpline, P3};
+use crate::cost::{Breakdown, CostParams, PathCost, Scratch};
 use shared_types::motion::{ground_speed, straight_time};
 
 use crate::loiter::{LOITER_RADIUS_M, Loiter, helix, is_clear as loiter_is_clear, loiter};
@@ -669,7 +669,7 @@ impl PathPlanner {
     ) -> PathCost {
         let obstacles = self.relevant_obstacles(frame, req, depart);
         PathCost::new(
-            BasisTable::new(self.control_points + 2, SAMPLES_PER_SPAN),
+            self.control_points + 2,
             obstacles,
             CostParams {
                 speed: self.speed,

@@ -1,10 +1,9 @@
 //! Path planner properties: obstacle avoidance, agreement of the optimiser's penalty with the
 //! independent dense check, moving-obstacle prediction, reproducibility.
 
-use path_planner::bspline::BasisTable;
 use path_planner::bspline::{BSpline, P3};
 use path_planner::checker::{Validity, dense_check, still_valid};
-use path_planner::cost::{CostParams, PathCost, SAMPLES_PER_SPAN, Scratch};
+use path_planner::cost::{CostParams, PathCost, Scratch};
 use path_planner::model::PlannedObstacle;
 use path_planner::{PathPlanner, PathRequest};
 use rand::RngExt;
@@ -276,7 +275,6 @@ fn moving_obstacle_is_avoided_where_it_will_be() {
 /// in half a chord's time and in the timing lag.
 fn penalty_agrees_with_dense_check(moving_obstacles: bool) -> (usize, usize, f64) {
     let mut rng = stream(5 + u64::from(moving_obstacles), Stream::Bench, &[]);
-    let table = BasisTable::new(8, SAMPLES_PER_SPAN);
     let (mut clear, mut hit) = (0, 0);
     let mut tolerances = Vec::new();
     for _ in 0..400 {
@@ -322,7 +320,7 @@ fn penalty_agrees_with_dense_check(moving_obstacles: bool) -> (usize, usize, f64
             });
         }
         let cost = PathCost::new(
-            table.clone(),
+            8,
             obstacles.clone(),
             CostParams {
                 speed: 3.0,
