@@ -24,14 +24,19 @@
 //!   always beats a slightly colliding shorter one.
 //!
 //! Early exit: the cost only grows as terms are added, so evaluation stops once it reaches
-//! the particle's personal best.
+//! the particle's personal best: after the time (checked every 16 samples), after the
+//! obstacle that stopped the previous candidate of the same [`Scratch`] (tested before the
+//! limits and the other obstacles: neighbours in a swarm often hit the same one), after the
+//! limits, or after any obstacle. When to stop is all that depends on that order; a complete
+//! cost sums its terms in the order above.
 //!
-//! Speed: samples, derivatives and chords are kept as structure-of-arrays and computed run by
-//! run (the samples that share the same four control points), in loops the compiler
-//! vectorises; per-span maxima are taken on squared norms (one root per span, not per
-//! sample); a span's chords are tested against an obstacle all at once and only the nearest
-//! is kept. The arithmetic of every term is the same, in the same order, as the scalar
-//! definitions above, so the result is the same to the bit.
+//! Speed: samples, derivatives and chords are kept as structure-of-arrays and computed in
+//! fixed blocks of a span's samples (no bounds checks; the compiler unrolls them into vector
+//! operations); per-span maxima and boxes are trees of comparisons on squared norms (one
+//! root per span, not per sample); a span's chords are tested against an obstacle all at once
+//! and only the nearest is kept. The arithmetic of every term is the same, in the same order,
+//! as the scalar definitions above, so the result is the same to the bit (a test checks time
+//! and penalty against the definitions computed from the B-spline itself).
 
 use crate::bspline::{BasisTable, P3};
 use shared_types::motion::ChordTimer;
