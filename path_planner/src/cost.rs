@@ -459,26 +459,53 @@ impl PathCost {
             // A chord's bound is h²/8 · the larger |C''| at its ends; the span's largest is
             // taken on the squared norms (the root is monotonic). The chords tested lie in
             // the box of their end samples.
-            // Every span has SAMPLES_PER_SPAN chords: the cost builds its own table.
-            let samples = |v: &[f64]| -> SpanSamples {
-                v[k0..=k1]
-                    .try_into()
-                    .expect("spans of SAMPLES_PER_SPAN chords")
+            // Every span has SAMPLES_PER_SPAN chords (the cost builds its own table), so the
+            // fixed-size blocks always apply; the loops after them are the same maxima.
+            let samples = |v: &[f64]| -> Option<SpanSamples> { v[k0..=k1].try_into().ok() };
+            let (d2_max, dt_max, lo, hi) = match (
+                samples(d2x),
+                samples(d2y),
+                samples(d2z),
+                samples(&s.time),
+                samples(&s.pos[0]),
+                samples(&s.pos[1]),
+                samples(&s.pos[2]),
+            ) {
+                (Some(x), Some(y), Some(z), Some(time), Some(px), Some(py), Some(pz)) => {
+                    let mut d2 = [0.0; SAMPLES_PER_SPAN + 1];
+                    for k in 0..d2.len() {
+                        d2[k] = x[k] * x[k] + y[k] * y[k] + z[k] * z[k];
+                    }
+                    let mut dt = [0.0; SAMPLES_PER_SPAN];
+                    for k in 0..dt.len() {
+                        dt[k] = time[k + 1] - time[k];
+                    }
+                    let dt_max = larger(0.0, largest(&dt));
+                    let (bx, by, bz) = (extremes(&px), extremes(&py), extremes(&pz));
+                    let d2_max = larger(0.0, extremes(&d2).1);
+                    (d2_max, dt_max, [bx.0, by.0, bz.0], [bx.1, by.1, bz.1])
+                }
+                _ => {
+                    let mut d2_max: f64 = 0.0;
+                    for k in k0..=k1 {
+                        d2_max =
+                            larger(d2_max, d2x[k] * d2x[k] + d2y[k] * d2y[k] + d2z[k] * d2z[k]);
+                    }
+                    let mut dt_max: f64 = 0.0;
+                    for w in s.time[k0..=k1].windows(2) {
+                        dt_max = larger(dt_max, w[1] - w[0]);
+                    }
+                    let mut lo = [f64::INFINITY; 3];
+                    let mut hi = [f64::NEG_INFINITY; 3];
+                    for a in 0..3 {
+                        for &v in &s.pos[a][k0..=k1] {
+                            lo[a] = smaller(lo[a], v);
+                            hi[a] = larger(hi[a], v);
+                        }
+                    }
+                    (d2_max, dt_max, lo, hi)
+                }
             };
-            let (x, y, z) = (samples(d2x), samples(d2y), samples(d2z));
-            let time = samples(&s.time);
-            let mut d2 = [0.0; SAMPLES_PER_SPAN + 1];
-            for k in 0..d2.len() {
-                d2[k] = x[k] * x[k] + y[k] * y[k] + z[k] * z[k];
-            }
-            let mut dt = [0.0; SAMPLES_PER_SPAN];
-            for k in 0..dt.len() {
-                dt[k] = time[k + 1] - time[k];
-            }
-            let d2_max = larger(0.0, extremes(&d2).1);
-            let dt_max = larger(0.0, largest(&dt));
-            let [bx, by, bz] = [0, 1, 2].map(|a| extremes(&samples(&s.pos[a])));
-            let (lo, hi) = ([bx.0, by.0, bz.0], [bx.1, by.1, bz.1]);
             s.spans.push(SpanInfo {
                 k0,
                 k1,
