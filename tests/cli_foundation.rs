@@ -62,18 +62,46 @@ fn scenario_json_has_the_contract_keys_and_is_deterministic() {
     assert_eq!(v["destination"], 30);
     assert_eq!(v["t_available_s"], 9000.0);
     assert_eq!(v["speed_mps"], 3.0);
-    let wps = v["waypoints"].as_array().unwrap();
-    assert_eq!(wps.len(), 30);
-    assert_eq!(wps[0]["id"], 1);
-    for k in ["x", "y", "z"] {
-        assert!(wps[0][k].is_f64());
+    let wps = common::scenario_waypoints(&v);
+    // The paper's field: 30 waypoints in 10 km × 10 km × 100 m, numbered 1..=30.
+    assert_eq!(
+        wps.keys().copied().collect::<Vec<_>>(),
+        (1..=30).collect::<Vec<_>>()
+    );
+    for (id, p) in &wps {
+        assert!(
+            (0.0..=10_000.0).contains(&p[0])
+                && (0.0..=10_000.0).contains(&p[1])
+                && (0.0..=100.0).contains(&p[2]),
+            "waypoint {id} at {p:?} is outside the field"
+        );
     }
-    let e = &v["edges"][0];
-    for k in ["from", "to", "length_m", "time_s"] {
-        assert!(!e[k].is_null(), "edge key {k}");
+    // The complete graph by default (docs/ARCHITECTURE.md): every pair once, its length the
+    // distance between its waypoints and its time that length at V = 3 m/s.
+    let edges = v["edges"].as_array().unwrap();
+    assert_eq!(edges.len(), 30 * 29 / 2);
+    let mut pairs = std::collections::BTreeSet::new();
+    for e in edges {
+        let (a, b) = (e["from"].as_u64().unwrap(), e["to"].as_u64().unwrap());
+        assert!(pairs.insert((a.min(b), a.max(b))), "edge {a}-{b} twice");
+        let (p, q) = (wps[&a], wps[&b]);
+        let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+        let length = e["length_m"].as_f64().unwrap();
+        assert!(
+            (length - d).abs() < 1e-6 * d,
+            "edge {a}-{b}: {length} vs {d}"
+        );
+        assert!((e["time_s"].as_f64().unwrap() - d / 3.0).abs() < 1e-6 * d);
     }
-    let t = &v["tasks"][0];
-    for k in ["from", "to", "weight"] {
-        assert!(!t[k].is_null(), "task key {k}");
+    // Ten tasks (the paper's), each on an edge of the graph with a positive weight.
+    let tasks = v["tasks"].as_array().unwrap();
+    assert_eq!(tasks.len(), 10);
+    for t in tasks {
+        let (a, b) = (t["from"].as_u64().unwrap(), t["to"].as_u64().unwrap());
+        assert!(
+            pairs.contains(&(a.min(b), a.max(b))),
+            "task {a}-{b} is no edge"
+        );
+        assert!(t["weight"].as_f64().unwrap() > 0.0, "{t}");
     }
 }

@@ -82,40 +82,65 @@ fn plan_path_rejects_unknown_waypoints() {
 fn bench_path_json_contract() {
     let v = json(&["bench", "path", "--edges", "6", "--json"]);
     assert_eq!(v["edges"], 6);
-    for k in [
-        "cpu_ms_p50",
-        "cpu_ms_p99",
-        "collision_free_rate",
-        "mean_time_ratio",
-        "worst_time_ratio",
-        "mean_violation",
-    ] {
-        assert!(v[k].is_f64(), "{k}");
-    }
-    assert!(v.get("clear_worst_time_ratio").is_some());
+    let f = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k}: {v}"));
+    assert!(
+        f("cpu_ms_p50") > 0.0 && f("cpu_ms_p50") <= f("cpu_ms_p99"),
+        "{v}"
+    );
     assert_eq!(v["collision_free_rate"], 1.0);
+    // Every plan is clear of every planning sphere (violation 0, which the dense checker's
+    // collision_free confirms against the true radii) ...
+    assert_eq!(f("mean_violation"), 0.0);
+    // ... and no path beats the straight line by more than the current can give: over ground
+    // in the mean current of 0.18 m/s at V = 3 m/s, T ≥ T_straight · 3 / 3.18 per edge.
+    let floor = 3.0 / (3.0 + 0.15f64.hypot(0.10));
+    assert!(
+        f("mean_time_ratio") >= floor && f("mean_time_ratio") <= f("worst_time_ratio"),
+        "{v}"
+    );
+    // The edges whose straight segment is clear are some of all edges (none on these six:
+    // each has 14 obstacles about its segment), and their worst is one of all.
+    let clear_worst = f("clear_worst_time_ratio");
+    match v["clear_edges"].as_u64().unwrap() {
+        0 => assert_eq!(clear_worst, 0.0, "{v}"),
+        n => assert!(
+            n <= 6 && clear_worst >= floor && clear_worst <= f("worst_time_ratio"),
+            "{v}"
+        ),
+    }
 }
 
 #[test]
 fn bench_emulator_json_contract() {
     let v = json(&["bench", "emulator", "--sim-s", "2000", "--json"]);
     assert_eq!(v["model"], "kinematic");
-    for k in [
-        "sim_s",
-        "wall_s",
-        "realtime_factor",
-        "step_us_p50",
-        "step_us_p99",
-    ] {
-        assert!(v[k].is_f64(), "{k}");
-    }
-    assert!(v["sim_s"].as_f64().unwrap() >= 2000.0);
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k}: {v}"));
+    // At least what was asked for, in whole steps of dt: steps · dt.
+    assert!(f(&v, "sim_s") >= 2000.0);
+    assert!(
+        (f(&v, "sim_s") - f(&v, "steps") * f(&v, "dt_s")).abs() < 1e-6,
+        "{v}"
+    );
+    // The real-time factor is simulated over wall time.
+    let factor = f(&v, "sim_s") / f(&v, "wall_s");
+    assert!(
+        (f(&v, "realtime_factor") - factor).abs() <= 1e-9 * factor,
+        "{v}"
+    );
+    assert!(f(&v, "step_us_p50") > 0.0 && f(&v, "step_us_p50") <= f(&v, "step_us_p99"));
     let remus = json(&[
         "bench", "emulator", "--model", "remus100", "--sim-s", "2000", "--json",
     ]);
     assert_eq!(remus["model"], "remus100");
-    assert!(remus["speed_mps"].as_f64().unwrap() <= 2.5);
-    assert!(remus["sim_s"].as_f64().unwrap() >= 2000.0);
+    // The REMUS-100 cannot fly the paper's 3 m/s: its top speed is about 5 knots (Prestero
+    // 2001), 2.57 m/s.
+    assert!(f(&remus, "speed_mps") < 5.0 * 1852.0 / 3600.0, "{remus}");
+    assert!(f(&remus, "sim_s") >= 2000.0);
+    // Prestero's sea trial: a 4° rudder step at 1.54 m/s gave about 10 °/s (read off a plot,
+    // about ±30 %, ../shared/NOTES.md).
+    let trial = &remus["prestero_turn"];
+    let yaw = f(trial, "yaw_rate_deg_s");
+    assert!((7.0..=13.0).contains(&yaw), "{trial}");
     let other = stack(&["bench", "emulator", "--model", "submarine"], T);
     assert_eq!(other.status.code(), Some(2));
 }

@@ -55,9 +55,46 @@ fn plan_route_from_a_waypoint_with_a_budget() {
         "3000",
         "--json",
     ]);
-    assert_eq!(v["route"][0], 12);
-    assert_eq!(v["t_available_s"], 3000.0);
-    assert!(v["t_route_s"].as_f64().unwrap() <= 3000.0);
+    let route: Vec<u64> = v["route"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_u64().unwrap())
+        .collect();
+    assert_eq!(route.first(), Some(&12));
+    assert_eq!(route.last(), Some(&30), "a route ends at the destination");
+    // Its time from the scenario's own edges: their length at V = 3 m/s through the water,
+    // over ground in the mission's mean current of |(0.15, -0.10)| = 0.18 m/s (between
+    // 3 - 0.18 and 3 + 0.18 m/s), times the 5 % path allowance; and within the budget.
+    let sc = json(&["scenario", "--json"]);
+    let wps = common::scenario_waypoints(&sc);
+    let straight: f64 = route
+        .windows(2)
+        .map(|w| {
+            let (p, q) = (wps[&w[0]], wps[&w[1]]);
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt() / 3.0
+        })
+        .sum();
+    let t_route = v["t_route_s"].as_f64().unwrap();
+    assert!(t_route <= 3000.0, "{t_route}");
+    let c = 0.15f64.hypot(0.10);
+    let (fastest, slowest) = (1.05 * 3.0 / (3.0 + c), 1.05 * 3.0 / (3.0 - c));
+    assert!(
+        t_route >= fastest * straight && t_route <= slowest * straight,
+        "{t_route} vs straight {straight}"
+    );
+    // Its weight: the tasks it flies, from the scenario (an edge flown either way counts).
+    let mut weight = 0.0;
+    for t in sc["tasks"].as_array().unwrap() {
+        let (a, b) = (t["from"].as_u64().unwrap(), t["to"].as_u64().unwrap());
+        if route
+            .windows(2)
+            .any(|w| (w[0], w[1]) == (a, b) || (w[0], w[1]) == (b, a))
+        {
+            weight += t["weight"].as_f64().unwrap();
+        }
+    }
+    assert_eq!(v["weight"].as_f64().unwrap(), weight, "{v}");
     let out = stack(&["plan-route", "--from", "77"], T);
     assert_eq!(out.status.code(), Some(2));
 }
@@ -66,19 +103,22 @@ fn plan_route_from_a_waypoint_with_a_budget() {
 fn bench_route_json_contract() {
     let v = json(&["bench", "route", "--seeds", "1..3", "--json"]);
     assert_eq!(v["seeds"], 3);
-    for k in ["cpu_ms_p50", "cpu_ms_p99", "mean_weight"] {
-        assert!(v["pso"][k].is_f64(), "pso.{k}");
-        assert!(v["exact"][k].is_f64(), "exact.{k}");
+    let f = |a: &str, b: &str| v[a][b].as_f64().unwrap_or_else(|| panic!("{a}.{b}: {v}"));
+    for solver in ["pso", "exact"] {
+        assert!(
+            f(solver, "cpu_ms_p50") > 0.0 && f(solver, "cpu_ms_p50") <= f(solver, "cpu_ms_p99")
+        );
     }
+    // The exact solver proves its routes optimal: no mean below the PSO's.
     assert_eq!(v["exact"]["proven"], 3);
-    for k in ["mean_ratio", "worst_ratio", "feasible_rate"] {
-        assert!(v[k].is_f64(), "{k}");
-    }
+    assert!(f("exact", "mean_weight") >= f("pso", "mean_weight"), "{v}");
+    assert!(f("pso", "worst_ratio") <= f("pso", "mean_ratio") && f("pso", "mean_ratio") <= 1.0);
     assert_eq!(v["feasible_rate"], 1.0);
-    // The default solver proves every route optimal, so the planner's worst case is the
-    // optimum; the PSO (the paper's method) is measured against it.
+    // The mission's solver against the best route either solver found, per seed: the exact
+    // one is never beaten, so its worst ratio is 1 (measured, not set).
     assert_eq!(v["solver"], "exact");
     assert_eq!(v["worst_ratio"], 1.0);
+    assert_eq!(v["mean_ratio"], 1.0);
     let pso_worst = v["pso"]["worst_ratio"].as_f64().unwrap();
     assert!(pso_worst > 0.0 && pso_worst <= 1.0);
     let bad = stack(&["bench", "route", "--seeds", "5..2"], T);

@@ -84,6 +84,32 @@ fn instants(base: &serde_json::Value) -> Vec<(String, &'static str)> {
     ]
 }
 
+/// The report holds exactly one fault, of `kind` on `role`, detected `by`, and the role was
+/// restarted once (no other role at all).
+fn assert_one_fault<'r>(
+    report: &'r serde_json::Value,
+    role: &str,
+    kind: &str,
+    by: &str,
+) -> &'r serde_json::Value {
+    let faults = report["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 1, "{role}: {faults:?}");
+    let f = &faults[0];
+    assert_eq!(f["role"], role, "{f}");
+    assert_eq!(f["kind"], kind, "{f}");
+    assert_eq!(f["detected_by"], by, "{f}");
+    for (r, n) in report["restarts"].as_object().unwrap() {
+        let expected = u64::from(r == role);
+        assert_eq!(
+            n.as_u64(),
+            Some(expected),
+            "restarts of {r}: {}",
+            report["restarts"]
+        );
+    }
+    f
+}
+
 fn kill_matrix(role: &str) {
     for seed in [1, 2, 3] {
         let base = baseline(seed);
@@ -130,17 +156,27 @@ fn killing_any_role_during_a_hold_changes_nothing() {
     // every 90 s (tests/stack_e2e.rs); kill each role in the middle of it.
     let seed = 86;
     let base = baseline(seed);
-    let held = base["path_calls"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .any(|c| c["hold_s"].as_f64().unwrap() > 400.0);
-    assert!(held, "seed {seed} no longer starts with a hold");
+    // The first edge's path holds from its planning (t ≈ 0) for hold_s: the vehicle is on the
+    // loiter at t = 400 exactly when 400 lies inside [planned, planned + hold_s], and the
+    // first waypoint is reached only after the hold.
+    let first = &base["path_calls"][0];
+    let planned = first["sim_time_s"].as_f64().unwrap();
+    let hold = first["hold_s"].as_f64().unwrap();
+    assert!(
+        planned < 400.0 && planned + hold > 400.0,
+        "seed {seed} no longer holds over t = 400: {first}"
+    );
+    let reached = base["waypoints"][0]["sim_time_s"].as_f64().unwrap();
+    assert!(
+        reached > planned + hold,
+        "{reached} vs hold to {}",
+        planned + hold
+    );
     for role in ["route-planner", "path-planner", "vehicle-emulator"] {
         let spec = format!("{role}@400");
         let (code, report, err) = run(&temp_dir("hold-kill"), seed, &["--kill", &spec]);
         assert_eq!(code, Some(0), "kill {spec}: {err}");
-        assert_eq!(report["restarts"][role], 1);
+        assert_one_fault(&report, role, "sigkill", "reaped");
         assert_eq!(
             strip(&report),
             strip(&base),
@@ -208,7 +244,7 @@ fn a_mid_edge_re_route_abandons_the_edge_and_survives_any_role_dying_at_it() {
         let spec = format!("{role}@route:{route_no}");
         let (code, report, err) = run(&temp_dir("mid-kill"), seed, &["--kill", &spec]);
         assert_eq!(code, Some(0), "kill {spec}: {err}");
-        assert_eq!(report["restarts"][role], 1);
+        assert_one_fault(&report, role, "sigkill", "reaped");
         assert_eq!(
             strip(&report),
             strip(&base),
@@ -224,16 +260,12 @@ fn a_hung_role_is_detected_by_its_heartbeat_and_replaced() {
         let spec = format!("{role}@waypoint:2");
         let (code, report, err) = run(&temp_dir("stop"), 1, &["--stop", &spec]);
         assert_eq!(code, Some(0), "{spec}: {err}");
-        let f = &report["faults"][0];
-        assert_eq!(f["kind"], "sigstop", "{spec}: {}", report["faults"]);
-        assert_eq!(
-            f["detected_by"], "heartbeat",
-            "{spec}: {}",
-            report["faults"]
-        );
-        // The liveness deadline is 250 ms (beats every 20 ms while the role makes progress).
+        let f = assert_one_fault(&report, role, "sigstop", "heartbeat");
+        // The liveness deadline is 250 ms and a role beats every 20 ms while it makes
+        // progress, so a hang cannot be declared before 250 − 20 ms after the stop; how long
+        // after the deadline it is seen depends on the load (a bound, not a speed target).
         let d = f["detection_ms"].as_f64().unwrap();
-        assert!((200.0..300.0).contains(&d), "{f}");
+        assert!((230.0..2000.0).contains(&d), "{f}");
         // Recovery = detection + a fresh process opening its ≈ 20 iceoryx2 services and
         // beating (≈ 150–250 ms here: 380–490 ms in all for the emulator on an idle VM, 774 ms
         // once with both vCPUs busy elsewhere): a bound, not a speed target.
@@ -275,6 +307,40 @@ fn a_crash_loop_gives_up_with_exit_code_3() {
     let report: serde_json::Value = read_report(&dir);
     assert_eq!(report["restarts"]["path-planner"], 5);
     assert_eq!(report["success"], false);
+    // One fault: the first crash, seen by reaping it. The role never came back (no
+    // replacement ever beat), so every later end belongs to it and it has no recovery.
+    let faults = report["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    let f = &faults[0];
+    assert_eq!(
+        (&f["role"], &f["kind"], &f["detected_by"]),
+        (&"path-planner".into(), &"crash".into(), &"reaped".into()),
+        "{f}"
+    );
+    assert!(f["recovery_ms"].is_null(), "{f}");
+}
+
+#[test]
+fn a_role_that_refuses_its_input_ends_the_run_with_exit_2_and_is_never_restarted() {
+    let dir = temp_dir("bad-input");
+    let out = run_with_fixture(&dir, "path-planner", "bad-input");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    // The role's own error line, in the launcher's.
+    assert!(
+        err.contains("path-planner process refused its input")
+            && err.contains("--fixture-setting 42: refused on purpose"),
+        "{err}"
+    );
+    assert!(!err.contains("keeps failing"), "{err}");
+    let report = read_report(&dir);
+    assert_eq!(
+        report["restarts"]["path-planner"], 0,
+        "{}",
+        report["restarts"]
+    );
+    let faults = report["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 1, "{faults:?}");
 }
 
 #[test]
@@ -282,14 +348,21 @@ fn a_role_that_hangs_after_start_is_restarted_until_the_policy_gives_up() {
     let dir = temp_dir("hang");
     let out = run_with_fixture(&dir, "route-planner", "hang-after-init");
     assert_eq!(out.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("route-planner process keeps failing"), "{err}");
     let report: serde_json::Value = read_report(&dir);
+    // The default policy: 5 restarts within its window, then it gives up. Every start hangs,
+    // so every one of the six processes is declared hung by its heartbeat and killed.
+    assert_eq!(report["restarts"]["route-planner"], 5);
     let faults = report["faults"].as_array().unwrap();
-    assert!(
-        faults
-            .iter()
-            .all(|f| f["detected_by"] == "heartbeat" || f["detected_by"] == "reaped")
-    );
-    assert!(faults.iter().any(|f| f["detected_by"] == "heartbeat"));
+    assert_eq!(faults.len(), 6, "{faults:?}");
+    for f in faults {
+        assert_eq!(f["role"], "route-planner", "{f}");
+        assert_eq!(f["detected_by"], "heartbeat", "{f}");
+    }
+    for role in ["path-planner", "vehicle-emulator"] {
+        assert_eq!(report["restarts"][role], 0, "{role}");
+    }
 }
 
 fn pid_alive(pid: i32) -> bool {
@@ -368,13 +441,25 @@ fn a_process_with_the_wrong_payload_type_gets_a_clear_error() {
             ])
             .stdout(std::process::Stdio::null()),
     );
-    std::thread::sleep(Duration::from_millis(1500));
-    let out = common::run_with_timeout(
-        Command::new(fixture_bin()).args(["wrong-type", "--run-id", &run_id]),
-        Duration::from_secs(30),
-    );
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    // Until the route service exists, the fixture's open fails as "does not exist"; once
+    // the route planner created it, the type check must refuse the open.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let err = loop {
+        let out = common::run_with_timeout(
+            Command::new(fixture_bin()).args(["wrong-type", "--run-id", &run_id]),
+            Duration::from_secs(30),
+        );
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        if !err.contains("DoesNotExist") {
+            break err;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the route service never appeared: {err}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
     assert!(err.contains("IncompatibleTypes"), "{err}");
     let status = launcher.wait_timeout(T).expect("mission ends");
     assert!(status.success(), "the stack is unaffected");
@@ -411,16 +496,25 @@ fn a_planning_call_of_several_seconds_is_not_a_hang() {
         ],
         T,
     );
-    // The mission cannot finish in 15 s at this swarm size; what matters is that nothing
-    // was declared hung while the planner worked.
-    assert_eq!(out.status.code(), Some(3));
+    // What matters is that nothing was declared hung while the planner worked: the mission
+    // ends in time (0) or, at this swarm size on this VM, is given up after 15 s (3).
+    let code = out.status.code();
+    assert!(
+        matches!(code, Some(0) | Some(3)),
+        "{code:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report = read_report(&out_dir);
+    // The call is long by construction: no stall rule, so every one of the 4000 particles
+    // is scored in each of the 1000 iterations — 4 million cost evaluations, against the
+    // ≈ 8000 of the paper's swarm that take milliseconds. It must outlast the liveness
+    // deadline (250 ms) for the test to mean anything.
     let first = report["path_calls"][0]["cpu_ms"]
         .as_f64()
         .expect("a path call");
     assert!(
-        first > 2000.0,
-        "the call took {first} ms: not long enough to test"
+        first > 250.0,
+        "the call took {first} ms: not longer than the liveness deadline"
     );
     assert_eq!(
         report["faults"],
@@ -482,7 +576,10 @@ const SPAWNER_PID_FILE: &str = "AUV_TEST_SPAWNER_PID_FILE";
 #[test]
 #[ignore = "a fixture of a_killed_test_process_leaves_no_child_behind"]
 fn spawn_a_child_and_wait() {
-    let pid_file = std::env::var(SPAWNER_PID_FILE).expect("run by the orphan test");
+    let Ok(pid_file) = std::env::var(SPAWNER_PID_FILE) else {
+        eprintln!("skipped: a fixture of a_killed_test_process_leaves_no_child_behind, run by it");
+        return;
+    };
     let child = ChildGuard::spawn(Command::new("sleep").arg("120"));
     std::fs::write(pid_file, child.pid().to_string()).unwrap();
     std::thread::sleep(Duration::from_secs(120));

@@ -177,10 +177,21 @@ fn no_hold_longer_than_the_mission_can_afford() {
     let mut req = request(drifting_over_goal(ObstacleKind::Moving));
     let free = planner.plan(&req);
     assert!(free.plan.hold_s > 0.0);
-    // Budget just short of the hold found without a limit: a shorter hold, or none.
+    // Budget just short of the hold found without a limit: a shorter hold that fits the
+    // budget, or none — and then the path is flagged for the router, never a hold over it.
     req.hold_budget_s = free.plan.t_path_s - 1.0;
     let capped = planner.plan(&req);
-    assert!(capped.plan.t_path_s <= req.hold_budget_s || capped.plan.hold_s == 0.0);
+    if capped.plan.hold_s > 0.0 {
+        assert!(capped.plan.hold_s < free.plan.hold_s, "{:?}", capped.plan);
+        assert!(
+            capped.plan.t_path_s <= req.hold_budget_s,
+            "{:?}",
+            capped.plan
+        );
+        assert!(capped.plan.feasible);
+    } else {
+        assert!(!capped.plan.feasible, "{:?}", capped.plan);
+    }
     // Budget below any hold: the best unheld path, flagged for the router.
     req.hold_budget_s = free.t_straight + 60.0;
     let none = planner.plan(&req);

@@ -59,32 +59,53 @@ fn route_published_by_a_child_process_arrives_valid() {
     assert!(sub.stats().summary().count >= 1);
 }
 
+/// Waits (bounded) until `done` holds, checking `never` between polls: the event, not a time.
+fn until(what: &str, mut done: impl FnMut() -> bool, mut never: impl FnMut()) {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !done() {
+        never();
+        assert!(Instant::now() < deadline, "{what} within 20 s");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    never();
+}
+
 #[test]
 fn a_different_run_id_sees_nothing() {
     let run_id = unique_run_id("iso-a");
     let other = unique_run_id("iso-b");
-    let run = RunId::new(&other).unwrap();
     let (key, file) = key_file("iso");
-    let bus = Bus::join(&run, &key, "test-receiver", false).unwrap();
-    let sub = Subscriber::<Route>::new(&bus, IdRange::default()).unwrap();
-    let mut child = ChildGuard::spawn(Command::new(fixture_bin()).args([
+    // The positive control: a subscriber of the publisher's own run, with the same key.
+    let own_bus = Bus::join(&RunId::new(&run_id).unwrap(), &key, "test-own", false).unwrap();
+    let own = Subscriber::<Route>::new(&own_bus, IdRange { waypoints: 30 }).unwrap();
+    let bus = Bus::join(&RunId::new(&other).unwrap(), &key, "test-other", false).unwrap();
+    let sub = Subscriber::<Route>::new(&bus, IdRange { waypoints: 30 }).unwrap();
+    let _child = ChildGuard::spawn(Command::new(fixture_bin()).args([
         "publish-route",
         "--run-id",
         &run_id,
         "--key-file",
         file.to_str().unwrap(),
         "--for-ms",
-        "600",
+        "30000",
     ]));
-    let end = Instant::now() + Duration::from_millis(800);
-    while Instant::now() < end {
-        assert!(
-            sub.latest().unwrap().is_none(),
-            "received another run's Route"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert!(child.wait_timeout(Duration::from_secs(10)).is_some());
+    // The child publishes every 10 ms: once its own run has taken in 20 of its routes, the
+    // other run has had every chance to see one.
+    let mut received = 0;
+    until(
+        "the child's own run received 20 routes",
+        || {
+            received += own.collect().unwrap().len();
+            received >= 20
+        },
+        || {
+            assert!(
+                sub.latest().unwrap().is_none(),
+                "received another run's Route"
+            )
+        },
+    );
+    assert!(sub.rejected().is_empty(), "{:?}", sub.rejected());
 }
 
 #[test]
@@ -95,22 +116,20 @@ fn samples_signed_with_another_key_are_rejected_as_unauthenticated() {
     // The receiver holds a different key than the publisher.
     let bus = Bus::join(&run, &RunKey::generate().unwrap(), "test-receiver", false).unwrap();
     let sub = Subscriber::<Route>::new(&bus, IdRange { waypoints: 30 }).unwrap();
-    let mut child = ChildGuard::spawn(Command::new(fixture_bin()).args([
+    let _child = ChildGuard::spawn(Command::new(fixture_bin()).args([
         "publish-route",
         "--run-id",
         &run_id,
         "--key-file",
         file.to_str().unwrap(),
         "--for-ms",
-        "600",
+        "30000",
     ]));
-    let end = Instant::now() + Duration::from_millis(800);
-    while Instant::now() < end {
-        assert!(sub.latest().unwrap().is_none(), "accepted a forged Route");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert!(child.wait_timeout(Duration::from_secs(10)).is_some());
+    until(
+        "20 forged routes rejected",
+        || sub.rejected().get("unauthenticated").copied().unwrap_or(0) >= 20,
+        || assert!(sub.latest().unwrap().is_none(), "accepted a forged Route"),
+    );
     let rejected = sub.rejected();
-    assert!(rejected["unauthenticated"] > 0, "{rejected:?}");
     assert_eq!(rejected.len(), 1, "nothing else was checked: {rejected:?}");
 }

@@ -580,6 +580,15 @@ fn bad_link_flags_are_refused_naming_the_flag() {
             vec!["--side", "front", "--zenoh-config", "/nonexistent.json5"],
             "--zenoh-config",
         ),
+        // TEST-NET-1 (RFC 5737): an address of no host, so never one to listen on.
+        (
+            vec!["--side", "front", "--listen", "tcp/192.0.2.1:7447"],
+            "not an address of this host",
+        ),
+        (
+            vec!["--side", "back", "--connect", "tcp/300.1.2.3:7447"],
+            "--connect",
+        ),
     ] {
         let mut all = vec!["bridge", "--run-id", "flags", "--key-file", k];
         all.extend(args.iter().copied());
@@ -594,4 +603,36 @@ fn bad_link_flags_are_refused_naming_the_flag() {
     );
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--link"));
+    // A public address that is not this host's, and a port already taken: refused before
+    // any process starts (no run directory, no restart).
+    let held = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let taken = format!("tcp/127.0.0.1:{}", held.local_addr().unwrap().port());
+    for (k, (link, says)) in [
+        ("tcp/8.8.8.8:7447", "not an address of this host"),
+        (taken.as_str(), "cannot listen"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out_dir = dir.join(format!("run-{k}"));
+        let out = stack(
+            &[
+                "run",
+                "--split",
+                "--link",
+                link,
+                "--out",
+                out_dir.to_str().unwrap(),
+            ],
+            T,
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--link {link}: {err}");
+        assert!(
+            err.contains("--link") && err.contains(says),
+            "--link {link}: {err}"
+        );
+        assert!(!err.contains("restart"), "--link {link}: {err}");
+        assert!(!out_dir.exists(), "--link {link}: a run directory was made");
+    }
 }

@@ -265,7 +265,21 @@ fn a_viewer_that_stops_reading_does_not_hold_up_the_mission() {
     let report = read_report(&dir);
     assert_eq!(report["success"], true);
     assert_eq!(report["live"]["clients"], 1, "{}", report["live"]);
+    // The viewer really fell behind: the server went on sending while it read nothing, so
+    // its socket holds a backlog of what was sent (a reading viewer holds a frame or two).
+    let backlog = unread_bytes(ws.get_ref());
+    assert!(backlog > 64 * 1024, "{backlog} bytes unread");
     drop(ws);
+}
+
+/// Bytes received on `stream` and not yet read (FIONREAD).
+fn unread_bytes(stream: &TcpStream) -> usize {
+    use std::os::fd::AsRawFd;
+    let mut n: libc::c_int = 0;
+    // SAFETY: FIONREAD writes one c_int through the pointer, which points at `n`.
+    let rc = unsafe { libc::ioctl(stream.as_raw_fd(), libc::FIONREAD, &mut n) };
+    assert_eq!(rc, 0, "FIONREAD: {}", std::io::Error::last_os_error());
+    usize::try_from(n).unwrap_or(0)
 }
 
 fn lockstep(dir: &Path, extra: &[&str]) -> (Option<i32>, Value, String) {

@@ -30,9 +30,12 @@ fn run_mission(dir: &Path, seed: &str, run_id: &str) -> serde_json::Value {
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.code() == Some(0) || out.status.code() == Some(1),
-        "exit {:?}\n{stdout}\n{stderr}",
+    // The embedded mission succeeds on the seeds these tests fly (exit 0), and the exit code
+    // says what the report says.
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "seed {seed}: exit {:?}\n{stdout}\n{stderr}",
         out.status.code()
     );
     assert!(
@@ -40,7 +43,10 @@ fn run_mission(dir: &Path, seed: &str, run_id: &str) -> serde_json::Value {
         "{stdout}"
     );
     let report = std::fs::read(dir.join("report.json")).expect("report.json written");
-    serde_json::from_slice(&report).unwrap()
+    let report: serde_json::Value = serde_json::from_slice(&report).unwrap();
+    assert_eq!(report["success"], true, "seed {seed}: {}", report["status"]);
+    assert_eq!(report["status"], "succeeded");
+    report
 }
 
 #[test]
@@ -102,9 +108,14 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     ] {
         assert!(r["cpu_s"][role].as_f64().unwrap() > 0.0, "cpu_s.{role}");
     }
+    // The moving obstacles drift as a random walk with exactly the σ the planner predicts
+    // (vehicle_emulator::obstacles), so the truth lies within 3σ on each horizontal axis
+    // with probability 0.9973² ≈ 0.995 per pair.
     let p = &r["prediction"];
-    assert!(p["pairs"].as_u64().unwrap() > 0);
-    assert!(p["in_bound"].as_u64().unwrap() <= p["pairs"].as_u64().unwrap());
+    let pairs = p["pairs"].as_u64().unwrap() as f64;
+    assert!(pairs > 100.0, "{p}");
+    let within = p["within_3_sigma"].as_u64().unwrap() as f64;
+    assert!(within / pairs > 0.98, "{p}");
     let lat = r["latency"].as_object().unwrap();
     let hop = &lat["launcher/mission_progress"];
     for k in ["count", "p50_us", "p99_us", "p999_us", "max_us"] {

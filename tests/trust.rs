@@ -265,7 +265,10 @@ fn iceoryx2_files(run_id: &str) -> Vec<(String, u32)> {
 /// must be refused. As an ordinary user there is no other user to switch to.
 fn other_user_cannot_read<'a>(paths: impl Iterator<Item = &'a str>) {
     if nix::unistd::geteuid().as_raw() != 0 || !Path::new("/usr/bin/setpriv").exists() {
-        eprintln!("note: not root, the other-user read check is skipped");
+        common::skipped(
+            "the other-user read check",
+            "not root (or no setpriv): there is no other user to read as",
+        );
         return;
     }
     let mut checked = 0;
@@ -371,7 +374,11 @@ fn every_file_a_run_creates_is_owner_only_whatever_the_umask_and_whoever_creates
     );
     let status = launcher.wait_timeout(T).expect("mission ends");
     assert!(status.success());
-    let _ = rogue.wait_timeout(Duration::from_secs(20));
+    // The rogue held its services for its 8 s and left without an error of its own.
+    let rogue_status = rogue
+        .wait_timeout(Duration::from_secs(20))
+        .expect("the rogue ends");
+    assert!(rogue_status.success(), "{rogue_status}");
     let entries = run_dir_entries(&dir);
     assert!(entries.iter().any(|e| e.0.ends_with("report.json")));
     for (path, mode, is_dir) in &entries {

@@ -793,9 +793,20 @@ mod tests {
     }
 
     /// The cost compiled for AVX2 (taken when the CPU has it) and the baseline build of the
-    /// same code give the same bits: the plans do not depend on the host's vector unit.
+    /// same code give the same bits: the plans do not depend on the host's vector unit. On a
+    /// CPU without AVX2 there is no second build to compare: the test says it skipped.
+    #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_vector_build_scores_every_candidate_like_the_baseline() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            // Straight to stderr: a passing test's captured output is never shown.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "skipped: the AVX2 comparison: this CPU has no AVX2, so the cost has no vector build"
+            );
+            return;
+        }
         let mut rng = stream(5, Stream::Bench, &[]);
         let cost = fixture_cost(&mut rng);
         let (mut a, mut b) = (Scratch::default(), Scratch::default());
@@ -806,7 +817,8 @@ mod tests {
             } else {
                 rng.random_range(1.0..3.0)
             };
-            let x = cost.evaluate(&ctrl, bound, &mut a);
+            // SAFETY: the CPU has AVX2 (checked above).
+            let x = unsafe { cost.evaluate_avx2(&ctrl, bound, &mut a) };
             let y = cost.evaluate_here(&ctrl, bound, &mut b);
             let bits = |z: &Breakdown| {
                 [z.cost, z.t_path, z.violation, z.dynamics_excess].map(f64::to_bits)
@@ -914,6 +926,7 @@ mod tests {
     /// do not.
     #[test]
     fn the_dynamics_excess_follows_its_definition() {
+        use crate::bspline::BSpline;
         let mut rng = stream(6, Stream::Bench, &[]);
         // Limits this edge's curves can break: a 1.5 km turn radius, a 4.6° pitch.
         let mut cost = fixture_cost(&mut rng);
@@ -929,10 +942,11 @@ mod tests {
                 random_curve(&mut rng, 10.0, 2.0)
             };
             let b = cost.evaluate(&ctrl, f64::INFINITY, &mut s);
+            // The derivatives from the B-spline itself, at the cost's sample parameters.
+            let spline = BSpline::clamped(4, ctrl.clone());
             let mut expected = 0.0;
-            for k in 0..s.d1[0].len() {
-                let d1 = [s.d1[0][k], s.d1[1][k], s.d1[2][k]];
-                let d2 = [s.d2[0][k], s.d2[1][k], s.d2[2][k]];
+            for &u in &cost.table.u {
+                let (_, d1, d2) = spline.eval(u);
                 let speed = norm(d1);
                 if speed < 1e-9 {
                     continue;

@@ -143,9 +143,58 @@ mod tests {
             .map(|w| w[1].1[2] - w[0].1[2])
             .collect();
         assert!(dz.iter().all(|d| (d - dz[0]).abs() < 1e-9 && *d < 0.0));
-        // Pitch of the climb: 30 m over two laps of ≈ 314 m.
-        let pitch = (30.0f64 / (2.0 * std::f64::consts::TAU * 50.0)).atan();
-        assert!(pitch.to_degrees() < 3.0);
+        // Every chord climbs at the same pitch: 30 m over two laps of n chords of a regular
+        // n-gon of radius 50 (2R·sin(π/n) each), every point on the circle.
+        let chords = l.samples.len() - 1;
+        let n = (chords / 2) as f64;
+        let horizontal = 2.0 * 50.0 * (std::f64::consts::PI / n).sin();
+        let expected = (30.0 / chords as f64 / horizontal).atan();
+        let centre = [-50.0, 0.0];
+        for w in l.samples.windows(2) {
+            let (a, b) = (w[0].1, w[1].1);
+            let h = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let pitch = ((a[2] - b[2]) / h).atan();
+            assert!((pitch - expected).abs() < 1e-9, "{pitch} vs {expected}");
+            let r = ((b[0] - centre[0]).powi(2) + (b[1] - centre[1]).powi(2)).sqrt();
+            assert!((r - 50.0).abs() < 1e-9, "{r}");
+        }
+        assert!(expected.to_degrees() > 2.5 && expected.to_degrees() < 3.0);
+    }
+
+    #[test]
+    fn an_obstacle_crossing_the_circle_blocks_it_only_when_the_vehicle_is_there() {
+        // One lap at 2 m/s: the vehicle is on the far side of the circle, (-100, 0), half a
+        // lap after it left (0, 0).
+        let l = loiter([0.0, 0.0, 50.0], [1.0, 0.0], 50.0, 1, 0.0, 2.0, [0.0; 3]);
+        let half = l
+            .samples
+            .iter()
+            .find(|(_, p)| (p[0] + 100.0).abs() < 1e-9 && p[1].abs() < 1e-9)
+            .map(|(t, _)| *t)
+            .unwrap();
+        assert!((half - 0.5 * l.duration_s).abs() < 1e-9);
+        // An obstacle of 10 m moving north at 1 m/s along x = -100, through the far side of
+        // the circle at time `at`.
+        let crossing = |at: f64| PlannedObstacle {
+            id: 1,
+            kind: ObstacleKind::Moving,
+            center0: [-100.0, -at, 50.0],
+            velocity: [0.0, 1.0, 0.0],
+            t0: 0.0,
+            radius: 10.0,
+            true_radius: 8.0,
+            sigma0: 0.0,
+            sigma_growth: 0.0,
+        };
+        assert!(!is_clear(&l.samples, &[crossing(half)]));
+        // The same crossing long before the loiter, or after it ended: clear.
+        assert!(is_clear(&l.samples, &[crossing(half - 200.0)]));
+        assert!(is_clear(&l.samples, &[crossing(l.duration_s + 100.0)]));
+        // During the loiter, but while the vehicle is on the near side: clear.
+        assert!(is_clear(
+            &l.samples,
+            &[crossing(half - 0.5 * l.duration_s + 5.0)]
+        ));
     }
 
     #[test]

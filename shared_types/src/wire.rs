@@ -48,12 +48,11 @@ pub fn topic_code(topic: &str) -> Option<u16> {
 /// What a frame's layout hash covers: the wire version, the topic, the payload type's name,
 /// size and alignment. Two builds agree on it exactly when they agree on the bytes.
 pub fn layout_hash<T: Message>(topic: &str) -> u64 {
-    let text = format!(
-        "auv-wire {WIRE_VERSION} {topic} {} {} {}",
-        T::NAME,
-        size_of::<T>(),
-        align_of::<T>()
-    );
+    layout_hash_of(topic, T::NAME, size_of::<T>(), align_of::<T>())
+}
+
+fn layout_hash_of(topic: &str, name: &str, size: usize, align: usize) -> u64 {
+    let text = format!("auv-wire {WIRE_VERSION} {topic} {name} {size} {align}");
     let digest = blake3::hash(text.as_bytes());
     u64::from_le_bytes(digest.as_bytes()[..8].try_into().unwrap_or([0; 8]))
 }
@@ -253,5 +252,28 @@ mod tests {
                 assert_ne!(a, b);
             }
         }
+    }
+
+    /// A build whose payload type differs only in size or alignment (a field added, a type
+    /// widened) does not share a hash with this one, so its frames are refused.
+    #[test]
+    fn a_change_of_size_or_alignment_changes_the_layout_hash() {
+        let (size, align) = (size_of::<Route>(), align_of::<Route>());
+        let this = layout_hash::<Route>(Route::TOPIC);
+        assert_eq!(this, layout_hash_of(Route::TOPIC, Route::NAME, size, align));
+        for (s, a) in [
+            (size + 8, align),
+            (size - 8, align),
+            (size, align * 2),
+            (size, 4),
+        ] {
+            assert_ne!(
+                this,
+                layout_hash_of(Route::TOPIC, Route::NAME, s, a),
+                "{s} {a}"
+            );
+        }
+        // The type's name counts too (two types of one size on one topic).
+        assert_ne!(this, layout_hash_of(Route::TOPIC, "LocalPath", size, align));
     }
 }

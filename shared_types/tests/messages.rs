@@ -247,11 +247,28 @@ fn inconsistent_messages_are_rejected() {
 
 #[test]
 fn all_zero_messages_are_safe_to_validate() {
-    // A zeroed sample (what a publisher loans before filling) must be readable; some
-    // messages are valid at zero, others are rejected, none panics.
-    let _ = Route::default().validate(&IDS);
-    let _ = LocalPath::default().validate(&IDS);
-    let _ = MissionProgress::default().validate(&IDS);
+    // A zeroed sample (what a publisher loans before filling) must be readable without a
+    // panic, and rejected exactly where zero means nothing: waypoint ids count from 1, and
+    // solver codes are 1 (PSO) and 2 (exact). Empty lists and zero vectors are fine.
+    assert!(matches!(
+        Route::default().validate(&IDS),
+        Err(MessageError::UnknownCode {
+            field: "solver",
+            code: 0,
+            ..
+        })
+    ));
+    assert!(matches!(
+        LocalPath::default().validate(&IDS),
+        Err(MessageError::OutOfRange { field: "to", .. })
+    ));
+    assert!(matches!(
+        MissionProgress::default().validate(&IDS),
+        Err(MessageError::OutOfRange {
+            field: "current_waypoint",
+            ..
+        })
+    ));
     assert!(ObstacleSnapshot::default().validate(&IDS).is_ok());
     assert!(VehicleState::default().validate(&IDS).is_ok());
     assert!(PathAck::default().validate(&IDS).is_ok());

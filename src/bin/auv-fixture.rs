@@ -229,6 +229,11 @@ fn role_fixture(role: Role, args: &[String]) -> anyhow::Result<()> {
             eprintln!("fixture {}: crashing on purpose", role.as_str());
             std::process::exit(1);
         }
+        "bad-input" => {
+            // What a role prints and returns when its input cannot work (main's error line).
+            eprintln!("error: --fixture-setting 42: refused on purpose");
+            std::process::exit(2);
+        }
         "hang-after-init" => {
             let run = RunId::new(&arg(args, "--run-id")?)?;
             let key = RunKey::from_fd(arg(args, "--key-fd")?.parse()?)?;

@@ -72,6 +72,9 @@ impl BridgeArgs {
         };
         let listen = parse("--listen", &self.listen)?;
         let connect = parse("--connect", &self.connect)?;
+        for l in &listen {
+            l.check_listen("--listen").map_err(Failure::bad_input)?;
+        }
         if let Some(f) = &self.zenoh_config
             && !f.is_file()
         {

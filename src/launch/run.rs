@@ -32,7 +32,7 @@ use shared_types::protocol::{check_path, check_progress, check_route, check_snap
 use shared_types::{Mission, Scenario};
 
 use super::faults::{FaultKind, FaultRecord, FaultSpec, Observed, chaos};
-use super::supervisor::{ProcSpec, Supervisor};
+use super::supervisor::{GaveUp, ProcSpec, Supervisor};
 use crate::args::{ClockArgs, MissionArgs, mode_name};
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
 use crate::link::session::Endpoint;
@@ -218,7 +218,11 @@ fn processes(args: &RunArgs) -> Result<Vec<ProcSpec>, Failure> {
     }
     crate::launch::bridge::check_vehicle(&args.vehicle)?;
     let link = match &args.link {
-        Some(e) => Endpoint::parse("--link", e).map_err(Failure::bad_input)?,
+        Some(e) => {
+            let link = Endpoint::parse("--link", e).map_err(Failure::bad_input)?;
+            link.check_listen("--link").map_err(Failure::bad_input)?;
+            link
+        }
         None => Endpoint::free_loopback().map_err(Failure::internal)?,
     };
     let seat = |role: Role, seat: &str, args: Vec<String>| ProcSpec {
@@ -529,7 +533,7 @@ impl Follow {
         sup: &mut Supervisor,
         stop: &AtomicBool,
         deadline: (Instant, f64),
-    ) -> Result<Option<String>, Failure> {
+    ) -> Result<Option<GaveUp>, Failure> {
         let (deadline, timeout_s) = deadline;
         let waiter = Waiter::new(false).map_err(Failure::internal)?;
         // Woken by decisions, waypoints and snapshots: in lockstep a snapshot comes every
@@ -544,7 +548,7 @@ impl Follow {
         ];
         let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
         let mut over_at: Option<Instant> = None;
-        let mut failure: Option<String> = None;
+        let mut failure: Option<GaveUp> = None;
         loop {
             self.drain(subs, sup).map_err(Failure::internal)?;
             let over = self.rec.is_over();
@@ -559,10 +563,13 @@ impl Follow {
                 failure.get_or_insert_with(|| why.clone());
             }
             if stop.load(Ordering::Relaxed) {
-                failure.get_or_insert_with(|| "interrupted".into());
+                failure.get_or_insert_with(interrupted);
             }
             if Instant::now() > deadline && !over {
-                failure.get_or_insert_with(|| format!("mission not over after {timeout_s} s wall"));
+                failure.get_or_insert_with(|| GaveUp {
+                    why: format!("mission not over after {timeout_s} s wall"),
+                    code: INTERNAL,
+                });
             }
             let settled =
                 over && (sup.all_exited() || over_at.is_some_and(|t| t.elapsed() > SETTLE));
@@ -570,7 +577,7 @@ impl Follow {
                 return Ok(failure);
             }
             if waiter.wait(self.poll).map_err(Failure::internal)? == WaitOutcome::Terminate {
-                failure.get_or_insert_with(|| "interrupted".into());
+                failure.get_or_insert_with(interrupted);
             }
         }
     }
@@ -652,6 +659,14 @@ impl Follow {
     }
 }
 
+/// The user stopped the run (SIGINT/SIGTERM).
+fn interrupted() -> GaveUp {
+    GaveUp {
+        why: "interrupted".into(),
+        code: INTERNAL,
+    }
+}
+
 /// Merge every process's statistics into the report, write the run directory's results,
 /// print Table 1 and the fault summary, and map the outcome to the exit code.
 fn finish(
@@ -660,7 +675,7 @@ fn finish(
     mut follow: Follow,
     subs: &LauncherSubscribers,
     sup: &Supervisor,
-    failure: Option<String>,
+    failure: Option<GaveUp>,
     started: Instant,
 ) -> CmdResult {
     let report = &mut follow.rec.report;
@@ -689,8 +704,10 @@ fn finish(
     report
         .cpu_s
         .insert("launcher".into(), shared_types::clock::process_cpu_s());
-    report.planning_cpu_s = (report.route_calls.iter().map(|c| c.cpu_ms).sum::<f64>()
-        + report.path_calls.iter().map(|c| c.cpu_ms).sum::<f64>())
+    // From +0.0: an empty float sum is -0.0, which prints as "-0.00".
+    report.planning_cpu_s = (report.route_calls.iter().map(|c| c.cpu_ms))
+        .chain(report.path_calls.iter().map(|c| c.cpu_ms))
+        .fold(0.0, |a, b| a + b)
         / 1e3;
     merge_rejected(&mut report.rejected, &subs.rejected());
     report.latency = summaries;
@@ -736,8 +753,8 @@ fn finish(
         report_path.display()
     );
     if let Some(f) = failure {
-        eprintln!("error: {f}");
-        return Ok(INTERNAL);
+        eprintln!("error: {}", f.why);
+        return Ok(f.code);
     }
     for line in fault_lines(&sup.faults) {
         eprintln!("{line}");

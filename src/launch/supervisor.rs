@@ -21,7 +21,7 @@ use shared_types::messages::Role;
 use shared_types::mission::{RestartPolicy, RoleRestart, SupervisionConfig};
 
 use super::faults::{FaultKind, FaultRecord, FaultSpec, Observed, Trigger};
-use crate::exit::FOREIGN_WRITER;
+use crate::exit::{BAD_INPUT, FOREIGN_WRITER, INTERNAL};
 
 /// One process the supervisor keeps running: its role, its iceoryx2 seat and the arguments
 /// beyond the ones every role gets.
@@ -72,7 +72,23 @@ pub struct Supervisor {
     procs: Vec<RoleProc>,
     pub faults: Vec<FaultRecord>,
     planned: Vec<(FaultSpec, bool)>,
-    pub gave_up: Option<String>,
+    pub gave_up: Option<GaveUp>,
+}
+
+/// Why the supervisor ended the run, and the launcher's exit code for it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GaveUp {
+    pub why: String,
+    pub code: i32,
+}
+
+impl GaveUp {
+    fn internal(why: String) -> GaveUp {
+        GaveUp {
+            why,
+            code: INTERNAL,
+        }
+    }
 }
 
 fn signal(child: &Child, sig: Signal) {
@@ -333,12 +349,25 @@ impl Supervisor {
         self.detected(idx, "reaped");
         let log = self.log_path(role);
         if status.code() == Some(FOREIGN_WRITER) {
-            self.gave_up = Some(format!(
+            self.gave_up = Some(GaveUp::internal(format!(
                 "the {} process cannot publish: {}; ending the run (see {})",
                 role.as_str(),
                 last_error_line(&log).unwrap_or_else(|| "a foreign process holds its topic".into()),
                 log.display()
-            ));
+            )));
+            return;
+        }
+        // Bad input (a flag, a file) is the same on every start: restarting cannot help.
+        if status.code() == Some(BAD_INPUT) {
+            self.gave_up = Some(GaveUp {
+                why: format!(
+                    "the {} process refused its input: {}; ending the run (see {})",
+                    role.as_str(),
+                    last_error_line(&log).unwrap_or_else(|| "exit code 2 (bad input)".into()),
+                    log.display()
+                ),
+                code: BAD_INPUT,
+            });
             return;
         }
         let restart = match self.procs[i].policy.policy {
@@ -347,11 +376,11 @@ impl Supervisor {
             RestartPolicy::Always => true,
         };
         if !restart {
-            self.gave_up = Some(format!(
+            self.gave_up = Some(GaveUp::internal(format!(
                 "the {} process ended before the mission was over ({status}) and its restart policy does not restart it; see {}",
                 role.as_str(),
                 log.display()
-            ));
+            )));
             return;
         }
         let p = &mut self.procs[i];
@@ -364,13 +393,13 @@ impl Supervisor {
             p.recent.pop_front();
         }
         if p.recent.len() as u32 >= p.policy.max_restarts {
-            self.gave_up = Some(format!(
+            self.gave_up = Some(GaveUp::internal(format!(
                 "the {} process keeps failing: {} restarts within {} s (last: {status}); giving up; see {}",
                 role.as_str(),
                 p.recent.len(),
                 p.policy.window_s,
                 log.display()
-            ));
+            )));
             return;
         }
         p.recent.push_back(now);
@@ -424,7 +453,7 @@ impl Supervisor {
                 p.last_beat = None;
                 p.restarts += 1;
             }
-            Err(e) => self.gave_up = Some(format!("{e:#}")),
+            Err(e) => self.gave_up = Some(GaveUp::internal(format!("{e:#}"))),
         }
     }
 

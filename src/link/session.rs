@@ -33,7 +33,49 @@ impl Endpoint {
         if host.is_empty() {
             anyhow::bail!("{flag} {s:?}: no host (expected tcp/HOST:PORT)");
         }
+        if !is_host(host) {
+            anyhow::bail!(
+                "{flag} {s:?}: {host:?} is neither an IP address ([..] around IPv6) nor a host name"
+            );
+        }
         Ok(Endpoint(format!("tcp/{host}:{port}")))
+    }
+
+    /// The endpoint is one this host can listen on: its host names an address of this host
+    /// and the port is free (bound and released at once). `flag` names the option in the
+    /// error. Checked before anything starts: a bridge that cannot bind would only fail later.
+    pub fn check_listen(&self, flag: &str) -> anyhow::Result<()> {
+        use std::net::ToSocketAddrs;
+        let hostport = &self.0["tcp/".len()..];
+        let unbracketed = hostport.replace(['[', ']'], "");
+        let (host, port) = unbracketed
+            .rsplit_once(':')
+            .ok_or_else(|| anyhow::anyhow!("{flag} {self}: no port"))?;
+        let port: u16 = port
+            .parse()
+            .map_err(|_| anyhow::anyhow!("{flag} {self}: bad port"))?;
+        let addrs: Vec<std::net::SocketAddr> = (host, port)
+            .to_socket_addrs()
+            .map_err(|e| anyhow::anyhow!("{flag} {self}: cannot resolve {host:?}: {e}"))?
+            .collect();
+        let mut last = None;
+        for a in &addrs {
+            match std::net::TcpListener::bind(a) {
+                Ok(_) => return Ok(()),
+                Err(e) => last = Some((*a, e)),
+            }
+        }
+        match last {
+            Some((a, e)) if e.kind() == std::io::ErrorKind::AddrNotAvailable => {
+                Err(anyhow::anyhow!(
+                    "{flag} {self}: cannot listen there: {a} is not an address of this host ({e})"
+                ))
+            }
+            Some((a, e)) => Err(anyhow::anyhow!("{flag} {self}: cannot listen on {a}: {e}")),
+            None => Err(anyhow::anyhow!(
+                "{flag} {self}: {host:?} resolves to no address"
+            )),
+        }
     }
 
     /// A free TCP port on 127.0.0.1 as an endpoint (the kernel's pick, released at once).
@@ -120,6 +162,34 @@ pub fn config(
     Ok(config)
 }
 
+/// An IP literal (IPv6 in brackets, as zenoh spells it) or a DNS host name (RFC 1123 labels:
+/// 1-63 letters, digits and hyphens, not starting or ending with a hyphen).
+fn is_host(host: &str) -> bool {
+    if let Some(v6) = host.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
+        return v6.parse::<std::net::Ipv6Addr>().is_ok();
+    }
+    if host.parse::<std::net::Ipv4Addr>().is_ok() {
+        return true;
+    }
+    // All-numeric dotted names that are not valid IPv4 (999.1.1.1) are mistakes, not names.
+    if host
+        .split('.')
+        .all(|l| l.bytes().all(|b| b.is_ascii_digit()))
+    {
+        return false;
+    }
+    host.len() <= 253
+        && host.split('.').all(|label| {
+            !label.is_empty()
+                && label.len() <= 63
+                && !label.starts_with('-')
+                && !label.ends_with('-')
+                && label
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'-')
+        })
+}
+
 fn set(config: &mut zenoh::Config, key: &str, value: &str) -> anyhow::Result<()> {
     config
         .insert_json5(key, value)
@@ -162,10 +232,44 @@ mod tests {
             "tcp/127.0.0.1",
             "tcp/:7447",
             "tcp/h:0",
+            "tcp/999.1.1.1:7447",
+            "tcp/-host:7447",
+            "tcp/a b:7447",
+            "tcp/::1:7447",
+            "tcp/[::g]:7447",
         ] {
             let e = Endpoint::parse("--connect", bad).unwrap_err().to_string();
             assert!(e.starts_with("--connect"), "{bad}: {e}");
         }
+        for good in [
+            "tcp/[::1]:7447",
+            "tcp/front-seat.local:7447",
+            "tcp/10.0.0.1:1",
+        ] {
+            assert!(Endpoint::parse("--connect", good).is_ok(), "{good}");
+        }
+    }
+
+    #[test]
+    fn a_listen_endpoint_must_be_an_address_of_this_host_with_a_free_port() {
+        let free = Endpoint::free_loopback().unwrap();
+        free.check_listen("--link").unwrap();
+        // TEST-NET-1 (RFC 5737) is assigned to no host.
+        let foreign = Endpoint::parse("--link", "tcp/192.0.2.1:7447").unwrap();
+        let e = foreign.check_listen("--link").unwrap_err().to_string();
+        assert!(
+            e.starts_with("--link tcp/192.0.2.1:7447") && e.contains("not an address of this host"),
+            "{e}"
+        );
+        // A port in use.
+        let held = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = held.local_addr().unwrap().port();
+        let busy = Endpoint::parse("--listen", &format!("tcp/127.0.0.1:{port}")).unwrap();
+        let e = busy.check_listen("--listen").unwrap_err().to_string();
+        assert!(
+            e.starts_with("--listen") && e.contains("cannot listen"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -177,3 +177,23 @@ pub fn strip(v: &serde_json::Value, drop: &[&[&str]]) -> serde_json::Value {
         x => x.clone(),
     }
 }
+
+/// Say on the test's real stderr (not the captured output, which a passing test hides) that
+/// a check did not run, and why.
+pub fn skipped(test: &str, why: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "skipped: {test}: {why}");
+}
+
+/// The waypoints of `scenario --seed SEED --json`: id → (x, y, z).
+pub fn scenario_waypoints(v: &serde_json::Value) -> std::collections::BTreeMap<u64, [f64; 3]> {
+    v["waypoints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| {
+            let c = |k: &str| w[k].as_f64().unwrap();
+            (w["id"].as_u64().unwrap(), [c("x"), c("y"), c("z")])
+        })
+        .collect()
+}

@@ -35,8 +35,9 @@ fn base(seq: u64) -> u64 {
 }
 
 /// Write the whole payload of message `seq` into `buf` (at least [`HEAD`] bytes): every byte
-/// of the pattern, then the head with the pattern's checksum (the wrapping sum of its 8-byte
-/// words, plus its tail bytes).
+/// of the pattern, then the head with the checksum (the wrapping sum of the pattern's 8-byte
+/// words and tail bytes, the sequence number and the stamp: a changed byte anywhere but in
+/// the checksum itself changes the sum).
 pub fn fill_payload(buf: &mut [MaybeUninit<u8>], seq: u64, stamp: u64) {
     let body = &mut buf[HEAD..];
     let words = body.len() / 8;
@@ -56,7 +57,11 @@ pub fn fill_payload(buf: &mut [MaybeUninit<u8>], seq: u64, stamp: u64) {
     } else {
         n.wrapping_mul(n.wrapping_sub(1) / 2)
     };
-    let mut sum = n.wrapping_mul(b).wrapping_add(STEP.wrapping_mul(tri));
+    let mut sum = n
+        .wrapping_mul(b)
+        .wrapping_add(STEP.wrapping_mul(tri))
+        .wrapping_add(seq)
+        .wrapping_add(stamp);
     for (k, t) in body[8 * words..].iter_mut().enumerate() {
         let v = seq as u8 ^ k as u8;
         sum = sum.wrapping_add(u64::from(v));
@@ -88,7 +93,7 @@ pub fn verify_payload(buf: &[u8]) -> Result<(u64, u64), ChecksumError> {
     let (seq, stamp, expected) = (le(&buf[0..]), le(&buf[8..]), le(&buf[16..]));
     let body = &buf[HEAD..];
     let mut chunks = body.chunks_exact(8);
-    let mut sum = (&mut chunks).fold(0u64, |s, c| s.wrapping_add(le(c)));
+    let mut sum = (&mut chunks).fold(seq.wrapping_add(stamp), |s, c| s.wrapping_add(le(c)));
     for b in chunks.remainder() {
         sum = sum.wrapping_add(u64::from(*b));
     }
@@ -322,11 +327,26 @@ mod tests {
             let mut buf = vec![0u8; len];
             fill_payload_init(&mut buf, 7, 42);
             assert_eq!(verify_payload(&buf), Ok((7, 42)));
-            for i in HEAD..len {
+            // Sequence number, stamp, checksum and every byte of the pattern.
+            for i in 0..len {
                 let mut c = buf.clone();
                 c[i] ^= 0x10;
                 assert!(verify_payload(&c).is_err(), "len {len} byte {i}");
             }
+        }
+    }
+
+    #[test]
+    fn sequence_number_and_stamp_read_back_as_written() {
+        for (seq, stamp) in [
+            (0, 0),
+            (1, u64::MAX),
+            (u64::MAX, 123_456_789),
+            (99, 1 << 40),
+        ] {
+            let mut buf = vec![0u8; 100];
+            fill_payload_init(&mut buf, seq, stamp);
+            assert_eq!(verify_payload(&buf), Ok((seq, stamp)));
         }
     }
 

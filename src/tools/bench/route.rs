@@ -38,6 +38,8 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
     let mut feasible = 0u64;
     let mut checked = 0u64;
     let mut worst: Option<(u64, f64)> = None;
+    let mut solver_ratios = Vec::new();
+    let mut solver_worst: Option<(u64, f64)> = None;
     for seed in seeds.seeds() {
         let mission = base.clone().with_seed(Some(seed));
         let scenario = shared_types::Scenario::generate(&mission)?;
@@ -83,16 +85,25 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
             worst = Some((seed, ratio));
         }
         ratios.push(ratio);
+        // The mission's solver against the best route either solver found for the seed.
+        let best = p.plan.weight.max(e.plan.weight);
+        let own = match base.route_planner.solver {
+            RouteSolver::Pso => p.plan.weight,
+            RouteSolver::Exact => e.plan.weight,
+        };
+        let r = if best > 0.0 { own / best } else { 1.0 };
+        if solver_worst.is_none_or(|(_, w)| r < w) {
+            solver_worst = Some((seed, r));
+        }
+        solver_ratios.push(r);
     }
     let n = ratios.len();
     let pso_worst = worst.map_or(1.0, |w| w.1);
-    // The route planner's own quality is that of the mission's solver: the exact one proves
-    // every route optimal (ratio 1 wherever it proved, which `exact.proven` counts).
+    // The route planner's own quality is that of the mission's solver, against the best
+    // route either solver found for each seed.
     let solver = base.route_planner.solver;
-    let (mean_ratio, worst_ratio, worst_seed) = match solver {
-        RouteSolver::Pso => (mean(&ratios), pso_worst, worst.map(|w| w.0)),
-        RouteSolver::Exact => (1.0, 1.0, None),
-    };
+    let (mean_ratio, worst_ratio) = (mean(&solver_ratios), solver_worst.map_or(1.0, |w| w.1));
+    let worst_seed = solver_worst.filter(|w| w.1 < 1.0).map(|w| w.0);
     let out = serde_json::json!({
         "seeds": n,
         "seed_range": [seeds.first, seeds.last],
