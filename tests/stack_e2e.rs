@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use common::{ChildGuard, TIMING_FIELDS, stack, stack_bin, strip, temp_dir, unique_run_id};
+use common::{ChildGuard, TIMING_FIELDS, json, stack, stack_bin, strip, temp_dir, unique_run_id};
 
 const T: Duration = Duration::from_secs(240);
 
@@ -124,8 +124,32 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     assert!(hop["count"].as_u64().unwrap() >= route.len() as u64 - 1);
     assert!(lat.contains_key("route-planner/mission_progress"));
     assert!(lat.contains_key("vehicle-emulator/local_path"));
-    // Every role left its statistics and the emulator its checkpoint.
-    assert!(dir.join("emulator.checkpoint.json").exists());
+    // The emulator's checkpoint is its final state: this mission's, over, at the destination
+    // (within the 15 m acceptance radius of waypoint 30), after the mission's steps of 0.5 s.
+    let checkpoint: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("emulator.checkpoint.json")).unwrap())
+            .unwrap();
+    assert_eq!(checkpoint["seed"], 1);
+    assert_eq!(checkpoint["mission_name"], r["mission"]);
+    let state = &checkpoint["state"];
+    assert_eq!(state["phase"], "Done");
+    assert_eq!(state["status"], "succeeded");
+    assert_eq!(
+        state["step"].as_f64().unwrap() * 0.5,
+        t,
+        "{}",
+        state["step"]
+    );
+    let at: Vec<f64> = state["vehicle"]["Kinematic"]["position"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let goal = common::scenario_waypoints(&json(&["scenario", "--seed", "1", "--json"]))[&30];
+    let miss =
+        ((at[0] - goal[0]).powi(2) + (at[1] - goal[1]).powi(2) + (at[2] - goal[2]).powi(2)).sqrt();
+    assert!(miss <= 15.0, "the vehicle ended {miss} m from waypoint 30");
     // The MCAP log reads back, every message valid against its channel's schema.
     let check = stack(&["check-log", dir.to_str().unwrap()], T);
     let text = String::from_utf8_lossy(&check.stdout);
