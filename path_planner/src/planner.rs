@@ -255,7 +255,7 @@ impl PathPlanner {
             safety_margin: m.path_planner.safety_margin_m,
             speed: m.vehicle.speed_mps,
             current: m.current.mean_mps,
-            depth_max: m.field.depth_m,
+            depth_max: m.field.as_ref().map_or(f64::INFINITY, |f| f.depth_m),
             max_curvature: 1.0 / m.vehicle.min_turn_radius_m,
             max_pitch: m.vehicle.max_pitch_deg.to_radians(),
             seed: m.simulation.seed,

@@ -203,7 +203,7 @@ fn encoded_routes_decode_back_to_themselves() {
 
 fn small_mission(seed: u64) -> (Mission, Scenario) {
     let mut m = Mission::paper().unwrap().with_seed(Some(seed));
-    m.graph.waypoints = 9;
+    m.graph.waypoints = shared_types::mission::WaypointsSpec::Count(9);
     m.graph.destination = 9;
     m.tasks = TaskSpec::Random {
         count: 5,

@@ -2,8 +2,12 @@
 //!
 //! * [`mission`]: the TOML mission file, its embedded default (the paper's scenario) and the
 //!   static validation tier;
+//! * [`world_spec`]: the mission file's own world (listed waypoints, charted obstacles,
+//!   keep-out zones, seafloor grid, datum), in local metres or WGS84 degrees;
 //! * [`scenario`] and [`obstacle`]: the concrete instance drawn deterministically from a
-//!   mission and a seed (waypoints, edges, tasks, per-edge obstacles of eq. 4–6);
+//!   mission and a seed (waypoints, edges, tasks, per-edge obstacles of eq. 4–6), with its
+//!   [`world`] (the one world model: charted obstacles, zones, seafloor, datum);
+//! * [`geo`]: WGS84 to the local east/north frame and back; [`esri_grid`]: ESRI ASCII grids;
 //! * [`messages`]: the `#[repr(C)]` zero-copy IPC payloads and their `validate()`;
 //! * [`protocol`]: the second tier of message checks (content impossible for the mission);
 //! * [`domain`]: the rich types the algorithms use, converted to and from the payloads;
@@ -19,6 +23,8 @@
 pub mod clock;
 pub mod domain;
 pub mod error;
+pub mod esri_grid;
+pub mod geo;
 pub mod ipc;
 pub mod limits;
 pub mod liveness;
@@ -32,6 +38,9 @@ pub mod pso;
 pub mod rng;
 pub mod scenario;
 pub mod wire;
+pub mod world;
+mod world_build;
+pub mod world_spec;
 
 pub use error::{FieldError, MessageError, MissionError};
 pub use mission::Mission;

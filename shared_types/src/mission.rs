@@ -12,6 +12,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{FieldError, MissionError};
 use crate::limits;
+pub use crate::world_spec::{
+    Coords, DatumSpec, KeepOutEntry, ObstacleEntry, Place, SeafloorSpec, WaypointEntry,
+    WaypointsSpec,
+};
 
 /// The paper's scenario, compiled in so every command works without a file.
 pub const PAPER_MISSION_TOML: &str = include_str!("../../missions/paper.toml");
@@ -20,7 +24,10 @@ pub const PAPER_MISSION_TOML: &str = include_str!("../../missions/paper.toml");
 #[serde(deny_unknown_fields)]
 pub struct Mission {
     pub name: String,
-    pub field: Field,
+    /// The operating volume; derived from the listed waypoints, obstacles, zones and grid
+    /// when the file lists its waypoints and gives none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field: Option<Field>,
     pub graph: GraphSpec,
     pub tasks: TaskSpec,
     pub budget: Budget,
@@ -35,6 +42,15 @@ pub struct Mission {
     /// How the launcher supervises the role processes (optional; defaults below).
     #[serde(default)]
     pub supervision: SupervisionConfig,
+    /// Polygons no path may enter (the whole water column).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub keep_out: Vec<KeepOutEntry>,
+    /// The seafloor grid and the altitude kept above it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seafloor: Option<SeafloorSpec>,
+    /// The local frame's origin of a geographic mission (default: its start waypoint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub datum: Option<DatumSpec>,
     /// Where the mission was read from, to point later (scenario-level) errors at lines.
     #[serde(skip)]
     pub provenance: Provenance,
@@ -65,12 +81,23 @@ pub struct Field {
     pub x_m: f64,
     pub y_m: f64,
     pub depth_m: f64,
+    /// South-west corner of the field (default 0, 0): the field spans
+    /// [x_min_m, x_min_m + x_m] × [y_min_m, y_min_m + y_m].
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub x_min_m: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub y_min_m: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GraphSpec {
-    pub waypoints: u32,
+    /// How many waypoints to draw, or the waypoints themselves.
+    pub waypoints: WaypointsSpec,
     pub start: u32,
     pub destination: u32,
     pub edges: EdgeSpec,
@@ -155,11 +182,22 @@ pub struct ObstacleConfig {
     pub uncertain_radius_sigma_m: f64,
     pub bound_sigmas: f64,
     pub moving_radius_sigma_m: f64,
+    /// Charted obstacles, in the water for the whole mission.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub list: Vec<ObstacleEntry>,
+    /// Whether each route edge also gets the paper's random obstacles when the vehicle sets
+    /// off along it (default: yes unless obstacles are listed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generate: Option<bool>,
 }
 
 impl ObstacleConfig {
     pub fn per_edge(&self) -> u32 {
         self.static_per_edge + self.uncertain_per_edge + self.moving_per_edge
+    }
+    /// Whether route edges get generated obstacles.
+    pub fn generates(&self) -> bool {
+        self.generate.unwrap_or(self.list.is_empty())
     }
 }
 
@@ -676,16 +714,26 @@ impl Mission {
     }
 
     fn validate_field(&self, v: &mut Validator) {
-        let f = &self.field;
-        v.positive("field.x_m", f.x_m);
-        v.positive("field.y_m", f.y_m);
-        v.positive("field.depth_m", f.depth_m);
+        match &self.field {
+            Some(f) => {
+                v.positive("field.x_m", f.x_m);
+                v.positive("field.y_m", f.y_m);
+                v.positive("field.depth_m", f.depth_m);
+                v.check("field.x_min_m", f.x_min_m.is_finite(), "must be finite".into());
+                v.check("field.y_min_m", f.y_min_m.is_finite(), "must be finite".into());
+            }
+            None => v.check(
+                "field",
+                self.graph.waypoints.listed().is_some(),
+                "is needed to draw the waypoints (graph.waypoints is a count); give [field] x_m, y_m, depth_m".into(),
+            ),
+        }
     }
 
     /// The graph section; returns the listed edges when the file lists them.
     fn validate_graph(&self, v: &mut Validator) -> Option<BTreeSet<(u32, u32)>> {
         let g = &self.graph;
-        let n = g.waypoints;
+        let n = g.waypoints.count();
         v.check(
             "graph.waypoints",
             (2..=limits::MAX_WAYPOINTS as u32).contains(&n),
@@ -694,6 +742,7 @@ impl Mission {
                 limits::MAX_WAYPOINTS
             ),
         );
+        crate::world_spec::validate_waypoints(self, v);
         v.waypoint_id("graph.start", g.start, n);
         v.waypoint_id("graph.destination", g.destination, n);
         v.check(
@@ -735,7 +784,7 @@ impl Mission {
     }
 
     fn validate_tasks(&self, v: &mut Validator, listed_edges: Option<&BTreeSet<(u32, u32)>>) {
-        let n = self.graph.waypoints;
+        let n = self.graph.waypoints.count();
         match &self.tasks {
             TaskSpec::Random {
                 count,
@@ -865,6 +914,7 @@ impl Mission {
         );
         v.non_negative("obstacles.bound_sigmas", o.bound_sigmas);
         v.non_negative("obstacles.moving_radius_sigma_m", o.moving_radius_sigma_m);
+        crate::world_spec::validate_world(self, v);
     }
 
     fn validate_current(&self, v: &mut Validator) {
@@ -1036,12 +1086,12 @@ impl Mission {
 }
 
 #[derive(Default)]
-struct Validator {
+pub(crate) struct Validator {
     errors: Vec<FieldError>,
 }
 
 impl Validator {
-    fn check(&mut self, field: &str, ok: bool, message: String) {
+    pub(crate) fn check(&mut self, field: &str, ok: bool, message: String) {
         if !ok {
             self.errors.push(FieldError {
                 field: field.to_string(),
@@ -1051,21 +1101,21 @@ impl Validator {
             });
         }
     }
-    fn positive(&mut self, field: &str, x: f64) {
+    pub(crate) fn positive(&mut self, field: &str, x: f64) {
         self.check(
             field,
             x.is_finite() && x > 0.0,
             "must be a positive finite number".into(),
         );
     }
-    fn non_negative(&mut self, field: &str, x: f64) {
+    pub(crate) fn non_negative(&mut self, field: &str, x: f64) {
         self.check(
             field,
             x.is_finite() && x >= 0.0,
             "must be a finite number >= 0".into(),
         );
     }
-    fn waypoint_id(&mut self, field: &str, id: u32, n: u32) {
+    pub(crate) fn waypoint_id(&mut self, field: &str, id: u32, n: u32) {
         self.check(
             field,
             (1..=n).contains(&id),
@@ -1168,7 +1218,7 @@ mod tests {
     #[test]
     fn paper_mission_parses_and_is_valid() {
         let m = Mission::paper().expect("embedded mission must be valid");
-        assert_eq!(m.graph.waypoints, 30);
+        assert_eq!(m.graph.waypoints, WaypointsSpec::Count(30));
         assert_eq!(m.budget.t_available_s, 9000.0);
         assert_eq!(m.route_planner.particles, 80);
         assert_eq!(m.path_planner.control_points, 6);

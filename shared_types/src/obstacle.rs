@@ -141,8 +141,8 @@ pub fn generate_edge_obstacles(
                     *x += n.sample(&mut rng);
                 }
             }
-            c[0] = c[0].clamp(0.0, field.x_m);
-            c[1] = c[1].clamp(0.0, field.y_m);
+            c[0] = c[0].clamp(field.x_min_m, field.x_min_m + field.x_m);
+            c[1] = c[1].clamp(field.y_min_m, field.y_min_m + field.y_m);
             c[2] = c[2].clamp(0.0, field.depth_m);
             let clear = radius_bound + cfg.endpoint_clearance_m;
             if waypoints.iter().all(|w| dist(c, *w) >= clear) {

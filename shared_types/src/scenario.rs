@@ -11,9 +11,10 @@ use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FieldError, MissionError};
-use crate::mission::{EdgeSpec, Mission, TaskSpec};
+use crate::mission::{EdgeSpec, Field, Mission, TaskSpec};
 use crate::obstacle::{ObstacleSpec, dist, generate_edge_obstacles};
 use crate::rng::{Stream, stream};
+use crate::world::World;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Waypoint {
@@ -47,7 +48,7 @@ pub struct Task {
     pub weight: f64,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Scenario {
     pub name: String,
     pub seed: u64,
@@ -58,6 +59,11 @@ pub struct Scenario {
     pub start: u32,
     pub destination: u32,
     pub speed_mps: f64,
+    /// The operating volume in the local frame (given, or derived from a listed world).
+    pub field: Field,
+    /// Charted obstacles, keep-out zones, seafloor and datum.
+    #[serde(skip_serializing_if = "World::is_plain")]
+    pub world: World,
 }
 
 impl Scenario {
@@ -65,18 +71,32 @@ impl Scenario {
     pub fn generate(mission: &Mission) -> Result<Scenario, MissionError> {
         let seed = mission.simulation.seed;
         let g = &mission.graph;
-        let f = &mission.field;
-        let mut rng = stream(seed, Stream::Waypoints, &[]);
-        let waypoints: Vec<Waypoint> = (1..=g.waypoints)
-            .map(|id| Waypoint {
-                id,
-                x: rng.random::<f64>() * f.x_m,
-                y: rng.random::<f64>() * f.y_m,
-                z: rng.random::<f64>() * f.depth_m,
-            })
-            .collect();
+        let (waypoints, world, field) = match g.waypoints.listed() {
+            None => {
+                // Validation guarantees a field when the waypoints are drawn.
+                let f = mission.field.clone().unwrap_or(Field {
+                    x_m: 1.0,
+                    y_m: 1.0,
+                    depth_m: 1.0,
+                    x_min_m: 0.0,
+                    y_min_m: 0.0,
+                });
+                let mut rng = stream(seed, Stream::Waypoints, &[]);
+                let waypoints: Vec<Waypoint> = (1..=g.waypoints.count())
+                    .map(|id| Waypoint {
+                        id,
+                        x: f.x_min_m + rng.random::<f64>() * f.x_m,
+                        y: f.y_min_m + rng.random::<f64>() * f.y_m,
+                        z: rng.random::<f64>() * f.depth_m,
+                    })
+                    .collect();
+                let world = crate::world_build::charted(mission, None)?;
+                (waypoints, world, f)
+            }
+            Some(list) => crate::world_build::listed(mission, list)?,
+        };
 
-        let n = g.waypoints;
+        let n = g.waypoints.count();
         let forced: BTreeSet<(u32, u32)> = match &mission.tasks {
             TaskSpec::List { list } => list
                 .iter()
@@ -168,9 +188,117 @@ impl Scenario {
             start: g.start,
             destination: g.destination,
             speed_mps: speed,
+            field,
+            world,
         };
+        scenario.check_world(mission)?;
         scenario.check_reachable(mission)?;
         Ok(scenario)
+    }
+
+    /// Tier-2 checks of a listed world: every keep-out zone a simple polygon, no waypoint
+    /// inside a zone or a charted obstacle or closer to the seafloor than the mission's
+    /// altitude, no task across a zone.
+    fn check_world(&self, mission: &Mission) -> Result<(), MissionError> {
+        let w = &self.world;
+        let mut errors = Vec::new();
+        let mut fail = |field: String, message: String| {
+            errors.push(FieldError {
+                field,
+                message,
+                line: None,
+                column: None,
+            })
+        };
+        let listed = mission.graph.waypoints.listed().is_some();
+        // The file's index of waypoint `id` (listed waypoints may come in any order).
+        let path_of = |id: u32| match mission.graph.waypoints.listed() {
+            Some(l) => l
+                .iter()
+                .position(|e| e.id == id)
+                .map_or("graph.waypoints".to_string(), |i| {
+                    format!("graph.waypoints[{i}]")
+                }),
+            None => "graph.waypoints".to_string(),
+        };
+        for (i, k) in w.keep_out.iter().enumerate() {
+            if !k.is_simple() {
+                fail(
+                    format!("keep_out[{i}]"),
+                    format!(
+                        "{}: not a simple polygon (its edges cross, or it has no area)",
+                        k.name
+                    ),
+                );
+            }
+        }
+        for wp in &self.waypoints {
+            let xy = [wp.x, wp.y];
+            if let Some(k) = w.keep_out.iter().find(|k| k.contains(xy)) {
+                fail(
+                    path_of(wp.id),
+                    format!("waypoint {} lies inside keep-out zone {:?}", wp.id, k.name),
+                );
+            }
+            if let Some(o) = w.obstacles.iter().find(|o| {
+                o.kind != crate::obstacle::ObstacleKind::Moving
+                    && dist(o.center, wp.pos()) < o.radius_bound
+            }) {
+                fail(
+                    path_of(wp.id),
+                    format!(
+                        "waypoint {} lies inside charted obstacle {} ({} m radius)",
+                        wp.id,
+                        o.id - crate::world::WORLD_OBSTACLE_ID_BASE,
+                        o.radius_bound
+                    ),
+                );
+            }
+            if let Some(sf) = &w.seafloor
+                && let Some(max) = sf.max_depth(wp.x, wp.y)
+                && wp.z > max
+            {
+                fail(
+                    path_of(wp.id),
+                    format!(
+                        "waypoint {} at {:.1} m depth is {:.1} m above the seafloor ({:.1} m deep there), less than seafloor.min_altitude_m = {}",
+                        wp.id,
+                        wp.z,
+                        max + sf.min_altitude_m - wp.z,
+                        max + sf.min_altitude_m,
+                        sf.min_altitude_m
+                    ),
+                );
+            }
+        }
+        let margin = mission.path_planner.safety_margin_m;
+        for (i, t) in self.tasks.iter().enumerate() {
+            let (Some(a), Some(b)) = (self.waypoint(t.from), self.waypoint(t.to)) else {
+                continue;
+            };
+            if let Some(k) = w.keep_out_blocks(a.pos(), b.pos(), margin) {
+                let field = if listed {
+                    format!("tasks.list[{i}]")
+                } else {
+                    "tasks".into()
+                };
+                fail(
+                    field,
+                    format!(
+                        "task {}-{} crosses keep-out zone {:?}",
+                        t.from, t.to, k.name
+                    ),
+                );
+            }
+        }
+        if errors.is_empty() {
+            return Ok(());
+        }
+        mission.provenance.locate(&mut errors);
+        Err(MissionError::Scenario {
+            origin: mission.provenance.origin.clone(),
+            errors,
+        })
     }
 
     /// Tier-2 check: the destination must be reachable from the start within the budget.
@@ -269,8 +397,12 @@ impl Scenario {
             .map_or(0.0, |t| t.weight)
     }
 
-    /// The a-priori obstacles of edge {a, b} (empty when either id is unknown).
+    /// The a-priori obstacles of edge {a, b} (empty when either id is unknown, and when the
+    /// mission draws none per edge).
     pub fn edge_obstacles(&self, mission: &Mission, a: u32, b: u32) -> Vec<ObstacleSpec> {
+        if !self.world.edge_obstacles {
+            return Vec::new();
+        }
         let points: Vec<[f64; 3]> = self.waypoints.iter().map(|w| w.pos()).collect();
         generate_edge_obstacles(
             self.seed,
@@ -278,7 +410,7 @@ impl Scenario {
             b,
             &points,
             &mission.obstacles,
-            &mission.field,
+            &self.field,
             mission.current.mean_mps,
         )
     }

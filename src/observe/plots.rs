@@ -278,7 +278,7 @@ where
     DB::ErrorType: 'static,
 {
     let s = &d.scenario;
-    let f = &d.mission.field;
+    let f = &s.field;
     let (main, depth) = root.split_vertically(root.dim_in_pixel().1 * 3 / 4);
     let mut chart = ChartBuilder::on(&main)
         .caption(
@@ -296,7 +296,7 @@ where
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..f.x_m, 0.0..f.y_m)?;
+        .build_cartesian_2d(f.x_min_m..f.x_min_m + f.x_m, f.y_min_m..f.y_min_m + f.y_m)?;
     chart
         .configure_mesh()
         .x_label_formatter(&tick)
@@ -433,7 +433,7 @@ fn depth_profile<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &RunData)
 where
     DB::ErrorType: 'static,
 {
-    let f = &d.mission.field;
+    let f = &d.scenario.field;
     let t_max = d.trajectory.last().map_or(1.0, |p| p[0]).max(1.0);
     let mut dc = ChartBuilder::on(area)
         .caption("Depth profile", ("sans-serif", 16))

@@ -25,7 +25,11 @@ impl MissionShowArgs {
         let m = Mission::paper()?;
         println!(
             "embedded mission {:?}: {} waypoints, start {} -> destination {}, T_available {} s (use --print for the file)",
-            m.name, m.graph.waypoints, m.graph.start, m.graph.destination, m.budget.t_available_s
+            m.name,
+            m.graph.waypoints.count(),
+            m.graph.start,
+            m.graph.destination,
+            m.budget.t_available_s
         );
         Ok(SUCCESS)
     }
