@@ -20,6 +20,9 @@
 //!   sphere misses that box is not tested against them (nor against any span when it misses
 //!   the whole curve's box).
 //! * excess = Σ over samples of relative curvature above 1/R_min and pitch above θ_max.
+//! * The world's keep-out zones and seafloor ([`crate::limits`]) add to the violation after
+//!   the obstacles, so a path into a zone or too near the floor is blocked like a colliding
+//!   one.
 //! * The step terms make any violation cost more than doubling the path time, so a clear path
 //!   always beats a slightly colliding shorter one.
 //!
@@ -38,7 +41,10 @@
 //! as the scalar definitions above, so the result is the same to the bit (a test checks time
 //! and penalty against the definitions computed from the B-spline itself).
 
+use std::sync::Arc;
+
 use crate::bspline::{BasisTable, P3};
+use crate::limits::WorldLimits;
 use shared_types::motion::ChordTimer;
 
 use crate::model::{PlannedObstacle, norm, sub};
@@ -170,6 +176,8 @@ pub struct PathCost {
     /// Whether each obstacle neither moves nor grows: its centre and radius are the same at
     /// every time (`center_at` adds zero), so the broad phase skips computing them.
     still: Vec<bool>,
+    /// Keep-out zones and the seafloor, when the mission has any.
+    limits: Option<Arc<WorldLimits>>,
 }
 
 /// Scratch buffers reused across evaluations (per axis: x, y, z).
@@ -270,7 +278,15 @@ impl PathCost {
             soa,
             speeds,
             still,
+            limits: None,
         }
+    }
+
+    /// The same cost, also keeping the curve out of the world's keep-out zones and above its
+    /// seafloor ([`crate::limits`]); a violation counts like an obstacle's.
+    pub fn with_limits(mut self, limits: Arc<WorldLimits>) -> PathCost {
+        self.limits = (!limits.is_empty()).then_some(limits);
+        self
     }
 
     pub fn evaluate(&self, ctrl: &[P3], bound: f64, s: &mut Scratch) -> Breakdown {
@@ -551,6 +567,20 @@ impl PathCost {
                 b.violation = violation;
                 if b.cost >= bound {
                     s.suspect = Some(i);
+                    return false;
+                }
+            }
+        }
+        if let Some(limits) = &self.limits {
+            let worst = limits.violation(&s.pos[0], &s.pos[1], &s.pos[2], whole.chord_max);
+            if worst > 0.0 {
+                if violation == 0.0 {
+                    b.cost += COLLISION_STEP;
+                }
+                violation += worst;
+                b.cost += COLLISION_WEIGHT * worst;
+                b.violation = violation;
+                if b.cost >= bound {
                     return false;
                 }
             }

@@ -16,6 +16,7 @@
 pub mod bspline;
 pub mod checker;
 pub mod cost;
+pub mod limits;
 pub mod loiter;
 pub mod model;
 pub mod node;

@@ -34,6 +34,7 @@ use shared_types::node::{
     save_state,
 };
 use shared_types::protocol::{check_progress, check_route, check_snapshot};
+use shared_types::world::WORLD_OBSTACLE_ID_BASE;
 
 use crate::checker::{Validity, still_valid};
 use crate::planner::{PathPlanner, PathRequest};
@@ -204,8 +205,9 @@ impl Inner {
         let mut out: Vec<ObstacleEstimate> = prior
             .iter()
             .map(|p| {
-                // On the edge being flown, what the vehicle has sensed replaces the map.
-                if mid_edge {
+                // On the edge being flown, what the vehicle has sensed replaces the map; so it
+                // does for charted obstacles, in the water since the start.
+                if mid_edge || p.id >= WORLD_OBSTACLE_ID_BASE {
                     known(p.id).unwrap_or(*p)
                 } else {
                     *p
@@ -773,8 +775,9 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
     }
     let mut logic = PathNode {
         inner: Inner {
-            planner: PathPlanner::new(&ctx.mission),
+            planner: PathPlanner::new(&ctx.mission).in_world(&ctx.scenario),
             urgent: PathPlanner::new(&ctx.mission)
+                .in_world(&ctx.scenario)
                 .on_threads(ctx.mission.path_planner.urgent_thread_count()),
             ctx: Arc::new(ctx.clone()),
             st,

@@ -26,6 +26,7 @@ use crate::bspline::{BSpline, P3};
 use crate::cost::{Breakdown, CostParams, PathCost, Scratch};
 use shared_types::motion::{ground_speed, straight_time};
 
+use crate::limits::WorldLimits;
 use crate::loiter::{LOITER_RADIUS_M, Loiter, helix, is_clear as loiter_is_clear, loiter};
 use crate::model::{EdgeFrame, PlannedObstacle, dist, norm, sub};
 use crate::parallel::SwarmCost;
@@ -143,7 +144,9 @@ impl PathRequest {
         })
     }
 
-    /// What the map says of edge `a`–`b`'s obstacles, predicted from `t0` (no sonar yet).
+    /// What the map says of edge `a`–`b`'s obstacles (no sonar yet): its generated ones,
+    /// predicted from `t0` (they appear when the vehicle sets off along it), and the charted
+    /// ones that can reach its corridor (in the water since t = 0).
     pub fn apriori_obstacles(
         mission: &Mission,
         scenario: &Scenario,
@@ -152,10 +155,45 @@ impl PathRequest {
         t0: f64,
     ) -> Vec<ObstacleEstimate> {
         let growth = drift_sigma_growth(mission.current.sigma_mps, mission.simulation.dt_s);
-        scenario
+        let mut out: Vec<ObstacleEstimate> = scenario
             .edge_obstacles(mission, a, b)
             .iter()
             .map(|s| ObstacleEstimate::from_spec(s, t0, growth))
+            .collect();
+        out.extend(Self::charted_obstacles(mission, scenario, a, b));
+        out
+    }
+
+    /// The charted obstacles that can reach edge `a`–`b`'s widest window during the mission:
+    /// static and uncertain ones within the window's reach of the segment, every moving one
+    /// that could drift there within the mission's time.
+    pub fn charted_obstacles(
+        mission: &Mission,
+        scenario: &Scenario,
+        a: u32,
+        b: u32,
+    ) -> Vec<ObstacleEstimate> {
+        let world = &scenario.world.obstacles;
+        let (Some(pa), Some(pb)) = (scenario.waypoint(a), scenario.waypoint(b)) else {
+            return Vec::new();
+        };
+        if world.is_empty() {
+            return Vec::new();
+        }
+        let growth = drift_sigma_growth(mission.current.sigma_mps, mission.simulation.dt_s);
+        let reach = mission.path_planner.window_half_width_m * 1.5f64.powi(WINDOW_STEPS as i32 - 1)
+            + mission.path_planner.safety_margin_m;
+        let horizon = scenario.t_available_s;
+        let (pa, pb) = (pa.pos(), pb.pos());
+        world
+            .iter()
+            .filter(|o| {
+                let drift = norm(o.velocity) * horizon
+                    + crate::model::SIGMA_FACTOR * growth * horizon.sqrt();
+                let (d, _) = crate::model::point_segment(o.center, pa, pb);
+                d <= reach + o.radius_bound + drift
+            })
+            .map(|o| ObstacleEstimate::from_spec(o, 0.0, growth))
             .collect()
     }
 }
@@ -241,6 +279,8 @@ pub struct PathPlanner {
     hold_finalists: usize,
     /// Threads that score the swarm (1 = the calling thread only).
     threads: usize,
+    /// The world's keep-out zones and seafloor.
+    limits: Arc<WorldLimits>,
     /// CPU time of the swarm's helper threads so far (ns).
     helper_cpu_ns: Arc<AtomicU64>,
 }
@@ -266,7 +306,29 @@ impl PathPlanner {
             hold_finalists: (m.path_planner.hold_finalists as usize).max(1),
             threads: m.path_planner.thread_count(),
             helper_cpu_ns: Arc::new(AtomicU64::new(0)),
+            limits: Arc::new(WorldLimits::default()),
         }
+    }
+
+    /// The same planner in the scenario's world: its depth limit, keep-out zones and seafloor.
+    pub fn in_world(mut self, s: &Scenario) -> PathPlanner {
+        self.depth_max = s.field.depth_m;
+        self.limits = Arc::new(WorldLimits::of(&s.world, self.safety_margin));
+        self
+    }
+
+    /// Whether timed samples (a loiter or a helix) keep out of the zones and above the floor.
+    fn keeps_limits(&self, samples: &[(f64, P3)]) -> bool {
+        if self.limits.is_empty() {
+            return true;
+        }
+        let axis = |a: usize| samples.iter().map(|s| s.1[a]).collect::<Vec<f64>>();
+        self.limits.violation(&axis(0), &axis(1), &axis(2), 0.0) == 0.0
+    }
+
+    /// The keep-out zones and seafloor this planner keeps out of.
+    pub fn limits(&self) -> &WorldLimits {
+        &self.limits
     }
 
     /// The same planner, scoring its swarms on `threads` threads (the same plans).
@@ -476,6 +538,7 @@ impl PathPlanner {
             if blocked(req.start, depart)
                 || arrivals.all(|t| blocked(req.end, t))
                 || !loiter_is_clear(&l.samples, &all)
+                || !self.keeps_limits(&l.samples)
             {
                 continue;
             }
@@ -584,7 +647,10 @@ impl PathPlanner {
         );
         let room = MAX_PATH_SAMPLES.saturating_sub(l.samples.len());
         let all = self.planned_obstacles(&req.obstacles);
-        if room < MIN_CURVE_SAMPLES || !loiter_is_clear(&l.samples, &all) {
+        if room < MIN_CURVE_SAMPLES
+            || !loiter_is_clear(&l.samples, &all)
+            || !self.keeps_limits(&l.samples)
+        {
             return None;
         }
         let top = PathRequest {
@@ -680,6 +746,7 @@ impl PathPlanner {
                 sin_max_pitch: self.max_pitch.sin(),
             },
         )
+        .with_limits(Arc::clone(&self.limits))
     }
 
     /// Obstacles that could matter: within reach of the widest window during the flight.

@@ -15,8 +15,9 @@ pub const MAX_CONTROL_POINTS: usize = 16;
 pub const MAX_PATH_SAMPLES: usize = 512;
 /// Obstacles generated for one route edge.
 pub const MAX_OBSTACLES_PER_EDGE: usize = 24;
-/// Obstacles in one snapshot: the active and the next edge, plus the previous edge's.
-pub const MAX_SNAPSHOT_OBSTACLES: usize = 3 * MAX_OBSTACLES_PER_EDGE;
+/// Obstacles in one snapshot: what can reach the path planner's widest window about the
+/// active and the next edge (their own, earlier edges' and moving charted ones), nearest first.
+pub const MAX_SNAPSHOT_OBSTACLES: usize = 128;
 
 /// Top speed of the 6-DOF REMUS-100 model at full propeller rpm (Prestero 2001 quotes a
 /// maximum of about 5 knots). The emulator's tests check the model against this figure.

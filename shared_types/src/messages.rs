@@ -319,10 +319,15 @@ pub struct MissionProgress {
     pub route_version: u32,
     /// Number of edges completed so far.
     pub edges_done: u32,
+    /// Contact episodes so far, of every kind: obstacles, groundings and keep-out entries.
     pub collisions: u32,
     /// 0 at a waypoint; k ≥ 1: the k-th request, on the edge being flown, to re-route from
     /// the vehicle's `position` (that edge can no longer be finished in time).
     pub mid_edge: u32,
+    /// Of `collisions`: groundings (the seafloor) ...
+    pub collisions_seafloor: u32,
+    /// ... and entries into keep-out zones.
+    pub collisions_keep_out: u32,
     pub _pad: u32,
     /// Executed time of the finished edge.
     pub edge_actual_s: f64,
@@ -371,6 +376,15 @@ impl Message for MissionProgress {
         waypoint_id(n, "current_waypoint", self.current_waypoint, ids)?;
         if self.previous_waypoint != 0 {
             waypoint_id(n, "previous_waypoint", self.previous_waypoint, ids)?;
+        }
+        if u64::from(self.collisions_seafloor) + u64::from(self.collisions_keep_out)
+            > u64::from(self.collisions)
+        {
+            return Err(MessageError::Inconsistent {
+                message: n,
+                field: "collisions_seafloor",
+                reason: "groundings and keep-out entries are part of collisions",
+            });
         }
         finite(n, "edge_actual_s", self.edge_actual_s)?;
         finite(n, "edge_t_path_s", self.edge_t_path_s)?;
@@ -942,7 +956,7 @@ const _: () = {
     assert!(size_of::<ObstacleObs>() == 16 + 10 * 8);
     assert!(
         size_of::<MissionProgress>()
-            == HEADER + 32 + 9 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
+            == HEADER + 40 + 9 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
     );
     assert!(
         size_of::<Route>()

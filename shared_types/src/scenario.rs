@@ -130,6 +130,14 @@ impl Scenario {
         }
         let speed = mission.vehicle.speed_mps;
         let pos = |id: u32| waypoints[(id - 1) as usize].pos();
+        // Edges the world blocks are not in the graph (a task on one is refused by
+        // `check_world`): through a keep-out zone (with the safety margin), or over ground
+        // with no room for the vehicle (the floor shallower than the altitude it keeps).
+        let task_pairs: BTreeSet<(u32, u32)> = forced.clone();
+        let margin = mission.path_planner.safety_margin_m;
+        pairs.retain(|&(a, b)| {
+            task_pairs.contains(&(a, b)) || !world.blocks_segment(pos(a), pos(b), margin)
+        });
         let edges: Vec<Edge> = pairs
             .iter()
             .map(|&(a, b)| {
@@ -210,7 +218,6 @@ impl Scenario {
                 column: None,
             })
         };
-        let listed = mission.graph.waypoints.listed().is_some();
         // The file's index of waypoint `id` (listed waypoints may come in any order).
         let path_of = |id: u32| match mission.graph.waypoints.listed() {
             Some(l) => l
@@ -272,21 +279,32 @@ impl Scenario {
             }
         }
         let margin = mission.path_planner.safety_margin_m;
-        for (i, t) in self.tasks.iter().enumerate() {
+        for t in &self.tasks {
             let (Some(a), Some(b)) = (self.waypoint(t.from), self.waypoint(t.to)) else {
                 continue;
             };
+            // The task's entry in the file (the scenario sorts them).
+            let field = || match &mission.tasks {
+                TaskSpec::List { list } => list
+                    .iter()
+                    .position(|e| (e.from.min(e.to), e.from.max(e.to)) == (t.from, t.to))
+                    .map_or("tasks.list".to_string(), |i| format!("tasks.list[{i}]")),
+                TaskSpec::Random { .. } => "tasks".into(),
+            };
             if let Some(k) = w.keep_out_blocks(a.pos(), b.pos(), margin) {
-                let field = if listed {
-                    format!("tasks.list[{i}]")
-                } else {
-                    "tasks".into()
-                };
                 fail(
-                    field,
+                    field(),
                     format!(
                         "task {}-{} crosses keep-out zone {:?}",
                         t.from, t.to, k.name
+                    ),
+                );
+            } else if w.blocks_segment(a.pos(), b.pos(), margin) {
+                fail(
+                    field(),
+                    format!(
+                        "task {}-{} passes over ground where the seafloor leaves less than seafloor.min_altitude_m of water",
+                        t.from, t.to
                     ),
                 );
             }

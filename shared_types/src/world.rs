@@ -236,6 +236,27 @@ impl World {
             && self.edge_obstacles
     }
 
+    /// Whether the straight segment a–b cannot be a route edge: it crosses a keep-out zone
+    /// (within `margin`), or passes over ground where the floor leaves no room for the vehicle
+    /// (shallower than its altitude), so no path near it can be flown.
+    pub fn blocks_segment(&self, a: [f64; 3], b: [f64; 3], margin: f64) -> bool {
+        if self.keep_out_blocks(a, b, margin).is_some() {
+            return true;
+        }
+        let Some(floor) = &self.seafloor else {
+            return false;
+        };
+        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let step = 0.5 * floor.grid.dx.min(floor.grid.dy);
+        let n = ((len / step).ceil() as usize).clamp(1, 100_000);
+        (0..=n).any(|k| {
+            let t = k as f64 / n as f64;
+            floor
+                .max_depth(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
+                .is_some_and(|d| d < 0.0)
+        })
+    }
+
     /// How far the straight segment a–b (positions with depth) breaks the world's limits:
     /// whether it crosses a keep-out zone (within `margin`), for the route planner's edges.
     pub fn keep_out_blocks(&self, a: [f64; 3], b: [f64; 3], margin: f64) -> Option<&KeepOut> {

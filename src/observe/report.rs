@@ -83,6 +83,9 @@ pub struct Report {
     pub success: bool,
     pub status: Option<MissionStatus>,
     pub collisions: u32,
+    /// `collisions` by what was hit: "obstacle", "seafloor" (grounding), "keep_out".
+    #[serde(default)]
+    pub collisions_by_kind: BTreeMap<String, u32>,
     pub route_calls: Vec<RouteCall>,
     pub path_calls: Vec<PathCall>,
     pub waypoints: Vec<WaypointEvent>,
@@ -305,6 +308,15 @@ impl Recorder {
         r.mission_time_s = p.elapsed_s;
         r.t_remaining_s = p.t_available_s;
         r.collisions = p.collisions;
+        let (floor, zones) = (p.collisions_seafloor, p.collisions_keep_out);
+        r.collisions_by_kind = [
+            ("obstacle", p.collisions.saturating_sub(floor + zones)),
+            ("seafloor", floor),
+            ("keep_out", zones),
+        ]
+        .into_iter()
+        .map(|(k, n)| (k.to_string(), n))
+        .collect();
         r.status = p.mission_status();
         r.success = r.status == Some(MissionStatus::Succeeded);
     }

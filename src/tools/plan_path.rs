@@ -80,7 +80,8 @@ pub fn check_plan(planner: &PathPlanner, req: &PathRequest, out: PathOutcome) ->
 
 fn plan_path(mission: &Mission, scenario: &Scenario, req: &PathRequest, json: bool) -> CmdResult {
     let (from, to) = (req.from, req.to);
-    let Checked { out, check, .. } = plan_and_check(&PathPlanner::new(mission), req);
+    let Checked { out, check, .. } =
+        plan_and_check(&PathPlanner::new(mission).in_world(scenario), req);
     let p = &out.plan;
     if json {
         let samples: Vec<serde_json::Value> = p

@@ -23,7 +23,7 @@ use shared_types::node::{Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, 
 use shared_types::protocol::{check_path, check_route};
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
-use crate::world::{AckIn, Output, PathIn, Phase, RouteIn, World, WorldConfig};
+use crate::world::{AckIn, CollisionKind, Output, PathIn, Phase, RouteIn, World, WorldConfig};
 
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
@@ -63,6 +63,8 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
                     m.route_version = g.route_version;
                     m.edges_done = g.edges_done;
                     m.collisions = g.collisions;
+                    m.collisions_seafloor = g.groundings;
+                    m.collisions_keep_out = g.keep_out_entries;
                     m.write_report(&g.report)
                 })
                 .map_err(IpcError::from)?;
@@ -97,12 +99,18 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
             p.state.publish_copy(v.sim_time_s, &msg)?;
         }
         Output::Collision {
+            kind,
             obstacle,
             sim_time_s,
             position,
         } => {
+            let what = match kind {
+                CollisionKind::Obstacle => format!("with obstacle {obstacle}"),
+                CollisionKind::Seafloor => "with the seafloor (grounding)".into(),
+                CollisionKind::KeepOut => "into a keep-out zone".into(),
+            };
             eprintln!(
-                "vehicle-emulator: COLLISION with obstacle {obstacle} at t = {sim_time_s:.1} s, position ({:.1}, {:.1}, {:.1})",
+                "vehicle-emulator: COLLISION {what} at t = {sim_time_s:.1} s, position ({:.1}, {:.1}, {:.1})",
                 position[0], position[1], position[2]
             );
         }

@@ -34,8 +34,20 @@ use crate::vehicle::Vehicle;
 pub const VEHICLE_RADIUS_M: f64 = 0.8;
 /// LOS look-ahead distance along the path.
 pub const LOOKAHEAD_M: f64 = 30.0;
-/// A snapshot covers obstacles within this distance of the edge being flown and the next.
-pub const SNAPSHOT_REACH_M: f64 = 1000.0;
+/// Contact ids of the world's other limits (obstacle ids never reach them).
+const SEAFLOOR_CONTACT: u32 = u32::MAX;
+const KEEP_OUT_CONTACT: u32 = u32::MAX - 1;
+
+/// What the vehicle ran into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionKind {
+    Obstacle,
+    /// Grounding: the vehicle's centre closer to the seafloor than its half-length.
+    Seafloor,
+    /// Inside a keep-out zone.
+    KeepOut,
+}
 
 fn distance(a: P3, b: P3) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
@@ -108,6 +120,9 @@ pub struct ProgressOut {
     pub status: MissionStatus,
     pub edges_done: u32,
     pub collisions: u32,
+    /// Of `collisions`: groundings and keep-out entries.
+    pub groundings: u32,
+    pub keep_out_entries: u32,
     pub route_version: u32,
     pub sim_time_s: f64,
 }
@@ -147,6 +162,8 @@ pub enum Output {
     Snapshot(SnapshotOut),
     State(StateOut),
     Collision {
+        kind: CollisionKind,
+        /// The obstacle's id (0 for the seafloor and zones).
         obstacle: u32,
         sim_time_s: f64,
         position: P3,
@@ -219,6 +236,11 @@ pub struct WorldState {
     collected: Vec<(u32, u32)>,
     collected_weight: f64,
     collisions: u32,
+    /// Of `collisions`: groundings and keep-out entries.
+    #[serde(default)]
+    groundings: u32,
+    #[serde(default)]
+    keep_out_entries: u32,
     in_contact: BTreeSet<u32>,
     last_edge_actual: f64,
     last_edge_t_path: f64,
@@ -261,6 +283,9 @@ pub struct WorldConfig {
     ocean: Ocean,
     sonar: Sonar,
     sigma_growth: f64,
+    /// A snapshot covers what lies within this of the edges it covers: the path planner's
+    /// widest window (2.25 × the paper's half width) and the safety margin.
+    snapshot_reach_m: f64,
 }
 
 impl WorldConfig {
@@ -283,6 +308,8 @@ impl WorldConfig {
                 noise_sigma: mission.sonar.noise_sigma_m,
             },
             sigma_growth: drift_sigma_growth(mission.current.sigma_mps, sim.dt_s),
+            snapshot_reach_m: 2.25 * mission.path_planner.window_half_width_m
+                + mission.path_planner.safety_margin_m,
         }
     }
 }
@@ -320,6 +347,8 @@ impl World {
             collected: Vec::new(),
             collected_weight: 0.0,
             collisions: 0,
+            groundings: 0,
+            keep_out_entries: 0,
             in_contact: BTreeSet::new(),
             last_edge_actual: 0.0,
             last_edge_t_path: 0.0,
@@ -330,7 +359,39 @@ impl World {
             mid_edge: 0,
             announce: false,
         };
-        World { cfg, st }
+        let mut world = World { cfg, st };
+        world.chart_obstacles();
+        world
+    }
+
+    /// The charted obstacles go into the water at the start, for the whole mission; the
+    /// vehicle's knowledge tracks the moving ones (the planners read the others from the
+    /// chart they share).
+    fn chart_obstacles(&mut self) {
+        let charted = &self.cfg.scenario.world.obstacles;
+        if charted.is_empty() {
+            return;
+        }
+        for s in charted.iter().filter(|s| s.kind == ObstacleKind::Moving) {
+            self.st.knowledge.insert(
+                s.id,
+                ObstacleEstimate::from_spec(s, 0.0, self.cfg.sigma_growth),
+            );
+        }
+        self.st.live.push(LiveEdge {
+            key: (0, 0),
+            obstacles: charted.iter().copied().map(TrueObstacle::spawn).collect(),
+        });
+    }
+
+    /// Collisions by kind: obstacles, groundings, keep-out entries.
+    pub fn collisions_by_kind(&self) -> (u32, u32, u32) {
+        let st = &self.st;
+        (
+            st.collisions - st.groundings - st.keep_out_entries,
+            st.groundings,
+            st.keep_out_entries,
+        )
     }
 
     /// Continue from a checkpoint.
@@ -387,6 +448,8 @@ impl World {
             status: st.status,
             edges_done: st.edges_done,
             collisions: st.collisions,
+            groundings: st.groundings,
+            keep_out_entries: st.keep_out_entries,
             route_version: st.route.as_ref().map_or(0, |r| r.version),
             sim_time_s: self.now(),
         }
@@ -648,6 +711,39 @@ impl World {
         });
     }
 
+    /// Groundings and keep-out entries at `p` (each contact episode counted once).
+    fn world_contacts(&mut self, p: P3, now: f64, out: &mut Vec<Output>) {
+        let w = &self.cfg.scenario.world;
+        let grounded = w
+            .seafloor
+            .as_ref()
+            .and_then(|f| f.floor_depth(p[0], p[1]))
+            .is_some_and(|floor| p[2] > floor - VEHICLE_RADIUS_M);
+        let inside = w.keep_out.iter().any(|k| k.contains([p[0], p[1]]));
+        for (touching, contact, kind) in [
+            (grounded, SEAFLOOR_CONTACT, CollisionKind::Seafloor),
+            (inside, KEEP_OUT_CONTACT, CollisionKind::KeepOut),
+        ] {
+            if !touching {
+                self.st.in_contact.remove(&contact);
+                continue;
+            }
+            if self.st.in_contact.insert(contact) {
+                self.st.collisions += 1;
+                match kind {
+                    CollisionKind::Seafloor => self.st.groundings += 1,
+                    _ => self.st.keep_out_entries += 1,
+                }
+                out.push(Output::Collision {
+                    kind,
+                    obstacle: 0,
+                    sim_time_s: now,
+                    position: p,
+                });
+            }
+        }
+    }
+
     /// The segments the snapshot must cover: the edge being flown and the next one.
     fn relevant_segments(&self) -> Vec<(P3, P3)> {
         let Some(r) = &self.st.route else {
@@ -741,6 +837,7 @@ impl World {
                     if self.st.in_contact.insert(id) {
                         self.st.collisions += 1;
                         out.push(Output::Collision {
+                            kind: CollisionKind::Obstacle,
                             obstacle: id,
                             sim_time_s: now,
                             position: after,
@@ -751,6 +848,7 @@ impl World {
                 }
             }
         }
+        self.world_contacts(after, now, out);
         if self.st.step.is_multiple_of(self.cfg.state_every) {
             out.push(Output::State(self.state_out()));
         }
@@ -865,8 +963,15 @@ impl World {
                 k.sensed = true;
             }
         }
-        // What matters for the edge being flown and the next one, nearest first.
+        // What can reach the path planner's widest window about the edge being flown and the
+        // next one while the vehicle flies them, nearest first.
         let segs = self.relevant_segments();
+        let flight_s = segs.iter().map(|(a, b)| distance(*a, *b)).sum::<f64>()
+            / self.cfg.mission.vehicle.speed_mps;
+        let reach = self.cfg.snapshot_reach_m;
+        // A moving obstacle may drift into the window while the vehicle flies: allow for
+        // half again the straight flight time.
+        let horizon = 1.5 * flight_s;
         let mut relevant: Vec<(f64, ObstacleEstimate)> = self
             .st
             .knowledge
@@ -882,7 +987,10 @@ impl World {
                     .iter()
                     .map(|(a, b)| point_segment_distance(c, *a, *b))
                     .fold(f64::INFINITY, f64::min);
-                (near <= SNAPSHOT_REACH_M + k.radius).then(|| (distance(c, pos), *k))
+                let speed =
+                    (k.velocity[0].powi(2) + k.velocity[1].powi(2) + k.velocity[2].powi(2)).sqrt();
+                let drift = speed * horizon + PREDICTION_SIGMAS * k.sigma_growth * horizon.sqrt();
+                (near <= reach + k.radius + drift).then(|| (distance(c, pos), *k))
             })
             .collect();
         relevant.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)));

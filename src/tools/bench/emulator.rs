@@ -142,7 +142,7 @@ fn planned_mission(
         .plan(&req, RouteSolver::Exact)
         .map_err(Failure::internal)?
         .plan;
-    let path_planner = path_planner::PathPlanner::new(mission);
+    let path_planner = path_planner::PathPlanner::new(mission).in_world(scenario);
     let mut paths = Vec::new();
     for (k, w) in route.waypoints.windows(2).enumerate() {
         let req = edge_request(mission, scenario, w[0], w[1], [1, k as u64, 0])?;

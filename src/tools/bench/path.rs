@@ -70,7 +70,7 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
             (e.to, e.from)
         };
         let req = edge_request(m, s, a, b, [k as u64, 0, 0])?;
-        let planner = path_planner::PathPlanner::new(m);
+        let planner = path_planner::PathPlanner::new(m).in_world(s);
         let started = std::time::Instant::now();
         let out = planner.plan(&req);
         let wall_ms = started.elapsed().as_secs_f64() * 1e3;
