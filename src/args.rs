@@ -1,5 +1,5 @@
 //! Argument types several commands share. A leaf: it imports no other module of the binary
-//! but `exit`.
+//! but `exit` and `formats` (another leaf).
 
 use std::path::PathBuf;
 
@@ -12,7 +12,7 @@ use crate::exit::Failure;
 /// Which mission and seed a command works on.
 #[derive(Debug, Args, Clone, Default)]
 pub struct MissionArgs {
-    /// Mission file (TOML); the embedded paper mission when omitted.
+    /// Mission file: TOML, or GeoJSON (`.geojson`); the embedded paper mission when omitted.
     #[arg(long, value_name = "FILE")]
     pub mission: Option<PathBuf>,
     /// Override `simulation.seed`.
@@ -28,7 +28,7 @@ pub struct MissionArgs {
 impl MissionArgs {
     /// Read and validate the mission: the static tier, then what needs the vehicle model.
     pub fn load(&self) -> Result<Mission, Failure> {
-        let mut m = Mission::load(self.mission.as_deref())?.with_seed(self.seed);
+        let mut m = crate::formats::load_mission(self.mission.as_deref())?.with_seed(self.seed);
         if let Some(t) = self.path_threads {
             m.path_planner.threads = t;
             m.path_planner.urgent_threads = t;

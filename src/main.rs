@@ -3,7 +3,8 @@
 //! Exit codes: 0 success, 1 mission failure, 2 bad input, 3 internal or IPC failure.
 //!
 //! Where things live: `cli` (every subcommand, the only module that knows them all), `args`
-//! and `exit` (leaves every command uses), `launch/` (running the stack: launcher,
+//! and `exit` (leaves every command uses), `formats/` (the field's file formats in and out,
+//! a leaf too), `launch/` (running the stack: launcher,
 //! supervisor, faults, role entry points), `observe/` (what a run leaves: report, summaries,
 //! MCAP log, plots), `tools/` (commands without a running stack: plan, bench, batch,
 //! mission, inspect).
@@ -11,6 +12,7 @@
 mod args;
 mod cli;
 mod exit;
+mod formats;
 mod launch;
 mod link;
 mod observe;

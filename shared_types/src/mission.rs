@@ -641,7 +641,24 @@ impl Mission {
                     path: p.display().to_string(),
                     source,
                 })?;
-                Mission::from_toml_str(&text, &MissionSource::File(p.display().to_string()))
+                let mut m =
+                    Mission::from_toml_str(&text, &MissionSource::File(p.display().to_string()))?;
+                m.resolve_paths(p.parent().unwrap_or(std::path::Path::new(".")));
+                Ok(m)
+            }
+        }
+    }
+
+    /// Files the mission names (the seafloor grid) relative to `base` (the mission file's
+    /// folder) made absolute, so the mission means the same wherever it is written next (the
+    /// launcher copies it into the run directory for the roles).
+    pub fn resolve_paths(&mut self, base: &std::path::Path) {
+        if let Some(s) = &mut self.seafloor {
+            let grid = std::path::Path::new(&s.grid);
+            if grid.is_relative() {
+                let joined = base.join(grid);
+                let absolute = std::path::absolute(&joined).unwrap_or(joined);
+                s.grid = absolute.display().to_string();
             }
         }
     }

@@ -126,6 +126,10 @@ impl Coords {
 #[serde(deny_unknown_fields)]
 pub struct WaypointEntry {
     pub id: u32,
+    /// The waypoint's name in the file it came from (a GeoJSON feature's or a Nav2 node's
+    /// own id), used in what a run writes back for the field's tools.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub x_m: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]

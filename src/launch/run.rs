@@ -727,6 +727,18 @@ fn finish(
     }
     report.live = follow.log.finish().map_err(Failure::internal)?;
     write_trajectory(&run.dir, &follow.trajectory)?;
+    // A geographic mission's route and trajectory, back for the field's GIS tools.
+    let report_value = serde_json::to_value(&*report).map_err(Failure::internal)?;
+    if let Some(geo) = crate::formats::run_geo::from_parts(
+        &run.mission,
+        &run.scenario,
+        &report_value,
+        &follow.trajectory,
+    ) {
+        crate::formats::geojson_out::write_run(&run.dir, &geo)
+            .context("cannot write route.geojson and trajectory.geojson")
+            .map_err(Failure::internal)?;
+    }
     report.wall_s = started.elapsed().as_secs_f64();
     let report_path = run.dir.join("report.json");
     let json = serde_json::to_string_pretty(&report).map_err(Failure::internal)?;

@@ -2,22 +2,38 @@
 
 use std::path::PathBuf;
 
-use clap::Args;
+use clap::{Args, Subcommand};
 use shared_types::{Mission, Scenario};
 
 use crate::args::MissionArgs;
 use crate::exit::{CmdResult, SUCCESS};
 
-/// Show the embedded default mission (the paper's scenario).
+/// Show the embedded default mission (the paper's scenario), or convert missions and runs
+/// from and to the field's tools.
 #[derive(Debug, Args, Clone)]
 pub struct MissionShowArgs {
     /// Print the mission file to stdout.
     #[arg(long)]
     pub print: bool,
+    #[command(subcommand)]
+    pub action: Option<MissionAction>,
+}
+
+#[derive(Debug, Subcommand, Clone)]
+pub enum MissionAction {
+    /// A GeoJSON mission, or with --start/--destination a Nav2 route graph, as a TOML mission.
+    Import(super::mission_io::ImportArgs),
+    /// A geographic run's route and trajectory as GeoJSON, KML or a QGroundControl plan.
+    Export(super::mission_io::ExportArgs),
 }
 
 impl MissionShowArgs {
     pub fn run(&self) -> CmdResult {
+        match &self.action {
+            Some(MissionAction::Import(a)) => return a.run(),
+            Some(MissionAction::Export(a)) => return a.run(),
+            None => {}
+        }
         if self.print {
             print!("{}", shared_types::mission::PAPER_MISSION_TOML);
             return Ok(SUCCESS);

@@ -6,5 +6,6 @@ pub mod batch;
 pub mod bench;
 pub mod inspect;
 pub mod mission;
+pub mod mission_io;
 pub mod plan_path;
 pub mod plan_route;
