@@ -241,9 +241,11 @@ impl Scenario {
         }
         for wp in &self.waypoints {
             let xy = [wp.x, wp.y];
+            // The key the file gave the position or depth in, to point at its line.
+            let coord_key = if w.datum.is_some() { "lat_deg" } else { "x_m" };
             if let Some(k) = w.keep_out.iter().find(|k| k.contains(xy)) {
                 fail(
-                    path_of(wp.id),
+                    format!("{}.{coord_key}", path_of(wp.id)),
                     format!("waypoint {} lies inside keep-out zone {:?}", wp.id, k.name),
                 );
             }
@@ -252,7 +254,7 @@ impl Scenario {
                     && dist(o.center, wp.pos()) < o.radius_bound
             }) {
                 fail(
-                    path_of(wp.id),
+                    format!("{}.{coord_key}", path_of(wp.id)),
                     format!(
                         "waypoint {} lies inside charted obstacle {} ({} m radius)",
                         wp.id,
@@ -266,7 +268,7 @@ impl Scenario {
                 && wp.z > max
             {
                 fail(
-                    path_of(wp.id),
+                    format!("{}.depth_m", path_of(wp.id)),
                     format!(
                         "waypoint {} at {:.1} m depth is {:.1} m above the seafloor ({:.1} m deep there), less than seafloor.min_altitude_m = {}",
                         wp.id,

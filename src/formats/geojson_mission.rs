@@ -337,9 +337,29 @@ fn to_mission_table(
             .get("id")
             .or_else(|| fo.get("id"))
             .map(|v| v.as_str().map_or(v.to_string(), str::to_string));
-        let desc = match &id_text {
-            Some(id) => format!("feature {index} (id {id})"),
-            None => format!("feature {index}"),
+        // Named by its index, and by its id, or what it is where it has none.
+        let prop = |k: &str| {
+            props
+                .get(k)
+                .map(|v| v.as_str().map_or(v.to_string(), str::to_string))
+        };
+        let role_text = props.get("role").and_then(Value::as_str).unwrap_or("");
+        let desc = match (&id_text, role_text) {
+            (Some(id), _) => format!("feature {index} (id {id})"),
+            (None, role @ ("task" | "edge")) => format!(
+                "feature {index} ({role} {}-{})",
+                prop("from").unwrap_or_else(|| "?".into()),
+                prop("to").unwrap_or_else(|| "?".into())
+            ),
+            (None, "obstacle") => format!(
+                "feature {index} ({} obstacle)",
+                prop("kind").unwrap_or_default()
+            ),
+            (None, "keep_out") => match prop("name") {
+                Some(n) => format!("feature {index} (keep-out {n:?})"),
+                None => format!("feature {index} (keep-out)"),
+            },
+            (None, _) => format!("feature {index}"),
         };
         let f = Feat {
             index,
