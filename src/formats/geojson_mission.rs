@@ -158,7 +158,6 @@ pub fn parse(text: &str, origin: &str, base: &Path) -> Result<(Mission, Origins)
 
 /// One feature, read.
 struct Feat<'a> {
-    index: usize,
     props: &'a Map<String, Value>,
     geometry: Option<&'a Value>,
     desc: String,
@@ -283,92 +282,75 @@ fn table(pairs: Vec<(&str, toml::Value)>) -> toml::Value {
     toml::Value::Table(pairs.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
 }
 
-/// The features and the `mission` member as a TOML mission table (the embedded default
-/// beneath).
-fn to_mission_table(
-    doc: &Value,
-    origin: &str,
-    base: &Path,
-) -> Result<(toml::Table, Origins), GeoJsonError> {
-    let file_err = |message: String| GeoJsonError::File {
-        origin: origin.into(),
-        message,
+/// The features of a collection, read and checked one by one.
+#[derive(Default)]
+struct Collected {
+    /// (file id, [lon, lat], depth, feature).
+    waypoints: Vec<(u64, [f64; 2], f64, String)>,
+    starts: Vec<(u64, String)>,
+    destinations: Vec<(u64, String)>,
+    tasks: Vec<(u64, u64, f64, String)>,
+    edges: Vec<(u64, u64, String)>,
+    obstacles: Vec<(toml::Value, String)>,
+    zones: Vec<(toml::Value, String)>,
+}
+
+/// Feature `index`, named by its index and by its id, or what it is where it has none.
+fn describe(index: usize, fo: &Map<String, Value>, props: &Map<String, Value>) -> String {
+    let prop = |k: &str| {
+        props
+            .get(k)
+            .map(|v| v.as_str().map_or(v.to_string(), str::to_string))
     };
-    let obj = doc
-        .as_object()
-        .ok_or_else(|| file_err("a GeoJSON FeatureCollection object is needed".into()))?;
-    if obj.get("type").and_then(Value::as_str) != Some("FeatureCollection") {
-        return Err(file_err(format!(
-            "a FeatureCollection is needed, got type {}",
-            obj.get("type")
-                .map_or("none".to_string(), |t| t.to_string())
-        )));
+    let id = prop("id").or_else(|| {
+        fo.get("id")
+            .map(|v| v.as_str().map_or(v.to_string(), str::to_string))
+    });
+    match (id, props.get("role").and_then(Value::as_str).unwrap_or("")) {
+        (Some(id), _) => format!("feature {index} (id {id})"),
+        (None, role @ ("task" | "edge")) => format!(
+            "feature {index} ({role} {}-{})",
+            prop("from").unwrap_or_else(|| "?".into()),
+            prop("to").unwrap_or_else(|| "?".into())
+        ),
+        (None, "obstacle") => format!(
+            "feature {index} ({} obstacle)",
+            prop("kind").unwrap_or_default()
+        ),
+        (None, "keep_out") => match prop("name") {
+            Some(n) => format!("feature {index} (keep-out {n:?})"),
+            None => format!("feature {index} (keep-out)"),
+        },
+        (None, _) => format!("feature {index}"),
     }
-    let features = obj
-        .get("features")
-        .and_then(Value::as_array)
-        .ok_or_else(|| file_err("the FeatureCollection has no `features` array".into()))?;
-    let mut origins = Origins::default();
-    let mut waypoints: Vec<(u64, [f64; 2], f64, String)> = Vec::new();
-    let (mut starts, mut destinations) = (Vec::new(), Vec::new());
-    let mut tasks: Vec<(u64, u64, f64, String)> = Vec::new();
-    let mut edges: Vec<(u64, u64, String)> = Vec::new();
-    let mut obstacles: Vec<(toml::Value, String)> = Vec::new();
-    let mut zones: Vec<(toml::Value, String)> = Vec::new();
+}
+
+/// Every feature of `features`, by its role.
+fn collect(features: &[Value], origin: &str) -> Result<Collected, GeoJsonError> {
+    let mut c = Collected::default();
     for (index, fv) in features.iter().enumerate() {
-        let fo = fv.as_object().ok_or_else(|| GeoJsonError::Feature {
+        let bare = |property: Option<&str>, message: &str| GeoJsonError::Feature {
             origin: origin.into(),
             feature: format!("feature {index}"),
-            property: None,
-            message: "is not a JSON object".into(),
-        })?;
-        let props = match fo.get("properties") {
-            Some(Value::Object(p)) => p,
-            _ => {
-                return Err(GeoJsonError::Feature {
-                    origin: origin.into(),
-                    feature: format!("feature {index}"),
-                    property: Some("properties".into()),
-                    message: "a properties object with a `role` is needed".into(),
-                });
-            }
+            property: property.map(str::to_string),
+            message: message.into(),
         };
-        let id_text = props
-            .get("id")
-            .or_else(|| fo.get("id"))
-            .map(|v| v.as_str().map_or(v.to_string(), str::to_string));
-        // Named by its index, and by its id, or what it is where it has none.
-        let prop = |k: &str| {
-            props
-                .get(k)
-                .map(|v| v.as_str().map_or(v.to_string(), str::to_string))
-        };
-        let role_text = props.get("role").and_then(Value::as_str).unwrap_or("");
-        let desc = match (&id_text, role_text) {
-            (Some(id), _) => format!("feature {index} (id {id})"),
-            (None, role @ ("task" | "edge")) => format!(
-                "feature {index} ({role} {}-{})",
-                prop("from").unwrap_or_else(|| "?".into()),
-                prop("to").unwrap_or_else(|| "?".into())
-            ),
-            (None, "obstacle") => format!(
-                "feature {index} ({} obstacle)",
-                prop("kind").unwrap_or_default()
-            ),
-            (None, "keep_out") => match prop("name") {
-                Some(n) => format!("feature {index} (keep-out {n:?})"),
-                None => format!("feature {index} (keep-out)"),
-            },
-            (None, _) => format!("feature {index}"),
+        let fo = fv
+            .as_object()
+            .ok_or_else(|| bare(None, "is not a JSON object"))?;
+        let Some(Value::Object(props)) = fo.get("properties") else {
+            return Err(bare(
+                Some("properties"),
+                "a properties object with a `role` is needed",
+            ));
         };
         let f = Feat {
-            index,
             props,
             geometry: fo.get("geometry"),
-            desc,
+            desc: describe(index, fo, props),
         };
-        let role = match props.get("role") {
-            Some(Value::String(r)) => r.as_str(),
+        match props.get("role") {
+            Some(Value::String(r)) => c.add(&f, r, origin)?,
             Some(other) => {
                 return Err(f.fail(
                     origin,
@@ -383,41 +365,15 @@ fn to_mission_table(
                     "is missing (waypoint, task, edge, obstacle or keep_out)",
                 ));
             }
-        };
+        }
+    }
+    Ok(c)
+}
+
+impl Collected {
+    fn add(&mut self, f: &Feat, role: &str, origin: &str) -> Result<(), GeoJsonError> {
         match role {
-            "waypoint" => {
-                let geojson::GeometryValue::Point { coordinates } = f.geometry(origin, "Point")?
-                else {
-                    unreachable!("checked by geometry()")
-                };
-                let at = lon_lat(&f, origin, &coordinates)?;
-                let id = f.id(origin, "id")?;
-                if id == 0 {
-                    return Err(f.fail(origin, Some("id"), "waypoint ids start at 1"));
-                }
-                if let Some(other) = waypoints.iter().find(|w| w.0 == id) {
-                    return Err(f.fail(
-                        origin,
-                        Some("id"),
-                        format!("id {id} is also the id of {}", other.3),
-                    ));
-                }
-                let depth = f.required(origin, "depth_m")?;
-                if depth < 0.0 {
-                    return Err(f.fail(
-                        origin,
-                        Some("depth_m"),
-                        format!("must be >= 0 (metres below the surface), got {depth}"),
-                    ));
-                }
-                if f.flag(origin, "start")? {
-                    starts.push((id, f.desc.clone()));
-                }
-                if f.flag(origin, "destination")? {
-                    destinations.push((id, f.desc.clone()));
-                }
-                waypoints.push((id, at, depth, f.desc.clone()));
-            }
+            "waypoint" => self.waypoint(f, origin)?,
             "task" | "edge" => {
                 f.geometry(origin, "LineString")?;
                 let (a, b) = (f.id(origin, "from")?, f.id(origin, "to")?);
@@ -430,13 +386,13 @@ fn to_mission_table(
                             format!("must be > 0, got {w}"),
                         ));
                     }
-                    tasks.push((a, b, w, f.desc.clone()));
+                    self.tasks.push((a, b, w, f.desc.clone()));
                 } else {
-                    edges.push((a, b, f.desc.clone()));
+                    self.edges.push((a, b, f.desc.clone()));
                 }
             }
-            "obstacle" => obstacles.push((obstacle(&f, origin)?, f.desc.clone())),
-            "keep_out" => zones.push((keep_out(&f, origin)?, f.desc.clone())),
+            "obstacle" => self.obstacles.push((obstacle(f, origin)?, f.desc.clone())),
+            "keep_out" => self.zones.push((keep_out(f, origin)?, f.desc.clone())),
             other => {
                 return Err(f.fail(
                     origin,
@@ -445,14 +401,56 @@ fn to_mission_table(
                 ));
             }
         }
-        let _ = f.index;
+        Ok(())
     }
-    let one = |list: &[(u64, String)], what: &str| -> Result<u64, GeoJsonError> {
-        match list {
+
+    fn waypoint(&mut self, f: &Feat, origin: &str) -> Result<(), GeoJsonError> {
+        let geojson::GeometryValue::Point { coordinates } = f.geometry(origin, "Point")? else {
+            unreachable!("checked by geometry()")
+        };
+        let at = lon_lat(f, origin, &coordinates)?;
+        let id = f.id(origin, "id")?;
+        if id == 0 {
+            return Err(f.fail(origin, Some("id"), "waypoint ids start at 1"));
+        }
+        if let Some(other) = self.waypoints.iter().find(|w| w.0 == id) {
+            return Err(f.fail(
+                origin,
+                Some("id"),
+                format!("id {id} is also the id of {}", other.3),
+            ));
+        }
+        let depth = f.required(origin, "depth_m")?;
+        if depth < 0.0 {
+            return Err(f.fail(
+                origin,
+                Some("depth_m"),
+                format!("must be >= 0 (metres below the surface), got {depth}"),
+            ));
+        }
+        if f.flag(origin, "start")? {
+            self.starts.push((id, f.desc.clone()));
+        }
+        if f.flag(origin, "destination")? {
+            self.destinations.push((id, f.desc.clone()));
+        }
+        self.waypoints.push((id, at, depth, f.desc.clone()));
+        Ok(())
+    }
+
+    /// The one waypoint flagged `what` (start or destination).
+    fn the_one(&self, what: &str, origin: &str) -> Result<u64, GeoJsonError> {
+        let list = if what == "start" {
+            &self.starts
+        } else {
+            &self.destinations
+        };
+        match list.as_slice() {
             [(id, _)] => Ok(*id),
-            [] => Err(file_err(format!(
-                "no waypoint has `{what}: true` (exactly one must)"
-            ))),
+            [] => Err(GeoJsonError::File {
+                origin: origin.into(),
+                message: format!("no waypoint has `{what}: true` (exactly one must)"),
+            }),
             [_, (_, second), ..] => Err(GeoJsonError::Feature {
                 origin: origin.into(),
                 feature: second.clone(),
@@ -460,27 +458,134 @@ fn to_mission_table(
                 message: format!("a second `{what}: true` (exactly one waypoint is the {what})"),
             }),
         }
-    };
-    let start = one(&starts, "start")?;
-    let destination = one(&destinations, "destination")?;
-    // The stack numbers waypoints 1..=n: the file's ids in order (kept as labels).
-    waypoints.sort_by_key(|w| w.0);
-    let internal = |id: u64| {
-        waypoints
+    }
+
+    /// The stack's id (1..=n, the file's ids in order) of the file's waypoint `id`, named by
+    /// the feature that refers to it.
+    fn internal(&self, id: u64, desc: &str, prop: &str, origin: &str) -> Result<i64, GeoJsonError> {
+        self.waypoints
             .iter()
             .position(|w| w.0 == id)
             .map(|i| i as i64 + 1)
+            .ok_or_else(|| GeoJsonError::Feature {
+                origin: origin.into(),
+                feature: desc.into(),
+                property: Some(prop.into()),
+                message: format!("waypoint {id} does not exist"),
+            })
+    }
+
+    /// The graph's edges: complete, or exactly the listed ones and the tasks, each pair once.
+    fn edge_spec(&self, origin: &str, origins: &mut Origins) -> Result<toml::Value, GeoJsonError> {
+        if self.edges.is_empty() {
+            return Ok(table(vec![(
+                "kind",
+                toml::Value::String("complete".into()),
+            )]));
+        }
+        let mut pairs: Vec<(i64, i64, String)> = Vec::new();
+        let listed = self.edges.iter().map(|(a, b, d)| (a, b, d));
+        for (a, b, desc) in listed.chain(self.tasks.iter().map(|(a, b, _, d)| (a, b, d))) {
+            let (x, y) = (
+                self.internal(*a, desc, "from", origin)?,
+                self.internal(*b, desc, "to", origin)?,
+            );
+            let key = (x.min(y), x.max(y));
+            if !pairs.iter().any(|p| (p.0, p.1) == key) {
+                pairs.push((key.0, key.1, desc.clone()));
+            }
+        }
+        for (k, p) in pairs.iter().enumerate() {
+            origins.add(format!("graph.edges.pairs[{k}]"), p.2.clone());
+        }
+        let pair = |p: &(i64, i64, String)| {
+            toml::Value::Array(vec![toml::Value::Integer(p.0), toml::Value::Integer(p.1)])
+        };
+        Ok(table(vec![
+            ("kind", toml::Value::String("list".into())),
+            (
+                "pairs",
+                toml::Value::Array(pairs.iter().map(pair).collect()),
+            ),
+        ]))
+    }
+}
+
+/// The embedded default beneath the `mission` member: the paper's field dropped (a charted
+/// world derives its own), no random obstacles unless the member asks, the grid's path
+/// relative to `base` made absolute.
+fn base_mission(
+    obj: &Map<String, Value>,
+    origin: &str,
+    base: &Path,
+) -> Result<toml::Table, GeoJsonError> {
+    let file_err = |message: String| GeoJsonError::File {
+        origin: origin.into(),
+        message,
     };
-    let known = |id: u64, desc: &str, prop: &str| {
-        internal(id).ok_or_else(|| GeoJsonError::Feature {
-            origin: origin.into(),
-            feature: desc.into(),
-            property: Some(prop.into()),
-            message: format!("waypoint {id} does not exist"),
-        })
+    let mut mission: toml::Table =
+        toml::from_str(PAPER_MISSION_TOML).map_err(|e| file_err(e.to_string()))?;
+    mission.remove("field");
+    let mut generate = false;
+    if let Some(member) = obj.get("mission") {
+        let over =
+            json_toml::to_toml(member, "mission").map_err(|m| file_err(format!("member {m}")))?;
+        let toml::Value::Table(over) = over else {
+            return Err(file_err(
+                "member `mission` must be an object of mission keys".into(),
+            ));
+        };
+        generate = over
+            .get("obstacles")
+            .and_then(|o| o.get("generate"))
+            .and_then(toml::Value::as_bool)
+            .unwrap_or(false);
+        json_toml::merge(&mut mission, over);
+    }
+    set(
+        &mut mission,
+        &["obstacles", "generate"],
+        toml::Value::Boolean(generate),
+    );
+    if let Some(grid) = mission.get_mut("seafloor").and_then(|s| s.get_mut("grid"))
+        && let Some(g) = grid.as_str()
+        && Path::new(g).is_relative()
+    {
+        let joined = base.join(g);
+        let absolute = std::path::absolute(&joined).unwrap_or(joined);
+        *grid = toml::Value::String(absolute.display().to_string());
+    }
+    Ok(mission)
+}
+
+/// The features and the `mission` member as a TOML mission table (the embedded default
+/// beneath), and where each part came from.
+fn to_mission_table(
+    doc: &Value,
+    origin: &str,
+    base: &Path,
+) -> Result<(toml::Table, Origins), GeoJsonError> {
+    let file_err = |message: &str| GeoJsonError::File {
+        origin: origin.into(),
+        message: message.into(),
     };
+    let obj = doc
+        .as_object()
+        .filter(|o| o.get("type").and_then(Value::as_str) == Some("FeatureCollection"))
+        .ok_or_else(|| file_err("a GeoJSON FeatureCollection is needed"))?;
+    let features = obj
+        .get("features")
+        .and_then(Value::as_array)
+        .ok_or_else(|| file_err("the FeatureCollection has no `features` array"))?;
+    let mut c = collect(features, origin)?;
+    let (start, destination) = (
+        c.the_one("start", origin)?,
+        c.the_one("destination", origin)?,
+    );
+    c.waypoints.sort_by_key(|w| w.0);
+    let mut origins = Origins::default();
     let mut wp_rows = Vec::new();
-    for (k, (id, at, depth, desc)) in waypoints.iter().enumerate() {
+    for (k, (id, at, depth, desc)) in c.waypoints.iter().enumerate() {
         wp_rows.push(table(vec![
             ("id", toml::Value::Integer(k as i64 + 1)),
             ("label", toml::Value::String(id.to_string())),
@@ -491,111 +596,43 @@ fn to_mission_table(
         origins.add(format!("graph.waypoints[{k}]"), desc.clone());
     }
     let mut task_rows = Vec::new();
-    for (k, (a, b, w, desc)) in tasks.iter().enumerate() {
+    for (k, (a, b, w, desc)) in c.tasks.iter().enumerate() {
         task_rows.push(table(vec![
-            ("from", toml::Value::Integer(known(*a, desc, "from")?)),
-            ("to", toml::Value::Integer(known(*b, desc, "to")?)),
+            (
+                "from",
+                toml::Value::Integer(c.internal(*a, desc, "from", origin)?),
+            ),
+            (
+                "to",
+                toml::Value::Integer(c.internal(*b, desc, "to", origin)?),
+            ),
             ("weight", toml::Value::Float(*w)),
         ]));
         origins.add(format!("tasks.list[{k}]"), desc.clone());
     }
-    let edge_spec = if edges.is_empty() {
-        table(vec![("kind", toml::Value::String("complete".into()))])
-    } else {
-        // Exactly the listed edges and the tasks, each pair once.
-        let mut pairs: Vec<(i64, i64, String)> = Vec::new();
-        for (a, b, desc) in edges
-            .iter()
-            .map(|(a, b, d)| (a, b, d))
-            .chain(tasks.iter().map(|(a, b, _, d)| (a, b, d)))
-        {
-            let (x, y) = (known(*a, desc, "from")?, known(*b, desc, "to")?);
-            let key = (x.min(y), x.max(y));
-            if !pairs.iter().any(|p| (p.0, p.1) == key) {
-                pairs.push((key.0, key.1, desc.clone()));
-            }
-        }
-        for (k, p) in pairs.iter().enumerate() {
-            origins.add(format!("graph.edges.pairs[{k}]"), p.2.clone());
-        }
-        table(vec![
-            ("kind", toml::Value::String("list".into())),
-            (
-                "pairs",
-                toml::Value::Array(
-                    pairs
-                        .iter()
-                        .map(|p| {
-                            toml::Value::Array(vec![
-                                toml::Value::Integer(p.0),
-                                toml::Value::Integer(p.1),
-                            ])
-                        })
-                        .collect(),
-                ),
-            ),
-        ])
-    };
-    let mut mission: toml::Table =
-        toml::from_str(PAPER_MISSION_TOML).map_err(|e| file_err(e.to_string()))?;
-    // The paper's field and obstacle draws do not belong to a charted world.
-    mission.remove("field");
-    if let Some(member) = obj.get("mission") {
-        let over =
-            json_toml::to_toml(member, "mission").map_err(|m| file_err(format!("member {m}")))?;
-        let toml::Value::Table(over) = over else {
-            return Err(file_err(
-                "member `mission` must be an object of mission keys".into(),
-            ));
-        };
-        let asks_obstacles = over
-            .get("obstacles")
-            .and_then(|o| o.get("generate"))
-            .and_then(toml::Value::as_bool)
-            .unwrap_or(false);
-        json_toml::merge(&mut mission, over);
-        set(
-            &mut mission,
-            &["obstacles", "generate"],
-            toml::Value::Boolean(asks_obstacles),
-        );
-    } else {
-        set(
-            &mut mission,
-            &["obstacles", "generate"],
-            toml::Value::Boolean(false),
-        );
-    }
-    if let Some(grid) = mission.get_mut("seafloor").and_then(|s| s.get_mut("grid"))
-        && let Some(g) = grid.as_str()
-        && Path::new(g).is_relative()
-    {
-        let joined = base.join(g);
-        *grid = toml::Value::String(
-            std::path::absolute(&joined)
-                .unwrap_or(joined)
-                .display()
-                .to_string(),
-        );
-    }
+    let edge_spec = c.edge_spec(origin, &mut origins)?;
+    let mut mission = base_mission(obj, origin, base)?;
+    let (start_desc, dest_desc) = (c.starts[0].1.clone(), c.destinations[0].1.clone());
+    let start = c.internal(start, &start_desc, "start", origin)?;
+    let destination = c.internal(destination, &dest_desc, "destination", origin)?;
     set(
         &mut mission,
         &["graph", "waypoints"],
         toml::Value::Array(wp_rows),
     );
-    let start_i = internal(start).unwrap_or(1);
-    let dest_i = internal(destination).unwrap_or(1);
     set(
         &mut mission,
         &["graph", "start"],
-        toml::Value::Integer(start_i),
+        toml::Value::Integer(start),
     );
     set(
         &mut mission,
         &["graph", "destination"],
-        toml::Value::Integer(dest_i),
+        toml::Value::Integer(destination),
     );
     set(&mut mission, &["graph", "edges"], edge_spec);
+    origins.add("graph.start".into(), start_desc);
+    origins.add("graph.destination".into(), dest_desc);
     mission.insert(
         "tasks".into(),
         table(vec![
@@ -603,28 +640,21 @@ fn to_mission_table(
             ("list", toml::Value::Array(task_rows)),
         ]),
     );
-    for (k, (_, desc)) in obstacles.iter().enumerate() {
+    for (k, (_, desc)) in c.obstacles.iter().enumerate() {
         origins.add(format!("obstacles.list[{k}]"), desc.clone());
     }
+    let obstacles = c.obstacles.into_iter().map(|o| o.0).collect();
     set(
         &mut mission,
         &["obstacles", "list"],
-        toml::Value::Array(obstacles.into_iter().map(|o| o.0).collect()),
+        toml::Value::Array(obstacles),
     );
-    for (k, (_, desc)) in zones.iter().enumerate() {
+    for (k, (_, desc)) in c.zones.iter().enumerate() {
         origins.add(format!("keep_out[{k}]"), desc.clone());
     }
-    if !zones.is_empty() {
-        mission.insert(
-            "keep_out".into(),
-            toml::Value::Array(zones.into_iter().map(|z| z.0).collect()),
-        );
-    }
-    if let Some((_, d)) = starts.first() {
-        origins.add("graph.start".into(), d.clone());
-    }
-    if let Some((_, d)) = destinations.first() {
-        origins.add("graph.destination".into(), d.clone());
+    if !c.zones.is_empty() {
+        let zones = c.zones.into_iter().map(|z| z.0).collect();
+        mission.insert("keep_out".into(), toml::Value::Array(zones));
     }
     Ok((mission, origins))
 }

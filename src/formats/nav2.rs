@@ -42,8 +42,20 @@ pub enum Nav2Error {
     Graph { origin: String, message: String },
 }
 
+/// Nodes (Nav2 id → ([x, y], depth if given)) and directed edges (start, end, task weight or
+/// 0, feature index).
+type Graph = (
+    BTreeMap<u64, ([f64; 2], Option<f64>)>,
+    Vec<(u64, u64, f64, usize)>,
+);
+
 /// The mission of a Nav2 route graph.
 pub fn parse(text: &str, origin: &str, opts: &Nav2Options) -> Result<Mission, Nav2Error> {
+    let (nodes, edges) = read_graph(text, origin)?;
+    to_mission(&nodes, &edges, origin, opts)
+}
+
+fn read_graph(text: &str, origin: &str) -> Result<Graph, Nav2Error> {
     let fail = |message: String| Nav2Error::Graph {
         origin: origin.into(),
         message,
@@ -125,6 +137,19 @@ pub fn parse(text: &str, origin: &str, opts: &Nav2Options) -> Result<Mission, Na
             }
         }
     }
+    Ok((nodes, edges))
+}
+
+fn to_mission(
+    nodes: &BTreeMap<u64, ([f64; 2], Option<f64>)>,
+    edges: &[(u64, u64, f64, usize)],
+    origin: &str,
+    opts: &Nav2Options,
+) -> Result<Mission, Nav2Error> {
+    let fail = |message: String| Nav2Error::Graph {
+        origin: origin.into(),
+        message,
+    };
     // Nav2 ids in order become the stack's 1..=n.
     let index: BTreeMap<u64, u32> = nodes
         .keys()
@@ -138,7 +163,7 @@ pub fn parse(text: &str, origin: &str, opts: &Nav2Options) -> Result<Mission, Na
             .ok_or_else(|| fail(format!("{what}: node {id} is not in the graph")))
     };
     let mut pairs: BTreeMap<(u32, u32), f64> = BTreeMap::new();
-    for (a, b, w, i) in &edges {
+    for (a, b, w, i) in edges {
         let (x, y) = (
             node(*a, &format!("feature {i}"))?,
             node(*b, &format!("feature {i}"))?,

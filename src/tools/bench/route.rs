@@ -130,31 +130,41 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
     if json {
         crate::exit::print_json(&out)?;
     } else {
-        println!(
-            "bench route over seeds {}..{} ({n} seeds)",
-            seeds.first, seeds.last
-        );
-        println!("            cpu p50 ms  cpu p99 ms  mean weight");
-        println!(
-            "  pso       {:>10.3}  {:>10.3}  {:>11.3}",
-            percentile(&pso_ms, 0.5),
-            percentile(&pso_ms, 0.99),
-            mean(&pso_w)
-        );
-        println!(
-            "  exact     {:>10.3}  {:>10.3}  {:>11.3}   proven optimal: {proven}/{n}",
-            percentile(&exact_ms, 0.5),
-            percentile(&exact_ms, 0.99),
-            mean(&exact_w)
-        );
-        println!(
-            "  PSO/exact weight ratio: mean {:.4}, worst {:.4} (seed {}); the mission's solver is {}",
-            mean(&ratios),
-            pso_worst,
-            worst.map_or(0, |w| w.0),
-            solver.as_str()
-        );
-        println!("  feasible (independent five-criteria check): {feasible}/{checked}");
+        print_table(&out, checked);
     }
     Ok(SUCCESS)
+}
+
+/// The benchmark's JSON as the table it prints without `--json`.
+fn print_table(out: &serde_json::Value, checked: u64) {
+    let f = |a: &str, b: &str| out[a][b].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "bench route over seeds {}..{} ({} seeds)",
+        out["seed_range"][0], out["seed_range"][1], out["seeds"]
+    );
+    println!("            cpu p50 ms  cpu p99 ms  mean weight");
+    for solver in ["pso", "exact"] {
+        print!(
+            "  {solver:<9} {:>10.3}  {:>10.3}  {:>11.3}",
+            f(solver, "cpu_ms_p50"),
+            f(solver, "cpu_ms_p99"),
+            f(solver, "mean_weight")
+        );
+        if solver == "exact" {
+            print!(
+                "   proven optimal: {}/{}",
+                out["exact"]["proven"], out["seeds"]
+            );
+        }
+        println!();
+    }
+    println!(
+        "  PSO/exact weight ratio: mean {:.4}, worst {:.4} (seed {}); the mission's solver is {}",
+        f("pso", "mean_ratio"),
+        f("pso", "worst_ratio"),
+        out["pso"]["worst_seed"],
+        out["solver"].as_str().unwrap_or("?")
+    );
+    let feasible = (out["feasible_rate"].as_f64().unwrap_or(0.0) * checked as f64).round();
+    println!("  feasible (independent five-criteria check): {feasible}/{checked}");
 }
