@@ -124,3 +124,53 @@ fn bench_route_json_contract() {
     let bad = stack(&["bench", "route", "--seeds", "5..2"], T);
     assert_eq!(bad.status.code(), Some(2));
 }
+
+/// More tasks than the subset DP takes (20 > 16): the default solver still returns a route
+/// with tasks — the best of the PSO and what the exact search found, never worse than the
+/// PSO — and says how far from optimal it may be (an upper bound that holds at any size).
+#[test]
+fn a_mission_with_more_tasks_than_the_subset_dp_gets_a_route_with_tasks() {
+    let dir = common::temp_dir("dp-tasks");
+    let file = dir.join("forty.toml");
+    let text = shared_types::mission::PAPER_MISSION_TOML
+        .replacen("waypoints = 30\n", "waypoints = 40\n", 1)
+        .replacen("destination = 30\n", "destination = 40\n", 1)
+        .replacen("count = 10\n", "count = 20\n", 1)
+        .replacen("t_available_s = 9000.0", "t_available_s = 12000.0", 1);
+    assert!(text.contains("count = 20") && text.contains("waypoints = 40"));
+    std::fs::write(&file, text).unwrap();
+    let f = file.to_str().unwrap();
+    let default = json(&["plan-route", "--mission", f, "--json"]);
+    let pso = json(&["plan-route", "--mission", f, "--solver", "pso", "--json"]);
+    assert_eq!(default["feasible"], true, "{default}");
+    assert!(default["task_count"].as_u64().unwrap() > 0, "{default}");
+    let (w, w_pso) = (
+        default["weight"].as_f64().unwrap(),
+        pso["weight"].as_f64().unwrap(),
+    );
+    assert!(w > 0.0 && w >= w_pso, "{w} vs the PSO's {w_pso}");
+    let ub = default["upper_bound"].as_f64().unwrap();
+    assert!(ub >= w, "bound {ub} below the route's weight {w}");
+    // At most every task's weight.
+    let s = json(&["scenario", "--mission", f, "--json"]);
+    let all: f64 = s["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["weight"].as_f64().unwrap())
+        .sum();
+    assert!(ub <= all + 1e-9, "{ub} vs {all}");
+    let gap = default["gap"].as_f64().unwrap();
+    if default["proven"] == true {
+        assert_eq!(gap, 0.0);
+    } else {
+        assert!((gap - (1.0 - w / ub)).abs() < 1e-12, "{gap}");
+    }
+    let route: Vec<u64> = default["route"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!((route.first(), route.last()), (Some(&1), Some(&40)));
+}

@@ -9,9 +9,11 @@
 //! * [`cost`]: the route cost (eq. 14 as intended — see the module for the deviation);
 //! * [`pso_router`]: the PSO of eq. 10 over priority vectors;
 //! * [`exact`]: a proven-optimal solver (subset DP + realisation search) beside it;
+//! * [`bound`]: an upper bound on the weight at any size (a fractional knapsack relaxation);
 //! * [`feasibility`]: an independent check of the five criteria;
 //! * [`planner`]: the API used by the process and the CLI, including re-planning;
 
+pub mod bound;
 pub mod cost;
 pub mod decode;
 pub mod exact;

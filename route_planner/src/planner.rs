@@ -16,9 +16,10 @@ use shared_types::motion::straight_time;
 use shared_types::rng::{Stream, stream};
 use shared_types::scenario::Waypoint;
 
+use crate::bound::knapsack_bound;
 use crate::cost::RouteCost;
 use crate::decode::{Decoded, Decoder};
-use crate::exact::{ExactLimits, exact_route};
+use crate::exact::{ExactLimits, MAX_DP_TASKS, exact_route};
 use crate::feasibility::{Forbidden, violations};
 use crate::graph::RouteGraph;
 use crate::pso_router::{Memetic, pso_route};
@@ -303,6 +304,8 @@ impl RoutePlanner {
                 cpu_ms: 0.0,
                 feasible: true,
                 task_count: 0,
+                upper_bound: None,
+                proven: false,
             },
             task_count: 0,
             history: Vec::new(),
@@ -339,36 +342,65 @@ impl RoutePlanner {
         } else if !decoder.has_feasible_route() {
             None
         } else {
+            let pso = || {
+                let mut rng = stream(
+                    self.seed,
+                    Stream::RoutePlanner,
+                    &[u64::from(req.route_version)],
+                );
+                pso_route(
+                    &decoder,
+                    &cost,
+                    &self.cfg.pso(),
+                    self.cfg.priority_bound,
+                    Memetic {
+                        enabled: self.cfg.memetic,
+                        kicks: self.cfg.kicks,
+                    },
+                    self.cfg.stop_rule(),
+                    &mut rng,
+                )
+            };
             match solver {
-                RouteSolver::Pso => {
-                    let mut rng = stream(
-                        self.seed,
-                        Stream::RoutePlanner,
-                        &[u64::from(req.route_version)],
-                    );
-                    pso_route(
-                        &decoder,
-                        &cost,
-                        &self.cfg.pso(),
-                        self.cfg.priority_bound,
-                        Memetic {
-                            enabled: self.cfg.memetic,
-                            kicks: self.cfg.kicks,
-                        },
-                        self.cfg.stop_rule(),
-                        &mut rng,
-                    )
-                    .map(|o| {
-                        history = o.history;
-                        o.best
-                    })
+                RouteSolver::Pso => pso().map(|o| {
+                    history = o.history;
+                    o.best
+                }),
+                RouteSolver::Exact => {
+                    let exact = (g.tasks().len() <= MAX_DP_TASKS)
+                        .then(|| exact_route(&g, start, dest, budget_s, self.exact_limits))
+                        .flatten();
+                    match exact {
+                        Some(o) if o.proven => {
+                            proven = Some(true);
+                            upper_bound = Some(o.upper_bound);
+                            Some(o.best)
+                        }
+                        // Not proven (the search ran out of nodes, the graph is not
+                        // metric-complete, or too many tasks for the subset DP): the PSO
+                        // too, and the better of the two — never worse than the PSO.
+                        unproven => {
+                            let bound = unproven.as_ref().map_or_else(
+                                || knapsack_bound(&g, &g.all_pairs(), start, dest, budget_s),
+                                |o| o.upper_bound,
+                            );
+                            let swarm = pso().map(|o| {
+                                history = o.history;
+                                o.best
+                            });
+                            let best = [unproven.map(|o| o.best), swarm]
+                                .into_iter()
+                                .flatten()
+                                .min_by(|a, b| {
+                                    cost.cost(a.time, a.weight)
+                                        .total_cmp(&cost.cost(b.time, b.weight))
+                                });
+                            proven = best.as_ref().map(|b| b.weight + 1e-9 >= bound);
+                            upper_bound = Some(bound);
+                            best
+                        }
+                    }
                 }
-                RouteSolver::Exact => exact_route(&g, start, dest, budget_s, self.exact_limits)
-                    .map(|o| {
-                        proven = Some(o.proven);
-                        upper_bound = Some(o.upper_bound);
-                        o.best
-                    }),
             }
         };
         let (decoded, feasible) = match found {
@@ -428,6 +460,8 @@ impl RoutePlanner {
             cpu_ms: started.elapsed_ms(),
             feasible,
             task_count: task_count as u32,
+            upper_bound,
+            proven: proven == Some(true),
         };
         Ok(RouteOutcome {
             plan,

@@ -42,6 +42,8 @@ fn route_plan() -> RoutePlan {
         cpu_ms: 1.0,
         feasible: true,
         task_count: 3,
+        upper_bound: None,
+        proven: false,
     }
 }
 

@@ -29,6 +29,24 @@ pub struct RoutePlan {
     pub feasible: bool,
     /// Tasks (not yet collected) the route traverses.
     pub task_count: u32,
+    /// An upper bound on the weight any route could collect here (a relaxation); `None`
+    /// where the solver computed none.
+    pub upper_bound: Option<f64>,
+    /// The weight is proven the most any route can collect.
+    pub proven: bool,
+}
+
+impl RoutePlan {
+    /// 1 − weight / upper bound: how far the route may be from the optimum (0 when proven).
+    pub fn gap(&self) -> Option<f64> {
+        self.upper_bound.map(|ub| {
+            if self.proven || ub <= 0.0 {
+                0.0
+            } else {
+                (1.0 - self.weight / ub).max(0.0)
+            }
+        })
+    }
 }
 
 impl Route {
@@ -49,6 +67,8 @@ impl Route {
         self.t_available_s = plan.t_available_s;
         self.cost = plan.cost;
         self.cpu_ms = plan.cpu_ms;
+        self.upper_bound = plan.upper_bound.unwrap_or(-1.0);
+        self.proven = u32::from(plan.proven);
         Ok(())
     }
 
@@ -70,6 +90,8 @@ impl Route {
             cpu_ms: self.cpu_ms,
             feasible: self.feasible == 1,
             task_count: self.task_count,
+            upper_bound: (self.upper_bound >= 0.0).then_some(self.upper_bound),
+            proven: self.proven == 1,
         })
     }
 }

@@ -491,7 +491,8 @@ pub struct Route {
     pub feasible: u32,
     /// Tasks (not yet collected) the route traverses.
     pub task_count: u32,
-    pub _pad: u32,
+    /// 1 when the weight is proven the most any route can collect.
+    pub proven: u32,
     pub waypoints: FixedVec<u32, MAX_ROUTE_LEN>,
     /// T_expected per edge (len = waypoints − 1).
     pub edge_expected_s: FixedVec<f64, MAX_ROUTE_LEN>,
@@ -502,6 +503,9 @@ pub struct Route {
     pub cpu_ms: f64,
     /// Where a `MidEdge` route starts (its waypoint 0); zero otherwise.
     pub start_position: [f64; 3],
+    /// An upper bound on the weight any route could collect (a relaxation); negative when
+    /// the solver computed none.
+    pub upper_bound: f64,
 }
 unsafe impl Pod for Route {}
 
@@ -540,6 +544,14 @@ impl Message for Route {
             }
         }
         finite_all(n, "start_position", &self.start_position)?;
+        finite(n, "upper_bound", self.upper_bound)?;
+        if self.proven > 1 {
+            return Err(MessageError::UnknownCode {
+                message: n,
+                field: "proven",
+                code: self.proven,
+            });
+        }
         if self.waypoints.len() < 2 && self.reason != RouteReason::Finished as u32 {
             return Err(MessageError::Inconsistent {
                 message: n,
@@ -960,7 +972,7 @@ const _: () = {
     );
     assert!(
         size_of::<Route>()
-            == HEADER + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 8 * 8
+            == HEADER + 40 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_ROUTE_LEN) + 9 * 8
     );
     assert!(
         size_of::<LocalPath>()

@@ -26,6 +26,8 @@ fn good_route() -> Route {
         cpu_ms: 2.0,
         feasible: true,
         task_count: 1,
+        upper_bound: None,
+        proven: false,
     })
     .unwrap();
     r

@@ -107,6 +107,8 @@ fn fixture_plan() -> RoutePlan {
         cpu_ms: 1.5,
         feasible: true,
         task_count: 2,
+        upper_bound: None,
+        proven: false,
     }
 }
 

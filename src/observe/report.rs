@@ -26,6 +26,14 @@ pub struct RouteCall {
     pub valid: bool,
     pub sequence: Vec<u32>,
     pub sim_time_s: f64,
+    /// An upper bound on the weight any route could collect then (a relaxation), when the
+    /// solver computed one; the weight is proven optimal, and its gap 1 − weight / bound.
+    #[serde(default)]
+    pub upper_bound: Option<f64>,
+    #[serde(default)]
+    pub proven: bool,
+    #[serde(default)]
+    pub gap: Option<f64>,
 }
 
 /// One path-planner call (Table 1 B).
@@ -235,6 +243,15 @@ impl Recorder {
             valid: r.feasible == 1,
             sequence: seq,
             sim_time_s: r.header.sim_time_s,
+            upper_bound: (r.upper_bound >= 0.0).then_some(r.upper_bound),
+            proven: r.proven == 1,
+            gap: (r.upper_bound >= 0.0).then(|| {
+                if r.proven == 1 || r.upper_bound <= 0.0 {
+                    0.0
+                } else {
+                    (1.0 - r.weight / r.upper_bound).max(0.0)
+                }
+            }),
         });
         true
     }
@@ -332,7 +349,7 @@ impl Report {
         let mut s = String::new();
         s.push_str("Table 1 (A): global route planner\n");
         s.push_str(&format!(
-            "{:>4} {:>5} {:>5} {:>5} {:>7} {:>9} {:>9} {:>9} {:>9} {:>6}  {:<15} sequence\n",
+            "{:>4} {:>5} {:>5} {:>5} {:>7} {:>9} {:>9} {:>9} {:>9} {:>6} {:>6}  {:<15} sequence\n",
             "call",
             "WP_S",
             "WP_D",
@@ -343,11 +360,12 @@ impl Report {
             "T_avail",
             "T_route",
             "valid",
+            "gap",
             "reason"
         ));
         for c in &self.route_calls {
             s.push_str(&format!(
-                "{:>4} {:>5} {:>5} {:>5} {:>7.1} {:>9.4} {:>9.2} {:>9.1} {:>9.1} {:>6}  {:<15} {}\n",
+                "{:>4} {:>5} {:>5} {:>5} {:>7.1} {:>9.4} {:>9.2} {:>9.1} {:>9.1} {:>6} {:>6}  {:<15} {}\n",
                 c.call_no,
                 c.wp_s,
                 c.wp_d,
@@ -358,6 +376,7 @@ impl Report {
                 c.t_available_s,
                 c.t_route_s,
                 if c.valid { "yes" } else { "NO" },
+                c.gap.map_or("-".to_string(), |g| format!("{:.1}%", 100.0 * g)),
                 reason_name(c.reason),
                 c.sequence.iter().map(|w| w.to_string()).collect::<Vec<_>>().join("-"),
             ));

@@ -97,6 +97,7 @@ fn plan_route(
         if let Some(proven) = out.proven {
             v["proven"] = serde_json::json!(proven);
             v["upper_bound"] = serde_json::json!(out.upper_bound);
+            v["gap"] = serde_json::json!(p.gap());
         }
         crate::exit::print_json(&v)?;
     } else {
@@ -115,10 +116,13 @@ fn plan_route(
             p.cost,
             if p.feasible { "valid" } else { "INVALID" },
             p.cpu_ms,
-            match out.proven {
-                Some(true) => ", proven optimal",
-                Some(false) => ", NOT proven optimal",
-                None => "",
+            match (out.proven, p.upper_bound) {
+                (Some(true), _) => ", proven optimal".to_string(),
+                (Some(false), Some(ub)) => format!(
+                    ", not proven optimal: upper bound {ub:.2}, gap {:.1} %",
+                    100.0 * p.gap().unwrap_or(0.0)
+                ),
+                _ => String::new(),
             }
         );
     }

@@ -60,6 +60,8 @@ impl Fill for Route {
             cpu_ms: 1.0,
             feasible: true,
             task_count: 3,
+            upper_bound: None,
+            proven: false,
         })
     }
 }

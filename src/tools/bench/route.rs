@@ -39,6 +39,7 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
     let mut checked = 0u64;
     let mut worst: Option<(u64, f64)> = None;
     let mut solver_ratios = Vec::new();
+    let mut gaps = Vec::new();
     let mut solver_worst: Option<(u64, f64)> = None;
     for seed in seeds.seeds() {
         let mission = base.clone().with_seed(Some(seed));
@@ -72,6 +73,7 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
         if e.proven == Some(true) {
             proven += 1;
         }
+        gaps.push(e.plan.gap().unwrap_or(0.0));
         pso_ms.push(p.plan.cpu_ms);
         exact_ms.push(e.plan.cpu_ms);
         pso_w.push(p.plan.weight);
@@ -121,6 +123,8 @@ fn bench_route(args: &MissionArgs, seeds: SeedRange, json: bool) -> CmdResult {
             "cpu_ms_p99": percentile(&exact_ms, 0.99),
             "mean_weight": mean(&exact_w),
             "proven": proven,
+            "gap_mean": mean(&gaps),
+            "gap_max": gaps.iter().copied().fold(0.0, f64::max),
         },
         "mean_ratio": mean_ratio,
         "worst_ratio": worst_ratio,
