@@ -197,6 +197,87 @@ mod tests {
         ));
     }
 
+    /// The published chords are at most LOITER_SPACING_M long (and more than the follower's
+    /// 12-segment look-ahead per lap), flown anticlockwise round a centre one radius behind
+    /// the start, whichever way the edge points; each chord is timed at the speed over ground
+    /// of a crabbing vehicle in the current: c·u + √(V² − |c × u|²) along its direction u.
+    #[test]
+    fn laps_are_anticlockwise_chords_of_the_spacing_timed_over_ground() {
+        let (speed, current) = (2.0, [0.6, -0.3, 0.0]);
+        for along in [[1.0, 0.0], [0.0, 1.0], [-0.6, 0.8]] {
+            let start = [10.0, 20.0, 40.0];
+            let l = loiter(start, along, 50.0, 1, 5.0, speed, current);
+            let centre = [start[0] - 50.0 * along[0], start[1] - 50.0 * along[1]];
+            let mut area = 0.0;
+            let mut t = 5.0;
+            for w in l.samples.windows(2) {
+                let ((_, a), (tb, b)) = (w[0], w[1]);
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let len = dx.hypot(dy);
+                assert!(
+                    len <= LOITER_SPACING_M + 1e-9 && len > 0.9 * LOITER_SPACING_M,
+                    "{len}"
+                );
+                area += (a[0] - centre[0]) * (b[1] - centre[1])
+                    - (b[0] - centre[0]) * (a[1] - centre[1]);
+                let u = [dx / len, dy / len];
+                let c_along = current[0] * u[0] + current[1] * u[1];
+                let c_across = current[0] * u[1] - current[1] * u[0];
+                t += len / (c_along + (speed * speed - c_across * c_across).sqrt());
+                assert!((tb - t).abs() < 1e-9, "{tb} vs {t}");
+            }
+            assert!(area > 0.0, "clockwise for {along:?}");
+            assert!(l.samples.len() - 1 > 12);
+        }
+        // A helix's chords climb: timed along their 3-D direction (a vertical current too).
+        let current = [0.6, -0.3, 0.1];
+        let h = helix(
+            [0.0, 0.0, 60.0],
+            [1.0, 0.0],
+            50.0,
+            2,
+            20.0,
+            0.0,
+            speed,
+            current,
+        );
+        let mut t = 0.0;
+        for w in h.samples.windows(2) {
+            let ((_, a), (tb, b)) = (w[0], w[1]);
+            let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let u = [d[0] / len, d[1] / len, d[2] / len];
+            let c_along = current[0] * u[0] + current[1] * u[1] + current[2] * u[2];
+            let c2 = current.iter().map(|c| c * c).sum::<f64>();
+            t += len / (c_along + (speed * speed - (c2 - c_along * c_along)).sqrt());
+            assert!((tb - t).abs() < 1e-9, "{tb} vs {t}");
+        }
+    }
+
+    /// A chord is tested against a moving obstacle grown by half its travel during the chord.
+    #[test]
+    fn a_chord_allows_for_half_the_obstacles_travel_during_it() {
+        // One 10 m chord flown in 5 s past an obstacle moving 10 m/s along it: 25 m of drift.
+        let samples = [(0.0, [0.0, 0.0, 50.0]), (5.0, [10.0, 0.0, 50.0])];
+        let at = |gap: f64| PlannedObstacle {
+            id: 1,
+            kind: ObstacleKind::Moving,
+            // Abeam of the chord's middle at its mid-time 2.5 s, `gap` beyond the radius.
+            center0: [5.0 - 25.0, 20.0 + gap, 50.0],
+            velocity: [10.0, 0.0, 0.0],
+            t0: 0.0,
+            radius: 20.0,
+            true_radius: 15.0,
+            sigma0: 0.0,
+            sigma_growth: 0.0,
+        };
+        assert!(
+            !is_clear(&samples, &[at(24.0)]),
+            "inside the drift allowance"
+        );
+        assert!(is_clear(&samples, &[at(26.0)]), "beyond it");
+    }
+
     #[test]
     fn a_moving_obstacle_crossing_the_circle_blocks_it_only_while_there() {
         let l = loiter([0.0, 0.0, 50.0], [1.0, 0.0], 50.0, 1, 0.0, 3.0, [0.0; 3]);
