@@ -35,12 +35,14 @@ fn route_published_by_a_child_process_arrives_valid() {
     ]));
 
     let waiter = Waiter::new(false).unwrap();
-    let _guards = waiter.attach(&[sub.listener()]).unwrap();
+    let _guards = waiter.attach(&[sub.wake_source()]).unwrap();
     let deadline = Instant::now() + Duration::from_secs(20);
     let mut got = None;
     while got.is_none() && Instant::now() < deadline {
         assert_eq!(
-            waiter.wait(Duration::from_millis(100)).unwrap(),
+            waiter
+                .wait(Duration::from_millis(100), || sub.has_samples())
+                .unwrap(),
             WaitOutcome::Ready
         );
         got = sub.latest().unwrap();

@@ -25,7 +25,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ObstacleEstimate, PathPlan};
-use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber};
+use shared_types::ipc::{Bus, IpcError, Publisher, Subscriber, WakeSource};
 use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, PathReason, Route, RouteReason,
 };
@@ -602,20 +602,20 @@ struct PathInputs {
 }
 
 impl Inputs for PathInputs {
-    fn listeners(&self) -> Vec<&Listener> {
+    fn wake_sources(&self) -> Vec<WakeSource<'_>> {
         vec![
-            self.route.listener(),
-            self.snapshot.listener(),
-            self.progress.listener(),
+            self.route.wake_source(),
+            self.snapshot.wake_source(),
+            self.progress.wake_source(),
         ]
     }
     fn has_samples(&self) -> bool {
         self.route.has_samples() || self.snapshot.has_samples() || self.progress.has_samples()
     }
     fn rejected(&self) -> u64 {
-        self.route.stats().rejected
-            + self.snapshot.stats().rejected
-            + self.progress.stats().rejected
+        self.route.rejected_count()
+            + self.snapshot.rejected_count()
+            + self.progress.rejected_count()
     }
     fn report(&self, stats: &mut RoleStats) {
         stats.add_subscriber(&self.route);

@@ -16,7 +16,7 @@ use std::collections::BTreeSet;
 
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ProgressReport, RoutePlan};
-use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber};
+use shared_types::ipc::{Bus, IpcError, Publisher, Subscriber, WakeSource};
 use shared_types::messages::{LocalPath, MissionProgress, MissionStatus, Route, RouteReason};
 use shared_types::node::{
     Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, load_state, run_role, save_state,
@@ -283,14 +283,14 @@ struct RouteInputs {
 }
 
 impl Inputs for RouteInputs {
-    fn listeners(&self) -> Vec<&Listener> {
-        vec![self.progress.listener(), self.path.listener()]
+    fn wake_sources(&self) -> Vec<WakeSource<'_>> {
+        vec![self.progress.wake_source(), self.path.wake_source()]
     }
     fn has_samples(&self) -> bool {
         self.progress.has_samples() || self.path.has_samples()
     }
     fn rejected(&self) -> u64 {
-        self.progress.stats().rejected + self.path.stats().rejected
+        self.progress.rejected_count() + self.path.rejected_count()
     }
     fn report(&self, stats: &mut RoleStats) {
         stats.add_subscriber(&self.progress);

@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use crate::ipc::{
-    Bus, IpcError, LatencySummary, Listener, Publisher, RunId, RunKey, Subscriber, WaitOutcome,
-    Waiter,
+    Bus, IpcError, LatencySummary, Publisher, RunId, RunKey, Subscriber, WaitOutcome, Waiter,
+    WakeSource,
 };
 use crate::liveness;
 use crate::messages::{Heartbeat as HeartbeatMsg, IdRange, Message, Role};
@@ -107,8 +107,8 @@ pub struct Turn {
 
 /// A role's subscribers: what its loop waits on.
 pub trait Inputs {
-    /// Every subscriber's event listener.
-    fn listeners(&self) -> Vec<&Listener>;
+    /// What to wait on: every subscriber's [`WakeSource`].
+    fn wake_sources(&self) -> Vec<WakeSource<'_>>;
     /// Whether any subscriber holds a sample (cheap: no system call).
     fn has_samples(&self) -> bool;
     /// Samples rejected so far, over all subscribers.
@@ -139,7 +139,7 @@ pub fn run_role<L: RoleLogic>(
 ) -> Result<Exit, L::Error> {
     let heartbeat = Heartbeat::start(ctx)?;
     let waiter = Waiter::new(true)?;
-    let _guards = waiter.attach(&inputs.listeners())?;
+    let _guards = waiter.attach(&inputs.wake_sources())?;
     let mut finished_at: Option<Instant> = None;
     let exit = loop {
         let turn = logic.turn(inputs)?;
@@ -159,7 +159,7 @@ pub fn run_role<L: RoleLogic>(
             if ctx.lockstep() {
                 waiter.wait_hybrid(turn.wait, || inputs.has_samples())
             } else {
-                waiter.wait(turn.wait)
+                waiter.wait(turn.wait, || inputs.has_samples())
             }
         });
         if woke? == WaitOutcome::Terminate {

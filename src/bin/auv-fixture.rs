@@ -369,9 +369,9 @@ mod proxy {
         .inspect(|_| drop(heartbeat))
     }
 
-    /// Wait on every listener of `subs` for at most 10 ms.
-    fn wait(waiter: &Waiter) -> anyhow::Result<bool> {
-        let out = shared_types::liveness::waiting(|| waiter.wait(Duration::from_millis(10)));
+    /// Wait for news (`ready`) on the attached topics for at most 10 ms.
+    fn wait(waiter: &Waiter, ready: impl Fn() -> bool) -> anyhow::Result<bool> {
+        let out = shared_types::liveness::waiting(|| waiter.wait(Duration::from_millis(10), ready));
         Ok(out? == WaitOutcome::Terminate)
     }
 
@@ -408,12 +408,12 @@ mod proxy {
         let mut child = start_inner(role, args, inner_id, inner_key)?;
         let waiter = Waiter::new(true)?;
         let _guards = waiter.attach(&[
-            route.from.listener(),
-            path.from.listener(),
-            ack.from.listener(),
-            state.from.listener(),
-            progress.from.listener(),
-            snapshot.from.listener(),
+            route.from.wake_source(),
+            path.from.wake_source(),
+            ack.from.wake_source(),
+            state.from.wake_source(),
+            progress.from.wake_source(),
+            snapshot.from.wake_source(),
         ])?;
         let forged_key = RunKey::generate()?;
         let mut last_captured: Option<MissionProgress> = None;
@@ -476,7 +476,16 @@ mod proxy {
             if let Some(s) = captured_snapshots.collect()?.last() {
                 last_snapshot = Some(*s);
             }
-            if inner_done(&mut child, &mut done_at) || wait(&waiter)? {
+            if inner_done(&mut child, &mut done_at)
+                || wait(&waiter, || {
+                    route.from.has_samples()
+                        || path.from.has_samples()
+                        || ack.from.has_samples()
+                        || state.from.has_samples()
+                        || progress.from.has_samples()
+                        || snapshot.from.has_samples()
+                })?
+            {
                 break;
             }
         }
@@ -500,9 +509,9 @@ mod proxy {
         let mut child = start_inner(role, args, inner_id, inner_key)?;
         let waiter = Waiter::new(true)?;
         let _guards = waiter.attach(&[
-            progress.from.listener(),
-            path.from.listener(),
-            route.from.listener(),
+            progress.from.wake_source(),
+            path.from.wake_source(),
+            route.from.wake_source(),
         ])?;
         let mut done_at = None;
         loop {
@@ -515,7 +524,13 @@ mod proxy {
                 future.reason = RouteReason::SlowPath as u32;
                 route.to.publish_copy(r.header.sim_time_s, &future)?;
             }
-            if inner_done(&mut child, &mut done_at) || wait(&waiter)? {
+            if inner_done(&mut child, &mut done_at)
+                || wait(&waiter, || {
+                    progress.from.has_samples()
+                        || path.from.has_samples()
+                        || route.from.has_samples()
+                })?
+            {
                 break;
             }
         }

@@ -541,10 +541,10 @@ impl Follow {
         // (`mission.mcap` lost one in three). Vehicle states (1024 queued) and heartbeats are
         // read at the next turn, at the latest after `poll`.
         let listeners = [
-            subs.route.listener(),
-            subs.path.listener(),
-            subs.progress.listener(),
-            subs.snapshot.listener(),
+            subs.route.wake_source(),
+            subs.path.wake_source(),
+            subs.progress.wake_source(),
+            subs.snapshot.wake_source(),
         ];
         let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
         let mut over_at: Option<Instant> = None;
@@ -576,7 +576,13 @@ impl Follow {
             if failure.is_some() || settled {
                 return Ok(failure);
             }
-            if waiter.wait(self.poll).map_err(Failure::internal)? == WaitOutcome::Terminate {
+            let news = || {
+                subs.route.has_samples()
+                    || subs.path.has_samples()
+                    || subs.progress.has_samples()
+                    || subs.snapshot.has_samples()
+            };
+            if waiter.wait(self.poll, news).map_err(Failure::internal)? == WaitOutcome::Terminate {
                 failure.get_or_insert_with(interrupted);
             }
         }

@@ -15,7 +15,7 @@ use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use shared_types::ipc::{Bus, IpcError, Listener};
+use shared_types::ipc::{Bus, IpcError, WakeSource};
 use shared_types::node::{Inputs, RoleContext, RoleLogic, RoleStats, Turn, run_role};
 use zenoh::Wait;
 
@@ -162,8 +162,8 @@ struct BridgeInputs {
 }
 
 impl Inputs for BridgeInputs {
-    fn listeners(&self) -> Vec<&Listener> {
-        self.subs.iter().map(|s| s.listener()).collect()
+    fn wake_sources(&self) -> Vec<WakeSource<'_>> {
+        self.subs.iter().map(|s| s.wake_source()).collect()
     }
     fn has_samples(&self) -> bool {
         self.subs.iter().any(|s| s.has_samples())

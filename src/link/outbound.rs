@@ -10,7 +10,7 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use shared_types::ipc::{Bus, IpcError, Listener, Subscriber};
+use shared_types::ipc::{Bus, IpcError, Subscriber, WakeSource};
 use shared_types::messages::{IdRange, Message};
 use shared_types::node::RoleStats;
 use zenoh::Wait;
@@ -30,7 +30,7 @@ pub struct Pending {
 /// One outgoing topic, whatever its payload type.
 pub trait Outgoing {
     fn topic(&self) -> &'static str;
-    fn listener(&self) -> &Listener;
+    fn wake_source(&self) -> WakeSource<'_>;
     fn has_samples(&self) -> bool;
     /// Drain every accepted message as a frame into `out` (`encode` false: drain only);
     /// returns whether one of them says the mission is over.
@@ -53,8 +53,8 @@ impl<T: Message> Outgoing for Topic<T> {
     fn topic(&self) -> &'static str {
         T::TOPIC
     }
-    fn listener(&self) -> &Listener {
-        self.sub.listener()
+    fn wake_source(&self) -> WakeSource<'_> {
+        self.sub.wake_source()
     }
     fn has_samples(&self) -> bool {
         self.sub.has_samples()
@@ -82,7 +82,7 @@ impl<T: Message> Outgoing for Topic<T> {
         Ok(over)
     }
     fn rejected(&self) -> u64 {
-        self.sub.stats().rejected
+        self.sub.rejected_count()
     }
     fn report(&self, stats: &mut RoleStats) {
         stats.add_subscriber(&self.sub);

@@ -75,7 +75,7 @@ impl MonitorArgs {
             Subscriber::new(&bus, ids).map_err(Failure::internal)?;
         let waiter = Waiter::new(true).map_err(Failure::internal)?;
         let _guards = waiter
-            .attach(&[routes.listener(), progress.listener()])
+            .attach(&[routes.wake_source(), progress.wake_source()])
             .map_err(Failure::internal)?;
         let mut rec = Recorder::new(
             run.as_str(),
@@ -131,7 +131,11 @@ impl MonitorArgs {
                 );
                 return Ok(INTERNAL);
             }
-            if waiter.wait(POLL).map_err(Failure::internal)? == WaitOutcome::Terminate {
+            if waiter
+                .wait(POLL, || routes.has_samples() || progress.has_samples())
+                .map_err(Failure::internal)?
+                == WaitOutcome::Terminate
+            {
                 return Ok(SUCCESS);
             }
         }

@@ -15,7 +15,7 @@
 use std::time::{Duration, Instant};
 
 use shared_types::clock::monotonic_ns;
-use shared_types::ipc::{Bus, IpcError, Listener, Publisher, Subscriber, TopicLatency};
+use shared_types::ipc::{Bus, IpcError, Publisher, Subscriber, TopicLatency, WakeSource};
 use shared_types::messages::{
     LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route, VehicleState,
 };
@@ -135,18 +135,18 @@ struct EmulatorInputs {
 }
 
 impl Inputs for EmulatorInputs {
-    fn listeners(&self) -> Vec<&Listener> {
+    fn wake_sources(&self) -> Vec<WakeSource<'_>> {
         vec![
-            self.route.listener(),
-            self.path.listener(),
-            self.ack.listener(),
+            self.route.wake_source(),
+            self.path.wake_source(),
+            self.ack.wake_source(),
         ]
     }
     fn has_samples(&self) -> bool {
         self.route.has_samples() || self.path.has_samples() || self.ack.has_samples()
     }
     fn rejected(&self) -> u64 {
-        self.route.stats().rejected + self.path.stats().rejected + self.ack.stats().rejected
+        self.route.rejected_count() + self.path.rejected_count() + self.ack.rejected_count()
     }
     fn report(&self, stats: &mut RoleStats) {
         stats.add_subscriber(&self.route);

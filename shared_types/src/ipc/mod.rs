@@ -14,6 +14,7 @@ mod latency;
 mod raw;
 mod topic;
 mod wait;
+mod wake;
 
 pub use crate::clock::monotonic_ns;
 pub use auth::{KEY_LEN, KeyError, RunKey, keep_key_private, pass_key};
@@ -25,7 +26,8 @@ pub use raw::{
 /// A topic's event listener (what a [`Waiter`] blocks on).
 pub type Listener = iceoryx2::port::listener::Listener<Ipc>;
 pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos, authentic};
-pub use wait::{HYBRID_SPIN, WaitOutcome, Waiter};
+pub use wait::{HYBRID_SPIN, WaitOutcome, Waiter, WakeSource};
+pub use wake::Sleepers;
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
@@ -148,16 +150,21 @@ impl RunId {
         format!("auv/{}/{}", self.id, topic)
     }
 
+    /// The start of every shared-memory file name of this run (and seat).
+    pub fn file_prefix(&self) -> String {
+        match &self.seat {
+            Some(seat) => format!("auv_{}.{seat}_", self.id),
+            None => format!("auv_{}_", self.id),
+        }
+    }
+
     /// iceoryx2 config of this run: default settings (never a system-wide config file, so a
     /// run is reproducible) with a per-run (and per-seat) file prefix.
     pub fn config(&self) -> Result<Config, IpcError> {
         let mut config = Config::default();
         // iceoryx2 file names allow [A-Za-z0-9._-]; run ids and seats are a subset without
         // '.', so `<id>.<seat>` cannot collide with another run's prefix.
-        let prefix = match &self.seat {
-            Some(seat) => format!("auv_{}.{seat}_", self.id),
-            None => format!("auv_{}_", self.id),
-        };
+        let prefix = self.file_prefix();
         config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Node {
             node: prefix.clone(),
             reason: format!("invalid file prefix: {e:?}"),

@@ -11,6 +11,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 
+use super::wake::Sleepers;
 use super::{IoxNode, Ipc, IpcError, RunId};
 
 /// Bytes before the pattern: sequence number, stamp, checksum.
@@ -165,6 +166,7 @@ fn err(what: &str, e: impl std::fmt::Debug) -> IpcError {
 pub struct RawPublisher {
     publisher: iceoryx2::port::publisher::Publisher<Ipc, [u8], ()>,
     notifier: Notifier<Ipc>,
+    sleepers: Sleepers,
     len: usize,
     seq: u64,
 }
@@ -200,12 +202,14 @@ impl RawPublisher {
         Ok(RawPublisher {
             publisher,
             notifier,
+            sleepers: Sleepers::open(run, topic.name())?,
             len,
             seq: 0,
         })
     }
 
-    /// Loan, write the whole payload in place ([`fill_payload`]), send, notify.
+    /// Loan, write the whole payload in place ([`fill_payload`]), send, notify if the
+    /// receiver may be blocked (the stack's rule, `super::wake`).
     pub fn send(&mut self, stamp: u64) -> Result<u64, IpcError> {
         self.seq += 1;
         let mut sample = self
@@ -216,7 +220,9 @@ impl RawPublisher {
         // SAFETY: fill_payload wrote every byte of the slice.
         let sample = unsafe { sample.assume_init() };
         sample.send().map_err(|e| err("send", e))?;
-        self.notifier.notify().map_err(|e| err("notify", e))?;
+        if self.sleepers.anyone_asleep() {
+            self.notifier.notify().map_err(|e| err("notify", e))?;
+        }
         Ok(self.seq)
     }
 }
@@ -225,6 +231,7 @@ impl RawPublisher {
 pub struct RawSubscriber {
     subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, [u8], ()>,
     listener: Listener<Ipc>,
+    sleepers: Sleepers,
     strategy: WaitStrategy,
 }
 
@@ -266,6 +273,7 @@ impl RawSubscriber {
         Ok(RawSubscriber {
             subscriber,
             listener,
+            sleepers: Sleepers::open(run, topic.name())?,
             strategy,
         })
     }
@@ -283,8 +291,6 @@ impl RawSubscriber {
         let deadline = Instant::now() + timeout;
         loop {
             if let Some(x) = self.try_take()? {
-                // Consume the wake-up that came with it.
-                let _ = self.listener.try_wait(|_| {});
                 return Ok(Some(x));
             }
             match self.strategy {
@@ -293,7 +299,6 @@ impl RawSubscriber {
                     let until = Instant::now() + spin;
                     while Instant::now() < until {
                         if let Some(x) = self.try_take()? {
-                            let _ = self.listener.try_wait(|_| {});
                             return Ok(Some(x));
                         }
                         std::hint::spin_loop();
@@ -308,12 +313,24 @@ impl RawSubscriber {
         }
     }
 
+    /// Announce, look once more, block, retract, consume the notifications (as
+    /// [`super::Waiter::wait`] does).
     fn block(&self, deadline: Instant) -> Result<(), IpcError> {
+        self.sleepers.announce();
+        std::sync::atomic::fence(std::sync::atomic::Ordering::SeqCst);
+        let waiting = !self.subscriber.has_samples().unwrap_or(false);
         let left = deadline.saturating_duration_since(Instant::now());
-        self.listener
-            .timed_wait(|_| {}, left)
-            .map_err(|e| err("wait", e))?;
-        Ok(())
+        let woke = if waiting {
+            self.listener
+                .timed_wait(|_| {}, left)
+                .map(|_| ())
+                .map_err(|e| err("wait", e))
+        } else {
+            Ok(())
+        };
+        self.sleepers.retract();
+        let _ = self.listener.try_wait(|_| {});
+        woke
     }
 }
 

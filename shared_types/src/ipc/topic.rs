@@ -1,4 +1,5 @@
-//! Typed topics: a publish-subscribe service plus an event service for wake-ups.
+//! Typed topics: a publish-subscribe service plus an event service for wake-ups, sent only
+//! while a receiver may be blocked ([`super::wake`]).
 //!
 //! Every topic admits exactly one publisher (its owner; a restarted owner reclaims the slot
 //! once the dead node is cleaned up), and a service found with other settings than
@@ -16,6 +17,8 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use super::latency::TopicLatency;
+use super::wait::WakeSource;
+use super::wake::Sleepers;
 use super::{Bus, Ipc, IpcError, KEY_LEN, RunKey, monotonic_ns};
 use crate::messages::{IdRange, Message};
 
@@ -158,6 +161,7 @@ pub struct Publisher<T: Message> {
     service: String,
     publisher: iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
     notifier: Notifier<Ipc>,
+    sleepers: Sleepers,
     key: RunKey,
     run_hash: u64,
     id: u64,
@@ -204,10 +208,12 @@ impl<T: Message> Publisher<T> {
         static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
         let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let id = crate::rng::mix64((u64::from(std::process::id()) << 32) ^ monotonic_ns() ^ n);
+        let sleepers = Sleepers::open(bus.run(), topic)?;
         Ok(Publisher {
             service,
             publisher,
             notifier,
+            sleepers,
             key: bus.key().clone(),
             run_hash: bus.run().hash(),
             id,
@@ -288,8 +294,9 @@ impl<T: Message> Publisher<T> {
             })
     }
 
+    /// Wake the receivers that may be blocked; none when all are polling (or none waits).
     fn notify<E>(&self) -> Result<(), PublishError<E>> {
-        if !self.notify {
+        if !self.notify || !self.sleepers.anyone_asleep() {
             return Ok(());
         }
         self.notifier
@@ -349,6 +356,7 @@ pub struct Subscriber<T: Message> {
     service: String,
     subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
     listener: Listener<Ipc>,
+    sleepers: Sleepers,
     key: RunKey,
     run_hash: u64,
     ids: IdRange,
@@ -386,10 +394,12 @@ impl<T: Message> Subscriber<T> {
                 port: "listener",
                 reason: format!("{e:?}"),
             })?;
+        let sleepers = Sleepers::open(bus.run(), topic)?;
         Ok(Subscriber {
             service,
             subscriber,
             listener,
+            sleepers,
             key: bus.key().clone(),
             run_hash: bus.run().hash(),
             ids,
@@ -404,18 +414,19 @@ impl<T: Message> Subscriber<T> {
         self.subscriber.has_samples().unwrap_or(false)
     }
 
-    /// The event listener, to attach to a [`super::Waiter`].
-    pub fn listener(&self) -> &Listener<Ipc> {
-        &self.listener
+    /// What a [`super::Waiter`] attaches to wait for this topic.
+    pub fn wake_source(&self) -> WakeSource<'_> {
+        WakeSource {
+            listener: &self.listener,
+            sleepers: &self.sleepers,
+        }
     }
 
-    /// Consume pending wake-ups, then hand every accepted message to `f` in arrival order.
-    /// Each sample is first copied out of shared memory (another process may still write
+    /// Hand every accepted message to `f` in arrival order (the [`super::Waiter`] consumes
+    /// the wake-ups). Each sample is first copied out of shared memory (another process may still write
     /// there), then checked on the copy: MAC, replay, run, content. Rejected messages are
     /// counted and logged once per kind, never passed on. Returns the number accepted.
     pub fn drain(&self, mut f: impl FnMut(&T, Received)) -> Result<usize, IpcError> {
-        // Events first: a sample sent after the last receive below re-arms the listener.
-        let _ = self.listener.try_wait(|_| {});
         let mut n = 0;
         loop {
             let sample = self.subscriber.receive().map_err(|e| IpcError::Receive {
@@ -524,7 +535,12 @@ impl<T: Message> Subscriber<T> {
         self.rejected_by_kind.borrow().clone()
     }
 
-    /// Delivery statistics so far.
+    /// Samples rejected so far (every turn asks; no copy of the statistics).
+    pub fn rejected_count(&self) -> u64 {
+        self.stats.borrow().rejected
+    }
+
+    /// Delivery statistics so far (a copy: histograms included).
     pub fn stats(&self) -> TopicLatency {
         self.stats.borrow().clone()
     }

@@ -1,12 +1,24 @@
-//! Blocking waits on several topics at once (iceoryx2 WaitSet), with a timeout.
+//! Blocking waits on several topics at once (iceoryx2 WaitSet), with a timeout. A wait
+//! announces itself on every attached topic's [`Sleepers`] word before its last look, so
+//! senders notify only while it may be blocked (`super::wake`).
 
+use std::cell::RefCell;
+use std::sync::atomic::{Ordering, fence};
 use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
+use super::wake::Sleepers;
 use super::{Ipc, IpcError};
+
+/// What a [`Waiter`] blocks on: a topic's event listener and its sleepers' word.
+#[derive(Clone, Copy)]
+pub struct WakeSource<'a> {
+    pub(crate) listener: &'a Listener<Ipc>,
+    pub(crate) sleepers: &'a Sleepers,
+}
 
 /// How long [`Waiter::wait_hybrid`] polls before it blocks.
 pub const HYBRID_SPIN: Duration = Duration::from_micros(50);
@@ -21,14 +33,15 @@ pub enum WaitOutcome {
 }
 
 /// A WaitSet over the listeners of a process's subscribers.
-pub struct Waiter {
+pub struct Waiter<'a> {
     waitset: WaitSet<Ipc>,
     signals: bool,
+    sources: RefCell<Vec<WakeSource<'a>>>,
 }
 
-impl Waiter {
+impl<'a> Waiter<'a> {
     /// `signals`: let the WaitSet report SIGINT/SIGTERM as [`WaitOutcome::Terminate`].
-    pub fn new(signals: bool) -> Result<Waiter, IpcError> {
+    pub fn new(signals: bool) -> Result<Waiter<'a>, IpcError> {
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(if signals {
                 SignalHandlingMode::HandleTerminationRequests
@@ -37,19 +50,24 @@ impl Waiter {
             })
             .create::<Ipc>()
             .map_err(|e| IpcError::Wait(format!("create WaitSet: {e:?}")))?;
-        Ok(Waiter { waitset, signals })
+        Ok(Waiter {
+            waitset,
+            signals,
+            sources: RefCell::new(Vec::new()),
+        })
     }
 
-    /// Attach listeners; keep the returned guards alive as long as you wait.
-    pub fn attach<'w, 'a>(
+    /// Attach topics; keep the returned guards alive as long as you wait.
+    pub fn attach<'w>(
         &'w self,
-        listeners: &[&'a Listener<Ipc>],
+        sources: &[WakeSource<'a>],
     ) -> Result<Vec<WaitSetGuard<'w, 'a, Ipc>>, IpcError> {
-        listeners
+        self.sources.borrow_mut().extend_from_slice(sources);
+        sources
             .iter()
-            .map(|l| {
+            .map(|s| {
                 self.waitset
-                    .attach_notification(*l)
+                    .attach_notification(s.listener)
                     .map_err(|e| IpcError::Wait(format!("attach: {e:?}")))
             })
             .collect()
@@ -57,9 +75,9 @@ impl Waiter {
 
     /// The stack's default wait: poll `ready` (e.g. "a subscriber has samples") for up to
     /// [`HYBRID_SPIN`], then block like [`Waiter::wait`]. In a burst of messages (a lockstep
-    /// handshake) the answer usually comes within the spin and costs no wake-up (a few µs
-    /// instead of tens); when traffic is sparse the spin costs at most 50 µs of CPU per wait.
-    /// `bench ipc` measures both strategies.
+    /// handshake) the answer usually comes within the spin and costs no wake-up and no
+    /// system call on either side; when traffic is sparse the spin costs at most 50 µs of
+    /// CPU per wait. `bench ipc` measures both strategies.
     pub fn wait_hybrid(
         &self,
         timeout: Duration,
@@ -72,11 +90,37 @@ impl Waiter {
             }
             std::hint::spin_loop();
         }
-        self.wait(timeout)
+        self.wait(timeout, ready)
     }
 
-    /// Block until an attached listener fires or `timeout` passes.
-    pub fn wait(&self, timeout: Duration) -> Result<WaitOutcome, IpcError> {
+    /// Block until an attached topic has news (`ready`: "a subscriber has samples") or
+    /// `timeout` passes. The wait announces itself to the senders, then looks at `ready`
+    /// once more and blocks only if it is still false; afterwards it retracts and consumes
+    /// the notifications that came meanwhile (one that comes later only ends the next wait
+    /// early).
+    pub fn wait(
+        &self,
+        timeout: Duration,
+        ready: impl Fn() -> bool,
+    ) -> Result<WaitOutcome, IpcError> {
+        let sources = self.sources.borrow();
+        for s in sources.iter() {
+            s.sleepers.announce();
+        }
+        fence(Ordering::SeqCst);
+        let outcome = if ready() {
+            Ok(WaitOutcome::Ready)
+        } else {
+            self.block(timeout)
+        };
+        for s in sources.iter() {
+            s.sleepers.retract();
+            let _ = s.listener.try_wait(|_| {});
+        }
+        outcome
+    }
+
+    fn block(&self, timeout: Duration) -> Result<WaitOutcome, IpcError> {
         match self
             .waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)

@@ -7,6 +7,8 @@
 //! * `iceoryx2` — the payload is written in place in the loaned sample and read in place;
 //!   waits: `waitset` (block on the event), `hybrid` (poll up to 50 µs, then block: the
 //!   stack's lockstep wait), `spin` (poll forever; burns a core on each side).
+//! * `iceoryx2` / `bare` — iceoryx2 alone (`ipc_bare`): no event service, the peer polls
+//!   `receive`. The floor of the rows above.
 //! * `uds` — a Unix stream socket: `raw` writes the bytes with `write_all` and reads them with
 //!   `read_exact` into a reused buffer (the fastest a socket can be), `serde` serialises them
 //!   with serde/postcard (what the stack would otherwise do).
@@ -54,12 +56,12 @@ pub struct IpcArgs {
     /// `pingpong` or `periodic:HZ`.
     #[arg(long, default_value = "pingpong")]
     pub pattern: String,
-    /// Rows: iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, uds-raw, uds-serde,
+    /// Rows: iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, iceoryx2-bare, uds-raw, uds-serde,
     /// zenoh-tcp, memcpy.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "memcpy,iceoryx2-waitset,iceoryx2-hybrid,iceoryx2-spin,uds-raw,uds-serde,zenoh-tcp"
+        default_value = "memcpy,iceoryx2-waitset,iceoryx2-hybrid,iceoryx2-spin,iceoryx2-bare,uds-raw,uds-serde,zenoh-tcp"
     )]
     pub cells: Vec<String>,
     /// Bench one of the stack's messages through its real publisher and subscriber instead of
@@ -113,6 +115,7 @@ pub(super) fn parse_pattern(s: &str) -> Result<Pattern, String> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Row {
     Iceoryx2(WaitStrategy),
+    Iceoryx2Bare,
     UdsRaw,
     UdsSerde,
     ZenohTcp,
@@ -125,6 +128,7 @@ impl Row {
             "iceoryx2-waitset" => Row::Iceoryx2(WaitStrategy::Blocking),
             "iceoryx2-hybrid" => Row::Iceoryx2(WaitStrategy::Hybrid { spin: HYBRID_SPIN }),
             "iceoryx2-spin" => Row::Iceoryx2(WaitStrategy::Spin),
+            "iceoryx2-bare" => Row::Iceoryx2Bare,
             "uds-raw" => Row::UdsRaw,
             "uds-serde" => Row::UdsSerde,
             "zenoh-tcp" => Row::ZenohTcp,
@@ -135,6 +139,7 @@ impl Row {
     fn names(self) -> (&'static str, &'static str) {
         match self {
             Row::Iceoryx2(s) => ("iceoryx2", s.name()),
+            Row::Iceoryx2Bare => ("iceoryx2", "bare"),
             Row::UdsRaw => ("uds", "raw"),
             Row::UdsSerde => ("uds", "serde"),
             Row::ZenohTcp => ("zenoh", "tcp"),
@@ -328,6 +333,9 @@ impl PeerArgs {
                     }
                 }
             }
+            Row::Iceoryx2Bare => {
+                super::ipc_bare::peer(self, pattern, total, &mut hist).map_err(Failure::internal)?
+            }
             Row::ZenohTcp => return super::ipc_zenoh::peer(self, pattern, total),
             Row::Memcpy => {
                 return Err(Failure::bad_input(anyhow::anyhow!(
@@ -511,6 +519,14 @@ fn run_row(
             }
             peer.finish()?
         }
+        Row::Iceoryx2Bare => super::ipc_bare::run_row(
+            cell,
+            &run,
+            payload,
+            samples,
+            (pattern, pattern_s),
+            &mut hist,
+        )?,
         Row::ZenohTcp => {
             let (h, cpu, report) = super::ipc_zenoh::run_row(cell, payload, samples, pattern_s)?;
             return Ok((h, cpu, Some(report)));
@@ -602,7 +618,7 @@ impl IpcArgs {
                 c.clone(),
                 Row::parse(c).ok_or_else(|| {
                     Failure::bad_input(anyhow::anyhow!(
-                        "--cells {c:?}: use iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, uds-raw, uds-serde, zenoh-tcp or memcpy"
+                        "--cells {c:?}: use iceoryx2-waitset, iceoryx2-hybrid, iceoryx2-spin, iceoryx2-bare, uds-raw, uds-serde, zenoh-tcp or memcpy"
                     ))
                 })?,
             ));

@@ -129,7 +129,7 @@ fn next<T: Message>(
             WaitStrategy::Hybrid { .. } => waiter
                 .wait_hybrid(left, || sub.has_samples())
                 .map_err(ipc_err)?,
-            WaitStrategy::Blocking => waiter.wait(left).map_err(ipc_err)?,
+            WaitStrategy::Blocking => waiter.wait(left, || sub.has_samples()).map_err(ipc_err)?,
         };
         anyhow::ensure!(out != WaitOutcome::Terminate, "terminated");
     }
@@ -162,7 +162,7 @@ fn pinger<T: Fill>(
     let mut publ = Publisher::<T>::on(&bus, "bench/ping")?;
     let sub = Subscriber::<T>::on(&bus, "bench/pong", IdRange::default())?;
     let waiter = Waiter::new(true)?;
-    let _g = waiter.attach(&[sub.listener()])?;
+    let _g = waiter.attach(&[sub.wake_source()])?;
     let name = message_of::<T>();
     let extra = ["--message".to_string(), name.to_string()];
     let cpu0 = process_cpu_ns();
@@ -198,7 +198,7 @@ fn pong<T: Fill>(args: &PeerArgs, pattern: Pattern, total: usize) -> anyhow::Res
     let sub = Subscriber::<T>::on(&bus, "bench/ping", IdRange::default())?;
     let mut publ = Publisher::<T>::on(&bus, "bench/pong")?;
     let waiter = Waiter::new(true)?;
-    let _g = waiter.attach(&[sub.listener()])?;
+    let _g = waiter.attach(&[sub.wake_source()])?;
     ready();
     let cpu0 = process_cpu_ns();
     let mut hist = TopicLatency::new();

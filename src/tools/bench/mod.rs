@@ -3,6 +3,7 @@
 
 mod emulator;
 mod ipc;
+mod ipc_bare;
 mod ipc_messages;
 mod ipc_zenoh;
 mod path;

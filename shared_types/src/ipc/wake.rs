@@ -1,0 +1,235 @@
+//! Wake-ups paid only when someone sleeps.
+//!
+//! An iceoryx2 notification is a datagram on a Unix socket: a `sendto` for the sender and a
+//! `recvfrom` for the receiver to consume it, whether or not the receiver was blocked. In a
+//! lockstep handshake the receiver is usually still polling when the sample lands (the
+//! hybrid wait), so those system calls buy nothing. Each topic therefore has one shared word,
+//! the number of its receivers that may be blocked ([`Sleepers`]). A receiver about to block
+//! announces itself, re-checks its subscribers, blocks, and retracts; a sender notifies only
+//! when the word is non-zero. Both sides put a sequentially consistent fence between their
+//! write (the sample, the announcement) and their read (the word, the subscribers), so at
+//! least one of them sees the other's write: either the sender notifies, or the receiver
+//! finds the sample before it blocks. No wake-up is lost.
+//!
+//! A receiver killed while announced leaves the count raised: its topic then notifies on
+//! every send (the cost of the old scheme, never a lost wake-up).
+//!
+//! The word lives in a POSIX shared-memory object named after the run's file prefix and the
+//! topic. Every user holds a shared `flock` on it; the last one to leave (an exclusive lock
+//! succeeds) unlinks it. An opener that finds, once it holds its lock, that the name now
+//! points at another object (it raced with that unlink) opens again.
+
+use std::ffi::CString;
+use std::num::NonZeroUsize;
+use std::os::fd::{AsFd, OwnedFd};
+use std::ptr::NonNull;
+use std::sync::atomic::{AtomicU32, Ordering, fence};
+
+use nix::fcntl::{Flock, FlockArg, OFlag};
+use nix::sys::mman::{MapFlags, ProtFlags, mmap, munmap, shm_open, shm_unlink};
+use nix::sys::stat::{Mode, fstat};
+
+use super::{IpcError, RunId};
+
+/// Bytes of the shared object: one cache line, so the word shares it with nothing else.
+const OBJECT_LEN: usize = 64;
+
+/// The shared count of a topic's receivers that may be blocked.
+pub struct Sleepers {
+    word: NonNull<AtomicU32>,
+    lock: Flock<OwnedFd>,
+    name: CString,
+}
+
+// SAFETY: the pointer is to a shared mapping that lives as long as `self`; it is only used
+// through an atomic.
+unsafe impl Send for Sleepers {}
+// SAFETY: as above; every access is atomic.
+unsafe impl Sync for Sleepers {}
+
+fn wake_err(name: &str, what: &str, e: nix::Error) -> IpcError {
+    IpcError::Service {
+        service: name.to_string(),
+        reason: format!("wake flag: {what}: {e}"),
+    }
+}
+
+impl Sleepers {
+    /// The word of `topic` in `run` (created zero by the first opener).
+    pub fn open(run: &RunId, topic: &str) -> Result<Sleepers, IpcError> {
+        let name = format!(
+            "/{}wake.{}",
+            run.file_prefix(),
+            topic.replace(['/', '.'], "-")
+        );
+        let cname = CString::new(name.clone()).map_err(|_| IpcError::Service {
+            service: name.clone(),
+            reason: "wake flag: NUL in the name".into(),
+        })?;
+        // A lost race with the last user's unlink repeats at most once per such user.
+        for _ in 0..64 {
+            let fd = shm_open(
+                cname.as_c_str(),
+                OFlag::O_RDWR | OFlag::O_CREAT | OFlag::O_CLOEXEC,
+                Mode::S_IRUSR | Mode::S_IWUSR,
+            )
+            .map_err(|e| wake_err(&name, "shm_open", e))?;
+            let lock = Flock::lock(fd, FlockArg::LockShared)
+                .map_err(|(_, e)| wake_err(&name, "flock", e))?;
+            if !still_named(&cname, &*lock) {
+                continue;
+            }
+            let len = fstat(lock.as_fd())
+                .map_err(|e| wake_err(&name, "fstat", e))?
+                .st_size;
+            if (len as usize) < OBJECT_LEN {
+                // Every opener truncates to the same length: idempotent, and the kernel
+                // zero-fills, so the count starts at 0 whoever comes first.
+                nix::unistd::ftruncate(lock.as_fd(), OBJECT_LEN as i64)
+                    .map_err(|e| wake_err(&name, "ftruncate", e))?;
+            }
+            // SAFETY: a fresh shared mapping of an object at least OBJECT_LEN long.
+            let ptr = unsafe {
+                mmap(
+                    None,
+                    NonZeroUsize::new(OBJECT_LEN).expect("non-zero"),
+                    ProtFlags::PROT_READ | ProtFlags::PROT_WRITE,
+                    MapFlags::MAP_SHARED,
+                    lock.as_fd(),
+                    0,
+                )
+            }
+            .map_err(|e| wake_err(&name, "mmap", e))?;
+            return Ok(Sleepers {
+                word: ptr.cast(),
+                lock,
+                name: cname,
+            });
+        }
+        Err(IpcError::Service {
+            service: name,
+            reason: "wake flag: removed under us 64 times in a row".into(),
+        })
+    }
+
+    fn word(&self) -> &AtomicU32 {
+        // SAFETY: the mapping is live and 4-aligned (page-aligned); AtomicU32 over shared
+        // memory is how both sides access it.
+        unsafe { self.word.as_ref() }
+    }
+
+    /// Sender side, after the sample is sent: whether a receiver may be blocked.
+    pub fn anyone_asleep(&self) -> bool {
+        fence(Ordering::SeqCst);
+        self.word().load(Ordering::Relaxed) > 0
+    }
+
+    /// Receiver side, before its last look at the subscribers: "I may block".
+    pub(crate) fn announce(&self) {
+        self.word().fetch_add(1, Ordering::SeqCst);
+    }
+
+    /// Receiver side, after it woke.
+    pub(crate) fn retract(&self) {
+        // Never below zero, even if a count was lost (a torn-down object re-created).
+        let _ = self
+            .word()
+            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1));
+    }
+
+    /// How many receivers are announced now (tests and diagnostics).
+    pub fn count(&self) -> u32 {
+        self.word().load(Ordering::SeqCst)
+    }
+}
+
+/// Whether `name` still refers to the object `fd` holds open.
+fn still_named(name: &CString, fd: &impl AsFd) -> bool {
+    let Ok(ours) = fstat(fd.as_fd()) else {
+        return false;
+    };
+    let Ok(again) = shm_open(
+        name.as_c_str(),
+        OFlag::O_RDONLY | OFlag::O_CLOEXEC,
+        Mode::empty(),
+    ) else {
+        return false;
+    };
+    match fstat(again.as_fd()) {
+        Ok(now) => now.st_ino == ours.st_ino && now.st_dev == ours.st_dev,
+        Err(_) => false,
+    }
+}
+
+impl Drop for Sleepers {
+    fn drop(&mut self) {
+        // SAFETY: the mapping made in `open`, unmapped once.
+        let _ = unsafe { munmap(self.word.cast(), OBJECT_LEN) };
+        // The last user (no other shared lock) removes the object; others just leave. The
+        // name is checked again: after an unlink by another last user, it may already name
+        // a new object that a newcomer uses.
+        if self.lock.relock(FlockArg::LockExclusiveNonblock).is_ok()
+            && still_named(&self.name, &*self.lock)
+        {
+            let _ = shm_unlink(self.name.as_c_str());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(tag: &str) -> RunId {
+        RunId::new(&format!("wake-{tag}-{}", std::process::id())).unwrap()
+    }
+
+    fn exists(r: &RunId, topic: &str) -> bool {
+        std::path::Path::new(&format!("/dev/shm/{}wake.{topic}", r.file_prefix())).exists()
+    }
+
+    #[test]
+    fn two_openers_share_one_count() {
+        let r = run("share");
+        let a = Sleepers::open(&r, "route").unwrap();
+        let b = Sleepers::open(&r, "route").unwrap();
+        assert!(!a.anyone_asleep());
+        b.announce();
+        assert!(a.anyone_asleep());
+        assert_eq!(a.count(), 1);
+        b.retract();
+        assert!(!a.anyone_asleep());
+        // Another topic is another word.
+        let c = Sleepers::open(&r, "local_path").unwrap();
+        a.announce();
+        assert_eq!(c.count(), 0);
+        a.retract();
+    }
+
+    #[test]
+    fn the_last_user_removes_the_object_and_a_new_one_starts_at_zero() {
+        let r = run("last");
+        let a = Sleepers::open(&r, "path_ack").unwrap();
+        let b = Sleepers::open(&r, "path_ack").unwrap();
+        a.announce();
+        drop(a);
+        assert!(exists(&r, "path_ack"), "b still uses it");
+        assert_eq!(b.count(), 1);
+        drop(b);
+        assert!(!exists(&r, "path_ack"));
+        let c = Sleepers::open(&r, "path_ack").unwrap();
+        assert_eq!(c.count(), 0);
+    }
+
+    #[test]
+    fn retract_never_goes_below_zero() {
+        let r = run("zero");
+        let a = Sleepers::open(&r, "heartbeat/x").unwrap();
+        a.retract();
+        assert_eq!(a.count(), 0);
+        a.announce();
+        a.announce();
+        a.retract();
+        assert_eq!(a.count(), 1);
+    }
+}
