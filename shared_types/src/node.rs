@@ -257,6 +257,7 @@ impl Drop for Heartbeat {
     fn drop(&mut self) {
         self.info.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
+            t.thread().unpark();
             let _ = t.join();
         }
     }
@@ -280,7 +281,8 @@ fn beat_while_alive(publisher: &mut Publisher<HeartbeatMsg>, role: Role, info: &
             }
             publisher.refresh();
         }
-        std::thread::sleep(HEARTBEAT_PERIOD);
+        // Parked, not asleep: a stopping role unparks it and does not wait out the period.
+        std::thread::park_timeout(HEARTBEAT_PERIOD);
     }
 }
 

@@ -5,7 +5,8 @@
 //!   whose file prefix is derived from the run id, so two runs (or two tests) on one machine
 //!   never see each other's shared memory.
 //! * Each topic is a publish-subscribe service paired with an event service of the same name
-//!   plus `/ev`; publishing notifies, subscribers block in a WaitSet (no busy loops).
+//!   plus `/ev`; subscribers block in a WaitSet (no busy loops), and publishing notifies only
+//!   while one may be blocked ([`Sleepers`]).
 //! * Dead nodes (SIGKILLed processes) are detected through iceoryx2's liveness locks and their
 //!   stale resources removed by [`cleanup_dead_nodes`].
 
