@@ -163,8 +163,18 @@ pub fn still_valid(
         if outside {
             continue;
         }
+        // Where the centre can be while the path ahead is flown (it moves linearly, so
+        // between its two ends), widened by the largest radius and a slack far above
+        // rounding: a segment outside this box is farther than any radius it is tested
+        // with, and skipping it cannot change the verdict.
+        let reach = r_max * (1.0 + 1e-9) + 1e-9;
+        let zone_lo: P3 = std::array::from_fn(|a| ca[a].min(cb[a]) - reach);
+        let zone_hi: P3 = std::array::from_fn(|a| ca[a].max(cb[a]) + reach);
         for w in ahead.windows(2) {
             let ((t0, a), (t1, b)) = (w[0], w[1]);
+            if (0..3).any(|k| a[k].max(b[k]) < zone_lo[k] || a[k].min(b[k]) > zone_hi[k]) {
+                continue;
+            }
             let tm = 0.5 * (t0.max(now) + t1);
             let r = radius(o, t1, safety_margin);
             let (d, _) = point_segment(o.center_at(tm), a, b);
@@ -183,4 +193,114 @@ fn radius(o: &PlannedObstacle, t: f64, margin: f64) -> f64 {
     let dt = (t - o.t0).max(0.0);
     let var = o.sigma0 * o.sigma0 + o.sigma_growth * o.sigma_growth * dt;
     o.true_radius + 0.5 * margin + SIGMA_FACTOR * var.sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use shared_types::obstacle::ObstacleKind;
+    use shared_types::rng::Rng as ChaCha8Rng;
+
+    /// The definition: every segment against every obstacle, no box of any kind.
+    fn still_valid_plain(
+        samples: &[(f64, P3)],
+        now: f64,
+        obstacles: &[PlannedObstacle],
+        margin: f64,
+    ) -> Validity {
+        let first = samples
+            .iter()
+            .position(|(t, _)| *t >= now)
+            .map_or(samples.len(), |i| i.saturating_sub(1));
+        let ahead = &samples[first..];
+        if ahead.len() < 2 {
+            return Validity::Valid;
+        }
+        for o in obstacles {
+            for w in ahead.windows(2) {
+                let ((t0, a), (t1, b)) = (w[0], w[1]);
+                let tm = 0.5 * (t0.max(now) + t1);
+                let (d, _) = point_segment(o.center_at(tm), a, b);
+                if d < radius(o, t1, margin) {
+                    return Validity::Conflict {
+                        obstacle: o.id,
+                        at_s: tm,
+                    };
+                }
+            }
+        }
+        Validity::Valid
+    }
+
+    #[test]
+    fn the_boxes_never_change_the_verdict() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut conflicts, mut valid) = (0, 0);
+        for case in 0..3000 {
+            // A wandering path of 20..200 samples, 2 s apart, ≈ 2 m/s.
+            let n = rng.random_range(20..200);
+            let mut p = [
+                rng.random_range(-500.0..500.0),
+                rng.random_range(-500.0..500.0),
+                30.0,
+            ];
+            let mut heading: f64 = rng.random_range(0.0..6.3);
+            let samples: Vec<(f64, P3)> = (0..n)
+                .map(|i| {
+                    heading += rng.random_range(-0.3..0.3);
+                    p = [p[0] + 4.0 * heading.cos(), p[1] + 4.0 * heading.sin(), p[2]];
+                    (2.0 * i as f64, p)
+                })
+                .collect();
+            let obstacles: Vec<PlannedObstacle> = (0..rng.random_range(1..12))
+                .map(|k| {
+                    let moving = rng.random_bool(0.4);
+                    PlannedObstacle {
+                        id: k,
+                        kind: if moving {
+                            ObstacleKind::Moving
+                        } else {
+                            ObstacleKind::Uncertain
+                        },
+                        center0: [
+                            rng.random_range(-700.0..700.0),
+                            rng.random_range(-700.0..700.0),
+                            rng.random_range(20.0..40.0),
+                        ],
+                        velocity: if moving {
+                            [
+                                rng.random_range(-1.0..1.0),
+                                rng.random_range(-1.0..1.0),
+                                0.0,
+                            ]
+                        } else {
+                            [0.0; 3]
+                        },
+                        t0: rng.random_range(0.0..100.0),
+                        radius: 0.0,
+                        true_radius: rng.random_range(5.0..80.0),
+                        sigma0: rng.random_range(0.0..10.0),
+                        sigma_growth: rng.random_range(0.0..0.5),
+                    }
+                })
+                .collect();
+            let now = rng.random_range(0.0..(2.0 * n as f64));
+            let got = still_valid(&samples, now, &obstacles, 10.0);
+            assert_eq!(
+                got,
+                still_valid_plain(&samples, now, &obstacles, 10.0),
+                "case {case}"
+            );
+            match got {
+                Validity::Valid => valid += 1,
+                Validity::Conflict { .. } => conflicts += 1,
+            }
+        }
+        // Both outcomes are exercised, often.
+        assert!(
+            conflicts > 300 && valid > 300,
+            "{conflicts} conflicts, {valid} valid"
+        );
+    }
 }
