@@ -174,6 +174,10 @@ impl RunArgs {
         let deadline = started + Duration::from_secs_f64(self.timeout.max(1.0));
         let failure = follow.run(&subs, &mut sup, &stop, (deadline, self.timeout))?;
         sup.stop_all(GRACE);
+        // Wake words whose last user was killed (the launcher's own go when it exits).
+        for (_, bus) in &buses {
+            shared_types::ipc::Sleepers::sweep(bus.run());
+        }
         finish(self, &run, follow, &subs, &sup, failure, started)
     }
 }

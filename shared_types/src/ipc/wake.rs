@@ -137,6 +137,40 @@ impl Sleepers {
             .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1));
     }
 
+    /// Remove the words of `run` that nobody uses any more (their last user was killed before
+    /// it could): every object under the run's prefix on which an exclusive lock succeeds.
+    /// Returns how many were removed.
+    pub fn sweep(run: &RunId) -> usize {
+        let start = format!("{}wake.", run.file_prefix());
+        let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+            return 0;
+        };
+        let mut removed = 0;
+        for entry in dir.flatten() {
+            let file = entry.file_name();
+            let Some(file) = file.to_str().filter(|f| f.starts_with(&start)) else {
+                continue;
+            };
+            let Ok(name) = CString::new(format!("/{file}")) else {
+                continue;
+            };
+            let Ok(fd) = shm_open(
+                name.as_c_str(),
+                OFlag::O_RDWR | OFlag::O_CLOEXEC,
+                Mode::empty(),
+            ) else {
+                continue;
+            };
+            if let Ok(lock) = Flock::lock(fd, FlockArg::LockExclusiveNonblock)
+                && still_named(&name, &*lock)
+                && shm_unlink(name.as_c_str()).is_ok()
+            {
+                removed += 1;
+            }
+        }
+        removed
+    }
+
     /// How many receivers are announced now (tests and diagnostics).
     pub fn count(&self) -> u32 {
         self.word().load(Ordering::SeqCst)
@@ -219,6 +253,33 @@ mod tests {
         assert!(!exists(&r, "path_ack"));
         let c = Sleepers::open(&r, "path_ack").unwrap();
         assert_eq!(c.count(), 0);
+    }
+
+    #[test]
+    fn a_sweep_removes_the_words_nobody_holds_and_keeps_the_others() {
+        let r = run("sweep");
+        let held = Sleepers::open(&r, "route").unwrap();
+        // An orphan: created, then its holder gone without removing it (as after SIGKILL).
+        let orphan = CString::new(format!("/{}wake.path_ack", r.file_prefix())).unwrap();
+        drop(
+            shm_open(
+                orphan.as_c_str(),
+                OFlag::O_RDWR | OFlag::O_CREAT,
+                Mode::S_IRUSR | Mode::S_IWUSR,
+            )
+            .unwrap(),
+        );
+        assert!(exists(&r, "path_ack"));
+        assert_eq!(Sleepers::sweep(&r), 1);
+        assert!(!exists(&r, "path_ack"));
+        assert!(exists(&r, "route"), "in use: kept");
+        assert_eq!(held.count(), 0);
+        // Another run's words are not touched.
+        let other = run("sweep-other");
+        let _o = Sleepers::open(&other, "route").unwrap();
+        drop(held);
+        assert_eq!(Sleepers::sweep(&r), 0);
+        assert!(exists(&other, "route"));
     }
 
     #[test]
