@@ -296,12 +296,14 @@ impl RawSubscriber {
             match self.strategy {
                 WaitStrategy::Spin => std::hint::spin_loop(),
                 WaitStrategy::Hybrid { spin } => {
-                    let until = Instant::now() + spin;
-                    while Instant::now() < until {
-                        if let Some(x) = self.try_take()? {
-                            return Ok(Some(x));
-                        }
-                        std::hint::spin_loop();
+                    // The stack's poll (`super::wait::poll`), keeping what it found.
+                    let mut found = None;
+                    super::wait::poll(Instant::now() + spin, || {
+                        found = self.try_take().transpose();
+                        found.is_some()
+                    });
+                    if let Some(x) = found {
+                        return Ok(Some(x?));
                     }
                     self.block(deadline)?;
                 }

@@ -4,7 +4,7 @@
 
 use std::cell::RefCell;
 use std::sync::atomic::{Ordering, fence};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
@@ -22,6 +22,30 @@ pub struct WakeSource<'a> {
 
 /// How long [`Waiter::wait_hybrid`] polls before it blocks.
 pub const HYBRID_SPIN: Duration = Duration::from_micros(50);
+/// Of that, how long it spins without giving the core away.
+const PURE_SPIN: Duration = Duration::from_micros(5);
+
+/// Look at `ready` until it holds (true) or `until` passes (false): for [`PURE_SPIN`] in a
+/// tight loop (a handshake's answer usually comes within a microsecond or two), then yielding
+/// the core between looks — on two cores with three busy processes, a poller that only
+/// spins keeps the process it waits for (or the launcher) off a core.
+pub(crate) fn poll(until: Instant, mut ready: impl FnMut() -> bool) -> bool {
+    let yield_from = Instant::now() + PURE_SPIN;
+    loop {
+        if ready() {
+            return true;
+        }
+        let now = Instant::now();
+        if now >= until {
+            return false;
+        }
+        if now < yield_from {
+            std::hint::spin_loop();
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
 
 /// Why a wait returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -83,12 +107,8 @@ impl<'a> Waiter<'a> {
         timeout: Duration,
         ready: impl Fn() -> bool,
     ) -> Result<WaitOutcome, IpcError> {
-        let until = std::time::Instant::now() + HYBRID_SPIN.min(timeout);
-        while std::time::Instant::now() < until {
-            if ready() {
-                return Ok(WaitOutcome::Ready);
-            }
-            std::hint::spin_loop();
+        if poll(Instant::now() + HYBRID_SPIN.min(timeout), &ready) {
+            return Ok(WaitOutcome::Ready);
         }
         self.wait(timeout, ready)
     }
