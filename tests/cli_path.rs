@@ -155,11 +155,11 @@ fn bench_ipc_json_contract_on_a_small_run() {
         "--samples",
         "300",
         "--cells",
-        "memcpy,iceoryx2-waitset,iceoryx2-hybrid,uds-raw,uds-serde",
+        "memcpy,iceoryx2-waitset,iceoryx2-hybrid,iceoryx2-bare,uds-raw,uds-serde",
         "--json",
     ]);
     let results = v["results"].as_array().unwrap();
-    assert_eq!(results.len(), 10);
+    assert_eq!(results.len(), 12);
     for r in results {
         for k in [
             "p50_us",
@@ -182,6 +182,7 @@ fn bench_ipc_json_contract_on_a_small_run() {
                 ("memcpy", "floor"),
                 ("iceoryx2", "waitset"),
                 ("iceoryx2", "hybrid"),
+                ("iceoryx2", "bare"),
                 ("uds", "raw"),
                 ("uds", "serde")
             ]
