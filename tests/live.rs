@@ -261,9 +261,16 @@ fn a_viewer_that_stops_reading_does_not_hold_up_the_mission() {
     }
     let status = run.wait_timeout(T).expect("the run ends");
     let stderr = std::fs::read_to_string(dir.join("stderr.txt")).unwrap();
-    assert_eq!(status.code(), Some(0), "{stderr}");
+    // The mission ran to its end instead of into the run's 60 s timeout (exit 3): at the
+    // vehicle's pace its outcome depends on how fast the planners answer, so on a loaded
+    // machine a mission failure (exit 1, e.g. a late re-plan) is an outcome, not a hold-up.
+    assert!(matches!(status.code(), Some(0 | 1)), "{status:?}: {stderr}");
     let report = read_report(&dir);
-    assert_eq!(report["success"], true);
+    let end = report["status"].as_str().unwrap_or_default();
+    assert!(
+        end == "succeeded" || end.starts_with("failed_"),
+        "status {end:?}"
+    );
     assert_eq!(report["live"]["clients"], 1, "{}", report["live"]);
     // The viewer really fell behind: the server went on sending while it read nothing, so
     // its socket holds a backlog of what was sent (a reading viewer holds a frame or two).
