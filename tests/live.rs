@@ -218,7 +218,9 @@ fn a_foxglove_client_decodes_the_scene_and_trajectory_of_a_realtime_mission() {
     drop(late);
     let status = run.wait_timeout(T).expect("the run ends");
     let stderr = std::fs::read_to_string(dir.join("stderr.txt")).unwrap();
-    assert_eq!(status.code(), Some(0), "{stderr}");
+    // Ran to its end (a realtime mission's outcome depends on the machine's speed: exit 0,
+    // or 1 for a mission failure), not into an internal failure or its timeout (exit 3).
+    assert!(matches!(status.code(), Some(0 | 1)), "{status:?}: {stderr}");
     assert!(
         stderr.contains(&format!("ws://127.0.0.1:{port}")),
         "{stderr}"
