@@ -137,11 +137,7 @@ pub fn still_valid(
     obstacles: &[PlannedObstacle],
     safety_margin: f64,
 ) -> Validity {
-    let first = samples
-        .iter()
-        .position(|(t, _)| *t >= now)
-        .map_or(samples.len(), |i| i.saturating_sub(1));
-    let ahead = &samples[first..];
+    let ahead = ahead_of(samples, now);
     if ahead.len() < 2 {
         return Validity::Valid;
     }
@@ -189,6 +185,15 @@ pub fn still_valid(
     Validity::Valid
 }
 
+/// The samples still ahead at `now`, from the one just before it.
+fn ahead_of(samples: &[(f64, P3)], now: f64) -> &[(f64, P3)] {
+    let first = samples
+        .iter()
+        .position(|(t, _)| *t >= now)
+        .map_or(samples.len(), |i| i.saturating_sub(1));
+    &samples[first..]
+}
+
 fn radius(o: &PlannedObstacle, t: f64, margin: f64) -> f64 {
     let dt = (t - o.t0).max(0.0);
     let var = o.sigma0 * o.sigma0 + o.sigma_growth * o.sigma_growth * dt;
@@ -209,11 +214,7 @@ mod tests {
         obstacles: &[PlannedObstacle],
         margin: f64,
     ) -> Validity {
-        let first = samples
-            .iter()
-            .position(|(t, _)| *t >= now)
-            .map_or(samples.len(), |i| i.saturating_sub(1));
-        let ahead = &samples[first..];
+        let ahead = ahead_of(samples, now);
         if ahead.len() < 2 {
             return Validity::Valid;
         }

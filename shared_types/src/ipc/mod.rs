@@ -24,8 +24,6 @@ pub use raw::{
     BenchTopic, ChecksumError, HEAD, RawPublisher, RawReceiveError, RawSubscriber, WaitStrategy,
     fill_payload, fill_payload_init, verify_payload,
 };
-/// A topic's event listener (what a [`Waiter`] blocks on).
-pub type Listener = iceoryx2::port::listener::Listener<Ipc>;
 pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos, authentic};
 pub use wait::{HYBRID_SPIN, WaitOutcome, Waiter, WakeSource};
 pub use wake::Sleepers;
