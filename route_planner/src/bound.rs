@@ -13,11 +13,18 @@
 //! Loose where the subset DP of [`crate::exact`] is exact, but linear in the tasks once the
 //! shortest times between their ends are known.
 
-use crate::graph::{AllPairs, RouteGraph, Wp};
+use crate::graph::{RouteGraph, ShortestTimes, Wp};
 
 /// The fractional-knapsack bound on the weight of any route from `start` to `dest` within
 /// `t_available` (0 when even the straight way home does not fit).
-pub fn knapsack_bound(g: &RouteGraph, ap: &AllPairs, start: Wp, dest: Wp, t_available: f64) -> f64 {
+/// `ap` needs the shortest times between the start, the destination and the tasks' ends.
+pub fn knapsack_bound(
+    g: &RouteGraph,
+    ap: &impl ShortestTimes,
+    start: Wp,
+    dest: Wp,
+    t_available: f64,
+) -> f64 {
     if ap.time(start, dest) > t_available || t_available.is_nan() {
         return 0.0;
     }

@@ -178,7 +178,7 @@ pub fn exact_route(
     }
     let best = best?;
     let proven = best.weight + 1e-9 >= upper_bound || (metric_complete && all_exhaustive);
-    let padded = pad_route(g, best, t_available);
+    let padded = pad_route(g, best, t_available, usize::MAX);
     Some(ExactOutcome {
         best: padded,
         proven,
@@ -301,10 +301,11 @@ impl Search<'_> {
 }
 
 /// Use the remaining time: insert unused waypoints into non-task edges of the route, each
-/// time the insertion that brings T_route closest to T_available without exceeding it.
-pub fn pad_route(g: &RouteGraph, mut d: Decoded, t_available: f64) -> Decoded {
+/// time the insertion that brings T_route closest to T_available without exceeding it; at
+/// most `max_added` of them.
+pub fn pad_route(g: &RouteGraph, mut d: Decoded, t_available: f64, max_added: usize) -> Decoded {
     let n = g.len();
-    loop {
+    for _ in 0..max_added {
         let mut used = vec![false; n];
         for &v in &d.route {
             used[v] = true;
@@ -342,4 +343,5 @@ pub fn pad_route(g: &RouteGraph, mut d: Decoded, t_available: f64) -> Decoded {
             _ => return d,
         }
     }
+    d
 }

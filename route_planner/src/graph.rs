@@ -1,10 +1,44 @@
 //! The waypoint graph as the route planner sees it (paper §2.1, eq. 1–2).
 //!
-//! Dense n×n matrices (n ≤ 64): edge time (∞ = no edge), task weight (0 = none). Re-planning
-//! removes visited edges, excludes visited waypoints and zeroes collected tasks; the
-//! shortest-time tables used for feasibility pruning are recomputed from what is left.
+//! Dense n×n matrices: edge time (∞ = no edge), task weight (0 = none), adjacency lists.
+//! Re-planning removes visited edges, excludes visited waypoints and zeroes collected tasks
+//! ([`RouteGraph::restricted`], one rebuild for all of them); the shortest-time tables used
+//! for feasibility pruning are recomputed from what is left.
+//!
+//! A graph built from a scenario knows where its waypoints are ([`Geometry`]): the straight
+//! time in the mean current is a lower bound on every path between two waypoints (the
+//! time to cover a displacement in a uniform current is a gauge, so it obeys the triangle
+//! inequality), and an edge whose time equals that bound is a shortest path without a
+//! search ([`RouteGraph::direct_is_shortest`]). That keeps the large-mission planner's
+//! distances between task ends linear in the pairs it needs instead of cubic in the graph.
+
+use std::sync::Arc;
 
 use shared_types::Scenario;
+use shared_types::motion::straight_time;
+
+/// Where the waypoints are and how fast the vehicle covers a straight line between them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Geometry {
+    pub positions: Vec<[f64; 3]>,
+    pub speed_mps: f64,
+    pub current: [f64; 3],
+    pub time_factor: f64,
+}
+
+impl Geometry {
+    /// The least time any path from `a` to `b` can take (∞ where the current is faster
+    /// than the vehicle in that direction).
+    #[inline]
+    pub fn lower_bound(&self, a: Wp, b: Wp) -> f64 {
+        straight_time(
+            self.speed_mps,
+            self.current,
+            self.positions[a],
+            self.positions[b],
+        ) * self.time_factor
+    }
+}
 
 /// Internal waypoint index (0-based); external ids are index + 1.
 pub type Wp = usize;
@@ -21,6 +55,10 @@ pub struct RouteGraph {
     excluded: Vec<bool>,
     /// Neighbours per waypoint, ascending.
     adj: Vec<Vec<Wp>>,
+    /// Task edges as (a, b) with a < b, ascending (weights in `weight`).
+    task_edges: Vec<(Wp, Wp)>,
+    /// Waypoint positions (graphs from a scenario; `None` for abstract test graphs).
+    geometry: Option<Arc<Geometry>>,
 }
 
 impl RouteGraph {
@@ -29,13 +67,13 @@ impl RouteGraph {
     /// (T_expected).
     pub fn from_scenario(s: &Scenario, time_factor: f64, current: [f64; 3]) -> RouteGraph {
         let n = s.waypoints.len();
-        let mut g = RouteGraph {
-            n,
-            time: vec![f64::INFINITY; n * n],
-            weight: vec![0.0; n * n],
-            excluded: vec![false; n],
-            adj: vec![Vec::new(); n],
-        };
+        let mut g = RouteGraph::empty(n);
+        g.geometry = Some(Arc::new(Geometry {
+            positions: s.waypoints.iter().map(|w| w.pos()).collect(),
+            speed_mps: s.speed_mps,
+            current,
+            time_factor,
+        }));
         for e in &s.edges {
             let (a, b) = ((e.from - 1) as usize, (e.to - 1) as usize);
             let ab = s.ground_time(e.from, e.to, current).unwrap_or(e.time_s);
@@ -44,30 +82,101 @@ impl RouteGraph {
             g.time[b * n + a] = ba * time_factor;
         }
         for t in &s.tasks {
-            let (a, b) = ((t.from - 1) as usize, (t.to - 1) as usize);
-            g.weight[a * n + b] = t.weight;
-            g.weight[b * n + a] = t.weight;
+            g.set_weight((t.from - 1) as usize, (t.to - 1) as usize, t.weight);
         }
         g.rebuild_adjacency();
         g
     }
 
-    /// A graph from explicit edges (tests and benchmarks): `(a, b, time, weight)`, 0-based.
-    pub fn from_edges(n: usize, edges: &[(Wp, Wp, f64, f64)]) -> RouteGraph {
-        let mut g = RouteGraph {
+    fn empty(n: usize) -> RouteGraph {
+        RouteGraph {
             n,
             time: vec![f64::INFINITY; n * n],
             weight: vec![0.0; n * n],
             excluded: vec![false; n],
             adj: vec![Vec::new(); n],
-        };
+            task_edges: Vec::new(),
+            geometry: None,
+        }
+    }
+
+    fn set_weight(&mut self, a: Wp, b: Wp, w: f64) {
+        let n = self.n;
+        if self.weight[a * n + b] == 0.0 && w != 0.0 {
+            let key = (a.min(b), a.max(b));
+            if let Err(i) = self.task_edges.binary_search(&key) {
+                self.task_edges.insert(i, key);
+            }
+        }
+        self.weight[a * n + b] = w;
+        self.weight[b * n + a] = w;
+    }
+
+    /// A graph from explicit edges (tests and benchmarks): `(a, b, time, weight)`, 0-based.
+    pub fn from_edges(n: usize, edges: &[(Wp, Wp, f64, f64)]) -> RouteGraph {
+        let mut g = RouteGraph::empty(n);
         for &(a, b, t, w) in edges {
             g.set_time(a, b, t);
-            g.weight[a * n + b] = w;
-            g.weight[b * n + a] = w;
+            g.set_weight(a, b, w);
         }
         g.rebuild_adjacency();
         g
+    }
+
+    /// What is left of this graph for one planning call, with a single adjacency rebuild:
+    /// `removed` edges gone (both directions), `excluded` waypoints not to be entered,
+    /// `collected` tasks worth 0, and `slower` directed edges taking at least their time.
+    pub fn restricted(
+        &self,
+        removed: &[(Wp, Wp)],
+        excluded: &[Wp],
+        collected: &[(Wp, Wp)],
+        slower: &[(Wp, Wp, f64)],
+    ) -> RouteGraph {
+        let mut g = self.clone();
+        for &(a, b) in removed {
+            g.set_time(a, b, f64::INFINITY);
+        }
+        for &a in excluded {
+            g.excluded[a] = true;
+        }
+        for &(a, b) in collected {
+            g.weight[a * g.n + b] = 0.0;
+            g.weight[b * g.n + a] = 0.0;
+        }
+        for &(a, b, t) in slower {
+            g.lengthen(a, b, t);
+        }
+        g.rebuild_adjacency();
+        g
+    }
+
+    pub fn geometry(&self) -> Option<&Geometry> {
+        self.geometry.as_deref()
+    }
+
+    /// Whether the edge a → b exists and no path between them is quicker: its time is the
+    /// straight-line bound (needs the geometry; `false` for abstract graphs).
+    #[inline]
+    pub fn direct_is_shortest(&self, a: Wp, b: Wp) -> bool {
+        match &self.geometry {
+            Some(geo) if self.has_edge(a, b) => {
+                self.time(a, b) <= geo.lower_bound(a, b) * (1.0 + 1e-9)
+            }
+            _ => false,
+        }
+    }
+
+    /// Every pair of usable waypoints joined by an edge that is a shortest path, decided
+    /// from the geometry in O(n²) (`None` without one: use the all-pairs table).
+    pub fn metric_complete_by_geometry(&self) -> Option<bool> {
+        self.geometry.as_ref()?;
+        let usable: Vec<Wp> = (0..self.n).filter(|&a| !self.excluded[a]).collect();
+        Some(usable.iter().all(|&a| {
+            usable
+                .iter()
+                .all(|&b| a == b || self.direct_is_shortest(a, b))
+        }))
     }
 
     /// What a planned path says edge `a → b` takes, when that is longer than expected (an
@@ -129,22 +238,19 @@ impl RouteGraph {
     }
     /// A collected task is worth nothing from now on (§3.2.2).
     pub fn zero_task(&mut self, a: Wp, b: Wp) {
-        self.weight[a * self.n + b] = 0.0;
-        self.weight[b * self.n + a] = 0.0;
+        self.set_weight(a, b, 0.0);
     }
 
-    /// Remaining tasks as (a, b, weight) with a < b.
+    /// Remaining tasks as (a, b, weight) with a < b, ascending.
     pub fn tasks(&self) -> Vec<(Wp, Wp, f64)> {
-        let mut out = Vec::new();
-        for a in 0..self.n {
-            for b in a + 1..self.n {
+        self.task_edges
+            .iter()
+            .filter_map(|&(a, b)| {
                 let w = self.weight(a, b);
-                if w > 0.0 && self.has_edge(a, b) && !self.excluded[a] && !self.excluded[b] {
-                    out.push((a, b, w));
-                }
-            }
-        }
-        out
+                (w > 0.0 && self.has_edge(a, b) && !self.excluded[a] && !self.excluded[b])
+                    .then_some((a, b, w))
+            })
+            .collect()
     }
 
     /// Shortest time from every waypoint to `dest` (Dijkstra on the usable graph; `dest`
@@ -233,6 +339,18 @@ impl RouteGraph {
             w += self.weight(a, b);
         }
         Some((t, w))
+    }
+}
+
+/// Shortest times between waypoints, however they were computed.
+pub trait ShortestTimes {
+    fn time(&self, a: Wp, b: Wp) -> f64;
+}
+
+impl ShortestTimes for AllPairs {
+    #[inline]
+    fn time(&self, a: Wp, b: Wp) -> f64 {
+        AllPairs::time(self, a, b)
     }
 }
 

@@ -11,6 +11,8 @@
 //! * [`exact`]: a proven-optimal solver (subset DP + realisation search) beside it;
 //! * [`bound`]: an upper bound on the weight at any size (a fractional knapsack relaxation);
 //! * [`feasibility`]: an independent check of the five criteria;
+//! * [`task_tour`]: missions beyond the subset DP — an iterated local search over task
+//!   edges joined by shortest paths, whose work follows the tasks, not the waypoints;
 //! * [`planner`]: the API used by the process and the CLI, including re-planning;
 
 pub mod bound;
@@ -23,5 +25,6 @@ pub mod local_search;
 pub mod node;
 pub mod planner;
 pub mod pso_router;
+pub mod task_tour;
 
 pub use planner::{RouteError, RouteOutcome, RoutePlanner, RouteRequest};

@@ -278,8 +278,9 @@ impl<'a> TaskSequenceSearch<'a> {
     }
 }
 
-/// Longest task sequence the search handles (the message capacity for tasks).
-const MAX_SEQ: usize = shared_types::limits::MAX_TASKS;
+/// Longest task sequence the search handles: it serves the PSO on graphs of up to 64
+/// waypoints (bit sets in a word); larger missions use [`crate::task_tour`].
+const MAX_SEQ: usize = 32;
 
 #[derive(Debug, Clone, Copy)]
 enum Move {

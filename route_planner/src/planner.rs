@@ -18,11 +18,23 @@ use shared_types::scenario::Waypoint;
 
 use crate::bound::knapsack_bound;
 use crate::cost::RouteCost;
+use crate::decode::TIME_EPS;
 use crate::decode::{Decoded, Decoder};
-use crate::exact::{ExactLimits, MAX_DP_TASKS, exact_route};
+use crate::exact::{ExactLimits, MAX_DP_TASKS, exact_route, pad_route};
 use crate::feasibility::{Forbidden, violations};
-use crate::graph::RouteGraph;
+use crate::graph::{RouteGraph, ShortestTimes};
 use crate::pso_router::{Memetic, pso_route};
+use crate::task_tour::{TaskMetric, TourLimits, quickest_path, solve};
+
+/// Graphs up to this many waypoints also get the subset DP and the PSO (bit sets in one
+/// machine word, cubic all-pairs tables); larger ones the task-tour search alone.
+pub const SMALL_GRAPH: usize = 64;
+/// Candidate first waypoints of a mid-edge re-route on a large graph: the nearest.
+const MID_EDGE_FIRSTS: usize = 8;
+/// Random stream key of the tour search (beside the PSO's, which has none).
+const TOUR_STREAM: u64 = 1;
+/// Detour waypoints the time fill may add to a tour (each round scans route × waypoints).
+const PAD_LIMIT: usize = 64;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum RouteError {
@@ -169,25 +181,31 @@ impl RoutePlanner {
                 Err(RouteError::UnknownWaypoint(w))
             }
         };
-        let mut g = self.base.clone();
         idx(req.from)?;
+        let mut removed = Vec::new();
         for pair in req.visited.windows(2) {
-            g.remove_edge(idx(pair[0])?, idx(pair[1])?);
-        }
-        for &w in &req.visited {
-            if w != req.from {
-                g.exclude(idx(w)?);
-            }
+            removed.push((idx(pair[0])?, idx(pair[1])?));
         }
         for &(a, b) in &req.blocked_edges {
-            g.remove_edge(idx(a)?, idx(b)?);
+            removed.push((idx(a)?, idx(b)?));
         }
+        let mut excluded = Vec::new();
+        for &w in &req.visited {
+            if w != req.from {
+                excluded.push(idx(w)?);
+            }
+        }
+        let mut collected = Vec::new();
         for &(a, b) in &req.collected {
-            g.zero_task(idx(a)?, idx(b)?);
+            collected.push((idx(a)?, idx(b)?));
         }
+        let mut slower = Vec::new();
         for &(a, b, t) in &req.known_times {
-            g.lengthen(idx(a)?, idx(b)?, t);
+            slower.push((idx(a)?, idx(b)?, t));
         }
+        let g = self
+            .base
+            .restricted(&removed, &excluded, &collected, &slower);
         Ok(g)
     }
 
@@ -220,7 +238,8 @@ impl RoutePlanner {
     /// the graph by straight edges. Each candidate first waypoint is planned from with the
     /// time its straight leg leaves, and the best whole route wins (fits the budget first,
     /// then by the route cost). The route's first waypoint is 0, "here". Never fails for want
-    /// of time: straight home, late, is the route of last resort.
+    /// of time: straight home, late, is the route of last resort. On graphs of more than
+    /// [`SMALL_GRAPH`] waypoints only the nearest [`MID_EDGE_FIRSTS`] are tried first.
     pub fn plan_from_position(
         &self,
         req: &RouteRequest,
@@ -251,14 +270,20 @@ impl RoutePlanner {
             self.stay(solver),
             home_leg,
         );
-        for wp in &s.waypoints {
-            if wp.id == s.destination || req.visited.contains(&wp.id) {
-                continue;
-            }
-            let leg = leg_to(wp);
-            if leg > req.t_available_s {
-                continue;
-            }
+        // Every waypoint on small graphs; on large ones the nearest few (a plan each).
+        let mut firsts: Vec<(f64, &Waypoint)> = s
+            .waypoints
+            .iter()
+            .filter(|wp| wp.id != s.destination && !req.visited.contains(&wp.id))
+            .map(|wp| (leg_to(wp), wp))
+            .filter(|(leg, _)| *leg <= req.t_available_s)
+            .collect();
+        if s.waypoints.len() > SMALL_GRAPH {
+            firsts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)));
+            firsts.truncate(MID_EDGE_FIRSTS);
+            firsts.sort_by_key(|(_, wp)| wp.id);
+        }
+        for (leg, wp) in firsts {
             let sub = RouteRequest {
                 from: wp.id,
                 t_available_s: req.t_available_s - leg,
@@ -324,50 +349,80 @@ impl RoutePlanner {
         let g = self.graph_for(req)?;
         let start = (req.from - 1) as usize;
         let dest = (self.scenario.destination - 1) as usize;
-        let weights: Vec<f64> = g.tasks().iter().map(|t| t.2).collect();
+        let tasks = g.tasks();
+        let weights: Vec<f64> = tasks.iter().map(|t| t.2).collect();
         let cost = RouteCost::new(budget_s, &weights);
-        let metric_complete = crate::exact::is_metric_complete(&g, &g.all_pairs());
-        let decoder = Decoder::new(&g, start, dest, budget_s)
-            .focus_on_tasks(self.cfg.memetic && metric_complete);
+        let mut keys = vec![start, dest];
+        keys.extend(tasks.iter().flat_map(|&(a, b, _)| [a, b]));
+        let metric = TaskMetric::new(&g, &keys);
+        let rng = |purpose: u64| {
+            stream(
+                self.seed,
+                Stream::RoutePlanner,
+                &[u64::from(req.route_version), purpose],
+            )
+        };
+        // The paper's swarm over waypoint priorities (its all-pairs tables are cubic in the
+        // waypoints: only small graphs, or when asked for).
+        let pso = |history: &mut Vec<f64>| {
+            let metric_complete = g
+                .metric_complete_by_geometry()
+                .unwrap_or_else(|| crate::exact::is_metric_complete(&g, &g.all_pairs()));
+            let decoder = Decoder::new(&g, start, dest, budget_s)
+                .focus_on_tasks(self.cfg.memetic && metric_complete);
+            let mut rng = stream(
+                self.seed,
+                Stream::RoutePlanner,
+                &[u64::from(req.route_version)],
+            );
+            pso_route(
+                &decoder,
+                &cost,
+                &self.cfg.pso(),
+                self.cfg.priority_bound,
+                Memetic {
+                    enabled: self.cfg.memetic,
+                    kicks: self.cfg.kicks,
+                },
+                self.cfg.stop_rule(),
+                &mut rng,
+            )
+            .map(|o| {
+                *history = o.history;
+                o.best
+            })
+        };
+        let tour = || {
+            let mut rng = rng(TOUR_STREAM);
+            let limits = TourLimits {
+                kicks: self.cfg.tour_kicks,
+                work: self.cfg.tour_work,
+            };
+            solve(&g, &metric, start, dest, budget_s, limits, &mut rng)
+                .map(|d| pad_route(&g, d, budget_s, PAD_LIMIT))
+        };
+        let by_cost = |a: &Decoded, b: &Decoded| {
+            cost.cost(a.time, a.weight)
+                .total_cmp(&cost.cost(b.time, b.weight))
+        };
 
         let mut history = Vec::new();
         let mut proven = None;
         let mut upper_bound = None;
+        let small = g.len() <= SMALL_GRAPH;
         let found: Option<Decoded> = if start == dest {
             Some(Decoded {
                 route: vec![start],
                 time: 0.0,
                 weight: 0.0,
             })
-        } else if !decoder.has_feasible_route() {
+        } else if metric.time(start, dest) > budget_s + TIME_EPS {
             None
         } else {
-            let pso = || {
-                let mut rng = stream(
-                    self.seed,
-                    Stream::RoutePlanner,
-                    &[u64::from(req.route_version)],
-                );
-                pso_route(
-                    &decoder,
-                    &cost,
-                    &self.cfg.pso(),
-                    self.cfg.priority_bound,
-                    Memetic {
-                        enabled: self.cfg.memetic,
-                        kicks: self.cfg.kicks,
-                    },
-                    self.cfg.stop_rule(),
-                    &mut rng,
-                )
-            };
             match solver {
-                RouteSolver::Pso => pso().map(|o| {
-                    history = o.history;
-                    o.best
-                }),
+                RouteSolver::Pso => pso(&mut history),
                 RouteSolver::Exact => {
-                    let exact = (g.tasks().len() <= MAX_DP_TASKS)
+                    let exact = (small && tasks.len() <= MAX_DP_TASKS)
                         .then(|| exact_route(&g, start, dest, budget_s, self.exact_limits))
                         .flatten();
                     match exact {
@@ -377,24 +432,19 @@ impl RoutePlanner {
                             Some(o.best)
                         }
                         // Not proven (the search ran out of nodes, the graph is not
-                        // metric-complete, or too many tasks for the subset DP): the PSO
-                        // too, and the better of the two — never worse than the PSO.
+                        // metric-complete, or too many tasks for the subset DP): the tour
+                        // search, on small graphs the PSO too, and the best of them — never
+                        // worse than the PSO.
                         unproven => {
                             let bound = unproven.as_ref().map_or_else(
-                                || knapsack_bound(&g, &g.all_pairs(), start, dest, budget_s),
+                                || knapsack_bound(&g, &metric, start, dest, budget_s),
                                 |o| o.upper_bound,
                             );
-                            let swarm = pso().map(|o| {
-                                history = o.history;
-                                o.best
-                            });
-                            let best = [unproven.map(|o| o.best), swarm]
+                            let swarm = if small { pso(&mut history) } else { None };
+                            let best = [unproven.map(|o| o.best), swarm, tour()]
                                 .into_iter()
                                 .flatten()
-                                .min_by(|a, b| {
-                                    cost.cost(a.time, a.weight)
-                                        .total_cmp(&cost.cost(b.time, b.weight))
-                                });
+                                .min_by(by_cost);
                             proven = best.as_ref().map(|b| b.weight + 1e-9 >= bound);
                             upper_bound = Some(bound);
                             best
@@ -407,8 +457,7 @@ impl RoutePlanner {
             Some(d) => (d, true),
             None => {
                 // Quickest way home, flagged infeasible.
-                let ap = g.all_pairs();
-                let path = ap.path(start, dest).ok_or(RouteError::Unreachable {
+                let path = quickest_path(&g, start, dest).ok_or(RouteError::Unreachable {
                     from: req.from,
                     dest: self.scenario.destination,
                 })?;

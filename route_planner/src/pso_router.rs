@@ -132,7 +132,7 @@ pub fn pso_route(
     let mut best = decoder.decode(x)?;
     let mut final_cost = c;
     if memetic.enabled {
-        best = pad_route(decoder.graph, best, decoder.t_available);
+        best = pad_route(decoder.graph, best, decoder.t_available, usize::MAX);
         final_cost = cost.cost(best.time, best.weight);
     }
     Some(PsoOutcome {

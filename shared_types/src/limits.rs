@@ -3,12 +3,12 @@
 //! Every message is a fixed-size `#[repr(C)]` value in shared memory, so every list in it has
 //! a compile-time capacity. Mission validation rejects files that would exceed one.
 
-/// Waypoints in a graph (paper: 30).
-pub const MAX_WAYPOINTS: usize = 64;
+/// Waypoints in a graph (paper: 30; a large survey: 1000).
+pub const MAX_WAYPOINTS: usize = 1024;
 /// Waypoints in one route (a simple path visits each waypoint at most once).
 pub const MAX_ROUTE_LEN: usize = MAX_WAYPOINTS;
 /// Weighted task edges in a mission (paper: 10).
-pub const MAX_TASKS: usize = 32;
+pub const MAX_TASKS: usize = 256;
 /// B-spline control points of a local path, including the two end points (paper: 6 + 2).
 pub const MAX_CONTROL_POINTS: usize = 16;
 /// Time-stamped samples of a local path.

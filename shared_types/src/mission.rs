@@ -276,10 +276,26 @@ pub struct RoutePlannerConfig {
     /// `iterations` (the paper).
     #[serde(default = "default_route_stall_iterations")]
     pub stall_iterations: u32,
+    /// Perturbation rounds of the task-tour search, which plans missions the subset DP does
+    /// not take (more than 16 tasks, more than 64 waypoints). Not in the paper.
+    #[serde(default = "default_tour_kicks")]
+    pub tour_kicks: u32,
+    /// ... and no further round once it has looked at this many candidate moves (counted,
+    /// so the same on every host): small missions get more rounds for the same work.
+    #[serde(default = "default_tour_work")]
+    pub tour_work: u64,
 }
 
 fn default_route_stall_iterations() -> u32 {
     50
+}
+
+fn default_tour_kicks() -> u32 {
+    1000
+}
+
+fn default_tour_work() -> u64 {
+    8_000_000
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -64,10 +64,12 @@ pub struct ObstacleSpec {
     pub velocity: [f64; 3],
 }
 
-/// Stable obstacle id from the undirected edge and the index on it.
+/// Stable obstacle id from the undirected edge and the index on it: below
+/// [`crate::world::WORLD_OBSTACLE_ID_BASE`] for every pair of waypoint ids within
+/// [`crate::limits::MAX_WAYPOINTS`] (1024² · 32 = 2²⁵), ordered as the pair (lo, hi).
 pub fn obstacle_id(a: u32, b: u32, k: u32) -> u32 {
     let (lo, hi) = (a.min(b), a.max(b));
-    ((lo * 64 + hi) << 5) | (k & 31)
+    ((lo * crate::limits::MAX_WAYPOINTS as u32 + hi) << 5) | (k & 31)
 }
 
 /// Generate the obstacles of the undirected edge {a, b}; `waypoints[i]` is waypoint i + 1.

@@ -166,14 +166,14 @@ fn lengths_over_capacity_are_rejected_and_reading_stays_in_bounds() {
     r.waypoints.set_raw_len(10_000);
     assert_eq!(
         r.waypoints.as_slice().len(),
-        64,
+        shared_types::limits::MAX_ROUTE_LEN,
         "reads are clamped to capacity"
     );
     assert!(matches!(
         r.validate(&IDS),
         Err(MessageError::OverCapacity {
             field: "waypoints",
-            capacity: 64,
+            capacity: shared_types::limits::MAX_ROUTE_LEN,
             ..
         })
     ));
@@ -184,10 +184,11 @@ fn lengths_over_capacity_are_rejected_and_reading_stays_in_bounds() {
         Err(MessageError::OverCapacity { .. })
     ));
     // Writing more than fits is an error, not a truncation.
-    let too_many: Vec<u32> = (1..=65).collect();
+    let over = shared_types::limits::MAX_ROUTE_LEN + 1;
+    let too_many: Vec<u32> = (1..=over as u32).collect();
     assert!(matches!(
         r.waypoints.set(&too_many, "Route", "waypoints"),
-        Err(MessageError::OverCapacity { len: 65, .. })
+        Err(MessageError::OverCapacity { len, .. }) if len == over
     ));
 }
 

@@ -118,7 +118,11 @@ fn tasks_must_lie_on_existing_edges() {
 
 #[test]
 fn capacities_are_enforced() {
-    expect_field_error("waypoints = 30", "waypoints = 65", "graph.waypoints");
+    use shared_types::limits::{MAX_TASKS, MAX_WAYPOINTS};
+    let over = format!("waypoints = {}", MAX_WAYPOINTS + 1);
+    expect_field_error("waypoints = 30", &over, "graph.waypoints");
+    let over = format!("count = {}", MAX_TASKS + 1);
+    expect_field_error("count = 10", &over, "tasks.count");
     expect_field_error("static_per_edge = 6", "static_per_edge = 20", "obstacles");
     expect_field_error(
         "control_points = 6",

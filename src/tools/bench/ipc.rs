@@ -65,7 +65,8 @@ pub struct IpcArgs {
     )]
     pub cells: Vec<String>,
     /// Bench one of the stack's messages through its real publisher and subscriber instead of
-    /// raw bytes: route, local_path or obstacle_snapshot.
+    /// raw bytes: route (30 waypoints), route:N (N waypoints), local_path or
+    /// obstacle_snapshot.
     #[arg(long, value_name = "M")]
     pub message: Option<String>,
     #[arg(long)]

@@ -10,6 +10,7 @@ use shared_types::ipc::{
     Bus, IpcError, KEY_LEN, Publisher, RunId, RunKey, Subscriber, TopicLatency, WaitOutcome,
     WaitStrategy, Waiter,
 };
+use shared_types::limits::MAX_ROUTE_LEN;
 use shared_types::messages::{IdRange, LocalPath, Message, ObstacleSnapshot, Route};
 use shared_types::mission::RouteSolver;
 use shared_types::obstacle::ObstacleKind;
@@ -23,36 +24,62 @@ use crate::exit::{CmdResult, Failure, SUCCESS};
 /// The messages `--message` knows, each filled to its working size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BenchMessage {
-    Route,
+    /// A route of this many waypoints (`route` = the paper's 30, `route:N`).
+    Route(usize),
     LocalPath,
     ObstacleSnapshot,
 }
 
+/// Waypoints of the route `--message route` sends (the paper's mission).
+const PAPER_ROUTE: usize = 30;
+
 impl BenchMessage {
     pub fn parse(s: &str) -> Result<BenchMessage, String> {
+        let bad = || {
+            format!(
+                "--message {s:?}: use route, route:N (2 <= N <= {MAX_ROUTE_LEN} waypoints), local_path or obstacle_snapshot"
+            )
+        };
         match s {
-            "route" => Ok(BenchMessage::Route),
+            "route" => Ok(BenchMessage::Route(PAPER_ROUTE)),
             "local_path" => Ok(BenchMessage::LocalPath),
             "obstacle_snapshot" => Ok(BenchMessage::ObstacleSnapshot),
-            _ => Err(format!(
-                "--message {s:?}: use route, local_path or obstacle_snapshot"
-            )),
+            _ => match s.strip_prefix("route:").map(str::parse::<usize>) {
+                Some(Ok(n)) if (2..=MAX_ROUTE_LEN).contains(&n) => Ok(BenchMessage::Route(n)),
+                _ => Err(bad()),
+            },
+        }
+    }
+
+    /// The name as given on the command line (and passed to the peer).
+    fn name(self) -> String {
+        match self {
+            BenchMessage::Route(PAPER_ROUTE) => "route".into(),
+            BenchMessage::Route(n) => format!("route:{n}"),
+            BenchMessage::LocalPath => "local_path".into(),
+            BenchMessage::ObstacleSnapshot => "obstacle_snapshot".into(),
         }
     }
 }
 
 /// A message the bench can fill afresh for every send (content changes with `seq`).
 trait Fill: Message {
-    fn fill(&mut self, seq: u64) -> Result<(), shared_types::MessageError>;
+    fn fill(&mut self, seq: u64, m: BenchMessage) -> Result<(), shared_types::MessageError>;
 }
 
 impl Fill for Route {
-    fn fill(&mut self, seq: u64) -> Result<(), shared_types::MessageError> {
+    fn fill(&mut self, seq: u64, m: BenchMessage) -> Result<(), shared_types::MessageError> {
+        let n = match m {
+            BenchMessage::Route(n) => n,
+            _ => PAPER_ROUTE,
+        };
         self.version = 1 + (seq % 3) as u32;
         self.write_plan(&RoutePlan {
             solver: RouteSolver::Pso,
-            waypoints: (1..=30).collect(),
-            edge_expected_s: (0..29).map(|i| 100.0 + (seq + i) as f64).collect(),
+            waypoints: (1..=n as u32).collect(),
+            edge_expected_s: (0..n as u64 - 1)
+                .map(|i| 100.0 + (seq + i) as f64)
+                .collect(),
             weight: 10.0,
             t_route_s: 2900.0,
             t_available_s: 9000.0,
@@ -67,7 +94,7 @@ impl Fill for Route {
 }
 
 impl Fill for LocalPath {
-    fn fill(&mut self, seq: u64) -> Result<(), shared_types::MessageError> {
+    fn fill(&mut self, seq: u64, _: BenchMessage) -> Result<(), shared_types::MessageError> {
         self.path_id = seq as u32;
         self.write_plan(&PathPlan {
             from: 1,
@@ -88,7 +115,7 @@ impl Fill for LocalPath {
 }
 
 impl Fill for ObstacleSnapshot {
-    fn fill(&mut self, seq: u64) -> Result<(), shared_types::MessageError> {
+    fn fill(&mut self, seq: u64, _: BenchMessage) -> Result<(), shared_types::MessageError> {
         self.snapshot_no = seq;
         self.route_version = 1;
         let obstacles: Vec<ObstacleEstimate> = (0..72)
@@ -135,8 +162,8 @@ fn next<T: Message>(
     }
 }
 
-fn publish<T: Fill>(p: &mut Publisher<T>, seq: u64) -> Result<(), IpcError> {
-    p.publish(0.0, |m: &mut T| m.fill(seq))?;
+fn publish<T: Fill>(p: &mut Publisher<T>, seq: u64, what: BenchMessage) -> Result<(), IpcError> {
+    p.publish(0.0, |m: &mut T| m.fill(seq, what))?;
     Ok(())
 }
 
@@ -150,6 +177,7 @@ fn strategy_of(cell: &str) -> anyhow::Result<WaitStrategy> {
 }
 
 fn pinger<T: Fill>(
+    what: BenchMessage,
     cell: &str,
     samples: usize,
     pattern_s: &str,
@@ -163,8 +191,7 @@ fn pinger<T: Fill>(
     let sub = Subscriber::<T>::on(&bus, "bench/pong", IdRange::default())?;
     let waiter = Waiter::new(true)?;
     let _g = waiter.attach(&[sub.wake_source()])?;
-    let name = message_of::<T>();
-    let extra = ["--message".to_string(), name.to_string()];
+    let extra = ["--message".to_string(), what.name()];
     let cpu0 = process_cpu_ns();
     let peer = PeerProc::start(cell, &run, 0, samples, pattern_s, &extra, Some(&key))?;
     std::thread::sleep(Duration::from_millis(100));
@@ -173,24 +200,25 @@ fn pinger<T: Fill>(
     match pattern {
         Pattern::PingPong => ping_pong(samples, &mut hist, |_| {
             seq += 1;
-            publish(&mut publ, seq)?;
+            publish(&mut publ, seq, what)?;
             next(&sub, &waiter, strategy)?;
             Ok(())
         })?,
         Pattern::Periodic(hz) => paced(hz, samples, || {
             seq += 1;
-            Ok(publish(&mut publ, seq)?)
+            Ok(publish(&mut publ, seq, what)?)
         })?,
     }
     let report = peer.finish()?;
     Ok((hist, process_cpu_ns().saturating_sub(cpu0), report))
 }
 
-fn message_of<T: Message>() -> &'static str {
-    T::TOPIC
-}
-
-fn pong<T: Fill>(args: &PeerArgs, pattern: Pattern, total: usize) -> anyhow::Result<PeerReport> {
+fn pong<T: Fill>(
+    args: &PeerArgs,
+    what: BenchMessage,
+    pattern: Pattern,
+    total: usize,
+) -> anyhow::Result<PeerReport> {
     let strategy = strategy_of(&args.cell)?;
     let key = RunKey::from_fd(args.key_fd.ok_or_else(|| anyhow::anyhow!("no --key-fd"))?)?;
     let run = RunId::new(&args.run_id)?;
@@ -205,7 +233,7 @@ fn pong<T: Fill>(args: &PeerArgs, pattern: Pattern, total: usize) -> anyhow::Res
     for k in 0..total {
         let m = next(&sub, &waiter, strategy)?;
         match pattern {
-            Pattern::PingPong => publish(&mut publ, k as u64 + 1)?,
+            Pattern::PingPong => publish(&mut publ, k as u64 + 1, what)?,
             Pattern::Periodic(_) => {
                 hist.record_value_ns(monotonic_ns().saturating_sub(m.header().publish_ns))
             }
@@ -216,9 +244,9 @@ fn pong<T: Fill>(args: &PeerArgs, pattern: Pattern, total: usize) -> anyhow::Res
 
 pub(super) fn peer(args: &PeerArgs, m: BenchMessage, pattern: Pattern, total: usize) -> CmdResult {
     let report = match m {
-        BenchMessage::Route => pong::<Route>(args, pattern, total),
-        BenchMessage::LocalPath => pong::<LocalPath>(args, pattern, total),
-        BenchMessage::ObstacleSnapshot => pong::<ObstacleSnapshot>(args, pattern, total),
+        BenchMessage::Route(_) => pong::<Route>(args, m, pattern, total),
+        BenchMessage::LocalPath => pong::<LocalPath>(args, m, pattern, total),
+        BenchMessage::ObstacleSnapshot => pong::<ObstacleSnapshot>(args, m, pattern, total),
     }
     .map_err(Failure::internal)?;
     report.print()?;
@@ -227,10 +255,10 @@ pub(super) fn peer(args: &PeerArgs, m: BenchMessage, pattern: Pattern, total: us
 
 /// p50 of signing one filled `T` (the publisher's share of the MAC; a receiver pays the same
 /// again to verify).
-fn mac_p50<T: Fill + Default>() -> anyhow::Result<f64> {
+fn mac_p50<T: Fill + Default>(what: BenchMessage) -> anyhow::Result<f64> {
     let key = RunKey::generate()?;
     let mut msg = T::default();
-    msg.fill(1)?;
+    msg.fill(1, what)?;
     let size = std::mem::size_of::<T>();
     // SAFETY: T is Pod; a byte view of it is sound.
     let bytes = unsafe { std::slice::from_raw_parts((&msg as *const T).cast::<u8>(), size) };
@@ -244,13 +272,14 @@ fn mac_p50<T: Fill + Default>() -> anyhow::Result<f64> {
 }
 
 fn bench_typed<T: Fill + Default>(
+    what: BenchMessage,
     rows: &[(String, Row)],
     samples: usize,
     pattern_s: &str,
 ) -> anyhow::Result<Vec<Cell>> {
     let size = std::mem::size_of::<T>();
     let floor = memcpy_floor(size, samples).summary().p50_us;
-    let mac = mac_p50::<T>()?;
+    let mac = mac_p50::<T>(what)?;
     let mut out = Vec::new();
     for (cell, row) in rows {
         let mut c = match row {
@@ -270,7 +299,7 @@ fn bench_typed<T: Fill + Default>(
                 )
             }
             Row::Iceoryx2(s) => {
-                let (hist, cpu, report) = pinger::<T>(cell, samples, pattern_s)?;
+                let (hist, cpu, report) = pinger::<T>(what, cell, samples, pattern_s)?;
                 cell_of(
                     ("iceoryx2", s.name()),
                     pattern_s,
@@ -286,13 +315,13 @@ fn bench_typed<T: Fill + Default>(
                 "--message runs through iceoryx2 only: use iceoryx2-* rows and memcpy"
             ),
         };
-        c.message = Some(message_of::<T>().to_string());
+        c.message = Some(what.name());
         c.mac_us = Some(mac);
         eprintln!(
             "{:<9} {:<8} {:<18} {:>6} B  p50 {:>8.2} us  p99 {:>8.2} us  cpu {:>7.2} us/msg  floor {:>6.2} us  mac {:>6.2} us",
             c.transport,
             c.mode,
-            message_of::<T>(),
+            what.name(),
             size,
             c.p50_us,
             c.p99_us,
@@ -312,8 +341,10 @@ pub(super) fn bench(
     pattern_s: &str,
 ) -> anyhow::Result<Vec<Cell>> {
     match m {
-        BenchMessage::Route => bench_typed::<Route>(rows, samples, pattern_s),
-        BenchMessage::LocalPath => bench_typed::<LocalPath>(rows, samples, pattern_s),
-        BenchMessage::ObstacleSnapshot => bench_typed::<ObstacleSnapshot>(rows, samples, pattern_s),
+        BenchMessage::Route(_) => bench_typed::<Route>(m, rows, samples, pattern_s),
+        BenchMessage::LocalPath => bench_typed::<LocalPath>(m, rows, samples, pattern_s),
+        BenchMessage::ObstacleSnapshot => {
+            bench_typed::<ObstacleSnapshot>(m, rows, samples, pattern_s)
+        }
     }
 }
