@@ -185,8 +185,15 @@ impl PathRequest {
             + mission.path_planner.safety_margin_m;
         let horizon = scenario.t_available_s;
         let (pa, pb) = (pa.pos(), pb.pos());
-        world
-            .iter()
+        // The index returns every fixed obstacle within the reach plus its bound of the
+        // edge's box (and every moving one): the exact test below decides, in chart order.
+        let fixed_drift = crate::model::SIGMA_FACTOR * growth * horizon.sqrt();
+        scenario
+            .world
+            .chart_index()
+            .near_box(&[pa, pb], reach + fixed_drift)
+            .into_iter()
+            .map(|i| &world[i])
             .filter(|o| {
                 let drift = norm(o.velocity) * horizon
                     + crate::model::SIGMA_FACTOR * growth * horizon.sqrt();

@@ -6,7 +6,8 @@
 //!   keep-out zones, seafloor grid, datum), in local metres or WGS84 degrees;
 //! * [`scenario`] and [`obstacle`]: the concrete instance drawn deterministically from a
 //!   mission and a seed (waypoints, edges, tasks, per-edge obstacles of eq. 4–6), with its
-//!   [`world`] (the one world model: charted obstacles, zones, seafloor, datum);
+//!   [`world`] (the one world model: charted obstacles, zones, seafloor, datum) and its
+//!   [`chart_index`] (what of the chart is near a point or an edge);
 //! * [`geo`]: WGS84 to the local east/north frame and back; [`esri_grid`]: ESRI ASCII grids;
 //! * [`messages`]: the `#[repr(C)]` zero-copy IPC payloads and their `validate()`;
 //! * [`protocol`]: the second tier of message checks (content impossible for the mission);
@@ -20,6 +21,7 @@
 //! * [`rng`]: reproducible random streams;
 //! * [`wire`]: the frame a message travels in between hosts (the zenoh bridges).
 
+pub mod chart_index;
 pub mod clock;
 pub mod domain;
 pub mod error;

@@ -7,10 +7,11 @@
 //! with, the planners know about from the start (charted obstacles, zones, floor), and the
 //! sonar refines what moves.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use serde::Serialize;
 
+use crate::chart_index::ChartIndex;
 use crate::esri_grid::Grid;
 use crate::geo::Datum;
 use crate::obstacle::ObstacleSpec;
@@ -204,7 +205,7 @@ impl Seafloor {
 }
 
 /// Everything a mission's world holds beside its waypoint graph.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct World {
     /// Geographic missions: the local frame's origin on WGS84.
     pub datum: Option<Datum>,
@@ -216,6 +217,20 @@ pub struct World {
     /// Whether each route edge also gets the paper's random obstacles (eq. 4–6) when the
     /// vehicle sets off along it.
     pub edge_obstacles: bool,
+    /// The spatial index of `obstacles`, built on first use ([`World::chart_index`]).
+    #[serde(skip)]
+    pub(crate) chart_index: OnceLock<Arc<ChartIndex>>,
+}
+
+/// The index is derived from the obstacles: two worlds are equal when what they hold is.
+impl PartialEq for World {
+    fn eq(&self, o: &World) -> bool {
+        self.datum == o.datum
+            && self.obstacles == o.obstacles
+            && self.keep_out == o.keep_out
+            && self.seafloor == o.seafloor
+            && self.edge_obstacles == o.edge_obstacles
+    }
 }
 
 impl World {
@@ -225,6 +240,13 @@ impl World {
             edge_obstacles: true,
             ..World::default()
         }
+    }
+
+    /// What of the chart is near a point or a segment, in time that follows what is near
+    /// (built from `obstacles` on the first call; `obstacles` must not change after it).
+    pub fn chart_index(&self) -> &ChartIndex {
+        self.chart_index
+            .get_or_init(|| Arc::new(ChartIndex::new(&self.obstacles)))
     }
 
     /// The paper's generated world (nothing charted): left out of `scenario --json`.

@@ -178,6 +178,7 @@ pub(crate) fn charted(mission: &Mission, datum: Option<Datum>) -> Result<World, 
         keep_out,
         seafloor,
         edge_obstacles: cfg.generates(),
+        ..World::default()
     })
 }
 

@@ -2,7 +2,8 @@
 //! none). `auv-stack plot RUN_DIR` and, unless `--no-plots`, the end of every `run`:
 //!
 //! * `map` — waypoints, task edges (width by weight), every planned route, the executed
-//!   trajectory, the a-priori obstacles of the flown edges;
+//!   trajectory, the a-priori obstacles of the flown edges (a large mission's map numbers
+//!   only the route's waypoints and draws the unflown task edges faint);
 //! * `depth` — depth profile of the trajectory;
 //! * `path_calls` — violation, path time and path cost against PSO iteration for every
 //!   path-planner call (paper Fig. 7–9 b–d);
@@ -310,11 +311,23 @@ where
     let max_w = s.tasks.iter().map(|t| t.weight).fold(1.0, f64::max);
     let task_colour = RGBColor(255, 170, 60);
     let mut labelled = false;
+    // A large mission's map would be all task edges: the ones not flown are drawn faint.
+    let flown: std::collections::BTreeSet<(u32, u32)> = d
+        .report
+        .final_route
+        .windows(2)
+        .map(|p| (p[0].min(p[1]), p[0].max(p[1])))
+        .collect();
+    let thin = s.tasks.len() > LARGE_TASKS;
     for t in &s.tasks {
         if let (Some(a), Some(b)) = (pos(t.from), pos(t.to)) {
             let w = 1 + (5.0 * t.weight / max_w) as u32;
-            let drawn =
-                chart.draw_series(LineSeries::new(vec![a, b], task_colour.stroke_width(w)))?;
+            let style = if thin && !flown.contains(&(t.from, t.to)) {
+                task_colour.mix(0.35).stroke_width(1)
+            } else {
+                task_colour.stroke_width(w)
+            };
+            let drawn = chart.draw_series(LineSeries::new(vec![a, b], style))?;
             if !std::mem::replace(&mut labelled, true) {
                 drawn
                     .label(format!("task edge (width by weight, up to {max_w})"))
@@ -342,7 +355,7 @@ where
         ))?
         .label("executed trajectory")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    draw_waypoints(&mut chart, s)?;
+    draw_waypoints(&mut chart, s, &d.report.final_route)?;
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -351,6 +364,10 @@ where
         .draw()?;
     depth_profile(&depth, d)
 }
+
+/// Maps of more waypoints or tasks than these are thinned (labels, unflown task edges).
+const LARGE_WAYPOINTS: usize = 100;
+const LARGE_TASKS: usize = 50;
 
 type MapChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
@@ -393,14 +410,19 @@ where
     Ok(())
 }
 
-/// The waypoints, numbered; start and destination in green.
+/// The waypoints, numbered; start and destination in green. Above [`LARGE_WAYPOINTS`]
+/// only the final route's waypoints carry their numbers, and the dots are smaller.
 fn draw_waypoints<DB: DrawingBackend>(
     chart: &mut MapChart<'_, DB>,
     s: &shared_types::Scenario,
+    route: &[u32],
 ) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
+    let large = s.waypoints.len() > LARGE_WAYPOINTS;
+    let on_route: std::collections::BTreeSet<u32> = route.iter().copied().collect();
+    let dot = if large { 2 } else { 4 };
     let mut ends_labelled = [false; 2];
     for w in &s.waypoints {
         let end = w.id == s.start || w.id == s.destination;
@@ -409,7 +431,7 @@ where
         } else {
             RGBColor(40, 80, 220)
         };
-        let drawn = chart.draw_series(std::iter::once(Circle::new((w.x, w.y), 4, c.filled())))?;
+        let drawn = chart.draw_series(std::iter::once(Circle::new((w.x, w.y), dot, c.filled())))?;
         if !std::mem::replace(&mut ends_labelled[usize::from(end)], true) {
             drawn
                 .label(if end {
@@ -418,6 +440,9 @@ where
                     "waypoint"
                 })
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.filled()));
+        }
+        if large && !on_route.contains(&w.id) && !end {
+            continue;
         }
         chart.draw_series(std::iter::once(Text::new(
             format!("{}", w.id),

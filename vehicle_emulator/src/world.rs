@@ -20,11 +20,12 @@ use shared_types::mission::{ClockMode, Mission};
 use shared_types::obstacle::{ObstacleKind, PREDICTION_SIGMAS, drift_sigma_growth};
 use shared_types::rng::{Rng, Stream, stream};
 use shared_types::scenario::Scenario;
+use shared_types::world::WORLD_OBSTACLE_ID_BASE;
 
 use crate::P3;
 use crate::guidance::PathFollower;
 use crate::kinematic::Command;
-use crate::obstacles::TrueObstacle;
+use crate::obstacles::{TrueObstacle, uncertain_radius};
 use crate::ocean::Ocean;
 use crate::sonar::Sonar;
 use crate::vehicle::Vehicle;
@@ -364,24 +365,84 @@ impl World {
         world
     }
 
-    /// The charted obstacles go into the water at the start, for the whole mission; the
-    /// vehicle's knowledge tracks the moving ones (the planners read the others from the
-    /// chart they share).
+    /// The charted obstacles are in the water for the whole mission. The moving ones live
+    /// with the edges' (stepped every step, tracked by the vehicle's knowledge); the fixed
+    /// ones stay in the chart's spatial index and are looked at only near the vehicle
+    /// ([`World::chart_contacts`]), so a chart of 10 000 costs what lies near the track.
+    /// The planners read the fixed ones from the chart they share.
     fn chart_obstacles(&mut self) {
         let charted = &self.cfg.scenario.world.obstacles;
-        if charted.is_empty() {
+        let moving: Vec<TrueObstacle> = charted
+            .iter()
+            .filter(|s| s.kind == ObstacleKind::Moving)
+            .copied()
+            .map(TrueObstacle::spawn)
+            .collect();
+        if moving.is_empty() {
             return;
         }
-        for s in charted.iter().filter(|s| s.kind == ObstacleKind::Moving) {
+        for o in &moving {
             self.st.knowledge.insert(
-                s.id,
-                ObstacleEstimate::from_spec(s, 0.0, self.cfg.sigma_growth),
+                o.spec.id,
+                ObstacleEstimate::from_spec(&o.spec, 0.0, self.cfg.sigma_growth),
             );
         }
         self.st.live.push(LiveEdge {
             key: (0, 0),
-            obstacles: charted.iter().copied().map(TrueObstacle::spawn).collect(),
+            obstacles: moving,
         });
+    }
+
+    /// Ground-truth contacts with the chart's fixed obstacles at `p`: those the index puts
+    /// near, and those still in contact from the last step (so an episode always ends).
+    /// An uncertain one's radius is its eq. 5 draw for this step, from a stream of its own
+    /// (obstacle id, step): the same wherever and whenever it is looked at.
+    fn chart_contacts(&mut self, p: P3, now: f64, out: &mut Vec<Output>) {
+        let w = &self.cfg.scenario.world;
+        if w.obstacles.is_empty() {
+            return;
+        }
+        let mut near = w.chart_index().near_point(p, VEHICLE_RADIUS_M);
+        near.extend(
+            self.st
+                .in_contact
+                .range(WORLD_OBSTACLE_ID_BASE..KEEP_OUT_CONTACT)
+                .map(|id| (id - WORLD_OBSTACLE_ID_BASE) as usize),
+        );
+        near.sort_unstable();
+        near.dedup();
+        let seed = self.cfg.mission.simulation.seed;
+        let k = self.cfg.mission.obstacles.bound_sigmas;
+        for i in near {
+            let Some(o) = w
+                .obstacles
+                .get(i)
+                .filter(|o| o.kind != ObstacleKind::Moving)
+            else {
+                continue;
+            };
+            let radius = match o.kind {
+                ObstacleKind::Uncertain => {
+                    let mut rng = stream(seed, Stream::Ocean, &[u64::from(o.id), self.st.step]);
+                    uncertain_radius(o.radius, o.radius_sigma, k, &mut rng)
+                }
+                _ => o.radius,
+            };
+            let clearance = distance(p, o.center) - radius;
+            if clearance < VEHICLE_RADIUS_M {
+                if self.st.in_contact.insert(o.id) {
+                    self.st.collisions += 1;
+                    out.push(Output::Collision {
+                        kind: CollisionKind::Obstacle,
+                        obstacle: o.id,
+                        sim_time_s: now,
+                        position: p,
+                    });
+                }
+            } else {
+                self.st.in_contact.remove(&o.id);
+            }
+        }
     }
 
     /// Collisions by kind: obstacles, groundings, keep-out entries.
@@ -848,6 +909,7 @@ impl World {
                 }
             }
         }
+        self.chart_contacts(after, now, out);
         self.world_contacts(after, now, out);
         if self.st.step.is_multiple_of(self.cfg.state_every) {
             out.push(Output::State(self.state_out()));

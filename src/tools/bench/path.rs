@@ -1,5 +1,7 @@
 //! `bench path`: the path planner over many random edges with their generated obstacles,
-//! every plan checked by the independent dense checker.
+//! every plan checked by the independent dense checker. `wall_ms` is a call as the process
+//! makes it: gathering the edge's a-priori obstacles (the chart's through its spatial index),
+//! then planning.
 
 use clap::Args;
 
@@ -69,9 +71,11 @@ fn bench_path(args: &MissionArgs, edges: usize, seed: u64, json: bool) -> CmdRes
         } else {
             (e.to, e.from)
         };
-        let req = edge_request(m, s, a, b, [k as u64, 0, 0])?;
         let planner = path_planner::PathPlanner::new(m).in_world(s);
+        // The call as the path planner's process makes it: gather the edge's a-priori
+        // obstacles (generated ones, the chart's that can reach its corridor), then plan.
         let started = std::time::Instant::now();
+        let req = edge_request(m, s, a, b, [k as u64, 0, 0])?;
         let out = planner.plan(&req);
         let wall_ms = started.elapsed().as_secs_f64() * 1e3;
         wall.push(wall_ms);
