@@ -19,7 +19,7 @@
 //! minimum remaining time, but not zero); padding never removes a task.
 
 use crate::decode::{Decoded, TIME_EPS};
-use crate::graph::{AllPairs, RouteGraph, Wp};
+use crate::graph::{AllPairs, RouteGraph, ShortestPaths, Wp};
 
 /// Largest task count for the subset DP (2^m · 2m states).
 pub const MAX_DP_TASKS: usize = 16;
@@ -54,6 +54,7 @@ struct TaskEnds {
     task_of: Vec<usize>,
 }
 
+/// The exact solver on the all-pairs table (graphs of up to a few dozen waypoints).
 pub fn exact_route(
     g: &RouteGraph,
     start: Wp,
@@ -62,6 +63,22 @@ pub fn exact_route(
     limits: ExactLimits,
 ) -> Option<ExactOutcome> {
     let ap = g.all_pairs();
+    let metric_complete = is_metric_complete(g, &ap);
+    exact_route_on(g, &ap, metric_complete, start, dest, t_available, limits)
+}
+
+/// The exact solver on shortest paths `ap` between the start, the destination and the
+/// task ends (any size of graph: [`crate::task_tour::TaskMetric`]); `metric_complete` as
+/// [`is_metric_complete`] says of the graph.
+pub fn exact_route_on(
+    g: &RouteGraph,
+    ap: &impl ShortestPaths,
+    metric_complete: bool,
+    start: Wp,
+    dest: Wp,
+    t_available: f64,
+    limits: ExactLimits,
+) -> Option<ExactOutcome> {
     if ap.time(start, dest) > t_available + TIME_EPS {
         return None;
     }
@@ -139,11 +156,10 @@ pub fn exact_route(
     }
     candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.2.total_cmp(&b.2)));
     let upper_bound = candidates.first().map_or(0.0, |c| c.1);
-    let metric_complete = is_metric_complete(g, &ap);
 
     let mut search = Search {
         g,
-        ap: &ap,
+        ap,
         ends: &ends,
         back: &back,
         slots,
@@ -206,9 +222,9 @@ pub fn is_metric_complete(g: &RouteGraph, ap: &AllPairs) -> bool {
     true
 }
 
-struct Search<'a> {
+struct Search<'a, M> {
     g: &'a RouteGraph,
-    ap: &'a AllPairs,
+    ap: &'a M,
     ends: &'a TaskEnds,
     back: &'a [f64],
     slots: usize,
@@ -219,7 +235,7 @@ struct Search<'a> {
     exhausted: bool,
 }
 
-impl Search<'_> {
+impl<M: ShortestPaths> Search<'_, M> {
     /// Extend `route` (ending at `x` at time `t`) by the tasks of `rest`, then to dest.
     fn realise(
         &mut self,

@@ -347,10 +347,22 @@ pub trait ShortestTimes {
     fn time(&self, a: Wp, b: Wp) -> f64;
 }
 
+/// ... and the waypoints of those paths.
+pub trait ShortestPaths: ShortestTimes {
+    /// Waypoints from `a` to `b` inclusive, or `None` when unreachable.
+    fn path(&self, a: Wp, b: Wp) -> Option<Vec<Wp>>;
+}
+
 impl ShortestTimes for AllPairs {
     #[inline]
     fn time(&self, a: Wp, b: Wp) -> f64 {
         AllPairs::time(self, a, b)
+    }
+}
+
+impl ShortestPaths for AllPairs {
+    fn path(&self, a: Wp, b: Wp) -> Option<Vec<Wp>> {
+        AllPairs::path(self, a, b)
     }
 }
 

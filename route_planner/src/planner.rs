@@ -20,7 +20,7 @@ use crate::bound::knapsack_bound;
 use crate::cost::RouteCost;
 use crate::decode::TIME_EPS;
 use crate::decode::{Decoded, Decoder};
-use crate::exact::{ExactLimits, MAX_DP_TASKS, exact_route, pad_route};
+use crate::exact::{ExactLimits, MAX_DP_TASKS, exact_route, exact_route_on, pad_route};
 use crate::feasibility::{Forbidden, violations};
 use crate::graph::{RouteGraph, ShortestTimes};
 use crate::pso_router::{Memetic, pso_route};
@@ -422,8 +422,26 @@ impl RoutePlanner {
             match solver {
                 RouteSolver::Pso => pso(&mut history),
                 RouteSolver::Exact => {
-                    let exact = (small && tasks.len() <= MAX_DP_TASKS)
-                        .then(|| exact_route(&g, start, dest, budget_s, self.exact_limits))
+                    // The subset DP on the task graph at any size; its search is a proof
+                    // where the graph is metric-complete (decided from the geometry on
+                    // large graphs, from the all-pairs table on small ones).
+                    let exact = (tasks.len() <= MAX_DP_TASKS)
+                        .then(|| {
+                            if small {
+                                exact_route(&g, start, dest, budget_s, self.exact_limits)
+                            } else {
+                                let complete = g.metric_complete_by_geometry() == Some(true);
+                                exact_route_on(
+                                    &g,
+                                    &metric,
+                                    complete,
+                                    start,
+                                    dest,
+                                    budget_s,
+                                    self.exact_limits,
+                                )
+                            }
+                        })
                         .flatten();
                     match exact {
                         Some(o) if o.proven => {

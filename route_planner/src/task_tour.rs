@@ -26,7 +26,7 @@ use rand::RngExt;
 use shared_types::rng::Rng;
 
 use crate::decode::{Decoded, TIME_EPS};
-use crate::graph::{RouteGraph, ShortestTimes, Wp};
+use crate::graph::{RouteGraph, ShortestPaths, ShortestTimes, Wp};
 
 /// A key waypoint's source runs one Dijkstra instead of one A* per target once it has more
 /// targets than this without a direct shortest edge.
@@ -119,6 +119,22 @@ impl TaskMetric {
         self.via
             .get(&(self.key_of[a], self.key_of[b]))
             .map_or(&[], |v| v.as_slice())
+    }
+}
+
+impl ShortestPaths for TaskMetric {
+    /// `a` and `b` must be key waypoints.
+    fn path(&self, a: Wp, b: Wp) -> Option<Vec<Wp>> {
+        if !self.time(a, b).is_finite() {
+            return None;
+        }
+        if a == b {
+            return Some(vec![a]);
+        }
+        let mut p = vec![a];
+        p.extend_from_slice(self.interior(a, b));
+        p.push(b);
+        Some(p)
     }
 }
 
