@@ -104,12 +104,15 @@ impl Scenario {
                 .collect(),
             TaskSpec::Random { .. } => BTreeSet::new(),
         };
-        let mut pairs: BTreeSet<(u32, u32)> = BTreeSet::new();
+        // Ascending (a, b) with a < b, each once (a sorted list: a complete graph of 1000
+        // waypoints has 499 500 pairs).
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
         match &g.edges {
             EdgeSpec::Complete => {
+                pairs.reserve(n as usize * n.saturating_sub(1) as usize / 2);
                 for a in 1..=n {
                     for b in a + 1..=n {
-                        pairs.insert((a, b));
+                        pairs.push((a, b));
                     }
                 }
             }
@@ -118,7 +121,7 @@ impl Scenario {
                 for a in 1..=n {
                     for b in a + 1..=n {
                         if rng.random::<f64>() < *density {
-                            pairs.insert((a, b));
+                            pairs.push((a, b));
                         }
                     }
                 }
@@ -128,6 +131,8 @@ impl Scenario {
                 pairs.extend(list.iter().map(|[a, b]| ((*a).min(*b), (*a).max(*b))));
             }
         }
+        pairs.sort_unstable();
+        pairs.dedup();
         let speed = mission.vehicle.speed_mps;
         let pos = |id: u32| waypoints[(id - 1) as usize].pos();
         // Edges the world blocks are not in the graph (a task on one is refused by
@@ -170,7 +175,7 @@ impl Scenario {
                 weight_max,
             } => {
                 let mut rng = stream(seed, Stream::Tasks, &[]);
-                let mut all: Vec<(u32, u32)> = pairs.iter().copied().collect();
+                let mut all: Vec<(u32, u32)> = pairs.clone();
                 all.shuffle(&mut rng);
                 let mut chosen: Vec<Task> = all
                     .into_iter()
