@@ -101,6 +101,13 @@ impl<T: Copy, const N: usize> FixedVec<T, N> {
         self.len = src.len() as u32;
         Ok(())
     }
+    /// Bytes of this list (from its start) past its valid items: unused capacity, which the
+    /// MAC does not cover and a receiver zeroes (empty when `len` is at or over capacity).
+    pub fn unused_bytes(&self) -> std::ops::Range<usize> {
+        let items = core::mem::offset_of!(Self, items);
+        let size = core::mem::size_of::<T>();
+        items + self.len() * size..items + N * size
+    }
     /// Test hook for rogue-publisher tests: store an arbitrary length.
     pub fn set_raw_len(&mut self, len: u32) {
         self.len = len;
@@ -164,6 +171,19 @@ pub trait Message: Pod {
     fn header_mut(&mut self) -> &mut Header;
     /// Reject anything the receiver cannot safely use.
     fn validate(&self, ids: &IdRange) -> Result<(), MessageError>;
+    /// The unused capacity of the message's lists, as byte ranges from its start, ascending
+    /// (empty ranges where a list is full or the message has none). Nothing in them is
+    /// content: the MAC skips them and a receiver zeroes them in its copy, so a list costs
+    /// what it holds, not what it could hold.
+    fn unused(&self) -> [std::ops::Range<usize>; 2] {
+        [0..0, 0..0]
+    }
+}
+
+/// `range` (from the start of `list`) as a range from the start of `msg`.
+fn within<M, L>(msg: &M, list: &L, range: std::ops::Range<usize>) -> std::ops::Range<usize> {
+    let base = (list as *const L as usize) - (msg as *const M as usize);
+    base + range.start..base + range.end
 }
 
 fn finite(message: &'static str, field: &'static str, x: f64) -> Result<(), MessageError> {
@@ -363,6 +383,16 @@ impl Message for MissionProgress {
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
     }
+    fn unused(&self) -> [std::ops::Range<usize>; 2] {
+        [
+            within(self, &self.visited, self.visited.unused_bytes()),
+            within(
+                self,
+                &self.collected_tasks,
+                self.collected_tasks.unused_bytes(),
+            ),
+        ]
+    }
     fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
         let n = Self::NAME;
         header_ok(n, &self.header)?;
@@ -518,6 +548,16 @@ impl Message for Route {
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
     }
+    fn unused(&self) -> [std::ops::Range<usize>; 2] {
+        [
+            within(self, &self.waypoints, self.waypoints.unused_bytes()),
+            within(
+                self,
+                &self.edge_expected_s,
+                self.edge_expected_s.unused_bytes(),
+            ),
+        ]
+    }
     fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
         let n = Self::NAME;
         header_ok(n, &self.header)?;
@@ -658,6 +698,16 @@ impl Message for LocalPath {
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
     }
+    fn unused(&self) -> [std::ops::Range<usize>; 2] {
+        [
+            within(
+                self,
+                &self.control_points,
+                self.control_points.unused_bytes(),
+            ),
+            within(self, &self.samples, self.samples.unused_bytes()),
+        ]
+    }
     fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
         let n = Self::NAME;
         header_ok(n, &self.header)?;
@@ -788,6 +838,12 @@ impl Message for ObstacleSnapshot {
     }
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
+    }
+    fn unused(&self) -> [std::ops::Range<usize>; 2] {
+        [
+            within(self, &self.obstacles, self.obstacles.unused_bytes()),
+            0..0,
+        ]
     }
     fn validate(&self, _ids: &IdRange) -> Result<(), MessageError> {
         let n = Self::NAME;

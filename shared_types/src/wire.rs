@@ -177,14 +177,17 @@ pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, WireError> {
     let mut copy = MaybeUninit::<T>::uninit();
     // SAFETY: exactly size_of::<T>() bytes into a T's storage; T is Pod, so any bytes are a
     // valid T.
-    unsafe {
+    let mut msg = unsafe {
         std::ptr::copy_nonoverlapping(
             payload.as_ptr(),
             copy.as_mut_ptr().cast::<u8>(),
             size_of::<T>(),
         );
-        Ok(copy.assume_init())
-    }
+        copy.assume_init()
+    };
+    // What no MAC covers is not taken from the network.
+    crate::ipc::clear_unused(&mut msg);
+    Ok(msg)
 }
 
 #[cfg(test)]

@@ -276,3 +276,55 @@ fn all_zero_messages_are_safe_to_validate() {
     assert!(VehicleState::default().validate(&IDS).is_ok());
     assert!(PathAck::default().validate(&IDS).is_ok());
 }
+
+/// The bytes of `m` as a slice.
+fn bytes_of<T: Message>(m: &T) -> &[u8] {
+    // SAFETY: messages are Pod.
+    unsafe { std::slice::from_raw_parts((m as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+#[test]
+fn the_mac_covers_every_used_byte_and_skips_unused_capacity() {
+    use shared_types::ipc::{KEY_LEN, RunKey, authentic, clear_unused, seal};
+    let key = RunKey::from_bytes([7; 32]);
+    let mut r = good_route();
+    r.header_mut().mac = seal(&key, &r);
+    assert!(authentic(&key, &r));
+    // By the layout: the waypoint list's items start 8 bytes into it (len, pad), and the
+    // route's first waypoints are used; what follows them up to the list's capacity is not
+    // content, nor is the unused tail of edge_expected_s.
+    let wp = std::mem::offset_of!(Route, waypoints) + 8;
+    let used_wp = r.waypoints.len() * 4;
+    let ex = std::mem::offset_of!(Route, edge_expected_s) + 8;
+    let used_ex = r.edge_expected_s.len() * 8;
+    let b = bytes_of(&r);
+    let joined: Vec<u8> = [
+        &b[KEY_LEN..wp + used_wp],
+        &b[wp + 4 * shared_types::limits::MAX_ROUTE_LEN..ex + used_ex],
+        &b[ex + 8 * shared_types::limits::MAX_ROUTE_LEN..],
+    ]
+    .concat();
+    assert_eq!(r.header().mac, key.mac("Route", &joined), "the MAC is of exactly those bytes");
+
+    let flip = |r: &Route, at: usize| {
+        let mut c = *r;
+        // SAFETY: any byte pattern is a valid Route.
+        unsafe { *(&mut c as *mut Route).cast::<u8>().add(at) ^= 0x5a };
+        c
+    };
+    // A byte of unused capacity: still authentic, and a receiver's copy is zero there.
+    let mut tail = flip(&r, wp + used_wp + 3);
+    assert!(authentic(&key, &tail));
+    clear_unused(&mut tail);
+    assert_eq!(bytes_of(&tail), bytes_of(&r));
+    // A used item, the length of a list, a field after the lists: refused.
+    for at in [wp, wp + used_wp - 1, wp - 8, ex + used_ex - 1, b.len() - 1] {
+        assert!(!authentic(&key, &flip(&r, at)), "byte {at} is not covered");
+    }
+    // A list filled to capacity leaves nothing out.
+    let mut full = good_route();
+    let all: Vec<u32> = (1..=shared_types::limits::MAX_ROUTE_LEN as u32).collect();
+    full.waypoints.set(&all, "Route", "waypoints").unwrap();
+    full.header_mut().mac = seal(&key, &full);
+    assert!(!authentic(&key, &flip(&full, wp + 4 * all.len() - 1)));
+}

@@ -541,11 +541,7 @@ mod proxy {
 
     /// Sign `msg` with a key that is not the run's (what a forger without the key can do).
     fn seal_with<T: Message>(msg: &mut T, key: &RunKey) {
-        let size = std::mem::size_of::<T>();
-        // SAFETY: T is Pod; viewing it as bytes is sound and the MAC is its first 32 bytes.
-        let bytes = unsafe { std::slice::from_raw_parts((msg as *const T).cast::<u8>(), size) };
-        let mac = key.mac(T::NAME, &bytes[shared_types::ipc::KEY_LEN..]);
-        msg.header_mut().mac = mac;
+        msg.header_mut().mac = shared_types::ipc::seal(key, msg);
     }
 }
 

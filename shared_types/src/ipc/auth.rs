@@ -116,20 +116,29 @@ impl RunKey {
     /// The MAC of a sample of message type `type_tag` whose bytes after the MAC field are
     /// `content`.
     pub fn mac(&self, type_tag: &str, content: &[u8]) -> [u8; KEY_LEN] {
+        self.mac_parts(type_tag, &[content])
+    }
+
+    /// The MAC of content given in parts (a sample without its unused capacity): the same
+    /// as of the parts joined.
+    pub fn mac_parts(&self, type_tag: &str, parts: &[&[u8]]) -> [u8; KEY_LEN] {
         let mut h = blake3::Hasher::new_keyed(&self.0);
         h.update(type_tag.as_bytes());
         h.update(&[0]);
-        h.update(content);
+        for p in parts {
+            h.update(p);
+        }
         *h.finalize().as_bytes()
     }
 
     /// Whether `mac` is the MAC of `content` (constant-time comparison).
     pub fn verify(&self, type_tag: &str, content: &[u8], mac: &[u8; KEY_LEN]) -> bool {
-        let mut h = blake3::Hasher::new_keyed(&self.0);
-        h.update(type_tag.as_bytes());
-        h.update(&[0]);
-        h.update(content);
-        h.finalize() == blake3::Hash::from_bytes(*mac)
+        self.verify_parts(type_tag, &[content], mac)
+    }
+
+    /// [`RunKey::verify`] of content given in parts.
+    pub fn verify_parts(&self, type_tag: &str, parts: &[&[u8]], mac: &[u8; KEY_LEN]) -> bool {
+        blake3::Hash::from_bytes(self.mac_parts(type_tag, parts)) == blake3::Hash::from_bytes(*mac)
     }
 }
 

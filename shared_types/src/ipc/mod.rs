@@ -24,7 +24,9 @@ pub use raw::{
     BenchTopic, ChecksumError, HEAD, RawPublisher, RawReceiveError, RawSubscriber, WaitStrategy,
     fill_payload, fill_payload_init, verify_payload,
 };
-pub use topic::{PublishError, Publisher, Received, Subscriber, TopicQos, authentic};
+pub use topic::{
+    PublishError, Publisher, Received, Subscriber, TopicQos, authentic, clear_unused, seal,
+};
 pub use wait::{HYBRID_SPIN, WaitOutcome, Waiter, WakeSource};
 pub use wake::Sleepers;
 

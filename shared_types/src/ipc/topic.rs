@@ -141,19 +141,55 @@ fn open_services<T: Message>(
     Ok((name, pubsub, event))
 }
 
-/// The bytes of a sample that its MAC covers: everything after the MAC field.
-fn mac_content<T: Message>(msg: &T) -> &[u8] {
+/// The bytes of a sample that its MAC covers: everything after the MAC field except the
+/// unused capacity of its lists ([`Message::unused`]), in order.
+fn mac_content<T: Message>(msg: &T) -> [&[u8]; 3] {
     // SAFETY: T is Pod (plain numbers and arrays, repr(C)), so viewing it as bytes is sound;
     // the header (and with it the 32-byte MAC) is its first field.
     let bytes =
         unsafe { std::slice::from_raw_parts((msg as *const T).cast::<u8>(), size_of::<T>()) };
-    &bytes[KEY_LEN..]
+    let n = bytes.len();
+    // Each range inside the payload after the MAC, the second after the first.
+    let clip = |r: std::ops::Range<usize>, lo: usize| {
+        let start = r.start.clamp(lo, n);
+        start..r.end.clamp(start, n)
+    };
+    let [a, b] = msg.unused();
+    let a = clip(a, KEY_LEN);
+    let b = clip(b, a.end);
+    [
+        &bytes[KEY_LEN..a.start],
+        &bytes[a.end..b.start],
+        &bytes[b.end..],
+    ]
+}
+
+/// The MAC of `msg` under `key`: what a publisher puts in its header.
+pub fn seal<T: Message>(key: &RunKey, msg: &T) -> [u8; KEY_LEN] {
+    key.mac_parts(T::NAME, &mac_content(msg))
+}
+
+/// Zero the unused capacity of `msg`'s lists: a receiver's copy then holds only what the
+/// MAC covers (a publisher's loaned sample starts zeroed, so this is what was signed).
+pub fn clear_unused<T: Message>(msg: &mut T) {
+    for r in msg.unused() {
+        if r.start < r.end && r.end <= size_of::<T>() {
+            // SAFETY: T is Pod, every bit pattern (zeros included) is valid; the range lies
+            // inside the value.
+            unsafe {
+                (msg as *mut T)
+                    .cast::<u8>()
+                    .add(r.start)
+                    .write_bytes(0, r.end - r.start);
+            }
+        }
+    }
 }
 
 /// Whether `msg` carries a MAC under `key` over its content: the first check a receiver
 /// makes (a bridge makes it too, before it lets a message from the network into its host).
 pub fn authentic<T: Message>(key: &RunKey, msg: &T) -> bool {
-    key.verify(T::NAME, mac_content(msg), &msg.header().mac)
+    key.verify_parts(T::NAME, &mac_content(msg), &msg.header().mac)
 }
 
 /// Publishing end of a topic.
@@ -255,7 +291,7 @@ impl<T: Message> Publisher<T> {
             h.publisher_id = self.id;
             h.publish_ns = monotonic_ns();
         }
-        let mac = self.key.mac(T::NAME, mac_content(sample.payload()));
+        let mac = seal(&self.key, sample.payload());
         sample.payload_mut().header_mut().mac = mac;
         sample
             .send()
@@ -438,7 +474,7 @@ impl<T: Message> Subscriber<T> {
             // SAFETY: a byte copy of a T into uninitialised storage of a T; T is Pod, so any
             // bytes are a valid T. A byte copy (not a typed one) keeps every byte the MAC
             // covers.
-            let msg: T = unsafe {
+            let mut msg: T = unsafe {
                 std::ptr::copy_nonoverlapping(
                     (sample.payload() as *const T).cast::<u8>(),
                     copy.as_mut_ptr().cast::<u8>(),
@@ -447,6 +483,7 @@ impl<T: Message> Subscriber<T> {
                 copy.assume_init()
             };
             drop(sample);
+            clear_unused(&mut msg);
             if let Some(r) = self.accept(&msg) {
                 n += 1;
                 f(&msg, r);
@@ -459,7 +496,7 @@ impl<T: Message> Subscriber<T> {
     fn accept(&self, msg: &T) -> Option<Received> {
         let now = monotonic_ns();
         let h = msg.header();
-        if !self.key.verify(T::NAME, mac_content(msg), &h.mac) {
+        if !authentic(&self.key, msg) {
             self.reject(
                 "unauthenticated",
                 "header.mac: not signed with this run's key",

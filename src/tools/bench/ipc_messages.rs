@@ -7,8 +7,8 @@ use std::time::{Duration, Instant};
 use shared_types::clock::monotonic_ns;
 use shared_types::domain::{ObstacleEstimate, PathPlan, RoutePlan};
 use shared_types::ipc::{
-    Bus, IpcError, KEY_LEN, Publisher, RunId, RunKey, Subscriber, TopicLatency, WaitOutcome,
-    WaitStrategy, Waiter,
+    Bus, IpcError, Publisher, RunId, RunKey, Subscriber, TopicLatency, WaitOutcome, WaitStrategy,
+    Waiter,
 };
 use shared_types::limits::MAX_ROUTE_LEN;
 use shared_types::messages::{IdRange, LocalPath, Message, ObstacleSnapshot, Route};
@@ -259,13 +259,10 @@ fn mac_p50<T: Fill + Default>(what: BenchMessage) -> anyhow::Result<f64> {
     let key = RunKey::generate()?;
     let mut msg = T::default();
     msg.fill(1, what)?;
-    let size = std::mem::size_of::<T>();
-    // SAFETY: T is Pod; a byte view of it is sound.
-    let bytes = unsafe { std::slice::from_raw_parts((&msg as *const T).cast::<u8>(), size) };
     let mut hist = TopicLatency::new();
     for _ in 0..2000 {
         let t0 = monotonic_ns();
-        std::hint::black_box(key.mac(T::NAME, &bytes[KEY_LEN..]));
+        std::hint::black_box(shared_types::ipc::seal(&key, &msg));
         hist.record_value_ns(monotonic_ns() - t0);
     }
     Ok(hist.summary().p50_us)
