@@ -304,7 +304,11 @@ fn the_mac_covers_every_used_byte_and_skips_unused_capacity() {
         &b[ex + 8 * shared_types::limits::MAX_ROUTE_LEN..],
     ]
     .concat();
-    assert_eq!(r.header().mac, key.mac("Route", &joined), "the MAC is of exactly those bytes");
+    assert_eq!(
+        r.header().mac,
+        key.mac("Route", &joined),
+        "the MAC is of exactly those bytes"
+    );
 
     let flip = |r: &Route, at: usize| {
         let mut c = *r;
