@@ -11,10 +11,13 @@
 //! The tour search ([`solve`]) is an iterated local search, deterministic for a seed:
 //! cheapest-ratio insertion (weight per added second) builds a tour within T_available;
 //! a descent then shortens it (segment reversal, relocation with either direction),
-//! trades a task for a heavier one and inserts what the saved time allows; `kicks`
-//! perturbations remove a random block of tasks and rebuild without them, keeping the
-//! result when it is better (more weight, or the same weight sooner). Every accepted move is
-//! checked on the expanded waypoint route, which must stay simple (criteria [3]–[4]).
+//! trades a task for a heavier one and inserts what the saved time allows. Perturbation
+//! rounds remove a random block of tasks, or a few anywhere, rebuild without them and
+//! descend; a round's result is kept as the best when it is better (more weight, or the
+//! same weight sooner) and continued from when it is within a shrinking margin of the best
+//! (record-to-record travel). The rounds stop at [`TourLimits`]: a count, and a number of
+//! candidate moves looked at. Every accepted move is checked on the expanded waypoint
+//! route, which must stay simple (criteria [3]–[4]).
 //! Not in the paper: its PSO over waypoint priorities does not reach such sizes
 //! (docs/ARCHITECTURE.md, "Large missions").
 
