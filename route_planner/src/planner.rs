@@ -364,10 +364,15 @@ impl RoutePlanner {
         };
         // The paper's swarm over waypoint priorities (its all-pairs tables are cubic in the
         // waypoints: only small graphs, or when asked for).
+        let small = g.len() <= SMALL_GRAPH;
         let pso = |history: &mut Vec<f64>| {
-            let metric_complete = g
-                .metric_complete_by_geometry()
-                .unwrap_or_else(|| crate::exact::is_metric_complete(&g, &g.all_pairs()));
+            // Small graphs: decided on the all-pairs table (a lengthened edge may still be
+            // the shortest way); large ones from the geometry, a sufficient test in O(n²).
+            let metric_complete = if small || g.geometry().is_none() {
+                crate::exact::is_metric_complete(&g, &g.all_pairs())
+            } else {
+                g.metric_complete_by_geometry() == Some(true)
+            };
             let decoder = Decoder::new(&g, start, dest, budget_s)
                 .focus_on_tasks(self.cfg.memetic && metric_complete);
             let mut rng = stream(
@@ -409,7 +414,6 @@ impl RoutePlanner {
         let mut history = Vec::new();
         let mut proven = None;
         let mut upper_bound = None;
-        let small = g.len() <= SMALL_GRAPH;
         let found: Option<Decoded> = if start == dest {
             Some(Decoded {
                 route: vec![start],
