@@ -226,21 +226,6 @@ impl RouteGraph {
         self.excluded[a]
     }
 
-    /// Remove an edge (visited, or reported infeasible by the path planner).
-    pub fn remove_edge(&mut self, a: Wp, b: Wp) {
-        self.set_time(a, b, f64::INFINITY);
-        self.rebuild_adjacency();
-    }
-    /// Forbid entering a waypoint (already visited this mission).
-    pub fn exclude(&mut self, a: Wp) {
-        self.excluded[a] = true;
-        self.rebuild_adjacency();
-    }
-    /// A collected task is worth nothing from now on (§3.2.2).
-    pub fn zero_task(&mut self, a: Wp, b: Wp) {
-        self.set_weight(a, b, 0.0);
-    }
-
     /// Remaining tasks as (a, b, weight) with a < b, ascending.
     pub fn tasks(&self) -> Vec<(Wp, Wp, f64)> {
         self.task_edges
