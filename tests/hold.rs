@@ -178,25 +178,38 @@ fn no_hold_longer_than_the_mission_can_afford() {
     let free = planner.plan(&req);
     assert!(free.plan.hold_s > 0.0);
     // Budget just short of the hold found without a limit: a shorter hold that fits the
-    // budget, or none — and then the path is flagged for the router, never a hold over it.
+    // budget, or none that clears — and then the path is flagged for the router, never a
+    // clear hold over the budget.
     req.hold_budget_s = free.plan.t_path_s - 1.0;
     let capped = planner.plan(&req);
-    if capped.plan.hold_s > 0.0 {
+    let lap = std::f64::consts::TAU * 50.0 / mission().vehicle.speed_mps;
+    if capped.plan.feasible {
         assert!(capped.plan.hold_s < free.plan.hold_s, "{:?}", capped.plan);
         assert!(
             capped.plan.t_path_s <= req.hold_budget_s,
             "{:?}",
             capped.plan
         );
-        assert!(capped.plan.feasible);
-    } else {
-        assert!(!capped.plan.feasible, "{:?}", capped.plan);
+    } else if capped.plan.hold_s > 0.0 {
+        // A wait on the loiter (still blocked after it) fits the budget too, or is one lap.
+        assert!(
+            capped.plan.hold_s + capped.t_straight <= req.hold_budget_s
+                || (capped.plan.hold_s - lap).abs() < 0.01 * lap,
+            "{:?}",
+            capped.plan
+        );
     }
-    // Budget below any hold: the best unheld path, flagged for the router.
+    // Budget below any hold: flagged for the router; if the vehicle has to fly it, it waits
+    // one lap rather than fly into the obstacle (the overrun makes the emulator ask for a
+    // route from where it is).
     req.hold_budget_s = free.t_straight + 60.0;
     let none = planner.plan(&req);
-    assert_eq!(none.plan.hold_s, 0.0);
     assert!(!none.plan.feasible);
+    assert!(
+        (none.plan.hold_s - lap).abs() < 0.01 * lap,
+        "{}",
+        none.plan.hold_s
+    );
 }
 
 #[test]

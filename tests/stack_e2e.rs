@@ -495,6 +495,44 @@ fn a_hold_for_a_moving_obstacle_is_flown_for_its_planned_time() {
     assert!((0.97..1.03).contains(&ratio), "actual/planned {ratio}");
 }
 
+#[test]
+fn a_goal_covered_longer_than_any_hold_is_waited_for_not_flown_into() {
+    // Seeds 923 and 609 (found in `batch --seeds 601..1200`): a moving obstacle drifts onto
+    // the goal waypoint of the edge being flown and stays there longer than the longest
+    // hold, so every path into it conflicts. Both used to fly the best of those paths and
+    // collide; now the vehicle waits on a clear loiter (a plan flagged infeasible with a
+    // hold). On 923 it then flies the edge; on 609 the wait overruns the time left, so it
+    // re-routes from where it is, around the covered waypoint 25. On 1422 (1201..1800) the
+    // first leg of such a route from mid-edge is infeasible too, and the decision at its end
+    // must still come (the leg is no graph edge the router could drop).
+    for seed in ["923", "609", "1422"] {
+        let dir = temp_dir(&format!("wait-{seed}"));
+        let r = run_mission(&dir, seed, &unique_run_id("wait"));
+        assert_eq!(r["collisions"], 0, "seed {seed}");
+        let waits = r["path_calls"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|c| c["hold_s"].as_f64().unwrap() > 0.0 && c["feasible"] == false)
+            .count();
+        assert!(waits > 0, "seed {seed}: no wait planned");
+        if seed != "609" {
+            continue;
+        }
+        assert!(
+            r["replan_reasons"]["mid_edge"].as_u64().unwrap() >= 1,
+            "{r}"
+        );
+        let route: Vec<u64> = r["final_route"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|w| w.as_u64().unwrap())
+            .collect();
+        assert!(!route.contains(&25), "{route:?}");
+    }
+}
+
 /// A batch's summary.json in `dir`.
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()

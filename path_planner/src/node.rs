@@ -62,6 +62,15 @@ const HOLD_REVIEW_S: f64 = 90.0;
 /// A review replaces the hold only by a path at least this much faster.
 const HOLD_REVIEW_GAIN_S: f64 = 30.0;
 
+/// A wait on a loiter (a plan still blocked after it) is planned anew when it has less than
+/// this left (simulation seconds; two snapshot periods).
+const WAIT_RENEW_S: f64 = 10.0;
+
+/// The samples of `samples` at or before `leave` (the end of its loiter).
+fn waiting_until(samples: &[(f64, [f64; 3])], leave: f64) -> &[(f64, [f64; 3])] {
+    &samples[..samples.partition_point(|s| s.0 <= leave)]
+}
+
 /// A path as published.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Planned {
@@ -527,12 +536,25 @@ impl Inner {
             only_if_faster,
             ahead: false,
         };
-        match still_valid(&samples, now, &obstacles, self.planner.safety_margin()) {
+        let margin = self.planner.safety_margin();
+        let leave = active.plan.depart_time_s + shift + active.plan.hold_s;
+        match still_valid(&samples, now, &obstacles, margin) {
+            // Waiting on a loiter for a way into a blocked edge (`wait_first`): while the
+            // loiter ahead stays clear, only a clear path replaces it, so the vehicle keeps
+            // its circle instead of starting a new one at every snapshot.
+            Validity::Conflict { .. }
+                if !active.plan.feasible
+                    && active.plan.hold_s > 0.0
+                    && now + WAIT_RENEW_S < leave
+                    && still_valid(waiting_until(&samples, leave), now, &obstacles, margin)
+                        == Validity::Valid =>
+            {
+                self.plan_edge(replan(Some(f64::INFINITY)))
+            }
             Validity::Conflict { .. } => self.plan_edge(replan(None)),
             Validity::Valid => {
                 // On a loiter: the obstacle waited for may clear sooner than predicted when
                 // the hold was planned (its uncertainty grew with the horizon then).
-                let leave = active.plan.depart_time_s + shift + active.plan.hold_s;
                 let due = self
                     .st
                     .hold_reviewed_at

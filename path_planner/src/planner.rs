@@ -419,6 +419,14 @@ impl PathPlanner {
         } else {
             None
         };
+        // No way into the edge is clear yet: wait on a clear loiter rather than fly into a
+        // moving obstacle (a re-plan during the wait takes the first clear path).
+        let alternative = match alternative {
+            None if run.breakdown.violation > 0.0 && blocked_by_moving => {
+                self.wait_first(&frame, req, t_straight, &run)
+            }
+            found => found,
+        };
         let mut hold: Option<Loiter> = None;
         if let Some((l, held)) = alternative {
             run = held;
@@ -603,6 +611,56 @@ impl PathPlanner {
                 conflicts: scratch.conflicts,
                 attempts: 1,
                 evaluations: 0,
+            },
+        ))
+    }
+
+    /// A loiter to wait on when no hold leads to a clear curve (the obstacle stays on the
+    /// goal longer than the longest hold, say): the longest of [`HOLD_LAPS`] that keeps clear
+    /// of every obstacle and fits `req.hold_budget_s` with the straight line after it, else
+    /// the shortest clear one (the budget is then overrun, which the vehicle answers with a
+    /// route from where it is). The curve after it is `best`, scored at its later departure:
+    /// usually still blocked, so the plan stays flagged infeasible and is re-planned while
+    /// the vehicle waits. `None` if no loiter is clear (then `best` is flown as it is).
+    fn wait_first(
+        &self,
+        frame: &EdgeFrame,
+        req: &PathRequest,
+        t_straight: f64,
+        best: &Optimised,
+    ) -> Option<(Loiter, Optimised)> {
+        let all = self.planned_obstacles(&req.obstacles);
+        let radius = self.loiter_radius();
+        let clear: Vec<Loiter> = HOLD_LAPS
+            .iter()
+            .map(|&laps| {
+                loiter(
+                    req.start,
+                    frame.along,
+                    radius,
+                    laps,
+                    req.depart_time_s,
+                    self.speed,
+                    self.current,
+                )
+            })
+            .take_while(|l| MAX_PATH_SAMPLES.saturating_sub(l.samples.len()) >= MIN_CURVE_SAMPLES)
+            .filter(|l| loiter_is_clear(&l.samples, &all) && self.keeps_limits(&l.samples))
+            .collect();
+        let fits = |l: &&Loiter| l.duration_s + t_straight <= req.hold_budget_s;
+        let l = clear.iter().rev().find(fits).or(clear.first())?.clone();
+        let cost = self.edge_cost(frame, req, req.depart_time_s + l.duration_s, t_straight);
+        let mut scratch = Scratch::default();
+        let breakdown = cost.evaluate(&best.control, f64::INFINITY, &mut scratch);
+        Some((
+            l,
+            Optimised {
+                control: best.control.clone(),
+                breakdown,
+                history: best.history.clone(),
+                conflicts: scratch.conflicts,
+                attempts: best.attempts,
+                evaluations: 1,
             },
         ))
     }

@@ -565,3 +565,72 @@ fn holds_screened_short_pick_the_hold_and_curve_of_holds_flown_to_the_end() {
         );
     }
 }
+
+/// A moving obstacle that drifts onto the goal and stays on it far longer than the longest
+/// hold: 80 m radius, 0.05 m/s north from 100 m south of the goal.
+fn squatter() -> ObstacleEstimate {
+    ObstacleEstimate {
+        velocity: [0.0, 0.05, 0.0],
+        ..obstacle(9, ObstacleKind::Moving, [4000.0, 900.0, 50.0], 80.0)
+    }
+}
+
+#[test]
+fn a_goal_blocked_beyond_every_hold_is_waited_for_on_a_clear_loiter() {
+    let planner = PathPlanner::new(&mission());
+    let req = request(vec![squatter()]);
+    let out = planner.plan(&req);
+    // Still blocked after the wait (the obstacle covers the goal for ~ 1 h): flagged, so it
+    // is re-planned while the vehicle waits.
+    assert!(!out.plan.feasible && out.plan.violation > 0.0);
+    assert!(out.plan.hold_s > 0.0, "flown straight into the obstacle");
+    let loiter = out.plan.loiter_samples();
+    assert!(loiter.len() > 16);
+    let goal = req.end;
+    let d_start = dist2(req.start, goal);
+    let clearance = 80.0 + planner.safety_margin();
+    for &(t, p) in loiter {
+        let centre = [4000.0, 900.0 + 0.05 * t, 50.0];
+        assert!(dist2(p, centre) >= clearance, "t {t}: {p:?}");
+        assert!(
+            dist2(p, goal) >= d_start - 1e-6,
+            "the wait comes closer to the goal"
+        );
+    }
+    assert_eq!(loiter[0], (0.0, req.start));
+}
+
+#[test]
+fn a_wait_fits_the_time_left_else_is_the_shortest_lap() {
+    let planner = PathPlanner::new(&mission());
+    let roomy = planner.plan(&request(vec![squatter()]));
+    let mut tight = request(vec![squatter()]);
+    // The straight line (1000 s) and not even one 50 m lap (~105 s) fit.
+    tight.hold_budget_s = 1050.0;
+    let tight = planner.plan(&tight);
+    let lap_s = std::f64::consts::TAU * 50.0 / 3.0;
+    assert!(
+        (tight.plan.hold_s - lap_s).abs() < 0.01 * lap_s,
+        "{}",
+        tight.plan.hold_s
+    );
+    assert!(roomy.plan.hold_s > 4.0 * lap_s, "{}", roomy.plan.hold_s);
+}
+
+#[test]
+fn no_wait_where_the_loiter_itself_is_not_clear() {
+    // The obstacle passes over the start as well: circling there is no safer than flying.
+    let planner = PathPlanner::new(&mission());
+    let mut req = request(vec![squatter()]);
+    req.obstacles.push(ObstacleEstimate {
+        velocity: [0.0, 0.05, 0.0],
+        ..obstacle(10, ObstacleKind::Moving, [1000.0, 990.0, 50.0], 80.0)
+    });
+    let out = planner.plan(&req);
+    assert!(!out.plan.feasible);
+    assert_eq!(out.plan.hold_s, 0.0);
+}
+
+fn dist2(a: P3, b: P3) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}

@@ -73,6 +73,9 @@ struct DecisionState {
     mid_edge: u32,
     #[serde(default)]
     start: Option<[f64; 3]>,
+    /// Ends of edges abandoned mid-way: no later route goes there.
+    #[serde(default)]
+    abandoned: BTreeSet<u32>,
 }
 
 struct Decisions {
@@ -91,6 +94,7 @@ impl Decisions {
             blocked_edges: self.st.blocked.iter().copied().collect(),
             route_version: self.st.version + 1,
             known_times: self.st.known.clone(),
+            avoid: self.st.abandoned.iter().copied().collect(),
         }
     }
 
@@ -198,6 +202,14 @@ impl Decisions {
         let Ok(p) = m.to_report(&ctx.ids) else {
             return Ok(None);
         };
+        // The edge being flown is given up: reaching its end was what cost too much.
+        if let Some(end) = self.st.route.as_ref().and_then(|r| {
+            r.waypoints
+                .get(self.st.position_index as usize + 1)
+                .copied()
+        }) {
+            self.st.abandoned.insert(end);
+        }
         let req = self.request(&p);
         let out =
             self.planner
@@ -241,7 +253,8 @@ impl Decisions {
                 .retain(|&(a, b, _)| (a, b) != (lp.from, lp.to));
             self.st.known.push((lp.from, lp.to, lp.t_path_s));
         }
-        if lp.feasible == 1 || lp.route_version != self.st.version {
+        // The first leg of a mid-edge route is no graph edge: nothing to drop.
+        if lp.feasible == 1 || lp.route_version != self.st.version || lp.from == 0 {
             return Ok(None);
         }
         self.st

@@ -64,9 +64,21 @@ pub struct RouteRequest {
     /// Directed edges whose local path is already planned and slower than expected:
     /// (from, to, T_path). The route is planned with those times.
     pub known_times: Vec<(u32, u32, f64)>,
+    /// Waypoints the route may not visit: ends of edges abandoned mid-way (reaching them was
+    /// what cost too much). The destination is never avoided.
+    pub avoid: Vec<u32>,
 }
 
 impl RouteRequest {
+    /// The waypoints of [`RouteRequest::avoid`] a route must keep off: all but `destination`
+    /// and the route's start.
+    fn avoided(&self, destination: u32) -> impl Iterator<Item = u32> + '_ {
+        self.avoid
+            .iter()
+            .copied()
+            .filter(move |&w| w != destination && w != self.from)
+    }
+
     /// The mission's first call: from the start, the whole budget, nothing visited yet.
     pub fn mission_start(scenario: &Scenario) -> RouteRequest {
         RouteRequest {
@@ -167,6 +179,7 @@ impl RoutePlanner {
             .iter()
             .copied()
             .filter(|w| *w != req.from)
+            .chain(req.avoided(self.scenario.destination))
             .collect::<BTreeSet<_>>();
         f
     }
@@ -194,6 +207,9 @@ impl RoutePlanner {
             if w != req.from {
                 excluded.push(idx(w)?);
             }
+        }
+        for w in req.avoided(self.scenario.destination) {
+            excluded.push(idx(w)?);
         }
         let mut collected = Vec::new();
         for &(a, b) in &req.collected {
@@ -274,7 +290,11 @@ impl RoutePlanner {
         let mut firsts: Vec<(f64, &Waypoint)> = s
             .waypoints
             .iter()
-            .filter(|wp| wp.id != s.destination && !req.visited.contains(&wp.id))
+            .filter(|wp| {
+                wp.id != s.destination
+                    && !req.visited.contains(&wp.id)
+                    && !req.avoid.contains(&wp.id)
+            })
             .map(|wp| (leg_to(wp), wp))
             .filter(|(leg, _)| *leg <= req.t_available_s)
             .collect();

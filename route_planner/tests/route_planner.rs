@@ -549,3 +549,61 @@ fn a_mid_edge_route_with_no_time_left_goes_straight_home_flagged_infeasible() {
     assert!(!plan.feasible);
     assert!(plan.t_route_s > 1.0);
 }
+
+#[test]
+fn a_route_keeps_off_avoided_waypoints_but_never_off_the_destination() {
+    let m = Mission::paper().unwrap();
+    let s = Scenario::generate(&m).unwrap();
+    let p = RoutePlanner::new(&m, &s);
+    let (here, first) = mid_first_edge(&m, &s, &p);
+    let plain = p
+        .plan_from_position(
+            &RouteRequest {
+                from: 1,
+                t_available_s: 6000.0,
+                visited: vec![1],
+                route_version: 2,
+                ..Default::default()
+            },
+            here,
+            RouteSolver::Exact,
+        )
+        .unwrap()
+        .plan;
+    // Avoid every waypoint the plain route visits (the edge's end among them), and the
+    // destination too: the route joins the graph elsewhere and still ends home.
+    assert!(plain.waypoints.len() > 3, "{:?}", plain.waypoints);
+    let mut avoid: Vec<u32> = plain.waypoints[1..].to_vec();
+    avoid.push(first[1]);
+    let req = RouteRequest {
+        from: 1,
+        t_available_s: 6000.0,
+        visited: vec![1],
+        route_version: 2,
+        avoid: avoid.clone(),
+        ..Default::default()
+    };
+    let r = p
+        .plan_from_position(&req, here, RouteSolver::Exact)
+        .unwrap()
+        .plan;
+    assert_eq!(*r.waypoints.last().unwrap(), s.destination);
+    for w in &r.waypoints[1..r.waypoints.len() - 1] {
+        assert!(!avoid.contains(w), "{:?} visits avoided {w}", r.waypoints);
+    }
+    assert!(r.feasible && r.t_route_s <= 6000.0);
+    // From a waypoint, too: the graph route leaves out what is avoided.
+    let from_start = p
+        .plan(
+            &RouteRequest {
+                avoid: avoid.clone(),
+                ..RouteRequest::mission_start(&s)
+            },
+            RouteSolver::Exact,
+        )
+        .unwrap()
+        .plan;
+    let inner = &from_start.waypoints[1..from_start.waypoints.len() - 1];
+    assert!(inner.iter().all(|w| !avoid.contains(w)), "{inner:?}");
+    assert_eq!(*from_start.waypoints.last().unwrap(), s.destination);
+}
