@@ -14,6 +14,8 @@
 //! * [`task_tour`]: missions beyond the subset DP — an iterated local search over task
 //!   edges joined by shortest paths, whose work follows the tasks, not the waypoints;
 //! * [`planner`]: the API used by the process and the CLI, including re-planning;
+//! * [`team`]: a fleet's allocation of the tasks (the team orienteering problem), with the
+//!   tour search as each vehicle's block solver;
 
 pub mod bound;
 pub mod cost;
@@ -26,5 +28,6 @@ pub mod node;
 pub mod planner;
 pub mod pso_router;
 pub mod task_tour;
+pub mod team;
 
 pub use planner::{RouteError, RouteOutcome, RoutePlanner, RouteRequest};
