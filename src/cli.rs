@@ -9,6 +9,7 @@ use crate::launch::{bridge::BridgeArgs, keygen::KeygenArgs, role::RoleArgs, run:
 use crate::observe::monitor::MonitorArgs;
 use crate::tools::batch::BatchArgs;
 use crate::tools::bench::{BenchCommand, IpcPeerArgs};
+use crate::tools::fleet::FleetCommand;
 use crate::tools::inspect::{CheckLogArgs, PlotArgs};
 use crate::tools::mission::{MissionShowArgs, ScenarioArgs, ValidateArgs};
 use crate::tools::plan_path::PlanPathArgs;
@@ -57,6 +58,11 @@ pub enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+    /// Several vehicles on one mission: the allocation of its tasks (`fleet plan`).
+    Fleet {
+        #[command(subcommand)]
+        what: FleetCommand,
+    },
     /// Generate the scenario (waypoints, edges, tasks) of a mission and seed.
     Scenario(ScenarioArgs),
     /// Mirror a run's topics to zenoh and back (front seat, back seat or shore).
@@ -84,6 +90,7 @@ pub fn dispatch(cli: Cli) -> CmdResult {
         Command::PlanPath(a) => a.run(),
         Command::BenchIpcPeer(a) => a.run(),
         Command::Bench { what } => what.run(),
+        Command::Fleet { what } => what.run(),
         Command::Keygen(a) => a.run(),
         Command::Bridge(a) => a.run(),
     }

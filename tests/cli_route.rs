@@ -174,3 +174,59 @@ fn a_mission_with_more_tasks_than_the_subset_dp_gets_a_route_with_tasks() {
         .collect();
     assert_eq!((route.first(), route.last()), (Some(&1), Some(&40)));
 }
+
+#[test]
+fn fleet_plan_collects_each_task_once_and_more_than_one_vehicle() {
+    for seed in ["1", "7"] {
+        let plan = json(&["fleet", "plan", "--vehicles", "3", "--seed", seed, "--json"]);
+        let scenario = json(&["scenario", "--seed", seed, "--json"]);
+        let weight_of = |a: u64, b: u64| -> Option<f64> {
+            scenario["tasks"].as_array().unwrap().iter().find_map(|t| {
+                let (f, to) = (t["from"].as_u64().unwrap(), t["to"].as_u64().unwrap());
+                ((f, to) == (a, b) || (f, to) == (b, a)).then(|| t["weight"].as_f64().unwrap())
+            })
+        };
+        let mut seen = std::collections::BTreeSet::new();
+        let mut total = 0.0;
+        let vehicles = plan["vehicles"].as_array().unwrap();
+        assert_eq!(vehicles.len(), 3);
+        for v in vehicles {
+            let route: Vec<u64> = v["route"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|w| w.as_u64().unwrap())
+                .collect();
+            assert_eq!(route.first(), Some(&1), "{v}");
+            assert_eq!(route.last(), Some(&30), "{v}");
+            assert!(v["t_route_s"].as_f64().unwrap() <= v["t_available_s"].as_f64().unwrap());
+            let mut own = 0.0;
+            for t in v["collected_tasks"].as_array().unwrap() {
+                let (a, b) = (t[0].as_u64().unwrap(), t[1].as_u64().unwrap());
+                assert!(seen.insert((a.min(b), a.max(b))), "task {a}-{b} twice");
+                assert!(
+                    route
+                        .windows(2)
+                        .any(|e| (e[0], e[1]) == (a, b) || (e[0], e[1]) == (b, a)),
+                    "{} does not fly its task {a}-{b}",
+                    v["name"]
+                );
+                own += weight_of(a, b).expect("a task of the scenario");
+            }
+            assert!(
+                (own - v["total_weight"].as_f64().unwrap()).abs() < 1e-9,
+                "{v}"
+            );
+            total += own;
+        }
+        assert!((total - plan["total_weight"].as_f64().unwrap()).abs() < 1e-9);
+        assert!(total <= plan["upper_bound"].as_f64().unwrap() + 1e-9);
+        assert!(
+            total > plan["single_vehicle_weight"].as_f64().unwrap(),
+            "seed {seed}: {plan}"
+        );
+    }
+    let out = stack(&["fleet", "plan", "--vehicles", "0"], T);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--vehicles"));
+}

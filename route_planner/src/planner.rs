@@ -22,9 +22,10 @@ use crate::decode::TIME_EPS;
 use crate::decode::{Decoded, Decoder};
 use crate::exact::{ExactLimits, MAX_DP_TASKS, exact_route, exact_route_on, pad_route};
 use crate::feasibility::{Forbidden, violations};
-use crate::graph::{RouteGraph, ShortestTimes};
+use crate::graph::{RouteGraph, ShortestTimes, Wp};
 use crate::pso_router::{Memetic, pso_route};
 use crate::task_tour::{TaskMetric, TourLimits, quickest_path, solve};
+use crate::team::{TeamLimits, TeamPlan, TeamVehicle, allocate};
 
 /// Graphs up to this many waypoints also get the subset DP and the PSO (bit sets in one
 /// machine word, cubic all-pairs tables); larger ones the task-tour search alone.
@@ -33,6 +34,10 @@ pub const SMALL_GRAPH: usize = 64;
 const MID_EDGE_FIRSTS: usize = 8;
 /// Random stream key of the tour search (beside the PSO's, which has none).
 const TOUR_STREAM: u64 = 1;
+/// Random stream keys of a fleet's allocation: route version 0 (never a route's), and its own.
+const TEAM_STREAM: [u64; 2] = [0, 2];
+/// Improvement rounds of a fleet's allocation at most (the paper missions settle in 2–3).
+const TEAM_ROUNDS: u32 = 8;
 /// Detour waypoints the time fill may add to a tour (each round scans route × waypoints).
 const PAD_LIMIT: usize = 64;
 
@@ -138,6 +143,49 @@ impl RoutePlanner {
 
     pub fn scenario(&self) -> &Scenario {
         &self.scenario
+    }
+
+    /// The mission's tasks in the order of [`TeamPlan::owner`]: (from, to, weight) in
+    /// waypoint ids.
+    pub fn team_tasks(&self) -> Vec<(u32, u32, f64)> {
+        let id = |w: Wp| w as u32 + 1;
+        self.base
+            .tasks()
+            .iter()
+            .map(|&(a, b, w)| (id(a), id(b), w))
+            .collect()
+    }
+
+    /// A fleet's allocation of the mission's tasks ([`crate::team`]): one vehicle per
+    /// `(start, destination, T_available)` in waypoint ids, each budget less the mission's
+    /// reserve as for one route; deterministic for the mission's seed.
+    pub fn plan_team(&self, vehicles: &[(u32, u32, f64)]) -> Result<TeamPlan, RouteError> {
+        let n = self.base.len() as u32;
+        let idx = |w: u32| {
+            (1..=n)
+                .contains(&w)
+                .then(|| (w - 1) as usize)
+                .ok_or(RouteError::UnknownWaypoint(w))
+        };
+        let team: Vec<TeamVehicle> = vehicles
+            .iter()
+            .map(|&(a, b, t)| {
+                Ok(TeamVehicle {
+                    start: idx(a)?,
+                    dest: idx(b)?,
+                    t_available: (t - self.reserve_s).max(0.0),
+                })
+            })
+            .collect::<Result<_, RouteError>>()?;
+        let limits = TeamLimits {
+            tour: TourLimits {
+                kicks: self.cfg.tour_kicks,
+                work: self.cfg.tour_work,
+            },
+            rounds: TEAM_ROUNDS,
+        };
+        let mut rng = stream(self.seed, Stream::RoutePlanner, &TEAM_STREAM);
+        Ok(allocate(&self.base, &team, limits, &mut rng))
     }
     pub fn time_factor(&self) -> f64 {
         self.time_factor

@@ -4,6 +4,7 @@
 
 pub mod batch;
 pub mod bench;
+pub mod fleet;
 pub mod inspect;
 pub mod mission;
 pub mod mission_io;
