@@ -321,6 +321,17 @@ mod proxy {
             .stdin(Stdio::null())
             .stdout(Stdio::null());
         let pipe = pass_key(&mut cmd, key)?;
+        // The genuine role must not outlive the proxy, however the proxy ends (an error
+        // return skips the kill at the end of its loop: one such role once ran on for hours
+        // after a failed test).
+        // SAFETY: pre_exec runs between fork and exec; it only calls prctl(PR_SET_PDEATHSIG),
+        // which is async-signal-safe, and allocates nothing.
+        unsafe {
+            std::os::unix::process::CommandExt::pre_exec(&mut cmd, || {
+                nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGKILL)
+                    .map_err(std::io::Error::from)
+            });
+        }
         let child = cmd.spawn()?;
         drop(pipe);
         Ok(child)
