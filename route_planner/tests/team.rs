@@ -196,3 +196,103 @@ fn a_fleet_collects_at_least_one_vehicle_alone_and_each_task_once() {
         assert_eq!(p, plan(&m, &s, &fleet), "seed {seed}: not reproducible");
     }
 }
+
+/// The reference for the team problem: a parallel greedy written against the scenario's
+/// geometry alone (complete graphs). Of every vehicle and every task left (either
+/// direction), take the one with the most weight per second of getting there from where that
+/// vehicle is and flying it, such that the vehicle still gets home in time, no vehicle
+/// entering a waypoint twice; until nothing fits.
+fn reference_team_weight(m: &Mission, s: &Scenario, vehicles: &[TeamVehicle]) -> f64 {
+    let tf = 1.0 + m.replan.path_time_allowance;
+    let c = m.current.mean_mps;
+    let pos = |id: u32| s.waypoint(id).unwrap().pos();
+    let t =
+        |a: u32, b: u32| shared_types::motion::straight_time(s.speed_mps, c, pos(a), pos(b)) * tf;
+    struct At {
+        at: u32,
+        dest: u32,
+        clock: f64,
+        budget: f64,
+        used: std::collections::BTreeSet<u32>,
+    }
+    let mut fleet: Vec<At> = vehicles
+        .iter()
+        .map(|v| At {
+            at: v.start as u32 + 1,
+            dest: v.dest as u32 + 1,
+            clock: 0.0,
+            budget: v.t_available,
+            used: std::collections::BTreeSet::from([v.start as u32 + 1]),
+        })
+        .collect();
+    let mut left = s.tasks.clone();
+    let mut weight = 0.0;
+    loop {
+        let mut best: Option<(f64, usize, usize, u32, u32)> = None;
+        for (k, v) in fleet.iter().enumerate() {
+            for (i, task) in left.iter().enumerate() {
+                for (en, ex) in [(task.from, task.to), (task.to, task.from)] {
+                    let entered = en != v.at && v.used.contains(&en);
+                    if entered || v.used.contains(&ex) || ex == v.dest {
+                        continue;
+                    }
+                    let spend = t(v.at, en) + t(en, ex);
+                    if v.clock + spend + t(ex, v.dest) > v.budget {
+                        continue;
+                    }
+                    let ratio = task.weight / spend;
+                    if best.is_none_or(|b| ratio > b.0) {
+                        best = Some((ratio, k, i, en, ex));
+                    }
+                }
+            }
+        }
+        let Some((_, k, i, en, ex)) = best else {
+            return weight;
+        };
+        let v = &mut fleet[k];
+        v.clock += t(v.at, en) + t(en, ex);
+        v.used.insert(en);
+        v.used.insert(ex);
+        v.at = ex;
+        weight += left.remove(i).weight;
+    }
+}
+
+#[test]
+fn a_fleet_gets_at_least_the_reference_team_greedy() {
+    for (waypoints, tasks, budget, seeds) in
+        [(40, 20, 5000.0, [5, 6, 7]), (100, 40, 6000.0, [8, 9, 10])]
+    {
+        for seed in seeds {
+            let m = mission(waypoints, tasks, budget, seed);
+            let s = Scenario::generate(&m).unwrap();
+            let (start, dest) = (s.start as usize - 1, s.destination as usize - 1);
+            let fleet = [
+                TeamVehicle {
+                    start,
+                    dest,
+                    t_available: budget,
+                },
+                TeamVehicle {
+                    start: dest,
+                    dest: start,
+                    t_available: 0.8 * budget,
+                },
+                TeamVehicle {
+                    start: 1,
+                    dest,
+                    t_available: 0.6 * budget,
+                },
+            ];
+            let p = plan(&m, &s, &fleet);
+            check(&m, &s, &fleet, &p);
+            let reference = reference_team_weight(&m, &s, &fleet);
+            assert!(
+                p.weight >= 0.98 * reference,
+                "{waypoints}/{tasks} seed {seed}: {} vs the reference {reference}",
+                p.weight
+            );
+        }
+    }
+}
