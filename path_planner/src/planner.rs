@@ -56,6 +56,11 @@ const ARRIVAL_SCREEN_STEPS: usize = 32;
 const HELIX_PITCH_SHARE: f64 = 0.5;
 /// Samples kept for the curve after a loiter (≤ 20 m apart up to 1.3 km of curve).
 const MIN_CURVE_SAMPLES: usize = 64;
+/// Whether a loiter leaves room in the message for the curve's samples after it.
+fn leaves_room(l: &Loiter) -> bool {
+    MAX_PATH_SAMPLES.saturating_sub(l.samples.len()) >= MIN_CURVE_SAMPLES
+}
+
 /// Spacing of the published time-stamped samples (coarser only on very long edges, to fit
 /// the message capacity).
 pub const SAMPLE_SPACING_M: f64 = 20.0;
@@ -505,6 +510,19 @@ impl PathPlanner {
         })
     }
 
+    /// `laps` laps of the hold circle through `req`'s start, from its departure.
+    fn hold_loiter(&self, frame: &EdgeFrame, req: &PathRequest, laps: u32) -> Loiter {
+        loiter(
+            req.start,
+            frame.along,
+            self.loiter_radius(),
+            laps,
+            req.depart_time_s,
+            self.speed,
+            self.current,
+        )
+    }
+
     /// The hold of [`HOLD_LAPS`] after which a clear curve exists, with the least total time
     /// within `req.hold_budget_s`; `None` if no hold gives one.
     ///
@@ -520,28 +538,16 @@ impl PathPlanner {
         effort: &mut Effort,
     ) -> Option<(Loiter, Optimised)> {
         let all = self.planned_obstacles(&req.obstacles);
-        let radius = self.loiter_radius();
         let blocked = |p: P3, t: f64| all.iter().any(|o| dist(p, o.center_at(t)) < o.radius_at(t));
         // Shortest total time wins; a hold alone longer than the best total screened so far
         // (minus the straight-line time, a lower bound on any curve) cannot win.
         let mut screened: Vec<ScreenedHold> = Vec::new();
         let mut best_total = f64::INFINITY;
         for (i, &laps) in HOLD_LAPS.iter().enumerate() {
-            let l = loiter(
-                req.start,
-                frame.along,
-                radius,
-                laps,
-                req.depart_time_s,
-                self.speed,
-                self.current,
-            );
+            let l = self.hold_loiter(frame, req, laps);
             // Longer holds cannot win, or would not leave room in the message for the
             // curve's samples.
-            let room = MAX_PATH_SAMPLES.saturating_sub(l.samples.len());
-            if l.duration_s + t_straight >= best_total.min(req.hold_budget_s)
-                || room < MIN_CURVE_SAMPLES
-            {
+            if l.duration_s + t_straight >= best_total.min(req.hold_budget_s) || !leaves_room(&l) {
                 break;
             }
             let depart = req.depart_time_s + l.duration_s;
@@ -630,21 +636,10 @@ impl PathPlanner {
         best: &Optimised,
     ) -> Option<(Loiter, Optimised)> {
         let all = self.planned_obstacles(&req.obstacles);
-        let radius = self.loiter_radius();
         let clear: Vec<Loiter> = HOLD_LAPS
             .iter()
-            .map(|&laps| {
-                loiter(
-                    req.start,
-                    frame.along,
-                    radius,
-                    laps,
-                    req.depart_time_s,
-                    self.speed,
-                    self.current,
-                )
-            })
-            .take_while(|l| MAX_PATH_SAMPLES.saturating_sub(l.samples.len()) >= MIN_CURVE_SAMPLES)
+            .map(|&laps| self.hold_loiter(frame, req, laps))
+            .take_while(leaves_room)
             .filter(|l| loiter_is_clear(&l.samples, &all) && self.keeps_limits(&l.samples))
             .collect();
         let fits = |l: &&Loiter| l.duration_s + t_straight <= req.hold_budget_s;

@@ -3,34 +3,20 @@
 //! reference heuristic's weight, never worse than the PSO where that runs, the same for the
 //! same seed; the task graph's distances are the shortest paths of the waypoint graph.
 
+mod common;
+
 use rand::RngExt;
 use route_planner::feasibility::{Forbidden, violations};
 use route_planner::graph::{RouteGraph, ShortestTimes};
 use route_planner::task_tour::TaskMetric;
 use route_planner::{RoutePlanner, RouteRequest};
-use shared_types::mission::{EdgeSpec, Field, Mission, RouteSolver, TaskSpec, WaypointsSpec};
+use shared_types::mission::{EdgeSpec, Mission, RouteSolver};
 use shared_types::motion::straight_time;
 use shared_types::rng::{Stream, stream};
 use shared_types::scenario::Scenario;
 
 fn mission(waypoints: u32, tasks: u32, side_m: f64, t_available_s: f64, seed: u64) -> Mission {
-    let mut m = Mission::paper().unwrap().with_seed(Some(seed));
-    m.field = Some(Field {
-        x_m: side_m,
-        y_m: side_m,
-        depth_m: 100.0,
-        x_min_m: 0.0,
-        y_min_m: 0.0,
-    });
-    m.graph.waypoints = WaypointsSpec::Count(waypoints);
-    m.graph.destination = waypoints;
-    m.tasks = TaskSpec::Random {
-        count: tasks,
-        weight_min: 1,
-        weight_max: 10,
-    };
-    m.budget.t_available_s = t_available_s;
-    m
+    common::generated_mission(waypoints, tasks, side_m, t_available_s, seed)
 }
 
 /// The reference: a sequential greedy written against the scenario's geometry alone. From

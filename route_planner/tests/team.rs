@@ -3,33 +3,19 @@
 //! weight the optimum of an exhaustive search on small missions, at least one vehicle's
 //! alone, within the bound, the same for the same seed.
 
+mod common;
+
 use route_planner::exact::{ExactLimits, exact_route};
 use route_planner::feasibility::{Forbidden, violations};
 use route_planner::graph::RouteGraph;
 use route_planner::task_tour::TourLimits;
 use route_planner::team::{TeamLimits, TeamPlan, TeamVehicle, allocate};
-use shared_types::mission::{Field, Mission, TaskSpec, WaypointsSpec};
+use shared_types::mission::Mission;
 use shared_types::rng::{Stream, stream};
 use shared_types::scenario::Scenario;
 
 fn mission(waypoints: u32, tasks: u32, t_available_s: f64, seed: u64) -> Mission {
-    let mut m = Mission::paper().unwrap().with_seed(Some(seed));
-    m.field = Some(Field {
-        x_m: 6000.0,
-        y_m: 6000.0,
-        depth_m: 100.0,
-        x_min_m: 0.0,
-        y_min_m: 0.0,
-    });
-    m.graph.waypoints = WaypointsSpec::Count(waypoints);
-    m.graph.destination = waypoints;
-    m.tasks = TaskSpec::Random {
-        count: tasks,
-        weight_min: 1,
-        weight_max: 10,
-    };
-    m.budget.t_available_s = t_available_s;
-    m
+    common::generated_mission(waypoints, tasks, 6000.0, t_available_s, seed)
 }
 
 fn limits() -> TeamLimits {
