@@ -533,6 +533,20 @@ fn a_goal_covered_longer_than_any_hold_is_waited_for_not_flown_into() {
     }
 }
 
+#[test]
+fn a_replan_that_only_finds_a_deeper_way_does_not_replace_the_path_in_force() {
+    // Seed 1233 (found in `batch --seeds 1201..1800`): on edge 8-25 the vehicle flies a gap
+    // between a charted uncertain obstacle (bound 108 m) and a cluster; a moving obstacle's
+    // prediction then conflicts with the path 50 s ahead. Every re-plan from the gap cut
+    // through the charted obstacle's bound instead (17-34 % of its planning sphere), each
+    // from deeper in, until the vehicle touched it 101 m from its centre (9 contacts). A
+    // re-plan that is not clear now replaces the path only if it reaches less deep.
+    let dir = temp_dir("deeper-1233");
+    let r = run_mission(&dir, "1233", &unique_run_id("deeper"));
+    assert_eq!(r["collisions"], 0, "{r}");
+    assert_eq!(r["success"], true, "{r}");
+}
+
 /// A batch's summary.json in `dir`.
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()

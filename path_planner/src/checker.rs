@@ -185,6 +185,21 @@ pub fn still_valid(
     Validity::Valid
 }
 
+/// How deep the part of a path ahead of `now` reaches into the obstacles' planning spheres
+/// (radius + safety margin + 3σ of the predicted position), in the optimiser's measure: per
+/// obstacle its deepest relative penetration 1 − d/R, summed; 0 when clear of every one.
+pub fn penetration_ahead(samples: &[(f64, P3)], now: f64, obstacles: &[PlannedObstacle]) -> f64 {
+    let ahead = ahead_of(samples, now);
+    let deepest = |o: &PlannedObstacle| {
+        ahead.windows(2).fold(0.0_f64, |worst, w| {
+            let ((t0, a), (t1, b)) = (w[0], w[1]);
+            let (d, _) = point_segment(o.center_at(0.5 * (t0.max(now) + t1)), a, b);
+            worst.max(1.0 - d / o.radius_at(t1))
+        })
+    };
+    obstacles.iter().map(deepest).sum()
+}
+
 /// The samples still ahead at `now`, from the one just before it.
 fn ahead_of(samples: &[(f64, P3)], now: f64) -> &[(f64, P3)] {
     let first = samples
@@ -232,6 +247,47 @@ mod tests {
             }
         }
         Validity::Valid
+    }
+
+    fn charted(id: u32, center0: P3, radius: f64) -> PlannedObstacle {
+        PlannedObstacle {
+            id,
+            kind: ObstacleKind::Static,
+            center0,
+            velocity: [0.0; 3],
+            t0: 0.0,
+            radius,
+            true_radius: radius - 10.0,
+            sigma0: 0.0,
+            sigma_growth: 0.0,
+        }
+    }
+
+    #[test]
+    fn penetration_ahead_is_the_deepest_reach_into_each_sphere_summed() {
+        // Along x at 30 m depth, 2 m/s, a sample every 20 m from x = -500 to 500.
+        let samples: Vec<(f64, P3)> = (0..=50)
+            .map(|i| (10.0 * i as f64, [-500.0 + 20.0 * i as f64, 0.0, 30.0]))
+            .collect();
+        let obstacles = [
+            charted(1, [0.0, 60.0, 30.0], 100.0), // passes 60 m from the centre: 0.4
+            charted(2, [0.0, -150.0, 30.0], 100.0), // 150 m: clear
+            charted(3, [200.0, 80.0, 30.0], 100.0), // 80 m: 0.2
+        ];
+        let p = penetration_ahead(&samples, 0.0, &obstacles);
+        assert!((p - 0.6).abs() < 1e-9, "{p}");
+        // From t = 400 s (x = 300 m) only the path from x = 280 m is ahead: 113 m from the
+        // third obstacle, past the others.
+        assert_eq!(penetration_ahead(&samples, 400.0, &obstacles), 0.0);
+        // A moving obstacle is met where it is while the vehicle passes: it crosses the
+        // track at x = 0 at t = 250 s, as the vehicle does, at 1 m/s. Each 10 s segment
+        // sees it at the segment's middle time, 5 m off the track: 1 - 5/50. Standing
+        // where it started, 250 m off, it would be clear.
+        let mut moving = charted(4, [0.0, 250.0, 30.0], 50.0);
+        moving.kind = ObstacleKind::Moving;
+        moving.velocity = [0.0, -1.0, 0.0];
+        let p = penetration_ahead(&samples, 0.0, &[moving]);
+        assert!((p - 0.9).abs() < 1e-9, "{p}");
     }
 
     #[test]

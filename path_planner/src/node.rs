@@ -33,10 +33,11 @@ use shared_types::node::{
     Exit, Inputs, Journal, RoleContext, RoleLogic, RoleStats, Turn, load_state, run_role,
     save_state,
 };
+use shared_types::obstacle::ObstacleKind;
 use shared_types::protocol::{check_progress, check_route, check_snapshot};
 use shared_types::world::WORLD_OBSTACLE_ID_BASE;
 
-use crate::checker::{Validity, still_valid};
+use crate::checker::{Validity, penetration_ahead, still_valid};
 use crate::planner::{PathPlanner, PathRequest};
 
 #[derive(Debug, thiserror::Error)]
@@ -108,10 +109,29 @@ struct Job {
     reason: PathReason,
     /// Simulation time of the message that caused the call.
     sim_time: f64,
-    /// Publish only a clear path faster than this (s); `None` = publish whatever is found.
-    only_if_faster: Option<f64>,
+    /// When the path found replaces the one in force.
+    adopt: Adopt,
     /// Planned ahead, while the vehicle flies (else the vehicle waits for it).
     ahead: bool,
+}
+
+/// When a re-plan's path is published.
+enum Adopt {
+    /// Whatever is found.
+    Always,
+    /// Only a clear path faster than this (s); its holds fit in it too.
+    IfFaster(f64),
+    /// A clear path, or one that reaches no deeper into the obstacles that stay where they
+    /// are (static and uncertain) than the rest of the path in force (`active`, its samples
+    /// as flown, from `now`), both measured alike against the call's obstacles. A conflict
+    /// with a moving obstacle's prediction may resolve as it comes closer (and holds and
+    /// waits answer it); one with a charted obstacle does not. Seed 1233: from a gap between
+    /// obstacles, every re-plan dodging a moving one's prediction 50 s ahead cut through a
+    /// charted one's bound instead, each from deeper in, until the vehicle touched it.
+    IfNoDeeper {
+        active: Vec<(f64, [f64; 3])>,
+        now: f64,
+    },
 }
 
 /// Verdicts remembered for snapshots that may be asked about again.
@@ -241,7 +261,7 @@ impl Inner {
             path_id,
             reason,
             sim_time,
-            only_if_faster,
+            adopt,
             ahead,
         } = job;
         if let Some(done) = self.st.path(version, edge_index, path_id) {
@@ -261,7 +281,7 @@ impl Inner {
         ];
         let (m, s) = (&self.ctx.mission, &self.ctx.scenario);
         let mut req = PathRequest::for_edge(m, s, from, to, start, depart, obstacles, keys).ok()?;
-        if let Some(bound) = only_if_faster {
+        if let Adopt::IfFaster(bound) = adopt {
             req.hold_budget_s = req.hold_budget_s.min(bound);
         }
         if start.is_none() && m.path_planner.warm_start {
@@ -269,9 +289,18 @@ impl Inner {
         }
         let planner = if ahead { &self.planner } else { &self.urgent };
         let out = planner.plan(&req);
-        if let Some(bound) = only_if_faster
-            && !(out.plan.feasible && out.plan.t_path_s < bound)
-        {
+        let adopted = match &adopt {
+            Adopt::Always => true,
+            Adopt::IfFaster(bound) => out.plan.feasible && out.plan.t_path_s < *bound,
+            Adopt::IfNoDeeper { active, now } => {
+                let mut fixed = self.planner.planned_obstacles(&req.obstacles);
+                fixed.retain(|o| o.kind != ObstacleKind::Moving);
+                out.plan.feasible
+                    || penetration_ahead(&out.plan.samples, *now, &fixed)
+                        <= penetration_ahead(active, *now, &fixed)
+            }
+        };
+        if !adopted {
             return None;
         }
         self.st.call_no += 1;
@@ -373,7 +402,7 @@ impl Inner {
                 path_id: 0,
                 reason: PathReason::Initial,
                 sim_time: now,
-                only_if_faster: None,
+                adopt: Adopt::Always,
                 ahead: false,
             }) {
                 Some(p) => {
@@ -404,7 +433,7 @@ impl Inner {
             path_id: 0,
             reason: PathReason::Initial,
             sim_time,
-            only_if_faster: None,
+            adopt: Adopt::Always,
             ahead: true,
         })
     }
@@ -525,7 +554,7 @@ impl Inner {
             .map(|(t, p)| (t + shift, *p))
             .collect();
         let obstacles = self.planner.planned_obstacles(&self.st.knowledge);
-        let replan = |only_if_faster| Job {
+        let replan = |adopt| Job {
             version: s.route_version,
             edge_index: s.edge_index,
             start: Some(s.vehicle_position),
@@ -533,7 +562,7 @@ impl Inner {
             path_id: active.path_id + 1,
             reason: PathReason::ObstacleChange,
             sim_time: now,
-            only_if_faster,
+            adopt,
             ahead: false,
         };
         let margin = self.planner.safety_margin();
@@ -549,9 +578,12 @@ impl Inner {
                     && still_valid(waiting_until(&samples, leave), now, &obstacles, margin)
                         == Validity::Valid =>
             {
-                self.plan_edge(replan(Some(f64::INFINITY)))
+                self.plan_edge(replan(Adopt::IfFaster(f64::INFINITY)))
             }
-            Validity::Conflict { .. } => self.plan_edge(replan(None)),
+            Validity::Conflict { .. } => self.plan_edge(replan(Adopt::IfNoDeeper {
+                active: samples.clone(),
+                now,
+            })),
             Validity::Valid => {
                 // On a loiter: the obstacle waited for may clear sooner than predicted when
                 // the hold was planned (its uncertainty grew with the horizon then).
@@ -564,7 +596,7 @@ impl Inner {
                 }
                 self.st.hold_reviewed_at = Some(now);
                 let remaining = samples.last().map_or(0.0, |l| l.0 - now);
-                self.plan_edge(replan(Some(remaining - HOLD_REVIEW_GAIN_S)))
+                self.plan_edge(replan(Adopt::IfFaster(remaining - HOLD_REVIEW_GAIN_S)))
             }
         }
     }
