@@ -34,6 +34,7 @@ fn keep_freed_heap() {
 }
 
 fn main() {
+    shared_types::clock::mark_process_start();
     keep_freed_heap();
     // Every file this process creates (run directory, reports, shared memory) is for this
     // user only; `shared_types::ipc` does the same for every process that joins a run.

@@ -22,9 +22,22 @@ pub fn thread_cpu_ns() -> u64 {
     read(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID)
 }
 
-/// CPU time (user + system) consumed by this whole process so far, all threads, in seconds.
+/// Process CPU time at [`mark_process_start`], in nanoseconds.
+static CPU_AT_START_NS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Call first thing in `main`. A process keeps its CPU time across `exec`, and `cargo run`
+/// execs the program in its own process: after a build, ≈ 2 s of cargo's CPU would be
+/// counted as the program's.
+pub fn mark_process_start() {
+    let now = read(nix::time::ClockId::CLOCK_PROCESS_CPUTIME_ID);
+    CPU_AT_START_NS.store(now, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// CPU time (user + system) consumed by this whole process since [`mark_process_start`]
+/// (or since it began), all threads, in seconds.
 pub fn process_cpu_s() -> f64 {
-    read(nix::time::ClockId::CLOCK_PROCESS_CPUTIME_ID) as f64 / 1e9
+    let start = CPU_AT_START_NS.load(std::sync::atomic::Ordering::Relaxed);
+    read(nix::time::ClockId::CLOCK_PROCESS_CPUTIME_ID).saturating_sub(start) as f64 / 1e9
 }
 
 /// Measures the CPU time of a piece of work on the current thread.
