@@ -5,11 +5,12 @@ use clap::{Parser, Subcommand};
 use shared_types::messages::Role;
 
 use crate::exit::CmdResult;
+use crate::launch::fleet::FleetRunArgs;
 use crate::launch::{bridge::BridgeArgs, keygen::KeygenArgs, role::RoleArgs, run::RunArgs};
 use crate::observe::monitor::MonitorArgs;
 use crate::tools::batch::BatchArgs;
 use crate::tools::bench::{BenchCommand, IpcPeerArgs};
-use crate::tools::fleet::FleetCommand;
+use crate::tools::fleet::FleetPlanArgs;
 use crate::tools::inspect::{CheckLogArgs, PlotArgs};
 use crate::tools::mission::{MissionShowArgs, ScenarioArgs, ValidateArgs};
 use crate::tools::plan_path::PlanPathArgs;
@@ -58,7 +59,8 @@ pub enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
-    /// Several vehicles on one mission: the allocation of its tasks (`fleet plan`).
+    /// Several vehicles on one mission: the allocation of its tasks (`fleet plan`), flown
+    /// (`fleet run`).
     Fleet {
         #[command(subcommand)]
         what: FleetCommand,
@@ -71,6 +73,16 @@ pub enum Command {
     Keygen(KeygenArgs),
     /// Watch a run on this host (read-only): its route calls and waypoints as `run` prints them.
     Monitor(MonitorArgs),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum FleetCommand {
+    /// Split the mission's tasks among N vehicles (each task collected once, each route
+    /// within its vehicle's budget); every vehicle starts and ends where the mission does.
+    Plan(FleetPlanArgs),
+    /// Fly the mission with N vehicles, each a complete stack collecting its share of the
+    /// tasks and giving way to those launched before it; DIR/fleet-report.json adds them up.
+    Run(FleetRunArgs),
 }
 
 pub fn dispatch(cli: Cli) -> CmdResult {
@@ -90,7 +102,10 @@ pub fn dispatch(cli: Cli) -> CmdResult {
         Command::PlanPath(a) => a.run(),
         Command::BenchIpcPeer(a) => a.run(),
         Command::Bench { what } => what.run(),
-        Command::Fleet { what } => what.run(),
+        Command::Fleet { what } => match what {
+            FleetCommand::Plan(a) => a.run(),
+            FleetCommand::Run(a) => a.run(),
+        },
         Command::Keygen(a) => a.run(),
         Command::Bridge(a) => a.run(),
     }

@@ -346,9 +346,10 @@ pub struct MissionProgress {
     pub mid_edge: u32,
     /// Of `collisions`: groundings (the seafloor) ...
     pub collisions_seafloor: u32,
-    /// ... and entries into keep-out zones.
+    /// ... and entries into keep-out zones ...
     pub collisions_keep_out: u32,
-    pub _pad: u32,
+    /// ... and approaches to another vehicle of a fleet closer than its separation.
+    pub collisions_vehicle: u32,
     /// Executed time of the finished edge.
     pub edge_actual_s: f64,
     /// The path planner's T_path for the finished edge (last path flown on it).
@@ -407,13 +408,15 @@ impl Message for MissionProgress {
         if self.previous_waypoint != 0 {
             waypoint_id(n, "previous_waypoint", self.previous_waypoint, ids)?;
         }
-        if u64::from(self.collisions_seafloor) + u64::from(self.collisions_keep_out)
+        if u64::from(self.collisions_seafloor)
+            + u64::from(self.collisions_keep_out)
+            + u64::from(self.collisions_vehicle)
             > u64::from(self.collisions)
         {
             return Err(MessageError::Inconsistent {
                 message: n,
                 field: "collisions_seafloor",
-                reason: "groundings and keep-out entries are part of collisions",
+                reason: "groundings, keep-out entries and vehicle approaches are part of collisions",
             });
         }
         finite(n, "edge_actual_s", self.edge_actual_s)?;

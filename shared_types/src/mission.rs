@@ -51,9 +51,43 @@ pub struct Mission {
     /// The local frame's origin of a geographic mission (default: its start waypoint).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub datum: Option<DatumSpec>,
+    /// One vehicle's share of a fleet's tasks (`fleet run` writes it); absent: all of them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fleet: Option<FleetShare>,
     /// Where the mission was read from, to point later (scenario-level) errors at lines.
     #[serde(skip)]
     pub provenance: Provenance,
+}
+
+/// The tasks one vehicle of a fleet collects: the mission's tasks not listed are edges like
+/// any other to it (another vehicle flies them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetShare {
+    /// The vehicle's name in the fleet (`v1`, `v2`, ...).
+    pub vehicle: String,
+    /// Its tasks, as `[from, to]` waypoint pairs of the mission's task edges.
+    pub tasks: Vec<[u32; 2]>,
+    /// Simulation time it is put in the water (s): until then it waits at the start, at the
+    /// surface, and its clock (and budget) runs. Vehicles are launched one at a time.
+    #[serde(default)]
+    pub launch_s: f64,
+    /// Closest it may come to another vehicle under way (m); 0: no other vehicle counts.
+    #[serde(default)]
+    pub separation_m: f64,
+    /// The vehicles of the fleet it gives way to, as they fly: in the water for the whole
+    /// of their tracks, sensed through the fleet's state messages, avoided like moving
+    /// obstacles; an approach closer than `separation_m` is a collision (kind `vehicle`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub others: Vec<FleetTrack>,
+}
+
+/// Another vehicle's track while under way: `[t, x, y, z]` rows, times increasing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetTrack {
+    pub vehicle: String,
+    pub track: Vec<[f64; 4]>,
 }
 
 /// The origin and text a mission was parsed from.
@@ -1069,6 +1103,25 @@ impl Mission {
             "must be positive and at most 1 / simulation.dt_s".into(),
         );
         v.positive("simulation.acceptance_radius_m", sim.acceptance_radius_m);
+        if let Some(f) = &self.fleet {
+            v.check(
+                "fleet.launch_s",
+                f.launch_s.is_finite()
+                    && f.launch_s >= 0.0
+                    && f.launch_s < self.budget.t_available_s,
+                "must be a finite number >= 0 and below budget.t_available_s".into(),
+            );
+            v.non_negative("fleet.separation_m", f.separation_m);
+            for (i, o) in f.others.iter().enumerate() {
+                let ok = o.track.iter().all(|r| r.iter().all(|x| x.is_finite()))
+                    && o.track.windows(2).all(|w| w[1][0] > w[0][0]);
+                v.check(
+                    &format!("fleet.others[{i}].track"),
+                    ok,
+                    "rows must be finite [t, x, y, z] with increasing t".into(),
+                );
+            }
+        }
         v.check(
             "sonar.period_s",
             self.sonar.period_s >= sim.dt_s,

@@ -11,7 +11,7 @@ use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{FieldError, MissionError};
-use crate::mission::{EdgeSpec, Field, Mission, TaskSpec};
+use crate::mission::{EdgeSpec, Field, FleetShare, Mission, TaskSpec};
 use crate::obstacle::{ObstacleSpec, dist, generate_edge_obstacles};
 use crate::rng::{Stream, stream};
 use crate::world::World;
@@ -64,6 +64,41 @@ pub struct Scenario {
     /// Charted obstacles, keep-out zones, seafloor and datum.
     #[serde(skip_serializing_if = "World::is_plain")]
     pub world: World,
+}
+
+/// The tasks of `all` that `share` lists; a listed pair that is no task of the mission is
+/// refused, naming its entry.
+fn share_of(
+    all: Vec<Task>,
+    share: &FleetShare,
+    mission: &Mission,
+) -> Result<Vec<Task>, MissionError> {
+    let mut errors = Vec::new();
+    let mut mine = BTreeSet::new();
+    for (i, &[a, b]) in share.tasks.iter().enumerate() {
+        let key = (a.min(b), a.max(b));
+        if all.iter().any(|t| (t.from, t.to) == key) {
+            mine.insert(key);
+        } else {
+            errors.push(FieldError {
+                field: format!("fleet.tasks[{i}]"),
+                message: format!("{a}-{b} is not one of the mission's {} tasks", all.len()),
+                line: None,
+                column: None,
+            });
+        }
+    }
+    if errors.is_empty() {
+        return Ok(all
+            .into_iter()
+            .filter(|t| mine.contains(&(t.from, t.to)))
+            .collect());
+    }
+    mission.provenance.locate(&mut errors);
+    Err(MissionError::Scenario {
+        origin: mission.provenance.origin.clone(),
+        errors,
+    })
 }
 
 impl Scenario {
@@ -191,6 +226,10 @@ impl Scenario {
             }
         };
 
+        let tasks = match &mission.fleet {
+            Some(share) => share_of(tasks, share, mission)?,
+            None => tasks,
+        };
         let scenario = Scenario {
             name: mission.name.clone(),
             seed,

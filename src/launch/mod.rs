@@ -3,6 +3,7 @@
 
 pub mod bridge;
 mod faults;
+pub mod fleet;
 pub mod keygen;
 pub mod role;
 pub mod run;

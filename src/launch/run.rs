@@ -352,10 +352,15 @@ fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
 
 /// `runs/<timestamp>-<seed>/`, with `-2`, `-3`, … when that already exists.
 fn default_run_dir(seed: u64) -> PathBuf {
+    fresh_dir("", seed)
+}
+
+/// `runs/<prefix><timestamp>-<seed>/`, with `-2`, `-3`, … when that already exists.
+pub(super) fn fresh_dir(prefix: &str, seed: u64) -> PathBuf {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    let base = PathBuf::from("runs").join(format!("{secs}-{seed}"));
+    let base = PathBuf::from("runs").join(format!("{prefix}{secs}-{seed}"));
     let mut dir = base.clone();
     let mut k = 2;
     while dir.exists() {

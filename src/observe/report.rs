@@ -325,11 +325,19 @@ impl Recorder {
         r.mission_time_s = p.elapsed_s;
         r.t_remaining_s = p.t_available_s;
         r.collisions = p.collisions;
-        let (floor, zones) = (p.collisions_seafloor, p.collisions_keep_out);
+        let (floor, zones, others) = (
+            p.collisions_seafloor,
+            p.collisions_keep_out,
+            p.collisions_vehicle,
+        );
         r.collisions_by_kind = [
-            ("obstacle", p.collisions.saturating_sub(floor + zones)),
+            (
+                "obstacle",
+                p.collisions.saturating_sub(floor + zones + others),
+            ),
             ("seafloor", floor),
             ("keep_out", zones),
+            ("vehicle", others),
         ]
         .into_iter()
         .map(|(k, n)| (k.to_string(), n))

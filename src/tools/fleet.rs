@@ -1,25 +1,11 @@
 //! `fleet plan`: a fleet's allocation of one mission's tasks, without running it.
 
-use clap::{Args, Subcommand};
+use clap::Args;
 use route_planner::{RoutePlanner, RouteRequest};
+use shared_types::{Mission, Scenario};
 
 use crate::args::MissionArgs;
 use crate::exit::{CmdResult, Failure, SUCCESS};
-
-#[derive(Debug, Subcommand)]
-pub enum FleetCommand {
-    /// Split the mission's tasks among N vehicles (each task collected once, each route
-    /// within its vehicle's budget); every vehicle starts and ends where the mission does.
-    Plan(FleetPlanArgs),
-}
-
-impl FleetCommand {
-    pub fn run(&self) -> CmdResult {
-        match self {
-            FleetCommand::Plan(a) => a.run(),
-        }
-    }
-}
 
 #[derive(Debug, Args, Clone)]
 pub struct FleetPlanArgs {
@@ -32,39 +18,98 @@ pub struct FleetPlanArgs {
     pub json: bool,
 }
 
+/// One vehicle's part of an [`Allocation`].
+#[derive(Debug, Clone)]
+pub struct VehicleShare {
+    pub name: String,
+    /// Its planned route (waypoint ids), `None` when it has no feasible route.
+    pub route: Option<Vec<u32>>,
+    pub weight: f64,
+    pub t_route_s: Option<f64>,
+    pub t_available_s: f64,
+    /// The tasks it collects, `[from, to]`.
+    pub tasks: Vec<[u32; 2]>,
+}
+
+/// A fleet's split of one mission's tasks: each task to at most one vehicle, each route
+/// within its vehicle's budget (`route_planner::team`).
+#[derive(Debug, Clone)]
+pub struct Allocation {
+    pub vehicles: Vec<VehicleShare>,
+    pub total_weight: f64,
+    /// No allocation collects more.
+    pub upper_bound: f64,
+    /// What one vehicle alone plans to collect.
+    pub single_vehicle_weight: f64,
+    /// Every task of the mission, `(from, to, weight)`.
+    pub tasks: Vec<(u32, u32, f64)>,
+}
+
+/// Split the mission's tasks among vehicles that all start and end where it does, one per
+/// time budget in `budgets_s` (a vehicle launched later has less).
+pub fn allocate(
+    mission: &Mission,
+    scenario: &Scenario,
+    budgets_s: &[f64],
+) -> Result<Allocation, Failure> {
+    let planner = RoutePlanner::new(mission, scenario);
+    let team: Vec<(u32, u32, f64)> = budgets_s
+        .iter()
+        .map(|&t| (scenario.start, scenario.destination, t))
+        .collect();
+    let team = planner.plan_team(&team).map_err(Failure::bad_input)?;
+    let alone = planner
+        .plan(
+            &RouteRequest::mission_start(scenario),
+            mission.route_planner.solver,
+        )
+        .map_err(Failure::bad_input)?;
+    let tasks = planner.team_tasks();
+    let vehicles = team
+        .routes
+        .iter()
+        .enumerate()
+        .map(|(k, r)| VehicleShare {
+            name: format!("v{}", k + 1),
+            route: r
+                .as_ref()
+                .map(|r| r.route.iter().map(|&w| w as u32 + 1).collect()),
+            weight: r.as_ref().map_or(0.0, |r| r.weight),
+            t_route_s: r.as_ref().map(|r| r.time),
+            t_available_s: budgets_s[k],
+            tasks: tasks
+                .iter()
+                .zip(&team.owner)
+                .filter(|(_, o)| **o == Some(k))
+                .map(|(t, _)| [t.0, t.1])
+                .collect(),
+        })
+        .collect();
+    Ok(Allocation {
+        vehicles,
+        total_weight: team.weight,
+        upper_bound: team.upper_bound,
+        single_vehicle_weight: alone.plan.weight,
+        tasks,
+    })
+}
+
 impl FleetPlanArgs {
     pub fn run(&self) -> CmdResult {
         let (mission, scenario) = self.mission.load_scenario()?;
-        let planner = RoutePlanner::new(&mission, &scenario);
-        let one = (scenario.start, scenario.destination, scenario.t_available_s);
-        let team = planner
-            .plan_team(&vec![one; self.vehicles as usize])
-            .map_err(Failure::bad_input)?;
-        let alone = planner
-            .plan(
-                &RouteRequest::mission_start(&scenario),
-                mission.route_planner.solver,
-            )
-            .map_err(Failure::bad_input)?;
-        let tasks = planner.team_tasks();
-        let vehicles: Vec<serde_json::Value> = team
-            .routes
+        let budgets = vec![scenario.t_available_s; self.vehicles as usize];
+        let plan = allocate(&mission, &scenario, &budgets)?;
+        let vehicles: Vec<serde_json::Value> = plan
+            .vehicles
             .iter()
-            .enumerate()
-            .map(|(k, r)| {
-                let collected: Vec<[u32; 2]> = tasks
-                    .iter()
-                    .zip(&team.owner)
-                    .filter(|(_, o)| **o == Some(k))
-                    .map(|(t, _)| [t.0, t.1])
-                    .collect();
+            .map(|v| {
                 serde_json::json!({
-                    "name": format!("v{}", k + 1),
-                    "route": r.as_ref().map(|r| r.route.iter().map(|&w| w as u32 + 1).collect::<Vec<u32>>()),
-                    "total_weight": r.as_ref().map_or(0.0, |r| r.weight),
-                    "t_route_s": r.as_ref().map(|r| r.time),
-                    "t_available_s": scenario.t_available_s,
-                    "collected_tasks": collected,
+                    "name": v.name,
+                    "route": v.route,
+                    "total_weight": v.weight,
+                    "t_route_s": v.t_route_s,
+                    "t_available_s": v.t_available_s,
+                    "collected_tasks": v.tasks,
                 })
             })
             .collect();
@@ -72,9 +117,9 @@ impl FleetPlanArgs {
             crate::exit::print_json(&serde_json::json!({
                 "seed": scenario.seed,
                 "vehicles": vehicles,
-                "total_weight": team.weight,
-                "upper_bound": team.upper_bound,
-                "single_vehicle_weight": alone.plan.weight,
+                "total_weight": plan.total_weight,
+                "upper_bound": plan.upper_bound,
+                "single_vehicle_weight": plan.single_vehicle_weight,
             }))?;
         } else {
             for v in &vehicles {
@@ -88,7 +133,7 @@ impl FleetPlanArgs {
             }
             println!(
                 "fleet of {}: weight {} (upper bound {:.1}); one vehicle alone: {}",
-                self.vehicles, team.weight, team.upper_bound, alone.plan.weight
+                self.vehicles, plan.total_weight, plan.upper_bound, plan.single_vehicle_weight
             );
         }
         Ok(SUCCESS)

@@ -16,6 +16,7 @@
 //! * [`node`]: the process (iceoryx2 wiring).
 
 pub mod checkpoint;
+pub mod fleet;
 pub mod guidance;
 pub mod kinematic;
 pub mod node;

@@ -65,6 +65,7 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
                     m.collisions = g.collisions;
                     m.collisions_seafloor = g.groundings;
                     m.collisions_keep_out = g.keep_out_entries;
+                    m.collisions_vehicle = g.vehicle_approaches;
                     m.write_report(&g.report)
                 })
                 .map_err(IpcError::from)?;
@@ -108,6 +109,7 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
                 CollisionKind::Obstacle => format!("with obstacle {obstacle}"),
                 CollisionKind::Seafloor => "with the seafloor (grounding)".into(),
                 CollisionKind::KeepOut => "into a keep-out zone".into(),
+                CollisionKind::Vehicle => format!("with vehicle {obstacle} of the fleet"),
             };
             eprintln!(
                 "vehicle-emulator: COLLISION {what} at t = {sim_time_s:.1} s, position ({:.1}, {:.1}, {:.1})",
@@ -256,7 +258,7 @@ impl EmulatorNode {
     fn wait(&self) -> Duration {
         let lockstep = self.world.cfg.lockstep;
         let phase = self.world.phase();
-        let can_run = phase == Phase::Driving || (!lockstep && phase != Phase::Done);
+        let can_run = self.world.can_run() || (!lockstep && phase != Phase::Done);
         if lockstep && can_run {
             Duration::ZERO
         } else if lockstep {

@@ -23,6 +23,7 @@ use shared_types::scenario::Scenario;
 use shared_types::world::WORLD_OBSTACLE_ID_BASE;
 
 use crate::P3;
+use crate::fleet::OtherVehicle;
 use crate::guidance::PathFollower;
 use crate::kinematic::Command;
 use crate::obstacles::{TrueObstacle, uncertain_radius};
@@ -48,6 +49,8 @@ pub enum CollisionKind {
     Seafloor,
     /// Inside a keep-out zone.
     KeepOut,
+    /// Closer to another vehicle of the fleet than the separation.
+    Vehicle,
 }
 
 fn distance(a: P3, b: P3) -> f64 {
@@ -64,6 +67,11 @@ fn point_segment_distance(c: P3, a: P3, b: P3) -> f64 {
         0.0
     };
     distance(c, [a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]])
+}
+
+/// When the vehicle is put in the water: a fleet's later vehicles wait (0 alone).
+fn launch_s(m: &Mission) -> f64 {
+    m.fleet.as_ref().map_or(0.0, |f| f.launch_s)
 }
 
 /// Legs `k` and `k + 1` of `waypoints` as segments. The first leg of a mid-edge route starts
@@ -121,9 +129,10 @@ pub struct ProgressOut {
     pub status: MissionStatus,
     pub edges_done: u32,
     pub collisions: u32,
-    /// Of `collisions`: groundings and keep-out entries.
+    /// Of `collisions`: groundings, keep-out entries and approaches to other vehicles.
     pub groundings: u32,
     pub keep_out_entries: u32,
+    pub vehicle_approaches: u32,
     pub route_version: u32,
     pub sim_time_s: f64,
 }
@@ -174,6 +183,9 @@ pub enum Output {
 /// What the world waits for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Phase {
+    /// At the start, at the surface, until the fleet's launch time (`fleet.launch_s`); the
+    /// clock runs and the vehicle holds station.
+    Launching,
     /// A route decision for the waypoint just reached (MissionProgress.edges_done).
     AwaitDecision,
     /// The path of this edge.
@@ -242,6 +254,8 @@ pub struct WorldState {
     groundings: u32,
     #[serde(default)]
     keep_out_entries: u32,
+    #[serde(default)]
+    vehicle_approaches: u32,
     in_contact: BTreeSet<u32>,
     last_edge_actual: f64,
     last_edge_t_path: f64,
@@ -287,6 +301,9 @@ pub struct WorldConfig {
     /// A snapshot covers what lies within this of the edges it covers: the path planner's
     /// widest window (2.25 × the paper's half width) and the safety margin.
     snapshot_reach_m: f64,
+    /// The fleet's vehicles this one gives way to, and how far it keeps from them.
+    others: Vec<OtherVehicle>,
+    separation_m: f64,
 }
 
 impl WorldConfig {
@@ -311,6 +328,8 @@ impl WorldConfig {
             sigma_growth: drift_sigma_growth(mission.current.sigma_mps, sim.dt_s),
             snapshot_reach_m: 2.25 * mission.path_planner.window_half_width_m
                 + mission.path_planner.safety_margin_m,
+            others: crate::fleet::others(mission),
+            separation_m: mission.fleet.as_ref().map_or(0.0, |f| f.separation_m),
         }
     }
 }
@@ -328,7 +347,11 @@ impl World {
         let v = &cfg.mission.vehicle;
         let st = WorldState {
             step: 0,
-            phase: Phase::AwaitDecision,
+            phase: if launch_s(&cfg.mission) > 0.0 {
+                Phase::Launching
+            } else {
+                Phase::AwaitDecision
+            },
             status: MissionStatus::Running,
             vehicle: Vehicle::new(v, start, 0.0),
             rng_ocean: stream(seed, Stream::Ocean, &[]),
@@ -350,6 +373,7 @@ impl World {
             collisions: 0,
             groundings: 0,
             keep_out_entries: 0,
+            vehicle_approaches: 0,
             in_contact: BTreeSet::new(),
             last_edge_actual: 0.0,
             last_edge_t_path: 0.0,
@@ -445,11 +469,12 @@ impl World {
         }
     }
 
-    /// Collisions by kind: obstacles, groundings, keep-out entries.
+    /// Collisions by kind: obstacles, groundings, keep-out entries (approaches to other
+    /// vehicles are the rest).
     pub fn collisions_by_kind(&self) -> (u32, u32, u32) {
         let st = &self.st;
         (
-            st.collisions - st.groundings - st.keep_out_entries,
+            st.collisions - st.groundings - st.keep_out_entries - st.vehicle_approaches,
             st.groundings,
             st.keep_out_entries,
         )
@@ -466,6 +491,11 @@ impl World {
 
     pub fn phase(&self) -> Phase {
         self.st.phase
+    }
+
+    /// Whether time runs without an answer from the planners (in lockstep too).
+    pub fn can_run(&self) -> bool {
+        matches!(self.st.phase, Phase::Driving | Phase::Launching)
     }
 
     pub fn t_available_left(&self) -> f64 {
@@ -511,13 +541,18 @@ impl World {
             collisions: st.collisions,
             groundings: st.groundings,
             keep_out_entries: st.keep_out_entries,
+            vehicle_approaches: st.vehicle_approaches,
             route_version: st.route.as_ref().map_or(0, |r| r.version),
             sim_time_s: self.now(),
         }
     }
 
-    /// The mission's first output: progress at the start waypoint.
+    /// The mission's first output: progress at the start waypoint (at the launch, for a
+    /// vehicle of a fleet launched later).
     pub fn start(&mut self) -> Vec<Output> {
+        if self.st.phase == Phase::Launching {
+            return Vec::new();
+        }
         vec![Output::Progress(self.progress())]
     }
 
@@ -805,6 +840,46 @@ impl World {
         }
     }
 
+    /// Approaches closer than the separation to another vehicle under way, each episode
+    /// counted once (none before this vehicle's own launch: it waits at the surface).
+    fn fleet_contacts(&mut self, p: P3, now: f64, out: &mut Vec<Output>) {
+        if self.st.phase == Phase::Launching {
+            return;
+        }
+        for o in &self.cfg.others {
+            let near = o
+                .position_at(now)
+                .is_some_and(|q| distance(p, q) < self.cfg.separation_m);
+            if !near {
+                self.st.in_contact.remove(&o.id);
+            } else if self.st.in_contact.insert(o.id) {
+                self.st.collisions += 1;
+                self.st.vehicle_approaches += 1;
+                out.push(Output::Collision {
+                    kind: CollisionKind::Vehicle,
+                    obstacle: o.id,
+                    sim_time_s: now,
+                    position: p,
+                });
+            }
+        }
+    }
+
+    /// The other vehicles' state messages: each one under way is known where it is now.
+    fn hear_fleet(&mut self, now: f64) {
+        let sigma = self.cfg.sonar.noise_sigma;
+        for o in &self.cfg.others {
+            match o.estimate(now, self.cfg.separation_m, sigma, self.cfg.sigma_growth) {
+                Some(e) => {
+                    self.st.knowledge.insert(o.id, e);
+                }
+                None => {
+                    self.st.knowledge.remove(&o.id);
+                }
+            }
+        }
+    }
+
     /// The segments the snapshot must cover: the edge being flown and the next one.
     fn relevant_segments(&self) -> Vec<(P3, P3)> {
         let Some(r) = &self.st.route else {
@@ -833,13 +908,17 @@ impl World {
         for _ in 0..max_steps {
             match self.st.phase {
                 Phase::Done => break,
-                Phase::Driving => {}
+                Phase::Driving | Phase::Launching => {}
                 _ if self.cfg.lockstep => break,
                 _ => {}
             }
             self.step(&mut out);
+            if self.st.phase == Phase::Launching && self.now() >= launch_s(&self.cfg.mission) {
+                self.st.phase = Phase::AwaitDecision;
+                out.push(Output::Progress(self.progress()));
+            }
             let stop = matches!(self.st.phase, Phase::Done)
-                || (self.cfg.lockstep && self.st.phase != Phase::Driving)
+                || (self.cfg.lockstep && !self.can_run())
                 || out.iter().any(|o| matches!(o, Output::Progress(_)));
             if stop {
                 break;
@@ -911,6 +990,7 @@ impl World {
         }
         self.chart_contacts(after, now, out);
         self.world_contacts(after, now, out);
+        self.fleet_contacts(after, now, out);
         if self.st.step.is_multiple_of(self.cfg.state_every) {
             out.push(Output::State(self.state_out()));
         }
@@ -1014,6 +1094,7 @@ impl World {
             .flat_map(|e| e.obstacles.iter().cloned())
             .collect();
         self.count_coverage(now, &all);
+        self.hear_fleet(now);
         let detections = self.cfg.sonar.scan(pos, yaw, &all, &mut self.st.rng_sonar);
         for d in detections {
             if let Some(k) = self.st.knowledge.get_mut(&d.id)

@@ -1,0 +1,233 @@
+//! `fleet run` end to end: several complete stacks on one mission's tasks.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+use common::{json, stack, temp_dir};
+
+const T: Duration = Duration::from_secs(300);
+
+fn fleet_report(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("fleet-report.json")).unwrap()).unwrap()
+}
+
+fn pair(t: &serde_json::Value) -> (u64, u64) {
+    let (a, b) = (t[0].as_u64().unwrap(), t[1].as_u64().unwrap());
+    (a.min(b), a.max(b))
+}
+
+/// Flies `fleet run --vehicles 3` on seed 1 into `dir`; its exit code.
+fn fly(dir: &Path) -> Option<i32> {
+    let d = dir.to_str().unwrap();
+    let args = [
+        "fleet",
+        "run",
+        "--vehicles",
+        "3",
+        "--seed",
+        "1",
+        "--lockstep",
+        "--no-mcap",
+        "--quiet",
+        "--out",
+        d,
+    ];
+    let out = stack(&args, T);
+    assert!(
+        dir.join("fleet-report.json").exists(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.status.code()
+}
+
+#[test]
+fn each_vehicle_flies_only_its_share_and_the_fleet_adds_up() {
+    let dir = temp_dir("fleet-3");
+    let code = fly(&dir);
+    let r = fleet_report(&dir);
+    let scenario = json(&["scenario", "--seed", "1", "--json"]);
+    let weights: BTreeMap<(u64, u64), f64> = scenario["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            let (a, b) = (t["from"].as_u64().unwrap(), t["to"].as_u64().unwrap());
+            ((a.min(b), a.max(b)), t["weight"].as_f64().unwrap())
+        })
+        .collect();
+    let vehicles = r["vehicles"].as_array().unwrap();
+    assert_eq!(vehicles.len(), 3);
+    let mut flown = BTreeMap::new();
+    let mut total = 0.0;
+    for v in vehicles {
+        let name = v["name"].as_str().unwrap();
+        // Each vehicle is a whole run of its own, in its own directory.
+        let own: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join(name).join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(own["total_weight"], v["total_weight"], "{name}");
+        let allocated: Vec<(u64, u64)> = v["allocated_tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(pair)
+            .collect();
+        let mut own_weight = 0.0;
+        for t in v["collected_tasks"].as_array().unwrap() {
+            let t = pair(t);
+            assert!(allocated.contains(&t), "{name} flew {t:?}, not its task");
+            assert!(
+                flown.insert(t, name).is_none(),
+                "task {t:?} collected twice"
+            );
+            own_weight += weights[&t];
+        }
+        assert!((own_weight - v["total_weight"].as_f64().unwrap()).abs() < 1e-9);
+        total += own_weight;
+    }
+    assert!((total - r["total_weight"].as_f64().unwrap()).abs() < 1e-9);
+    assert!(r["duplicated_tasks"].as_array().unwrap().is_empty());
+    // Who flew what, per task, as the vehicles' own reports say.
+    for t in r["tasks"].as_array().unwrap() {
+        let by: Vec<&str> = t["flown_by"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        assert_eq!(
+            by,
+            flown
+                .get(&pair(&t["task"]))
+                .into_iter()
+                .copied()
+                .collect::<Vec<_>>()
+        );
+    }
+    // Three vehicles collect more than one: the single-vehicle plan of the same mission.
+    let alone = json(&["plan-route", "--seed", "1", "--json"]);
+    assert!(
+        total > alone["weight"].as_f64().unwrap(),
+        "fleet {total}, one vehicle {}",
+        alone["weight"]
+    );
+    assert!(total <= r["upper_bound"].as_f64().unwrap() + 1e-9);
+    let collisions: u64 = vehicles
+        .iter()
+        .map(|v| v["collisions"].as_u64().unwrap())
+        .sum();
+    assert_eq!(code == Some(0), collisions == 0, "exit {code:?}: {r}");
+}
+
+#[test]
+fn a_fleet_flown_twice_gives_the_same_report() {
+    let (a, b) = (temp_dir("fleet-a"), temp_dir("fleet-b"));
+    assert_eq!(fly(&a), fly(&b));
+    assert_eq!(fleet_report(&a), fleet_report(&b));
+}
+
+#[test]
+fn a_share_naming_no_task_of_the_mission_is_refused() {
+    let dir = temp_dir("fleet-share");
+    let file = dir.join("share.toml");
+    let mission = stack(&["mission", "--print"], T);
+    let mut text = String::from_utf8(mission.stdout).unwrap();
+    text.push_str("\n[fleet]\nvehicle = \"v2\"\ntasks = [[1, 2]]\n");
+    std::fs::write(&file, text).unwrap();
+    let out = stack(&["validate", file.to_str().unwrap()], T);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("fleet.tasks[0]") && err.contains("1-2"),
+        "{err}"
+    );
+}
+
+/// `(t, [x, y, z])` rows of a run directory's trajectory.csv.
+fn trajectory(dir: &Path) -> Vec<(f64, [f64; 3])> {
+    std::fs::read_to_string(dir.join("trajectory.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[0], [v[1], v[2], v[3]])
+        })
+        .collect()
+}
+
+fn run_ok(args: &[&str]) {
+    let out = stack(args, T);
+    assert!(
+        out.status.code().is_some_and(|c| c <= 1),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_vehicle_gives_way_to_one_that_stands_on_its_path() {
+    // Where the embedded mission's vehicle is 300 s after the start, on its first edge, a
+    // vehicle of the fleet stands for the whole mission. The vehicle that gives way to it
+    // hears its state at every sonar period and must keep the separation (30 m) from it.
+    let alone = temp_dir("fleet-alone");
+    run_ok(&[
+        "run",
+        "--quiet",
+        "--no-plots",
+        "--no-mcap",
+        "--out",
+        alone.to_str().unwrap(),
+    ]);
+    let flown = trajectory(&alone);
+    let there = flown.iter().find(|(t, _)| *t >= 300.0).unwrap().1;
+    let scenario = json(&["scenario", "--json"]);
+    let tasks: Vec<String> = scenario["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| format!("[{}, {}]", t["from"], t["to"]))
+        .collect();
+    let [x, y, z] = there;
+    let mission = stack(&["mission", "--print"], T);
+    let mut text = String::from_utf8(mission.stdout).unwrap();
+    text.push_str(&format!(
+        "\n[fleet]\nvehicle = \"v2\"\nseparation_m = 30.0\ntasks = [{}]\n\n[[fleet.others]]\nvehicle = \"v1\"\ntrack = [[0.0, {x}, {y}, {z}], [9000.0, {x}, {y}, {z}]]\n",
+        tasks.join(", ")
+    ));
+    let dir = temp_dir("fleet-give-way");
+    let file = dir.join("share.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("run");
+    run_ok(&[
+        "run",
+        "--quiet",
+        "--no-plots",
+        "--no-mcap",
+        "--mission",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["collisions_by_kind"]["vehicle"], 0, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+    let closest = trajectory(&out)
+        .iter()
+        .map(|(_, p)| {
+            (0..3)
+                .map(|k| (p[k] - there[k]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        closest >= 30.0,
+        "came within {closest:.1} m of the other vehicle"
+    );
+}
