@@ -19,10 +19,10 @@ fn pair(t: &serde_json::Value) -> (u64, u64) {
     (a.min(b), a.max(b))
 }
 
-/// Flies `fleet run --vehicles 3` on seed 1 into `dir`; its exit code.
-fn fly(dir: &Path) -> Option<i32> {
+/// Flies `fleet run --vehicles 3` on seed 1 into `dir`, with `extra` flags; its exit code.
+fn fly_with(dir: &Path, extra: &[&str]) -> Option<i32> {
     let d = dir.to_str().unwrap();
-    let args = [
+    let mut args = vec![
         "fleet",
         "run",
         "--vehicles",
@@ -35,6 +35,7 @@ fn fly(dir: &Path) -> Option<i32> {
         "--out",
         d,
     ];
+    args.extend_from_slice(extra);
     let out = stack(&args, T);
     assert!(
         dir.join("fleet-report.json").exists(),
@@ -42,6 +43,10 @@ fn fly(dir: &Path) -> Option<i32> {
         String::from_utf8_lossy(&out.stderr)
     );
     out.status.code()
+}
+
+fn fly(dir: &Path) -> Option<i32> {
+    fly_with(dir, &[])
 }
 
 #[test]
@@ -230,4 +235,150 @@ fn a_vehicle_gives_way_to_one_that_stands_on_its_path() {
         closest >= 30.0,
         "came within {closest:.1} m of the other vehicle"
     );
+}
+
+#[test]
+fn a_lost_vehicles_unflown_tasks_are_handed_on_or_listed_lost_none_twice() {
+    // At the default launch interval every vehicle is in the water when v2 is lost at its
+    // second waypoint: its tasks are lost. Launched 600 s apart, v1 lost at 300 s leaves
+    // its tasks to the two launched after it.
+    let dir = temp_dir("fleet-kill");
+    let code = fly_with(&dir, &["--kill-vehicle", "v2@waypoint:2"]);
+    check_loss(&dir, code, "v2", 2);
+    let dir = temp_dir("fleet-kill-early");
+    let code = fly_with(
+        &dir,
+        &["--kill-vehicle", "v1@300", "--launch-interval-s", "600"],
+    );
+    check_loss(&dir, code, "v1", 0);
+    let handed_on = fleet_report(&dir)["reallocations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|m| m["from"] == "v1" && m["to"].is_string())
+        .count();
+    assert!(handed_on > 0, "no task of v1 handed on");
+}
+
+/// `lost` was lost (after `waypoints` waypoints, if not 0), the others finished, and each of
+/// its tasks not flown was handed on or listed lost, none collected twice.
+fn check_loss(dir: &Path, code: Option<i32>, lost_name: &str, waypoints: usize) {
+    let r = fleet_report(dir);
+    assert_eq!(code, Some(0), "{r}");
+    let status: BTreeMap<&str, &str> = r["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| (v["name"].as_str().unwrap(), v["status"].as_str().unwrap()))
+        .collect();
+    for (name, s) in &status {
+        let want = if *name == lost_name {
+            "lost"
+        } else {
+            "succeeded"
+        };
+        assert_eq!(*s, want, "{name}: {r}");
+    }
+    let v2 = r["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["name"] == lost_name)
+        .unwrap();
+    if waypoints > 0 {
+        // Lost on reaching that waypoint: its own report says so.
+        let own: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(dir.join(lost_name).join("report.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(
+            own["waypoints"].as_array().unwrap().len(),
+            waypoints,
+            "{own}"
+        );
+    }
+    let flown_by_v2: Vec<(u64, u64)> = v2["collected_tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(pair)
+        .collect();
+    let given_v2: Vec<(u64, u64)> = r["allocations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|a| a["to"] == lost_name)
+        .unwrap()["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(pair)
+        .collect();
+    let lost: Vec<(u64, u64)> = r["lost_tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(pair)
+        .collect();
+    let collected = |name: &str| -> Vec<(u64, u64)> {
+        r["vehicles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["name"] == name)
+            .unwrap()["collected_tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(pair)
+            .collect()
+    };
+    let unflown: Vec<_> = given_v2
+        .iter()
+        .filter(|t| !flown_by_v2.contains(t))
+        .collect();
+    assert!(
+        !unflown.is_empty(),
+        "v2 flew all its tasks before it was lost"
+    );
+    for t in unflown {
+        let moved = r["reallocations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["from"] == lost_name && pair(&m["tasks"][0]) == *t)
+            .unwrap_or_else(|| {
+                panic!("task {t:?} of {lost_name} neither handed on nor listed lost: {r}")
+            });
+        match moved["to"].as_str() {
+            Some(to) => assert!(
+                collected(to).contains(t) || lost.contains(t),
+                "{to} got {t:?}, did not fly it, and it is not listed lost"
+            ),
+            None => assert!(lost.contains(t), "{t:?} dropped but not listed lost"),
+        }
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    for v in ["v1", "v2", "v3"] {
+        for t in collected(v) {
+            assert!(seen.insert(t), "task {t:?} collected twice");
+        }
+    }
+    assert!(r["vehicle_collisions"].as_array().unwrap().is_empty());
+    let d = dir.to_str().unwrap();
+    let bad = stack(
+        &[
+            "fleet",
+            "run",
+            "--vehicles",
+            "3",
+            "--kill-vehicle",
+            "v9@10",
+            "--out",
+            d,
+        ],
+        T,
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--kill-vehicle"));
 }

@@ -305,6 +305,8 @@ pub enum MissionStatus {
     FailedTime = 2,
     FailedCollision = 3,
     Aborted = 4,
+    /// A vehicle of a fleet lost where it was (`fleet run --kill-vehicle`).
+    Lost = 5,
 }
 
 impl MissionStatus {
@@ -315,6 +317,7 @@ impl MissionStatus {
             2 => MissionStatus::FailedTime,
             3 => MissionStatus::FailedCollision,
             4 => MissionStatus::Aborted,
+            5 => MissionStatus::Lost,
             _ => return None,
         })
     }

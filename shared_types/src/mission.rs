@@ -80,6 +80,20 @@ pub struct FleetShare {
     /// obstacles; an approach closer than `separation_m` is a collision (kind `vehicle`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub others: Vec<FleetTrack>,
+    /// When the vehicle is lost (`fleet run --kill-vehicle`): it stops where it is and its
+    /// stack ends, its tasks not yet flown left to the fleet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lost_at: Option<LossTrigger>,
+}
+
+/// When a vehicle of a fleet is lost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum LossTrigger {
+    /// At this simulation time (s).
+    SimTime(f64),
+    /// On reaching its n-th waypoint after the start (that edge's task collected).
+    Waypoint(u32),
 }
 
 /// Another vehicle's track while under way: `[t, x, y, z]` rows, times increasing.

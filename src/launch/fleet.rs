@@ -29,7 +29,8 @@ use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
 use shared_types::ipc::RunId;
-use shared_types::mission::{FleetShare, FleetTrack};
+use shared_types::messages::MissionStatus;
+use shared_types::mission::{FleetShare, FleetTrack, LossTrigger};
 use shared_types::{Mission, Scenario};
 
 use crate::args::{ClockArgs, MissionArgs, mode_name};
@@ -62,6 +63,11 @@ pub struct FleetRunArgs {
     /// Give up (exit 3) when a vehicle's mission has not ended after this many wall seconds.
     #[arg(long, default_value_t = 600.0, value_name = "S")]
     pub timeout: f64,
+    /// Lose vehicle vK (its stack ends where it is) at simulation time T or on reaching
+    /// its N-th waypoint: vK@T or vK@waypoint:N (repeatable). Its tasks not yet flown go to
+    /// the vehicles launched after it, or are reported lost.
+    #[arg(long, value_name = "vK@WHEN")]
+    pub kill_vehicle: Vec<String>,
     /// No per-vehicle mission.mcap.
     #[arg(long)]
     pub no_mcap: bool,
@@ -117,6 +123,7 @@ impl FleetRunArgs {
         self.clock.apply(&mut mission)?;
         let scenario = Scenario::generate(&mission)?;
         let separation = self.separation(&mission, &scenario)?;
+        let kills = self.kills()?;
         // Each budget from the vehicle's launch: the k-th launched has k intervals less.
         let budgets: Vec<f64> = (0..self.vehicles)
             .map(|k| scenario.t_available_s - self.launch_interval_s * f64::from(k))
@@ -158,33 +165,45 @@ impl FleetRunArgs {
         let acceptance = mission.simulation.acceptance_radius_m;
         // In order of priority: each vehicle gives way to those before it, whose tracks
         // are then known (prioritised planning: v1 has right of way over all).
+        let names: Vec<String> = plan.vehicles.iter().map(|v| v.name.clone()).collect();
+        let mut shares: Vec<Vec<[u32; 2]>> =
+            plan.vehicles.iter().map(|v| v.tasks.clone()).collect();
+        let mut reallocations = Vec::new();
         let mut vehicles: Vec<Vehicle> = Vec::new();
         let mut others: Vec<FleetTrack> = Vec::new();
-        for share in &plan.vehicles {
-            if share.tasks.is_empty() {
+        for (k, name) in names.iter().enumerate() {
+            if shares[k].is_empty() {
                 vehicles.push(Vehicle {
-                    name: share.name.clone(),
-                    dir: dir.join(&share.name),
+                    name: name.clone(),
+                    dir: dir.join(name),
                     child: None,
                     exit: Some(SUCCESS),
                 });
                 continue;
             }
             let own = FleetShare {
-                vehicle: share.name.clone(),
-                tasks: share.tasks.clone(),
+                vehicle: name.clone(),
+                tasks: shares[k].clone(),
                 launch_s: self.launch_interval_s * others.len() as f64,
                 separation_m: separation,
                 others: others.clone(),
+                lost_at: kills.get(name.as_str()).copied(),
             };
             let mut v = self
                 .start(&exe, &mission, &dir, &fleet_id, own)
                 .map_err(Failure::internal)?;
             let patience = Duration::from_secs_f64(self.timeout.max(1.0) + 10.0);
             v.exit = v.wait(patience).map_err(Failure::internal)?;
+            let landed = read_report(&v.dir);
+            let lost = self.loss(&shares, k, &landed, others.len() + 1);
+            let moves = match lost {
+                Some(lost) => self.reassign(&mission, &scenario, &mut shares, &names, &lost)?,
+                None => Vec::new(),
+            };
+            reallocations.extend(moves);
             let track = read_track(&v.dir.join("trajectory.csv")).unwrap_or_default();
             others.push(FleetTrack {
-                vehicle: share.name.clone(),
+                vehicle: name.clone(),
                 track: under_way(&track, &scenario, acceptance)
                     .into_iter()
                     .map(|(t, p)| [t, p[0], p[1], p[2]])
@@ -194,6 +213,8 @@ impl FleetRunArgs {
         }
         let report = FleetReport::gather(
             &plan,
+            &shares,
+            reallocations,
             &vehicles,
             &scenario,
             separation,
@@ -215,6 +236,131 @@ impl FleetRunArgs {
         } else {
             MISSION_FAILED
         })
+    }
+
+    /// `--kill-vehicle` as vehicle name → when it is lost.
+    fn kills(&self) -> Result<BTreeMap<&str, LossTrigger>, Failure> {
+        let mut out = BTreeMap::new();
+        for spec in &self.kill_vehicle {
+            let bad =
+                |why: String| Failure::bad_input(anyhow::anyhow!("--kill-vehicle {spec:?}: {why}"));
+            let (name, when) = spec
+                .split_once('@')
+                .ok_or_else(|| bad("expected vK@SIMTIME or vK@waypoint:N".into()))?;
+            name.strip_prefix('v')
+                .and_then(|k| k.parse().ok())
+                .and_then(|k: u32| (1..=self.vehicles).contains(&k).then_some(k))
+                .ok_or_else(|| bad(format!("no vehicle {name:?} (v1..v{})", self.vehicles)))?;
+            let trigger = match when.strip_prefix("waypoint:") {
+                Some(n) => LossTrigger::Waypoint(
+                    n.parse()
+                        .ok()
+                        .filter(|n| *n >= 1)
+                        .ok_or_else(|| bad(format!("{n:?} is not a waypoint count >= 1")))?,
+                ),
+                None => LossTrigger::SimTime(
+                    when.parse::<f64>()
+                        .ok()
+                        .filter(|t| t.is_finite() && *t >= 0.0)
+                        .ok_or_else(|| {
+                            bad(format!("{when:?} is not a simulation time in seconds"))
+                        })?,
+                ),
+            };
+            out.insert(name, trigger);
+        }
+        Ok(out)
+    }
+
+    /// Vehicle `k`'s loss, if its report says it was lost; `launched` vehicles are in the
+    /// water by then, itself included.
+    fn loss(
+        &self,
+        shares: &[Vec<[u32; 2]>],
+        k: usize,
+        report: &Report,
+        launched: usize,
+    ) -> Option<Loss> {
+        if report.status != Some(MissionStatus::Lost) {
+            return None;
+        }
+        Some(Loss {
+            vehicle: k,
+            time_s: report.mission_time_s,
+            unflown: shares[k]
+                .iter()
+                .filter(|t| !report.collected_tasks.iter().any(|&(a, b)| same(t, [a, b])))
+                .copied()
+                .collect(),
+            next_launch_s: self.launch_interval_s * launched as f64,
+        })
+    }
+
+    /// After a vehicle is lost, the vehicles launched after the loss share their tasks and
+    /// its unflown ones anew; what none of them can fly in time is left out (lost). Those
+    /// already in the water keep theirs: handing a task to a vehicle under way is not built
+    /// (the stacks fly one after another, so the loss is news only to vehicles not launched
+    /// yet). The moves, as the report lists them.
+    fn reassign(
+        &self,
+        mission: &Mission,
+        scenario: &Scenario,
+        shares: &mut [Vec<[u32; 2]>],
+        names: &[String],
+        lost: &Loss,
+    ) -> Result<Vec<Reallocated>, Failure> {
+        let later: Vec<usize> = (lost.vehicle + 1..shares.len()).collect();
+        if lost.unflown.is_empty() || later.is_empty() || lost.next_launch_s < lost.time_s {
+            return Ok(lost
+                .unflown
+                .iter()
+                .map(|t| Reallocated {
+                    time_s: lost.time_s,
+                    reason: format!("{} lost; no vehicle launched after it", names[lost.vehicle]),
+                    from: names[lost.vehicle].clone(),
+                    to: None,
+                    tasks: vec![*t],
+                })
+                .collect());
+        }
+        let mut owner: Vec<([u32; 2], usize)> =
+            lost.unflown.iter().map(|t| (*t, lost.vehicle)).collect();
+        for &j in &later {
+            owner.extend(shares[j].iter().map(|t| (*t, j)));
+        }
+        let mut pool = scenario.clone();
+        pool.tasks
+            .retain(|t| owner.iter().any(|(o, _)| same(o, [t.from, t.to])));
+        let budgets: Vec<f64> = (0..later.len())
+            .map(|i| {
+                scenario.t_available_s - lost.next_launch_s - self.launch_interval_s * i as f64
+            })
+            .collect();
+        let plan = allocate(mission, &pool, &budgets)?;
+        let new_owner = |t: &[u32; 2]| {
+            later
+                .iter()
+                .zip(&plan.vehicles)
+                .find(|(_, v)| v.tasks.iter().any(|n| same(n, *t)))
+                .map(|(&j, _)| j)
+        };
+        let moves = owner
+            .iter()
+            .filter_map(|&(t, from)| {
+                let to = new_owner(&t);
+                (to != Some(from)).then(|| Reallocated {
+                    time_s: lost.time_s,
+                    reason: format!("{} lost", names[lost.vehicle]),
+                    from: names[from].clone(),
+                    to: to.map(|j| names[j].clone()),
+                    tasks: vec![t],
+                })
+            })
+            .collect();
+        for (&j, new) in later.iter().zip(&plan.vehicles) {
+            shares[j] = new.tasks.clone();
+        }
+        Ok(moves)
     }
 
     /// The separation to keep, once the flags are checked against the mission.
@@ -314,6 +460,38 @@ struct Allocated {
     tasks: Vec<[u32; 2]>,
 }
 
+/// A vehicle lost: which, when, its tasks it had not flown, and when the next vehicle can
+/// be launched at the earliest.
+struct Loss {
+    vehicle: usize,
+    time_s: f64,
+    unflown: Vec<[u32; 2]>,
+    next_launch_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct Reallocated {
+    time_s: f64,
+    reason: String,
+    from: String,
+    /// `None`: no vehicle left can fly it in time (lost).
+    to: Option<String>,
+    tasks: Vec<[u32; 2]>,
+}
+
+/// Whether two `[from, to]` pairs name the same (undirected) task edge.
+fn same(a: &[u32; 2], b: [u32; 2]) -> bool {
+    (a[0].min(a[1]), a[0].max(a[1])) == (b[0].min(b[1]), b[0].max(b[1]))
+}
+
+/// A run directory's report (empty when it has none).
+fn read_report(dir: &Path) -> Report {
+    std::fs::read(dir.join("report.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default()
+}
+
 #[derive(Debug, Serialize)]
 struct TaskRow {
     task: [u32; 2],
@@ -346,7 +524,7 @@ struct FleetReport {
     vehicle_collisions: Vec<Approach>,
     vehicles: Vec<VehicleRow>,
     allocations: Vec<Allocated>,
-    reallocations: Vec<Allocated>,
+    reallocations: Vec<Reallocated>,
     lost_tasks: Vec<[u32; 2]>,
     /// Tasks collected by more than one vehicle (none by construction; checked).
     duplicated_tasks: Vec<[u32; 2]>,
@@ -354,8 +532,11 @@ struct FleetReport {
 }
 
 impl FleetReport {
+    #[allow(clippy::too_many_arguments)]
     fn gather(
         plan: &Allocation,
+        shares: &[Vec<[u32; 2]>],
+        reallocations: Vec<Reallocated>,
         vehicles: &[Vehicle],
         scenario: &shared_types::Scenario,
         separation: f64,
@@ -364,11 +545,8 @@ impl FleetReport {
     ) -> Result<FleetReport, Failure> {
         let mut rows = Vec::new();
         let mut tracks = Vec::new();
-        for (v, share) in vehicles.iter().zip(&plan.vehicles) {
-            let report: Report = std::fs::read(v.dir.join("report.json"))
-                .ok()
-                .and_then(|b| serde_json::from_slice(&b).ok())
-                .unwrap_or_default();
+        for (v, share) in vehicles.iter().zip(shares) {
+            let report = read_report(&v.dir);
             let status = match v.child {
                 None => "idle".to_string(),
                 Some(_) => report
@@ -383,7 +561,7 @@ impl FleetReport {
                 status,
                 total_weight: report.total_weight,
                 collected_tasks: report.collected_tasks.clone(),
-                allocated_tasks: share.tasks.clone(),
+                allocated_tasks: share.clone(),
                 final_route: report.final_route.clone(),
                 t_remaining_s: match v.child {
                     None => scenario.t_available_s,
@@ -408,11 +586,14 @@ impl FleetReport {
                 TaskRow {
                     task: [a, b],
                     weight,
-                    owner: plan
-                        .vehicles
+                    // The last in order that was given it: a task of a lost vehicle moves
+                    // to a later one.
+                    owner: shares
                         .iter()
-                        .find(|v| v.tasks.iter().any(is))
-                        .map(|v| v.name.clone()),
+                        .zip(&rows)
+                        .rev()
+                        .find(|(share, _)| share.iter().any(is))
+                        .map(|(_, r)| r.name.clone()),
                     flown_by: rows
                         .iter()
                         .filter(|r| r.collected_tasks.iter().any(|&(x, y)| is(&[x, y])))
@@ -421,10 +602,11 @@ impl FleetReport {
                 }
             })
             .collect();
+        // A vehicle lost by --kill-vehicle is the test's doing; the others must finish.
         let success = approaches.is_empty()
             && rows
                 .iter()
-                .all(|r| r.exit_code == Some(0) && r.collisions == 0);
+                .all(|r| (r.exit_code == Some(0) || r.status == "lost") && r.collisions == 0);
         Ok(FleetReport {
             seed: scenario.seed,
             success,
@@ -446,10 +628,17 @@ impl FleetReport {
                     tasks: v.tasks.clone(),
                 })
                 .collect(),
-            reallocations: Vec::new(),
+            reallocations,
+            // Given to a vehicle at some point, flown by none.
             lost_tasks: tasks
                 .iter()
-                .filter(|t| t.owner.is_some() && t.flown_by.is_empty())
+                .filter(|t| {
+                    let given = plan
+                        .vehicles
+                        .iter()
+                        .any(|v| v.tasks.iter().any(|g| same(g, t.task)));
+                    (given || t.owner.is_some()) && t.flown_by.is_empty()
+                })
                 .map(|t| t.task)
                 .collect(),
             duplicated_tasks: tasks

@@ -445,6 +445,7 @@ impl Report {
                 Some(MissionStatus::FailedTime) => "FAILED (ran out of time)",
                 Some(MissionStatus::FailedCollision) => "FAILED (collision)",
                 Some(MissionStatus::Aborted) => "ABORTED",
+                Some(MissionStatus::Lost) => "LOST (vehicle lost)",
                 Some(MissionStatus::Running) | None => "INCOMPLETE",
             }
         ));

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use shared_types::domain::{ObstacleEstimate, PathPlan, ProgressReport};
 use shared_types::limits::MAX_SNAPSHOT_OBSTACLES;
 use shared_types::messages::{MissionStatus, RouteReason};
-use shared_types::mission::{ClockMode, Mission};
+use shared_types::mission::{ClockMode, LossTrigger, Mission};
 use shared_types::obstacle::{ObstacleKind, PREDICTION_SIGMAS, drift_sigma_growth};
 use shared_types::rng::{Rng, Stream, stream};
 use shared_types::scenario::Scenario;
@@ -491,6 +491,20 @@ impl World {
 
     pub fn phase(&self) -> Phase {
         self.st.phase
+    }
+
+    /// A fleet's fault injection: lost on reaching this waypoint count...
+    fn lost_at_waypoint(&self) -> bool {
+        matches!(self.loss(), Some(LossTrigger::Waypoint(n)) if self.st.edges_done >= n)
+    }
+
+    /// ... or at this simulation time.
+    fn lost_at_time(&self, now: f64) -> bool {
+        matches!(self.loss(), Some(LossTrigger::SimTime(t)) if now >= t)
+    }
+
+    fn loss(&self) -> Option<LossTrigger> {
+        self.cfg.mission.fleet.as_ref().and_then(|f| f.lost_at)
     }
 
     /// Whether time runs without an answer from the planners (in lockstep too).
@@ -998,6 +1012,12 @@ impl World {
             self.finish_edge(out);
             return;
         }
+        if self.lost_at_time(now) {
+            self.st.status = MissionStatus::Lost;
+            self.st.phase = Phase::Done;
+            out.push(Output::Progress(self.progress()));
+            return;
+        }
         if now >= self.cfg.scenario.t_available_s {
             self.st.status = MissionStatus::FailedTime;
             self.st.phase = Phase::Done;
@@ -1037,7 +1057,10 @@ impl World {
         self.st
             .pending
             .retain(|q| q.route_version == version && q.edge_index > e.edge_index);
-        if e.to == self.cfg.scenario.destination {
+        if self.lost_at_waypoint() {
+            self.st.status = MissionStatus::Lost;
+            self.st.phase = Phase::Done;
+        } else if e.to == self.cfg.scenario.destination {
             self.st.status = if self.st.collisions == 0 {
                 MissionStatus::Succeeded
             } else {
