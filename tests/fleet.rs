@@ -382,3 +382,57 @@ fn check_loss(dir: &Path, code: Option<i32>, lost_name: &str, waypoints: usize) 
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--kill-vehicle"));
 }
+
+#[test]
+fn ten_vehicles_each_with_tasks_fly_to_the_end_without_a_collision() {
+    // The embedded mission grown to 100 waypoints and 40 tasks, with 300 s in hand: enough
+    // tasks for ten vehicles.
+    let mission = stack(&["mission", "--print"], T);
+    let text = String::from_utf8(mission.stdout).unwrap();
+    let mut grown = String::new();
+    for line in text.lines() {
+        grown.push_str(match line.trim() {
+            "waypoints = 30" => "waypoints = 100",
+            "destination = 30" => "destination = 100",
+            "count = 10" => "count = 40",
+            "reserve_s = 0.0" => "reserve_s = 300.0",
+            _ => line,
+        });
+        grown.push('\n');
+    }
+    let dir = temp_dir("fleet-10");
+    let file = dir.join("m100.toml");
+    std::fs::write(&file, grown).unwrap();
+    let out = dir.join("fleet");
+    let args = [
+        "fleet",
+        "run",
+        "--vehicles",
+        "10",
+        "--lockstep",
+        "--no-mcap",
+        "--quiet",
+        "--mission",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let code = stack(&args, T).status.code();
+    let r = fleet_report(&out);
+    assert!(matches!(code, Some(0 | 1)), "exit {code:?}: {r}");
+    let vehicles = r["vehicles"].as_array().unwrap();
+    assert_eq!(vehicles.len(), 10);
+    for v in vehicles {
+        assert!(!v["allocated_tasks"].as_array().unwrap().is_empty(), "{v}");
+        // Every vehicle reaches the end of its mission: home, or out of time on the way.
+        let status = v["status"].as_str().unwrap();
+        assert!(["succeeded", "failed_time"].contains(&status), "{v}");
+        assert_eq!(v["collisions"], 0, "{v}");
+    }
+    assert!(
+        r["vehicle_collisions"].as_array().unwrap().is_empty(),
+        "{r}"
+    );
+    assert!(r["duplicated_tasks"].as_array().unwrap().is_empty());
+    assert!(r["total_weight"].as_f64().unwrap() > r["single_vehicle_weight"].as_f64().unwrap());
+}
