@@ -436,3 +436,68 @@ fn ten_vehicles_each_with_tasks_fly_to_the_end_without_a_collision() {
     assert!(r["duplicated_tasks"].as_array().unwrap().is_empty());
     assert!(r["total_weight"].as_f64().unwrap() > r["single_vehicle_weight"].as_f64().unwrap());
 }
+
+#[test]
+fn each_vehicle_starts_ends_and_budgets_as_the_missions_team_says() {
+    let mission = stack(&["mission", "--print"], T);
+    let mut text = String::from_utf8(mission.stdout).unwrap();
+    text.push_str(
+        "\n[[team]]\nstart = 1\ndestination = 30\n\n[[team]]\nstart = 5\ndestination = 30\nt_available_s = 7000.0\n\n[[team]]\nstart = 10\ndestination = 20\n",
+    );
+    let dir = temp_dir("fleet-team");
+    let file = dir.join("team.toml");
+    std::fs::write(&file, &text).unwrap();
+    let out = dir.join("fleet");
+    let f = file.to_str().unwrap();
+    let o = out.to_str().unwrap();
+    let args = [
+        "fleet",
+        "run",
+        "--vehicles",
+        "3",
+        "--mission",
+        f,
+        "--no-mcap",
+        "--quiet",
+        "--out",
+        o,
+    ];
+    let code = stack(&args, T).status.code();
+    let r = fleet_report(&out);
+    assert!(matches!(code, Some(0 | 1)), "{r}");
+    for (name, from, to, budget) in [
+        ("v1", 1, 30, 9000.0),
+        ("v2", 5, 30, 7000.0),
+        ("v3", 10, 20, 9000.0),
+    ] {
+        let own: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join(name).join("report.json")).unwrap())
+                .unwrap();
+        let route = own["final_route"].as_array().unwrap();
+        assert_eq!(route.first().unwrap(), from, "{name}: {own}");
+        assert_eq!(route.last().unwrap(), to, "{name}: {own}");
+        assert_eq!(own["t_available_s"], budget, "{name}");
+    }
+    let other = dir.join("other");
+    let o = other.to_str().unwrap();
+    let wrong = stack(
+        &[
+            "fleet",
+            "run",
+            "--vehicles",
+            "2",
+            "--mission",
+            f,
+            "--out",
+            o,
+        ],
+        T,
+    );
+    assert_eq!(wrong.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("--vehicles 2"));
+    // A team member starting at a waypoint the mission does not have is refused by name.
+    std::fs::write(&file, text.replacen("start = 5", "start = 99", 1)).unwrap();
+    let bad = stack(&["validate", f], T);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("team[1].start"));
+}

@@ -54,6 +54,11 @@ pub struct Mission {
     /// One vehicle's share of a fleet's tasks (`fleet run` writes it); absent: all of them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fleet: Option<FleetShare>,
+    /// The vehicles of a fleet (`fleet plan`, `fleet run`), one entry each: where it starts
+    /// and ends and its budget. Absent: every vehicle from `graph.start` to
+    /// `graph.destination` with `budget.t_available_s`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub team: Vec<TeamMember>,
     /// Where the mission was read from, to point later (scenario-level) errors at lines.
     #[serde(skip)]
     pub provenance: Provenance,
@@ -94,6 +99,17 @@ pub enum LossTrigger {
     SimTime(f64),
     /// On reaching its n-th waypoint after the start (that edge's task collected).
     Waypoint(u32),
+}
+
+/// One vehicle of a fleet: its start and destination waypoints and its budget (default:
+/// the mission's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeamMember {
+    pub start: u32,
+    pub destination: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_available_s: Option<f64>,
 }
 
 /// Another vehicle's track while under way: `[t, x, y, z]` rows, times increasing.
@@ -826,6 +842,18 @@ impl Mission {
         crate::world_spec::validate_waypoints(self, v);
         v.waypoint_id("graph.start", g.start, n);
         v.waypoint_id("graph.destination", g.destination, n);
+        for (i, m) in self.team.iter().enumerate() {
+            v.waypoint_id(&format!("team[{i}].start"), m.start, n);
+            v.waypoint_id(&format!("team[{i}].destination"), m.destination, n);
+            v.check(
+                &format!("team[{i}].destination"),
+                m.start != m.destination,
+                "must differ from its start".into(),
+            );
+            if let Some(t) = m.t_available_s {
+                v.positive(&format!("team[{i}].t_available_s"), t);
+            }
+        }
         v.check(
             "graph.destination",
             g.start != g.destination,

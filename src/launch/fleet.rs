@@ -36,7 +36,7 @@ use shared_types::{Mission, Scenario};
 use crate::args::{ClockArgs, MissionArgs, mode_name};
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
 use crate::observe::report::Report;
-use crate::tools::fleet::{Allocation, allocate};
+use crate::tools::fleet::{Allocation, allocate, team_of};
 
 #[derive(Debug, Args, Clone)]
 pub struct FleetRunArgs {
@@ -125,28 +125,14 @@ impl FleetRunArgs {
         let separation = self.separation(&mission, &scenario)?;
         let kills = self.kills()?;
         // Each budget from the vehicle's launch: the k-th launched has k intervals less.
-        let budgets: Vec<f64> = (0..self.vehicles)
-            .map(|k| scenario.t_available_s - self.launch_interval_s * f64::from(k))
-            .collect();
-        let plan = allocate(&mission, &scenario, &budgets)?;
+        let team = team_of(&mission, &scenario, self.vehicles, self.launch_interval_s)?;
+        let plan = allocate(&mission, &scenario, &team)?;
+        let members = team_of(&mission, &scenario, self.vehicles, 0.0)?;
         let dir = self
             .out
             .clone()
             .unwrap_or_else(|| super::run::fresh_dir("fleet-", scenario.seed));
-        let held = std::iter::once(dir.join("fleet-report.json"))
-            .chain(
-                plan.vehicles
-                    .iter()
-                    .map(|v| dir.join(&v.name).join("report.json")),
-            )
-            .find(|f| f.exists());
-        if let Some(f) = held {
-            return Err(Failure::bad_input(anyhow::anyhow!(
-                "--out {}: the directory already holds a fleet run ({}); choose another directory",
-                dir.display(),
-                f.display()
-            )));
-        }
+        refuse_used(&dir, &plan)?;
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create the fleet directory {}", dir.display()))
             .map_err(Failure::bad_input)?;
@@ -190,21 +176,24 @@ impl FleetRunArgs {
                 lost_at: kills.get(name.as_str()).copied(),
             };
             let mut v = self
-                .start(&exe, &mission, &dir, &fleet_id, own)
+                .start(&exe, &mission, &dir, &fleet_id, own, members[k])
                 .map_err(Failure::internal)?;
             let patience = Duration::from_secs_f64(self.timeout.max(1.0) + 10.0);
             v.exit = v.wait(patience).map_err(Failure::internal)?;
             let landed = read_report(&v.dir);
             let lost = self.loss(&shares, k, &landed, others.len() + 1);
             let moves = match lost {
-                Some(lost) => self.reassign(&mission, &scenario, &mut shares, &names, &lost)?,
+                Some(lost) => {
+                    let fleet = (names.as_slice(), members.as_slice());
+                    self.reassign(&mission, &scenario, &mut shares, fleet, &lost)?
+                }
                 None => Vec::new(),
             };
             reallocations.extend(moves);
             let track = read_track(&v.dir.join("trajectory.csv")).unwrap_or_default();
             others.push(FleetTrack {
                 vehicle: name.clone(),
-                track: under_way(&track, &scenario, acceptance)
+                track: under_way(&track, &scenario, (members[k].0, members[k].1), acceptance)
                     .into_iter()
                     .map(|(t, p)| [t, p[0], p[1], p[2]])
                     .collect(),
@@ -306,7 +295,7 @@ impl FleetRunArgs {
         mission: &Mission,
         scenario: &Scenario,
         shares: &mut [Vec<[u32; 2]>],
-        names: &[String],
+        (names, members): (&[String], &[(u32, u32, f64)]),
         lost: &Loss,
     ) -> Result<Vec<Reallocated>, Failure> {
         let later: Vec<usize> = (lost.vehicle + 1..shares.len()).collect();
@@ -331,12 +320,17 @@ impl FleetRunArgs {
         let mut pool = scenario.clone();
         pool.tasks
             .retain(|t| owner.iter().any(|(o, _)| same(o, [t.from, t.to])));
-        let budgets: Vec<f64> = (0..later.len())
-            .map(|i| {
-                scenario.t_available_s - lost.next_launch_s - self.launch_interval_s * i as f64
+        let team: Vec<(u32, u32, f64)> = (later.iter().enumerate())
+            .map(|(i, &j)| {
+                let (a, b, t) = members[j];
+                (
+                    a,
+                    b,
+                    t - lost.next_launch_s - self.launch_interval_s * i as f64,
+                )
             })
             .collect();
-        let plan = allocate(mission, &pool, &budgets)?;
+        let plan = allocate(mission, &pool, &team)?;
         let new_owner = |t: &[u32; 2]| {
             later
                 .iter()
@@ -394,12 +388,17 @@ impl FleetRunArgs {
         fleet_dir: &Path,
         fleet_id: &RunId,
         share: FleetShare,
+        (start, destination, t_available_s): (u32, u32, f64),
     ) -> anyhow::Result<Vehicle> {
         let name = share.vehicle.clone();
         let dir = fleet_dir.join(&name);
         std::fs::create_dir_all(&dir)?;
         let mut own = mission.clone();
         own.fleet = Some(share);
+        own.team.clear();
+        own.graph.start = start;
+        own.graph.destination = destination;
+        own.budget.t_available_s = t_available_s;
         let share_file = dir.join("share.toml");
         std::fs::write(&share_file, own.to_toml_string()?)?;
         let log = std::fs::File::create(dir.join("launcher.log"))?;
@@ -545,7 +544,7 @@ impl FleetReport {
     ) -> Result<FleetReport, Failure> {
         let mut rows = Vec::new();
         let mut tracks = Vec::new();
-        for (v, share) in vehicles.iter().zip(shares) {
+        for ((v, share), planned) in vehicles.iter().zip(shares).zip(&plan.vehicles) {
             let report = read_report(&v.dir);
             let status = match v.child {
                 None => "idle".to_string(),
@@ -564,7 +563,7 @@ impl FleetReport {
                 allocated_tasks: share.clone(),
                 final_route: report.final_route.clone(),
                 t_remaining_s: match v.child {
-                    None => scenario.t_available_s,
+                    None => planned.t_available_s,
                     Some(_) => report.t_remaining_s,
                 },
                 collisions: report.collisions,
@@ -572,7 +571,8 @@ impl FleetReport {
                 faults: report.faults.clone(),
             });
             let track = read_track(&v.dir.join("trajectory.csv")).unwrap_or_default();
-            tracks.push(under_way(&track, scenario, acceptance));
+            let ends = (planned.start, planned.destination);
+            tracks.push(under_way(&track, scenario, ends, acceptance));
         }
         // From the tracks, independently of what each vehicle's emulator counted (the one
         // with right of way counts none: it does not know the others).
@@ -677,6 +677,25 @@ impl FleetReport {
     }
 }
 
+/// A fleet directory must not hold another fleet run's results (they would be mixed).
+fn refuse_used(dir: &Path, plan: &Allocation) -> Result<(), Failure> {
+    let held = std::iter::once(dir.join("fleet-report.json"))
+        .chain(
+            plan.vehicles
+                .iter()
+                .map(|v| dir.join(&v.name).join("report.json")),
+        )
+        .find(|f| f.exists());
+    if let Some(f) = held {
+        return Err(Failure::bad_input(anyhow::anyhow!(
+            "--out {}: the directory already holds a fleet run ({}); choose another directory",
+            dir.display(),
+            f.display()
+        )));
+    }
+    Ok(())
+}
+
 /// `(t, [x, y, z])` rows of a run's trajectory.csv.
 fn read_track(path: &Path) -> Option<Vec<(f64, [f64; 3])>> {
     let text = std::fs::read_to_string(path).ok()?;
@@ -695,6 +714,7 @@ fn read_track(path: &Path) -> Option<Vec<(f64, [f64; 3])>> {
 fn under_way(
     track: &[(f64, [f64; 3])],
     sc: &shared_types::Scenario,
+    (start, destination): (u32, u32),
     r: f64,
 ) -> Vec<(f64, [f64; 3])> {
     let near = |id: u32, p: [f64; 3], r: f64| {
@@ -706,11 +726,11 @@ fn under_way(
     };
     let first = track
         .iter()
-        .position(|(_, p)| !near(sc.start, *p, r))
+        .position(|(_, p)| !near(start, *p, r))
         .unwrap_or(track.len());
     let last = track[first..]
         .iter()
-        .position(|(_, p)| near(sc.destination, *p, r))
+        .position(|(_, p)| near(destination, *p, r))
         .map_or(track.len(), |k| first + k);
     track[first..last].to_vec()
 }

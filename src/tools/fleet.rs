@@ -22,6 +22,8 @@ pub struct FleetPlanArgs {
 #[derive(Debug, Clone)]
 pub struct VehicleShare {
     pub name: String,
+    pub start: u32,
+    pub destination: u32,
     /// Its planned route (waypoint ids), `None` when it has no feasible route.
     pub route: Option<Vec<u32>>,
     pub weight: f64,
@@ -45,19 +47,44 @@ pub struct Allocation {
     pub tasks: Vec<(u32, u32, f64)>,
 }
 
-/// Split the mission's tasks among vehicles that all start and end where it does, one per
-/// time budget in `budgets_s` (a vehicle launched later has less).
+/// The fleet's `n` vehicles as `(start, destination, budget)`: the mission's `[[team]]`, else
+/// `n` at its start and destination with its budget; the k-th has `k × launch_interval_s`
+/// less (launched later).
+pub fn team_of(
+    mission: &Mission,
+    scenario: &Scenario,
+    n: u32,
+    launch_interval_s: f64,
+) -> Result<Vec<(u32, u32, f64)>, Failure> {
+    let t = scenario.t_available_s;
+    let team: Vec<(u32, u32, f64)> = if mission.team.is_empty() {
+        vec![(scenario.start, scenario.destination, t); n as usize]
+    } else if mission.team.len() == n as usize {
+        (mission.team.iter())
+            .map(|m| (m.start, m.destination, m.t_available_s.unwrap_or(t)))
+            .collect()
+    } else {
+        return Err(Failure::bad_input(anyhow::anyhow!(
+            "--vehicles {n}: the mission's [[team]] lists {} vehicles",
+            mission.team.len()
+        )));
+    };
+    Ok(team
+        .into_iter()
+        .enumerate()
+        .map(|(k, (a, b, t))| (a, b, t - launch_interval_s * k as f64))
+        .collect())
+}
+
+/// Split the mission's tasks among `team`'s vehicles, `(start, destination, budget)` each.
 pub fn allocate(
     mission: &Mission,
     scenario: &Scenario,
-    budgets_s: &[f64],
+    team: &[(u32, u32, f64)],
 ) -> Result<Allocation, Failure> {
     let planner = RoutePlanner::new(mission, scenario);
-    let team: Vec<(u32, u32, f64)> = budgets_s
-        .iter()
-        .map(|&t| (scenario.start, scenario.destination, t))
-        .collect();
-    let team = planner.plan_team(&team).map_err(Failure::bad_input)?;
+    let members = team;
+    let team = planner.plan_team(team).map_err(Failure::bad_input)?;
     let alone = planner
         .plan(
             &RouteRequest::mission_start(scenario),
@@ -71,12 +98,14 @@ pub fn allocate(
         .enumerate()
         .map(|(k, r)| VehicleShare {
             name: format!("v{}", k + 1),
+            start: members[k].0,
+            destination: members[k].1,
             route: r
                 .as_ref()
                 .map(|r| r.route.iter().map(|&w| w as u32 + 1).collect()),
             weight: r.as_ref().map_or(0.0, |r| r.weight),
             t_route_s: r.as_ref().map(|r| r.time),
-            t_available_s: budgets_s[k],
+            t_available_s: members[k].2,
             tasks: tasks
                 .iter()
                 .zip(&team.owner)
@@ -97,8 +126,8 @@ pub fn allocate(
 impl FleetPlanArgs {
     pub fn run(&self) -> CmdResult {
         let (mission, scenario) = self.mission.load_scenario()?;
-        let budgets = vec![scenario.t_available_s; self.vehicles as usize];
-        let plan = allocate(&mission, &scenario, &budgets)?;
+        let team = team_of(&mission, &scenario, self.vehicles, 0.0)?;
+        let plan = allocate(&mission, &scenario, &team)?;
         let vehicles: Vec<serde_json::Value> = plan
             .vehicles
             .iter()
