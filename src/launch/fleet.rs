@@ -297,16 +297,16 @@ impl FleetRunArgs {
         shares: &mut [Vec<[u32; 2]>],
         (names, members): (&[String], &[(u32, u32, f64)]),
         lost: &Loss,
-    ) -> Result<Vec<Reallocated>, Failure> {
+    ) -> Result<Vec<Move>, Failure> {
         let later: Vec<usize> = (lost.vehicle + 1..shares.len()).collect();
         if lost.unflown.is_empty() || later.is_empty() || lost.next_launch_s < lost.time_s {
             return Ok(lost
                 .unflown
                 .iter()
-                .map(|t| Reallocated {
+                .map(|t| Move {
                     time_s: lost.time_s,
                     reason: format!("{} lost; no vehicle launched after it", names[lost.vehicle]),
-                    from: names[lost.vehicle].clone(),
+                    from: Some(names[lost.vehicle].clone()),
                     to: None,
                     tasks: vec![*t],
                 })
@@ -342,10 +342,10 @@ impl FleetRunArgs {
             .iter()
             .filter_map(|&(t, from)| {
                 let to = new_owner(&t);
-                (to != Some(from)).then(|| Reallocated {
+                (to != Some(from)).then(|| Move {
                     time_s: lost.time_s,
                     reason: format!("{} lost", names[lost.vehicle]),
-                    from: names[from].clone(),
+                    from: Some(names[from].clone()),
                     to: to.map(|j| names[j].clone()),
                     tasks: vec![t],
                 })
@@ -451,11 +451,15 @@ struct VehicleRow {
     faults: Vec<serde_json::Value>,
 }
 
+/// Tasks given to a vehicle (`from` none: the first allocation) or taken from one.
 #[derive(Debug, Serialize)]
-struct Allocated {
+struct Move {
     time_s: f64,
-    reason: &'static str,
-    to: String,
+    reason: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    from: Option<String>,
+    /// `None`: no vehicle left can fly it in time (lost).
+    to: Option<String>,
     tasks: Vec<[u32; 2]>,
 }
 
@@ -466,16 +470,6 @@ struct Loss {
     time_s: f64,
     unflown: Vec<[u32; 2]>,
     next_launch_s: f64,
-}
-
-#[derive(Debug, Serialize)]
-struct Reallocated {
-    time_s: f64,
-    reason: String,
-    from: String,
-    /// `None`: no vehicle left can fly it in time (lost).
-    to: Option<String>,
-    tasks: Vec<[u32; 2]>,
 }
 
 /// Whether two `[from, to]` pairs name the same (undirected) task edge.
@@ -522,8 +516,8 @@ struct FleetReport {
     /// Every approach closer than `separation_m`, from the tracks (every second).
     vehicle_collisions: Vec<Approach>,
     vehicles: Vec<VehicleRow>,
-    allocations: Vec<Allocated>,
-    reallocations: Vec<Reallocated>,
+    allocations: Vec<Move>,
+    reallocations: Vec<Move>,
     lost_tasks: Vec<[u32; 2]>,
     /// Tasks collected by more than one vehicle (none by construction; checked).
     duplicated_tasks: Vec<[u32; 2]>,
@@ -535,7 +529,7 @@ impl FleetReport {
     fn gather(
         plan: &Allocation,
         shares: &[Vec<[u32; 2]>],
-        reallocations: Vec<Reallocated>,
+        reallocations: Vec<Move>,
         vehicles: &[Vehicle],
         scenario: &shared_types::Scenario,
         separation: f64,
@@ -621,10 +615,11 @@ impl FleetReport {
             allocations: plan
                 .vehicles
                 .iter()
-                .map(|v| Allocated {
+                .map(|v| Move {
                     time_s: 0.0,
-                    reason: "initial",
-                    to: v.name.clone(),
+                    reason: "initial".into(),
+                    from: None,
+                    to: Some(v.name.clone()),
                     tasks: v.tasks.clone(),
                 })
                 .collect(),

@@ -69,11 +69,6 @@ fn point_segment_distance(c: P3, a: P3, b: P3) -> f64 {
     distance(c, [a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]])
 }
 
-/// When the vehicle is put in the water: a fleet's later vehicles wait (0 alone).
-fn launch_s(m: &Mission) -> f64 {
-    m.fleet.as_ref().map_or(0.0, |f| f.launch_s)
-}
-
 /// Legs `k` and `k + 1` of `waypoints` as segments. The first leg of a mid-edge route starts
 /// at waypoint 0, which the scenario does not have: it is covered from `here` (without it, the
 /// snapshots of that leg would carry only the next leg's obstacles, and the vehicle would fly
@@ -304,6 +299,10 @@ pub struct WorldConfig {
     /// The fleet's vehicles this one gives way to, and how far it keeps from them.
     others: Vec<OtherVehicle>,
     separation_m: f64,
+    /// When it is put in the water (a fleet's later vehicles wait; 0 alone), and when it
+    /// is lost (`fleet run --kill-vehicle`).
+    launch_s: f64,
+    lost_at: Option<LossTrigger>,
 }
 
 impl WorldConfig {
@@ -330,6 +329,8 @@ impl WorldConfig {
                 + mission.path_planner.safety_margin_m,
             others: crate::fleet::others(mission),
             separation_m: mission.fleet.as_ref().map_or(0.0, |f| f.separation_m),
+            launch_s: mission.fleet.as_ref().map_or(0.0, |f| f.launch_s),
+            lost_at: mission.fleet.as_ref().and_then(|f| f.lost_at),
         }
     }
 }
@@ -347,7 +348,7 @@ impl World {
         let v = &cfg.mission.vehicle;
         let st = WorldState {
             step: 0,
-            phase: if launch_s(&cfg.mission) > 0.0 {
+            phase: if cfg.launch_s > 0.0 {
                 Phase::Launching
             } else {
                 Phase::AwaitDecision
@@ -469,17 +470,6 @@ impl World {
         }
     }
 
-    /// Collisions by kind: obstacles, groundings, keep-out entries (approaches to other
-    /// vehicles are the rest).
-    pub fn collisions_by_kind(&self) -> (u32, u32, u32) {
-        let st = &self.st;
-        (
-            st.collisions - st.groundings - st.keep_out_entries - st.vehicle_approaches,
-            st.groundings,
-            st.keep_out_entries,
-        )
-    }
-
     /// Continue from a checkpoint.
     pub fn restore(cfg: WorldConfig, st: WorldState) -> World {
         World { cfg, st }
@@ -495,16 +485,12 @@ impl World {
 
     /// A fleet's fault injection: lost on reaching this waypoint count...
     fn lost_at_waypoint(&self) -> bool {
-        matches!(self.loss(), Some(LossTrigger::Waypoint(n)) if self.st.edges_done >= n)
+        matches!(self.cfg.lost_at, Some(LossTrigger::Waypoint(n)) if self.st.edges_done >= n)
     }
 
     /// ... or at this simulation time.
     fn lost_at_time(&self, now: f64) -> bool {
-        matches!(self.loss(), Some(LossTrigger::SimTime(t)) if now >= t)
-    }
-
-    fn loss(&self) -> Option<LossTrigger> {
-        self.cfg.mission.fleet.as_ref().and_then(|f| f.lost_at)
+        matches!(self.cfg.lost_at, Some(LossTrigger::SimTime(t)) if now >= t)
     }
 
     /// Whether time runs without an answer from the planners (in lockstep too).
@@ -927,7 +913,7 @@ impl World {
                 _ => {}
             }
             self.step(&mut out);
-            if self.st.phase == Phase::Launching && self.now() >= launch_s(&self.cfg.mission) {
+            if self.st.phase == Phase::Launching && self.now() >= self.cfg.launch_s {
                 self.st.phase = Phase::AwaitDecision;
                 out.push(Output::Progress(self.progress()));
             }
