@@ -234,10 +234,9 @@ fn a_publisher_that_takes_a_dead_roles_slot_ends_the_run_naming_the_topic() {
 fn iceoryx2_files(run_id: &str) -> Vec<(String, u32)> {
     let prefix = format!("auv_{run_id}_");
     let mut out = Vec::new();
-    let mut dirs = vec![
-        std::path::PathBuf::from("/dev/shm"),
-        std::path::PathBuf::from("/tmp/iceoryx2"),
-    ];
+    // Shared memory and, below it, iceoryx2's node and service files (`ICEORYX2_ROOT`).
+    assert!(shared_types::ipc::ICEORYX2_ROOT.starts_with("/dev/shm/"));
+    let mut dirs = vec![std::path::PathBuf::from("/dev/shm")];
     while let Some(d) = dirs.pop() {
         let Ok(entries) = std::fs::read_dir(&d) else {
             continue;

@@ -184,10 +184,6 @@ impl RunArgs {
 
 /// Grace period between SIGTERM and SIGKILL.
 const GRACE: Duration = Duration::from_secs(3);
-/// Once the mission is over, how long the roles get to take in its last messages before
-/// the launcher stops them (SIGTERM: each writes its statistics and exits). Roles started
-/// by hand linger longer by themselves (`shared_types::node::LINGER`).
-const SETTLE: Duration = Duration::from_millis(50);
 /// Longest the launcher blocks in lockstep: vehicle states and snapshots, which do not wake
 /// it, are drained at least this often (their queues hold 1024 and 64).
 const POLL_LOCKSTEP: Duration = Duration::from_millis(10);
@@ -556,14 +552,10 @@ impl Follow {
             subs.snapshot.wake_source(),
         ];
         let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
-        let mut over_at: Option<Instant> = None;
         let mut failure: Option<GaveUp> = None;
         loop {
             self.drain(subs, sup).map_err(Failure::internal)?;
             let over = self.rec.is_over();
-            if over && over_at.is_none() {
-                over_at = Some(Instant::now());
-            }
             if !over {
                 sup.inject(&self.seen);
             }
@@ -580,9 +572,12 @@ impl Follow {
                     code: INTERNAL,
                 });
             }
-            let settled =
-                over && (sup.all_exited() || over_at.is_some_and(|t| t.elapsed() > SETTLE));
-            if failure.is_some() || settled {
+            // Over: the final progress and everything published before it are drained, and
+            // nothing a role does after it changes the report, so the roles are stopped at
+            // once (SIGTERM: each writes its statistics and exits; waiting 50 ms for them to
+            // take in the last messages was a fifth of a default run). Roles started by hand
+            // linger by themselves (`shared_types::node::LINGER`).
+            if failure.is_some() || over {
                 return Ok(failure);
             }
             let news = || {

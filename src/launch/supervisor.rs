@@ -457,12 +457,6 @@ impl Supervisor {
         }
     }
 
-    pub fn all_exited(&self) -> bool {
-        self.procs
-            .iter()
-            .all(|p| p.child.is_none() && p.respawn_at.is_none())
-    }
-
     pub fn restarts(&self) -> Vec<(Role, u32)> {
         self.procs.iter().map(|p| (p.role, p.restarts)).collect()
     }
@@ -500,7 +494,7 @@ impl Supervisor {
                 }
                 return;
             }
-            std::thread::sleep(Duration::from_millis(5));
+            std::thread::sleep(Duration::from_millis(1));
         }
     }
 }

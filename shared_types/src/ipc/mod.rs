@@ -27,7 +27,9 @@ pub use raw::{
 pub use topic::{
     PublishError, Publisher, Received, Subscriber, TopicQos, authentic, clear_unused, seal,
 };
-pub use wait::{HYBRID_SPIN, WaitOutcome, Waiter, WakeSource};
+pub use wait::{
+    HYBRID_SPIN, WaitOutcome, Waiter, WakeSource, termination_requested, watch_termination,
+};
 pub use wake::Sleepers;
 
 use iceoryx2::node::NodeView;
@@ -161,6 +163,8 @@ impl RunId {
 
     /// iceoryx2 config of this run: default settings (never a system-wide config file, so a
     /// run is reproducible) with a per-run (and per-seat) file prefix.
+    /// The iceoryx2 configuration of this run (or seat): its file prefix and
+    /// [`ICEORYX2_ROOT`].
     pub fn config(&self) -> Result<Config, IpcError> {
         let mut config = Config::default();
         // iceoryx2 file names allow [A-Za-z0-9._-]; run ids and seats are a subset without
@@ -170,9 +174,22 @@ impl RunId {
             node: prefix.clone(),
             reason: format!("invalid file prefix: {e:?}"),
         })?;
+        let root = Path::new(ICEORYX2_ROOT.as_bytes()).map_err(|e| IpcError::Node {
+            node: prefix.clone(),
+            reason: format!("invalid iceoryx2 root {ICEORYX2_ROOT}: {e:?}"),
+        })?;
+        config.global.set_root_path(&root);
         Ok(config)
     }
 }
+
+/// Where iceoryx2 keeps its node and service files (static configs, node details, event
+/// sockets). In memory, like the shared-memory segments themselves: iceoryx2 fsyncs each of
+/// these files, which on a disk-backed `/tmp` cost 0.2–18 ms apiece and made joining a run
+/// most of a role's start-up (the launcher's seven subscribers took 14.7 ms, 5.3 ms here). As
+/// short as iceoryx2's default `/tmp/iceoryx2/`, so event socket paths stay as far from the
+/// 108-byte limit.
+pub const ICEORYX2_ROOT: &str = "/dev/shm/iox2/";
 
 fn valid_name(s: &str) -> bool {
     !s.is_empty()
@@ -230,11 +247,15 @@ impl Bus {
     }
 }
 
-/// Create this process's node in the run. `signals` keeps iceoryx2's SIGINT/SIGTERM
-/// handling (role processes); the launcher handles signals itself and passes `false`.
+/// Create this process's node in the run. `signals`: SIGINT/SIGTERM end this process's
+/// waits ([`watch_termination`]; role processes); the launcher handles signals itself and
+/// passes `false`. iceoryx2's own signal handler is never installed (see `wait`).
 pub fn create_node(run: &RunId, name: &str, signals: bool) -> Result<IoxNode, IpcError> {
     init_logging();
     owner_only_files();
+    if signals {
+        watch_termination()?;
+    }
     let config = run.config()?;
     let node_name = NodeName::new(name).map_err(|e| IpcError::Node {
         node: name.into(),
@@ -243,11 +264,7 @@ pub fn create_node(run: &RunId, name: &str, signals: bool) -> Result<IoxNode, Ip
     NodeBuilder::new()
         .name(&node_name)
         .config(&config)
-        .signal_handling_mode(if signals {
-            SignalHandlingMode::HandleTerminationRequests
-        } else {
-            SignalHandlingMode::Disabled
-        })
+        .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
         .map_err(|e| IpcError::Node {
             node: name.into(),

@@ -1,14 +1,19 @@
 //! Blocking waits on several topics at once (iceoryx2 WaitSet), with a timeout. A wait
 //! announces itself on every attached topic's [`Sleepers`] word before its last look, so
 //! senders notify only while it may be blocked (`super::wake`).
+//!
+//! SIGINT and SIGTERM are kept in a flag of our own ([`watch_termination`]), not in
+//! iceoryx2's signal handler: that one remembers only the last signal, so a SIGCONT delivered
+//! after a SIGTERM (the launcher sends both to stop a role, and a process that is not running
+//! takes pending signals lowest number first) erased the request and the role ran on.
 
 use std::cell::RefCell;
-use std::sync::atomic::{Ordering, fence};
+use std::sync::atomic::{AtomicBool, Ordering, fence};
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 
 use super::wake::Sleepers;
 use super::{Ipc, IpcError};
@@ -47,6 +52,30 @@ pub(crate) fn poll(until: Instant, mut ready: impl FnMut() -> bool) -> bool {
     }
 }
 
+static TERMINATION: OnceLock<Result<Arc<AtomicBool>, String>> = OnceLock::new();
+
+/// From now on, remember a SIGINT or SIGTERM of this process until it is asked
+/// ([`termination_requested`]); the signal also interrupts a blocked wait. Idempotent.
+pub fn watch_termination() -> Result<(), IpcError> {
+    TERMINATION
+        .get_or_init(|| {
+            let flag = Arc::new(AtomicBool::new(false));
+            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(sig, Arc::clone(&flag))
+                    .map_err(|e| format!("cannot install the handler of signal {sig}: {e}"))?;
+            }
+            Ok(flag)
+        })
+        .as_ref()
+        .map(|_| ())
+        .map_err(|e| IpcError::Wait(e.clone()))
+}
+
+/// Whether SIGINT or SIGTERM came since [`watch_termination`].
+pub fn termination_requested() -> bool {
+    matches!(TERMINATION.get(), Some(Ok(flag)) if flag.load(Ordering::Relaxed))
+}
+
 /// Why a wait returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WaitOutcome {
@@ -64,14 +93,14 @@ pub struct Waiter<'a> {
 }
 
 impl<'a> Waiter<'a> {
-    /// `signals`: let the WaitSet report SIGINT/SIGTERM as [`WaitOutcome::Terminate`].
+    /// `signals`: report SIGINT/SIGTERM as [`WaitOutcome::Terminate`] (else a signal only
+    /// ends a blocked wait early, e.g. SIGCHLD in the launcher).
     pub fn new(signals: bool) -> Result<Waiter<'a>, IpcError> {
+        if signals {
+            watch_termination()?;
+        }
         let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(if signals {
-                SignalHandlingMode::HandleTerminationRequests
-            } else {
-                SignalHandlingMode::Disabled
-            })
+            .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| IpcError::Wait(format!("create WaitSet: {e:?}")))?;
         Ok(Waiter {
@@ -107,6 +136,9 @@ impl<'a> Waiter<'a> {
         timeout: Duration,
         ready: impl Fn() -> bool,
     ) -> Result<WaitOutcome, IpcError> {
+        if self.terminated() {
+            return Ok(WaitOutcome::Terminate);
+        }
         if poll(Instant::now() + HYBRID_SPIN.min(timeout), &ready) {
             return Ok(WaitOutcome::Ready);
         }
@@ -128,7 +160,9 @@ impl<'a> Waiter<'a> {
             s.sleepers.announce();
         }
         fence(Ordering::SeqCst);
-        let outcome = if ready() {
+        let outcome = if self.terminated() {
+            Ok(WaitOutcome::Terminate)
+        } else if ready() {
             Ok(WaitOutcome::Ready)
         } else {
             self.block(timeout)
@@ -140,15 +174,19 @@ impl<'a> Waiter<'a> {
         outcome
     }
 
+    /// A termination request this wait must report.
+    fn terminated(&self) -> bool {
+        self.signals && termination_requested()
+    }
+
+    /// A signal that comes between the last look at the flag and the block is seen when the
+    /// block ends: at the latest after `timeout` (a role's wait slice).
     fn block(&self, timeout: Duration) -> Result<WaitOutcome, IpcError> {
         match self
             .waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
         {
-            Ok(WaitSetRunResult::TerminationRequest) => Ok(WaitOutcome::Terminate),
-            // Without iceoryx2's signal handling an interrupted wait is just a wake-up (e.g.
-            // SIGCHLD in the launcher), not a request to stop.
-            Ok(WaitSetRunResult::Interrupt) if self.signals => Ok(WaitOutcome::Terminate),
+            Ok(_) if self.terminated() => Ok(WaitOutcome::Terminate),
             Ok(_) => Ok(WaitOutcome::Ready),
             Err(e) => Err(IpcError::Wait(format!("{e:?}"))),
         }
