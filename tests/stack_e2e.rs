@@ -124,6 +124,23 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     assert!(hop["count"].as_u64().unwrap() >= route.len() as u64 - 1);
     assert!(lat.contains_key("route-planner/mission_progress"));
     assert!(lat.contains_key("vehicle-emulator/local_path"));
+    // The launcher's recorder accounts for every snapshot the path planner judged (one per
+    // 5 s sonar cycle): recorded or counted lost (its queue overflowed while the launcher
+    // had no core), and the vehicle states, which wake it only lazily, are all there: one
+    // per simulated second, none lost.
+    let snapshots = &lat["launcher/obstacle_snapshot"];
+    let judged = lat["path-planner/obstacle_snapshot"]["count"]
+        .as_u64()
+        .unwrap();
+    assert_eq!(
+        snapshots["count"].as_u64().unwrap() + snapshots["lost"].as_u64().unwrap(),
+        judged,
+        "{snapshots}"
+    );
+    assert!(judged as f64 >= (t / 5.0).floor() - 1.0);
+    let states = &lat["launcher/vehicle_state"];
+    assert_eq!(states["lost"], 0, "{states}");
+    assert_eq!(states["count"].as_f64().unwrap(), t, "{states}");
     // The emulator's checkpoint is its final state: this mission's, over, at the destination
     // (within the 15 m acceptance radius of waypoint 30), after the mission's steps of 0.5 s.
     let checkpoint: serde_json::Value =

@@ -184,8 +184,8 @@ impl RunArgs {
 
 /// Grace period between SIGTERM and SIGKILL.
 const GRACE: Duration = Duration::from_secs(3);
-/// Longest the launcher blocks in lockstep: vehicle states and snapshots, which do not wake
-/// it, are drained at least this often (their queues hold 1024 and 64).
+/// Longest the launcher blocks in lockstep: heartbeats, which do not wake it, are drained at
+/// least this often, and vehicle states even when no lazy wake-up came.
 const POLL_LOCKSTEP: Duration = Duration::from_millis(10);
 /// Longest it blocks at the vehicle's pace: a tenth of the default 250 ms liveness deadline,
 /// so a silent role is found late by at most this much. Heartbeats and child ends wake it
@@ -449,6 +449,7 @@ impl LauncherSubscribers {
             ("local_path", self.path.stats()),
             ("mission_progress", self.progress.stats()),
             ("vehicle_state", self.state.stats()),
+            ("obstacle_snapshot", self.snapshot.stats()),
         ] {
             latency.entry(name.to_string()).or_default().merge(&t);
         }
@@ -487,7 +488,17 @@ struct Follow {
     seen: Observed,
     /// (t, x, y, z) every 2 s of simulated time.
     trajectory: Vec<[f64; 4]>,
+    /// How long the roles run on once the mission is over (see [`BRIDGE_SETTLE`]).
+    settle: Duration,
 }
+
+/// Once the mission is over, how long bridges get to forward its last messages (a shore
+/// monitor waits for every vehicle's final progress) before the launcher stops the run.
+/// Without bridges the roles are stopped at once: the final progress and everything
+/// published before it are drained, and nothing a role does after it changes the report
+/// (waiting 50 ms for the roles to take in the last messages was a fifth of a default run).
+/// Roles started by hand linger by themselves (`shared_types::node::LINGER`).
+const BRIDGE_SETTLE: Duration = Duration::from_millis(50);
 
 impl Follow {
     fn new(args: &RunArgs, run: &Prepared, live: Option<Live>) -> Result<Follow, Failure> {
@@ -527,6 +538,11 @@ impl Follow {
             log,
             seen: Observed::default(),
             trajectory: Vec::new(),
+            settle: if run.procs.iter().any(|p| p.role.is_bridge()) {
+                BRIDGE_SETTLE
+            } else {
+                Duration::ZERO
+            },
         })
     }
 
@@ -541,21 +557,30 @@ impl Follow {
     ) -> Result<Option<GaveUp>, Failure> {
         let (deadline, timeout_s) = deadline;
         let waiter = Waiter::new(false).map_err(Failure::internal)?;
-        // Woken by decisions, waypoints and snapshots: in lockstep a snapshot comes every
-        // ≈ 0.4 ms and its queue holds 64, more than a turn of `poll` apart under load
-        // (`mission.mcap` lost one in three). Vehicle states (1024 queued) and heartbeats are
+        // Woken by each decision, waypoint and snapshot: in lockstep a snapshot comes every
+        // ≈ 0.1 ms and its queue holds 64, more than a turn of `poll` apart (`mission.mcap`
+        // once lost one in three; woken only by every 16th, it still lost 9 of 1731 while
+        // the test suite loaded both cores, though a default run took 0.25 s instead of
+        // 0.30). Vehicle states (1024 queued, one per simulated second) wake it lazily, every
+        // 256th: their news does not keep it from blocking (a wake-up missed in the race with
+        // the announcement leaves at most two quarters queued until the next). Heartbeats are
         // read at the next turn, at the latest after `poll`.
         let listeners = [
             subs.route.wake_source(),
             subs.path.wake_source(),
             subs.progress.wake_source(),
             subs.snapshot.wake_source(),
+            subs.state.lazy_wake_source(),
         ];
         let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
         let mut failure: Option<GaveUp> = None;
+        let mut over_at: Option<Instant> = None;
         loop {
             self.drain(subs, sup).map_err(Failure::internal)?;
             let over = self.rec.is_over();
+            if over && over_at.is_none() {
+                over_at = Some(Instant::now());
+            }
             if !over {
                 sup.inject(&self.seen);
             }
@@ -572,12 +597,8 @@ impl Follow {
                     code: INTERNAL,
                 });
             }
-            // Over: the final progress and everything published before it are drained, and
-            // nothing a role does after it changes the report, so the roles are stopped at
-            // once (SIGTERM: each writes its statistics and exits; waiting 50 ms for them to
-            // take in the last messages was a fifth of a default run). Roles started by hand
-            // linger by themselves (`shared_types::node::LINGER`).
-            if failure.is_some() || over {
+            let settled = over_at.is_some_and(|t| t.elapsed() >= self.settle);
+            if failure.is_some() || settled {
                 return Ok(failure);
             }
             let news = || {

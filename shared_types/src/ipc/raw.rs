@@ -11,7 +11,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 
-use super::wake::Sleepers;
+use super::wake::{Sleepers, Wake};
 use super::{IoxNode, Ipc, IpcError, RunId};
 
 /// Bytes before the pattern: sequence number, stamp, checksum.
@@ -318,7 +318,7 @@ impl RawSubscriber {
     /// Announce, look once more, block, retract, consume the notifications (as
     /// [`super::Waiter::wait`] does).
     fn block(&self, deadline: Instant) -> Result<(), IpcError> {
-        self.sleepers.announce();
+        self.sleepers.announce(Wake::Prompt);
         std::sync::atomic::fence(std::sync::atomic::Ordering::SeqCst);
         let waiting = !self.subscriber.has_samples().unwrap_or(false);
         let left = deadline.saturating_duration_since(Instant::now());
@@ -330,7 +330,7 @@ impl RawSubscriber {
         } else {
             Ok(())
         };
-        self.sleepers.retract();
+        self.sleepers.retract(Wake::Prompt);
         let _ = self.listener.try_wait(|_| {});
         woke
     }

@@ -18,7 +18,7 @@ use iceoryx2::prelude::*;
 
 use super::latency::TopicLatency;
 use super::wait::WakeSource;
-use super::wake::Sleepers;
+use super::wake::{Sleepers, Wake};
 use super::{Bus, Ipc, IpcError, KEY_LEN, RunKey, monotonic_ns};
 use crate::messages::{IdRange, Message};
 
@@ -36,6 +36,9 @@ pub struct TopicQos {
     /// states, heartbeats) is read when the reader next looks, not pushed with a wake-up per
     /// sample.
     pub notify: bool,
+    /// A lazy subscriber ([`Subscriber::lazy_wake_source`]) is woken by every `lazy_every`-th
+    /// message: a quarter of its queue, so it drains long before the queue overflows.
+    pub lazy_every: u64,
 }
 
 impl TopicQos {
@@ -59,6 +62,7 @@ impl TopicQos {
             // Peers, the launcher's recorder, monitors and bridges.
             max_subscribers: 12,
             notify: !(topic == "vehicle_state" || topic.starts_with("heartbeat")),
+            lazy_every: (buffer as u64 / 4).max(1),
         }
     }
 }
@@ -203,6 +207,7 @@ pub struct Publisher<T: Message> {
     id: u64,
     seq: u64,
     notify: bool,
+    lazy_every: u64,
 }
 
 impl<T: Message> Publisher<T> {
@@ -255,6 +260,7 @@ impl<T: Message> Publisher<T> {
             id,
             seq: 0,
             notify: TopicQos::of(topic).notify,
+            lazy_every: TopicQos::of(topic).lazy_every,
         })
     }
 
@@ -330,9 +336,13 @@ impl<T: Message> Publisher<T> {
             })
     }
 
-    /// Wake the receivers that may be blocked; none when all are polling (or none waits).
+    /// Wake the receivers that may be blocked; none when all are polling (or none waits),
+    /// lazy ones only on every `lazy_every`-th message.
     fn notify<E>(&self) -> Result<(), PublishError<E>> {
-        if !self.notify || !self.sleepers.anyone_asleep() {
+        if !self
+            .sleepers
+            .should_notify(self.notify, self.seq, self.lazy_every)
+        {
             return Ok(());
         }
         self.notifier
@@ -455,6 +465,17 @@ impl<T: Message> Subscriber<T> {
         WakeSource {
             listener: &self.listener,
             sleepers: &self.sleepers,
+            wake: Wake::Prompt,
+        }
+    }
+
+    /// For a reader that takes samples in batches (a recorder) and looks by itself at least
+    /// as often as its queue can fill at the topic's pace: a wait on it is woken by every
+    /// [`TopicQos::lazy_every`]-th message only, not by each.
+    pub fn lazy_wake_source(&self) -> WakeSource<'_> {
+        WakeSource {
+            wake: Wake::Lazy,
+            ..self.wake_source()
         }
     }
 

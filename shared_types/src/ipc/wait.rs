@@ -15,14 +15,16 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 
-use super::wake::Sleepers;
+use super::wake::{Sleepers, Wake};
 use super::{Ipc, IpcError};
 
-/// What a [`Waiter`] blocks on: a topic's event listener and its sleepers' word.
+/// What a [`Waiter`] blocks on: a topic's event listener, its sleepers' words, and which of
+/// them this wait counts in.
 #[derive(Clone, Copy)]
 pub struct WakeSource<'a> {
     pub(crate) listener: &'a Listener<Ipc>,
     pub(crate) sleepers: &'a Sleepers,
+    pub(crate) wake: Wake,
 }
 
 /// How long [`Waiter::wait_hybrid`] polls before it blocks.
@@ -157,7 +159,7 @@ impl<'a> Waiter<'a> {
     ) -> Result<WaitOutcome, IpcError> {
         let sources = self.sources.borrow();
         for s in sources.iter() {
-            s.sleepers.announce();
+            s.sleepers.announce(s.wake);
         }
         fence(Ordering::SeqCst);
         let outcome = if self.terminated() {
@@ -168,7 +170,7 @@ impl<'a> Waiter<'a> {
             self.block(timeout)
         };
         for s in sources.iter() {
-            s.sleepers.retract();
+            s.sleepers.retract(s.wake);
             let _ = s.listener.try_wait(|_| {});
         }
         outcome

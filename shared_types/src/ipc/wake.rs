@@ -14,6 +14,12 @@
 //! A receiver killed while announced leaves the count raised: its topic then notifies on
 //! every send (the cost of the old scheme, never a lost wake-up).
 //!
+//! A second word counts *lazy* receivers: recorders that take samples in batches (the
+//! launcher's log of every snapshot and vehicle state). A sender wakes them only on every
+//! `every`-th message ([`Sleepers::should_notify`]), so a lazy reader is woken before its
+//! queue can fill but not once per message — in lockstep the launcher, woken by each
+//! snapshot, competed with the emulator and path planner for the two cores.
+//!
 //! The word lives in a POSIX shared-memory object named after the run's file prefix and the
 //! topic. Every user holds a shared `flock` on it; the last one to leave (an exclusive lock
 //! succeeds) unlinks it. An opener that finds, once it holds its lock, that the name now
@@ -34,7 +40,16 @@ use super::{IpcError, RunId};
 /// Bytes of the shared object: one cache line, so the word shares it with nothing else.
 const OBJECT_LEN: usize = 64;
 
-/// The shared count of a topic's receivers that may be blocked.
+/// How a receiver wants to be woken while it blocks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// By every message (the roles: a handshake waits for each answer).
+    Prompt,
+    /// By every `every`-th message of the topic, at the latest (recorders).
+    Lazy,
+}
+
+/// The shared counts of a topic's receivers that may be blocked: prompt and lazy.
 pub struct Sleepers {
     word: NonNull<AtomicU32>,
     lock: Flock<OwnedFd>,
@@ -112,28 +127,43 @@ impl Sleepers {
         })
     }
 
-    fn word(&self) -> &AtomicU32 {
-        // SAFETY: the mapping is live and 4-aligned (page-aligned); AtomicU32 over shared
-        // memory is how both sides access it.
-        unsafe { self.word.as_ref() }
+    fn word(&self, kind: Wake) -> &AtomicU32 {
+        let index = match kind {
+            Wake::Prompt => 0,
+            Wake::Lazy => 1,
+        };
+        // SAFETY: the mapping is live, page-aligned and OBJECT_LEN (64) bytes long, so both
+        // 4-byte words lie inside it, aligned; AtomicU32 over shared memory is how every
+        // side accesses them.
+        unsafe { &*self.word.as_ptr().add(index) }
     }
 
-    /// Sender side, after the sample is sent: whether a receiver may be blocked.
+    /// Sender side, after the sample is sent: whether a prompt receiver may be blocked.
     pub fn anyone_asleep(&self) -> bool {
         fence(Ordering::SeqCst);
-        self.word().load(Ordering::Relaxed) > 0
+        self.word(Wake::Prompt).load(Ordering::Relaxed) > 0
+    }
+
+    /// Sender side, after sending message number `seq`: whether to notify — a prompt
+    /// receiver may be blocked (and `prompt` notifications are wanted on this topic), or a
+    /// lazy one may be and this is an `every`-th message.
+    pub fn should_notify(&self, prompt: bool, seq: u64, every: u64) -> bool {
+        fence(Ordering::SeqCst);
+        (prompt && self.word(Wake::Prompt).load(Ordering::Relaxed) > 0)
+            || (seq.is_multiple_of(every.max(1))
+                && self.word(Wake::Lazy).load(Ordering::Relaxed) > 0)
     }
 
     /// Receiver side, before its last look at the subscribers: "I may block".
-    pub(crate) fn announce(&self) {
-        self.word().fetch_add(1, Ordering::SeqCst);
+    pub(crate) fn announce(&self, kind: Wake) {
+        self.word(kind).fetch_add(1, Ordering::SeqCst);
     }
 
     /// Receiver side, after it woke.
-    pub(crate) fn retract(&self) {
+    pub(crate) fn retract(&self, kind: Wake) {
         // Never below zero, even if a count was lost (a torn-down object re-created).
         let _ = self
-            .word()
+            .word(kind)
             .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1));
     }
 
@@ -171,9 +201,9 @@ impl Sleepers {
         removed
     }
 
-    /// How many receivers are announced now (tests and diagnostics).
+    /// How many prompt receivers are announced now (tests and diagnostics).
     pub fn count(&self) -> u32 {
-        self.word().load(Ordering::SeqCst)
+        self.word(Wake::Prompt).load(Ordering::SeqCst)
     }
 }
 
@@ -228,16 +258,16 @@ mod tests {
         let a = Sleepers::open(&r, "route").unwrap();
         let b = Sleepers::open(&r, "route").unwrap();
         assert!(!a.anyone_asleep());
-        b.announce();
+        b.announce(Wake::Prompt);
         assert!(a.anyone_asleep());
         assert_eq!(a.count(), 1);
-        b.retract();
+        b.retract(Wake::Prompt);
         assert!(!a.anyone_asleep());
         // Another topic is another word.
         let c = Sleepers::open(&r, "local_path").unwrap();
-        a.announce();
+        a.announce(Wake::Prompt);
         assert_eq!(c.count(), 0);
-        a.retract();
+        a.retract(Wake::Prompt);
     }
 
     #[test]
@@ -245,7 +275,7 @@ mod tests {
         let r = run("last");
         let a = Sleepers::open(&r, "path_ack").unwrap();
         let b = Sleepers::open(&r, "path_ack").unwrap();
-        a.announce();
+        a.announce(Wake::Prompt);
         drop(a);
         assert!(exists(&r, "path_ack"), "b still uses it");
         assert_eq!(b.count(), 1);
@@ -283,14 +313,40 @@ mod tests {
     }
 
     #[test]
+    fn a_lazy_receiver_is_notified_on_every_nth_message_only() {
+        let r = run("lazy");
+        let a = Sleepers::open(&r, "obstacle_snapshot").unwrap();
+        let b = Sleepers::open(&r, "obstacle_snapshot").unwrap();
+        assert!(
+            !(1..=64).any(|seq| a.should_notify(true, seq, 16)),
+            "nobody asleep"
+        );
+        b.announce(Wake::Lazy);
+        let woken: Vec<u64> = (1..=64)
+            .filter(|&seq| a.should_notify(true, seq, 16))
+            .collect();
+        assert_eq!(woken, [16, 32, 48, 64]);
+        assert_eq!(a.count(), 0, "a lazy sleeper is not a prompt one");
+        b.announce(Wake::Prompt);
+        assert!((1..=64).all(|seq| a.should_notify(true, seq, 16)));
+        // A topic that never notifies prompt receivers still wakes the lazy ones.
+        assert_eq!(
+            (1..=64).filter(|&s| a.should_notify(false, s, 16)).count(),
+            4
+        );
+        b.retract(Wake::Lazy);
+        assert!(!(1..=64).any(|seq| a.should_notify(false, seq, 16)));
+    }
+
+    #[test]
     fn retract_never_goes_below_zero() {
         let r = run("zero");
         let a = Sleepers::open(&r, "heartbeat/x").unwrap();
-        a.retract();
+        a.retract(Wake::Prompt);
         assert_eq!(a.count(), 0);
-        a.announce();
-        a.announce();
-        a.retract();
+        a.announce(Wake::Prompt);
+        a.announce(Wake::Prompt);
+        a.retract(Wake::Prompt);
         assert_eq!(a.count(), 1);
     }
 }
