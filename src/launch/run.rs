@@ -185,7 +185,7 @@ impl RunArgs {
 /// Grace period between SIGTERM and SIGKILL.
 const GRACE: Duration = Duration::from_secs(3);
 /// Longest the launcher blocks in lockstep: heartbeats, which do not wake it, are drained at
-/// least this often, and vehicle states even when no lazy wake-up came.
+/// least this often, and vehicle states and snapshots even when no lazy wake-up came.
 const POLL_LOCKSTEP: Duration = Duration::from_millis(10);
 /// Longest it blocks at the vehicle's pace: a tenth of the default 250 ms liveness deadline,
 /// so a silent role is found late by at most this much. Heartbeats and child ends wake it
@@ -557,19 +557,19 @@ impl Follow {
     ) -> Result<Option<GaveUp>, Failure> {
         let (deadline, timeout_s) = deadline;
         let waiter = Waiter::new(false).map_err(Failure::internal)?;
-        // Woken by each decision, waypoint and snapshot: in lockstep a snapshot comes every
-        // ≈ 0.1 ms and its queue holds 64, more than a turn of `poll` apart (`mission.mcap`
-        // once lost one in three; woken only by every 16th, it still lost 9 of 1731 while
-        // the test suite loaded both cores, though a default run took 0.25 s instead of
-        // 0.30). Vehicle states (1024 queued, one per simulated second) wake it lazily, every
-        // 256th: their news does not keep it from blocking (a wake-up missed in the race with
-        // the announcement leaves at most two quarters queued until the next). Heartbeats are
-        // read at the next turn, at the latest after `poll`.
+        // Woken by each decision and waypoint; by snapshots and vehicle states lazily, once
+        // per quarter of their queues (256 and 1024): in lockstep a snapshot comes every
+        // ≈ 0.1 ms. Woken by each snapshot, the launcher took a core from the emulator and
+        // path planner and, with a queue of 64, still lost 176 of 174 271 snapshots in
+        // `batch --jobs 2`; lazily with 256 it lost none there, 7 % faster. Their news does
+        // not keep it from blocking: a wake-up missed in the race with the announcement
+        // leaves at most two quarters queued until the next. Heartbeats are read at the next
+        // turn, at the latest after `poll`.
         let listeners = [
             subs.route.wake_source(),
             subs.path.wake_source(),
             subs.progress.wake_source(),
-            subs.snapshot.wake_source(),
+            subs.snapshot.lazy_wake_source(),
             subs.state.lazy_wake_source(),
         ];
         let _guards = waiter.attach(&listeners).map_err(Failure::internal)?;
@@ -602,10 +602,7 @@ impl Follow {
                 return Ok(failure);
             }
             let news = || {
-                subs.route.has_samples()
-                    || subs.path.has_samples()
-                    || subs.progress.has_samples()
-                    || subs.snapshot.has_samples()
+                subs.route.has_samples() || subs.path.has_samples() || subs.progress.has_samples()
             };
             if waiter.wait(self.poll, news).map_err(Failure::internal)? == WaitOutcome::Terminate {
                 failure.get_or_insert_with(interrupted);

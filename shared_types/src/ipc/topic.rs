@@ -45,7 +45,10 @@ impl TopicQos {
     pub fn of(topic: &str) -> TopicQos {
         let (history, buffer) = match topic {
             // A late joiner needs the last value of these.
-            "route" | "mission_progress" | "obstacle_snapshot" => (1, 64),
+            "route" | "mission_progress" => (1, 64),
+            // One every ≈ 0.1 ms in lockstep: the launcher's recorder, woken lazily (every
+            // 64th), keeps 192 of slack, ≈ 20 ms without a core.
+            "obstacle_snapshot" => (1, 256),
             // The next edge's path and the pipelined one after it, plus re-plans.
             "local_path" => (4, 64),
             // A bridge that restarts (`auv-stack bridge`) must still find the verdicts sent
