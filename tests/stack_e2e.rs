@@ -125,9 +125,9 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     assert!(lat.contains_key("route-planner/mission_progress"));
     assert!(lat.contains_key("vehicle-emulator/local_path"));
     // The launcher's recorder accounts for every snapshot the path planner judged (one per
-    // 5 s sonar cycle): recorded or counted lost (its queue overflowed while the launcher
-    // had no core), and the vehicle states, which wake it only lazily, are all there: one
-    // per simulated second, none lost.
+    // 5 s sonar cycle) and every vehicle state (one per simulated second): recorded or
+    // counted lost (its queue overflowed while the launcher had no core: under CI's load it
+    // lost 76 of 8657 states once).
     let snapshots = &lat["launcher/obstacle_snapshot"];
     let judged = lat["path-planner/obstacle_snapshot"]["count"]
         .as_u64()
@@ -138,9 +138,11 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
         "{snapshots}"
     );
     assert!(judged as f64 >= (t / 5.0).floor() - 1.0);
+    // A state lost before the first one recorded is not counted (no gap yet): at most a
+    // queue (1024) of them.
     let states = &lat["launcher/vehicle_state"];
-    assert_eq!(states["lost"], 0, "{states}");
-    assert_eq!(states["count"].as_f64().unwrap(), t, "{states}");
+    let accounted = (states["count"].as_u64().unwrap() + states["lost"].as_u64().unwrap()) as f64;
+    assert!(accounted <= t && accounted > t - 1024.0, "{states}");
     // The emulator's checkpoint is its final state: this mission's, over, at the destination
     // (within the 15 m acceptance radius of waypoint 30), after the mission's steps of 0.5 s.
     let checkpoint: serde_json::Value =
