@@ -108,6 +108,16 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     ] {
         assert!(r["cpu_s"][role].as_f64().unwrap() > 0.0, "cpu_s.{role}");
     }
+    // The wall time in phases, each of them spent, together the whole.
+    let phases = &r["wall_phases_s"];
+    let mut sum = 0.0;
+    for phase in ["setup", "start", "mission", "stop", "report"] {
+        let s = phases[phase].as_f64().unwrap_or(-1.0);
+        assert!(s > 0.0, "wall_phases_s.{phase} = {s}: {phases}");
+        sum += s;
+    }
+    let wall = r["wall_s"].as_f64().unwrap();
+    assert!((sum - wall).abs() < 1e-3, "phases {sum} s, wall {wall} s");
     // The moving obstacles drift as a random walk with exactly the σ the planner predicts
     // (vehicle_emulator::obstacles), so the truth lies within 3σ on each horizontal axis
     // with probability 0.9973² ≈ 0.995 per pair.

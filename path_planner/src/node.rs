@@ -536,10 +536,7 @@ impl Inner {
 
     /// Re-validate the path the vehicle is flying; re-plan from its position on a conflict.
     fn judge(&mut self, s: &ObstacleSnapshot) -> Option<Planned> {
-        let active = self
-            .st
-            .path(s.route_version, s.edge_index, s.path_id)
-            .cloned()?;
+        let active = self.st.path(s.route_version, s.edge_index, s.path_id)?;
         let now = s.header.sim_time_s;
         // Samples as flown: the emulator re-timed a pipelined path to the actual departure.
         let shift = if active.path_id == 0 {
@@ -553,27 +550,29 @@ impl Inner {
             .iter()
             .map(|(t, p)| (t + shift, *p))
             .collect();
+        let (active_path_id, feasible, hold_s) =
+            (active.path_id, active.plan.feasible, active.plan.hold_s);
+        let leave = active.plan.depart_time_s + shift + hold_s;
         let obstacles = self.planner.planned_obstacles(&self.st.knowledge);
         let replan = |adopt| Job {
             version: s.route_version,
             edge_index: s.edge_index,
             start: Some(s.vehicle_position),
             depart: now,
-            path_id: active.path_id + 1,
+            path_id: active_path_id + 1,
             reason: PathReason::ObstacleChange,
             sim_time: now,
             adopt,
             ahead: false,
         };
         let margin = self.planner.safety_margin();
-        let leave = active.plan.depart_time_s + shift + active.plan.hold_s;
         match still_valid(&samples, now, &obstacles, margin) {
             // Waiting on a loiter for a way into a blocked edge (`wait_first`): while the
             // loiter ahead stays clear, only a clear path replaces it, so the vehicle keeps
             // its circle instead of starting a new one at every snapshot.
             Validity::Conflict { .. }
-                if !active.plan.feasible
-                    && active.plan.hold_s > 0.0
+                if !feasible
+                    && hold_s > 0.0
                     && now + WAIT_RENEW_S < leave
                     && still_valid(waiting_until(&samples, leave), now, &obstacles, margin)
                         == Validity::Valid =>
@@ -591,7 +590,7 @@ impl Inner {
                     .st
                     .hold_reviewed_at
                     .is_none_or(|t| now - t >= HOLD_REVIEW_S || now < t);
-                if active.plan.hold_s <= 0.0 || now >= leave || !due {
+                if hold_s <= 0.0 || now >= leave || !due {
                     return None;
                 }
                 self.st.hold_reviewed_at = Some(now);
@@ -735,12 +734,11 @@ impl PathNode {
     fn judge_waiting(&mut self, inputs: &PathInputs) -> Result<(), NodeError> {
         let mut i = 0;
         while i < self.waiting.len() {
-            let s = self.waiting[i];
-            if !self.inner.ready_for(&s) {
+            if !self.inner.ready_for(&self.waiting[i]) {
                 i += 1;
                 continue;
             }
-            self.waiting.remove(i);
+            let s = self.waiting.remove(i);
             self.sim_time = s.header.sim_time_s;
             let (ack, replacement) = self.inner.on_snapshot(&s);
             match &replacement {

@@ -125,6 +125,10 @@ impl RunArgs {
         seats.dedup();
         seats.sort();
         seats.dedup();
+        let swept = shared_types::ipc::sweep_finished_runs();
+        if swept > 0 && !self.quiet {
+            eprintln!("removed what {swept} finished run(s) had left in shared memory");
+        }
         let mut buses = Vec::new();
         for seat in seats {
             let id = in_seat(&run.id, seat)?;
@@ -166,19 +170,31 @@ impl RunArgs {
                 self.vehicle
             );
         }
+        let mut follow = Follow::new(self, &run, live)?;
+        follow.phases.push(("setup", Instant::now()));
         if let Err(e) = sup.start_all() {
             sup.stop_all(GRACE);
             return Err(Failure::internal(e));
         }
-        let mut follow = Follow::new(self, &run, live)?;
         let deadline = started + Duration::from_secs_f64(self.timeout.max(1.0));
         let failure = follow.run(&subs, &mut sup, &stop, (deadline, self.timeout))?;
         sup.stop_all(GRACE);
+        follow.phases.push(("stop", Instant::now()));
         // Wake words whose last user was killed (the launcher's own go when it exits).
         for (_, bus) in &buses {
             shared_types::ipc::Sleepers::sweep(bus.run());
         }
-        finish(self, &run, follow, &subs, &sup, failure, started)
+        let outcome = finish(self, &run, follow, &subs, &sup, failure, started);
+        // The run's domains go with it, once its last node (the launcher's own) is dropped.
+        drop(subs);
+        let prefixes: Vec<String> = buses.iter().map(|(_, b)| b.run().file_prefix()).collect();
+        drop(buses);
+        for prefix in &prefixes {
+            if let Err(e) = shared_types::ipc::retire(prefix) {
+                eprintln!("warning: shared memory of {prefix} not removed: {e}");
+            }
+        }
+        outcome
     }
 }
 
@@ -490,6 +506,8 @@ struct Follow {
     trajectory: Vec<[f64; 4]>,
     /// How long the roles run on once the mission is over (see [`BRIDGE_SETTLE`]).
     settle: Duration,
+    /// When each phase of the run ended (`Report::wall_phases_s`).
+    phases: Vec<(&'static str, Instant)>,
 }
 
 /// Once the mission is over, how long bridges get to forward its last messages (a shore
@@ -543,6 +561,7 @@ impl Follow {
             } else {
                 Duration::ZERO
             },
+            phases: Vec::new(),
         })
     }
 
@@ -579,7 +598,9 @@ impl Follow {
             self.drain(subs, sup).map_err(Failure::internal)?;
             let over = self.rec.is_over();
             if over && over_at.is_none() {
-                over_at = Some(Instant::now());
+                let now = Instant::now();
+                over_at = Some(now);
+                self.phases.push(("mission", now));
             }
             if !over {
                 sup.inject(&self.seen);
@@ -629,6 +650,9 @@ impl Follow {
                 self.log.path(&p)?;
                 self.seen.path_calls += 1;
             }
+        }
+        if !progress.is_empty() && self.phases.len() == 1 {
+            self.phases.push(("start", Instant::now()));
         }
         for p in progress {
             let new_waypoint = p.edges_done > self.seen.waypoints;
@@ -768,6 +792,14 @@ fn finish(
             .map_err(Failure::internal)?;
     }
     report.wall_s = started.elapsed().as_secs_f64();
+    follow.phases.push(("report", Instant::now()));
+    let mut from = started;
+    for (phase, at) in &follow.phases {
+        report
+            .wall_phases_s
+            .insert((*phase).to_string(), at.duration_since(from).as_secs_f64());
+        from = *at;
+    }
     let report_path = run.dir.join("report.json");
     let json = serde_json::to_string_pretty(&report).map_err(Failure::internal)?;
     std::fs::write(&report_path, json)

@@ -111,6 +111,11 @@ pub struct Report {
     pub restarts: BTreeMap<String, u32>,
     pub faults: Vec<serde_json::Value>,
     pub wall_s: f64,
+    /// Where `wall_s` went, seconds, in order: `setup` (the launcher's own, until the roles
+    /// are spawned), `start` (until the emulator's first progress), `mission` (until the
+    /// mission is over), `stop` (until every role has exited), `report` (writing the results).
+    #[serde(default)]
+    pub wall_phases_s: BTreeMap<String, f64>,
     /// CPU time (user + system) per process, seconds: the launcher and every role (summed
     /// over a role's restarts).
     #[serde(default)]

@@ -153,6 +153,7 @@ pub fn read_report(dir: &std::path::Path) -> serde_json::Value {
 /// clock, CPU time, delivery latency, the run id.
 pub const TIMING_FIELDS: &[&str] = &[
     "wall_s",
+    "wall_phases_s",
     "cpu_ms",
     "cpu_s",
     "planning_cpu_s",

@@ -12,6 +12,7 @@
 //! * [`obstacles`]: ground-truth obstacles evolving per eq. 4–6;
 //! * [`sonar`]: forward-looking sonar with measurement noise;
 //! * [`world`]: the deterministic simulation state machine (clock, mission bookkeeping);
+//! * [`lookahead`]: in lockstep, the next sonar period flown while a verdict is pending;
 //! * [`checkpoint`]: atomic save and restore of the world;
 //! * [`node`]: the process (iceoryx2 wiring).
 
@@ -19,6 +20,7 @@ pub mod checkpoint;
 pub mod fleet;
 pub mod guidance;
 pub mod kinematic;
+pub mod lookahead;
 pub mod node;
 pub mod obstacles;
 pub mod ocean;

@@ -23,7 +23,10 @@ use shared_types::node::{Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, 
 use shared_types::protocol::{check_path, check_route};
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
-use crate::world::{AckIn, CollisionKind, Output, PathIn, Phase, RouteIn, World, WorldConfig};
+use crate::lookahead::{Decision, Lookahead};
+use crate::world::{
+    AckIn, CollisionKind, Output, PathIn, Phase, RouteIn, World, WorldConfig, WorldState,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
@@ -166,6 +169,8 @@ struct EmulatorNode {
     /// Wall clock and step at start, for real time.
     wall0: Instant,
     step0: u64,
+    /// The next sonar period, flown while a verdict is pending (lockstep).
+    ahead: Option<Lookahead>,
 }
 
 impl EmulatorNode {
@@ -253,6 +258,11 @@ impl EmulatorNode {
         Ok(())
     }
 
+    /// The world as the others know it: without a look-ahead's steps.
+    fn committed(&self) -> &WorldState {
+        self.ahead.as_ref().map_or(&self.world.st, Lookahead::base)
+    }
+
     /// How long to block: not at all while the world can run in lockstep, until the next
     /// step in real time.
     fn wait(&self) -> Duration {
@@ -279,22 +289,56 @@ impl RoleLogic for EmulatorNode {
         let sc = &self.ctx.scenario;
         let routes = inputs.route.collect_checked(|r| check_route(sc, r))?;
         let paths = inputs.path.collect_checked(|p| check_path(sc, p))?;
-        self.on_routes(routes);
-        self.on_paths(paths);
-        for a in inputs.ack.collect()? {
-            self.world.on_ack(AckIn {
+        let acks: Vec<AckIn> = (inputs.ack.collect()?.iter())
+            .map(|a| AckIn {
                 snapshot_no: a.snapshot_no,
                 route_version: a.route_version,
                 edge_index: a.edge_index,
                 path_id: a.path_id,
                 still_valid: a.still_valid == 1,
-            });
+            })
+            .collect();
+        let budget = self.step_budget();
+        let others = !routes.is_empty() || !paths.is_empty();
+        let mut pending = Some((routes, paths, acks));
+        if let Some(mut ahead) = self.ahead.take()
+            && let Some((_, _, acks)) = &pending
+        {
+            match ahead.decide(others, acks) {
+                Decision::Confirmed => {
+                    pending = None;
+                    // The path planner waits for the snapshot, nobody for the states before
+                    // it (each topic keeps its own order).
+                    let (snapshot, rest): (Vec<Output>, Vec<Output>) = (ahead.commit())
+                        .into_iter()
+                        .partition(|o| matches!(o, Output::Snapshot(_)));
+                    self.emit(&snapshot)?;
+                    self.emit(&rest)?;
+                }
+                Decision::Undecided => {
+                    ahead.extend(&mut self.world, budget);
+                    self.ahead = Some(ahead);
+                    pending = None;
+                }
+                Decision::Refuted => ahead.abandon(&mut self.world),
+            }
         }
-        let outs = self.world.advance(self.step_budget());
-        self.emit(&outs)?;
+        if let Some((routes, paths, acks)) = pending {
+            self.on_routes(routes);
+            self.on_paths(paths);
+            for a in acks {
+                self.world.on_ack(a);
+            }
+        }
+        if self.ahead.is_none() {
+            let outs = self.world.advance(budget);
+            self.emit(&outs)?;
+            self.ahead = Lookahead::start(&mut self.world, budget);
+        }
+        let committed = self.committed();
         Ok(Turn {
-            sim_time_s: self.world.now(),
-            mission_over: self.world.phase() == Phase::Done,
+            sim_time_s: committed.step as f64 * self.world.cfg.dt,
+            mission_over: committed.phase == Phase::Done,
             wait: self.wait(),
         })
     }
@@ -305,7 +349,7 @@ impl RoleLogic for EmulatorNode {
     }
 
     fn report(&self, stats: &mut RoleStats) {
-        let c = self.world.st.coverage;
+        let c = self.committed().coverage;
         for (name, n) in [
             ("prediction_pairs", c.pairs),
             ("prediction_in_bound", c.in_bound),
@@ -372,6 +416,7 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         reaction,
         wall0: Instant::now(),
         step0,
+        ahead: None,
     };
     run_role(&ctx, &inputs, &mut logic)
 }

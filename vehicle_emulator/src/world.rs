@@ -53,6 +53,12 @@ pub enum CollisionKind {
     Vehicle,
 }
 
+/// Whether verdict `a` on the snapshot awaited lets the vehicle fly on, the path in force
+/// being `active_path_id`: the path is still valid, or already replaced by the one `a` names.
+pub fn verdict_keeps_path(a: &AckIn, active_path_id: u32) -> bool {
+    a.still_valid || active_path_id >= a.path_id
+}
+
 fn distance(a: P3, b: P3) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
@@ -652,6 +658,29 @@ impl World {
         self.try_start_edge();
     }
 
+    /// The path in force on the edge being flown (0 without one).
+    fn active_path_id(&self) -> u32 {
+        self.st.edge.as_ref().map_or(0, |e| e.path_id)
+    }
+
+    /// In lockstep, the snapshot whose verdict the world waits for and the path in force
+    /// ([`crate::lookahead`]).
+    pub fn awaited_verdict(&self) -> Option<(u64, u32)> {
+        match self.st.phase {
+            Phase::AwaitAck { snapshot_no } if self.cfg.lockstep => {
+                Some((snapshot_no, self.active_path_id()))
+            }
+            _ => None,
+        }
+    }
+
+    /// Drive on as after a verdict that keeps the path.
+    pub fn drive_on(&mut self) {
+        if matches!(self.st.phase, Phase::AwaitAck { .. }) {
+            self.st.phase = Phase::Driving;
+        }
+    }
+
     /// (route version, edge index) being flown.
     fn active_key(&self) -> Option<(u32, u32)> {
         let e = self.st.edge.as_ref()?;
@@ -707,8 +736,7 @@ impl World {
         if a.snapshot_no != snapshot_no {
             return;
         }
-        let active_id = self.st.edge.as_ref().map_or(0, |e| e.path_id);
-        if a.still_valid || active_id >= a.path_id {
+        if verdict_keeps_path(&a, self.active_path_id()) {
             self.st.phase = Phase::Driving;
             return;
         }

@@ -7,6 +7,7 @@ use shared_types::obstacle::{ObstacleKind, ObstacleSpec};
 use shared_types::rng::{Stream, stream};
 use shared_types::scenario::Scenario;
 use vehicle_emulator::checkpoint::{self, Checkpoint};
+use vehicle_emulator::lookahead::{Decision, Lookahead};
 use vehicle_emulator::obstacles::{TrueObstacle, radius_recursion, uncertain_radius};
 use vehicle_emulator::ocean::Ocean;
 use vehicle_emulator::world::{AckIn, Output, PathIn, Phase, RouteIn, World, WorldConfig};
@@ -351,4 +352,111 @@ fn moving_obstacles_drift_with_the_current_and_spread_as_predicted() {
         (sd / predicted - 1.0).abs() < 0.1,
         "spread {sd} vs {predicted}"
     );
+}
+
+/// The world driven by `script`, every verdict of a snapshot answered through a look-ahead
+/// that flew on meanwhile (the emulator's lockstep loop), confirmed by a verdict that keeps the
+/// path. Returns every output, in the order published.
+fn run_looking_ahead(w: &mut World, script: &Script, first: Vec<Output>) -> Vec<Output> {
+    let mut all = Vec::new();
+    let mut outs = first;
+    for _ in 0..100_000 {
+        if outs.is_empty() && w.phase() == Phase::Done {
+            return all;
+        }
+        all.extend(outs.clone());
+        let verdict = outs.iter().find_map(|o| match o {
+            Output::Snapshot(sn) => Some(AckIn {
+                snapshot_no: sn.snapshot_no,
+                route_version: sn.route_version,
+                edge_index: sn.edge_index,
+                path_id: 0,
+                still_valid: true,
+            }),
+            _ => None,
+        });
+        let others: Vec<Output> = outs
+            .into_iter()
+            .filter(|o| !matches!(o, Output::Snapshot(_)))
+            .collect();
+        script.serve(w, &others);
+        outs = match verdict {
+            Some(ack) => {
+                let ahead = Lookahead::start(w, 1_000_000).expect("a verdict is awaited");
+                assert_eq!(ahead.decide(false, &[ack]), Decision::Confirmed);
+                ahead.commit()
+            }
+            None if w.phase() == Phase::Done => Vec::new(),
+            None => w.advance(1_000_000),
+        };
+    }
+    panic!("the mission did not end");
+}
+
+#[test]
+fn a_look_ahead_confirmed_by_each_verdict_publishes_what_waiting_for_it_would() {
+    let (m, s, route) = setup();
+    let cfg = WorldConfig::new(&m, &s);
+    assert!(cfg.lockstep, "the look-ahead is a lockstep matter");
+    let script = Script { route };
+    let mut a = World::new(cfg.clone());
+    let first = a.start();
+    let outs_a = run(&mut a, &script, first, 100_000);
+    let mut b = World::new(cfg);
+    let first = b.start();
+    let outs_b = run_looking_ahead(&mut b, &script, first);
+    let snapshots = outs_a
+        .iter()
+        .filter(|o| matches!(o, Output::Snapshot(_)))
+        .count();
+    assert!(snapshots > 100, "{snapshots} verdicts looked ahead of");
+    assert_eq!(outs_a, outs_b, "the same outputs in the same order");
+    assert_eq!(a.st, b.st, "the same final state");
+}
+
+#[test]
+fn a_look_ahead_that_any_other_message_refutes_puts_the_world_back_where_it_stopped() {
+    let (m, s, route) = setup();
+    let mut w = World::new(WorldConfig::new(&m, &s));
+    let script = Script { route };
+    let first = w.start();
+    script.serve(&mut w, &first);
+    let snapshot = loop {
+        let outs = w.advance(1_000_000);
+        if let Some(sn) = outs.iter().find_map(|o| match o {
+            Output::Snapshot(sn) => Some(sn.clone()),
+            _ => None,
+        }) {
+            break sn;
+        }
+        script.serve(&mut w, &outs);
+    };
+    let stopped = w.st.clone();
+    let verdict = |still_valid: bool, path_id: u32, snapshot_no: u64| AckIn {
+        snapshot_no,
+        route_version: snapshot.route_version,
+        edge_index: snapshot.edge_index,
+        path_id,
+        still_valid,
+    };
+    let ahead = Lookahead::start(&mut w, 1_000_000).expect("a verdict is awaited");
+    assert_ne!(w.st, stopped, "it flew on");
+    let keeps = verdict(true, 0, snapshot.snapshot_no);
+    let replaces = verdict(false, 1, snapshot.snapshot_no);
+    let another = verdict(false, 1, snapshot.snapshot_no + 1000);
+    assert_eq!(ahead.decide(false, &[another]), Decision::Undecided);
+    assert_eq!(ahead.decide(false, &[another, keeps]), Decision::Confirmed);
+    assert_eq!(ahead.decide(false, &[replaces, keeps]), Decision::Refuted);
+    assert_eq!(
+        ahead.decide(true, &[keeps]),
+        Decision::Refuted,
+        "a route or path came"
+    );
+    assert_eq!(ahead.base(), &stopped);
+    ahead.abandon(&mut w);
+    assert_eq!(w.st, stopped);
+    // Back where it stopped, the world waits for the verdict as before.
+    assert!(w.advance(1_000_000).is_empty());
+    w.on_ack(keeps);
+    assert!(!w.advance(1_000_000).is_empty());
 }

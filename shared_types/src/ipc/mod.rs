@@ -13,6 +13,7 @@
 mod auth;
 mod latency;
 mod raw;
+mod sweep;
 mod topic;
 mod wait;
 mod wake;
@@ -24,6 +25,7 @@ pub use raw::{
     BenchTopic, ChecksumError, HEAD, RawPublisher, RawReceiveError, RawSubscriber, WaitStrategy,
     fill_payload, fill_payload_init, verify_payload,
 };
+pub use sweep::{retire, sweep_finished_runs};
 pub use topic::{
     PublishError, Publisher, Received, Subscriber, TopicQos, authentic, clear_unused, seal,
 };
@@ -162,25 +164,36 @@ impl RunId {
     }
 
     /// iceoryx2 config of this run: default settings (never a system-wide config file, so a
-    /// run is reproducible) with a per-run (and per-seat) file prefix.
-    /// The iceoryx2 configuration of this run (or seat): its file prefix and
+    /// run is reproducible) with a per-run (and per-seat) file prefix under
     /// [`ICEORYX2_ROOT`].
     pub fn config(&self) -> Result<Config, IpcError> {
-        let mut config = Config::default();
         // iceoryx2 file names allow [A-Za-z0-9._-]; run ids and seats are a subset without
         // '.', so `<id>.<seat>` cannot collide with another run's prefix.
-        let prefix = self.file_prefix();
-        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Node {
-            node: prefix.clone(),
-            reason: format!("invalid file prefix: {e:?}"),
-        })?;
-        let root = Path::new(ICEORYX2_ROOT.as_bytes()).map_err(|e| IpcError::Node {
-            node: prefix.clone(),
-            reason: format!("invalid iceoryx2 root {ICEORYX2_ROOT}: {e:?}"),
-        })?;
-        config.global.set_root_path(&root);
-        Ok(config)
+        config_of_prefix(&self.file_prefix())
     }
+}
+
+/// The iceoryx2 configuration of the domain whose files start with `prefix`.
+fn config_of_prefix(prefix: &str) -> Result<Config, IpcError> {
+    let invalid = |what: String| IpcError::Node {
+        node: prefix.to_string(),
+        reason: what,
+    };
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes())
+        .map_err(|e| invalid(format!("invalid file prefix: {e:?}")))?;
+    let root = Path::new(ICEORYX2_ROOT.as_bytes())
+        .map_err(|e| invalid(format!("invalid iceoryx2 root {ICEORYX2_ROOT}: {e:?}")))?;
+    config.global.set_root_path(&root);
+    // iceoryx2 looks for dead nodes of the domain (four files each) when a node is created,
+    // when one is dropped and whenever a service is opened: 12–14 services per role made
+    // that most of a role's start-up. Once per node is enough — at its creation, before it
+    // opens its services (a process started by hand after a killed predecessor finds its
+    // publisher slots freed); the launcher also cleans before it restarts a role and when the
+    // run ends (`retire`).
+    config.global.service.cleanup_dead_nodes_on_open = false;
+    config.global.node.cleanup_dead_nodes_on_destruction = false;
+    Ok(config)
 }
 
 /// Where iceoryx2 keeps its node and service files (static configs, node details, event
@@ -316,9 +329,13 @@ fn info_of(details: &Option<iceoryx2::node::NodeDetails>, alive: bool) -> NodeIn
 
 /// Remove the stale resources of every dead node of the run; returns how many were removed.
 pub fn cleanup_dead_nodes(run: &RunId) -> Result<usize, IpcError> {
-    let config = run.config()?;
+    remove_dead_nodes(&run.config()?)
+}
+
+/// [`cleanup_dead_nodes`] of the domain `config` describes.
+fn remove_dead_nodes(config: &Config) -> Result<usize, IpcError> {
     let mut dead = Vec::new();
-    Node::<Ipc>::list(&config, |state| {
+    Node::<Ipc>::list(config, |state| {
         if let NodeState::Dead(view) = state {
             dead.push(view);
         }

@@ -171,14 +171,24 @@ impl Sleepers {
     /// it could): every object under the run's prefix on which an exclusive lock succeeds.
     /// Returns how many were removed.
     pub fn sweep(run: &RunId) -> usize {
-        let start = format!("{}wake.", run.file_prefix());
+        Self::sweep_prefix(&run.file_prefix())
+    }
+
+    /// [`Sleepers::sweep`] of the domain whose files start with `prefix`.
+    pub(crate) fn sweep_prefix(prefix: &str) -> usize {
+        let start = format!("{prefix}wake.");
+        Self::sweep_where(|file| file.starts_with(&start))
+    }
+
+    /// [`Sleepers::sweep`] of every word whose file name `ours` accepts.
+    pub(crate) fn sweep_where(ours: impl Fn(&str) -> bool) -> usize {
         let Ok(dir) = std::fs::read_dir("/dev/shm") else {
             return 0;
         };
         let mut removed = 0;
         for entry in dir.flatten() {
             let file = entry.file_name();
-            let Some(file) = file.to_str().filter(|f| f.starts_with(&start)) else {
+            let Some(file) = file.to_str().filter(|f| ours(f)) else {
                 continue;
             };
             let Ok(name) = CString::new(format!("/{file}")) else {
