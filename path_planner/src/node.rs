@@ -685,7 +685,8 @@ struct PathNode {
     /// Verdicts since the state was last saved in full.
     journal: Journal,
     /// Snapshots waiting for the route decision of their edge.
-    waiting: Vec<ObstacleSnapshot>,
+    /// Boxed: a snapshot is 12 KB, moved in and out of the queue by pointer.
+    waiting: Vec<Box<ObstacleSnapshot>>,
     sim_time: f64,
     mission_over: bool,
 }
@@ -791,8 +792,10 @@ impl RoleLogic for PathNode {
                 publish_path(&mut self.path_pub, &p)?;
             }
         }
-        self.waiting
-            .extend(inputs.snapshot.collect_checked(|o| check_snapshot(sc, o))?);
+        let waiting = &mut self.waiting;
+        inputs
+            .snapshot
+            .drain_checked(|o| check_snapshot(sc, o), |o| waiting.push(Box::new(*o)))?;
         self.judge_waiting(inputs)?;
         for p in inputs.progress.collect_checked(|p| check_progress(sc, p))? {
             if p.mission_status().is_some_and(|s| s.is_final()) {

@@ -148,6 +148,20 @@ fn open_services<T: Message>(
     Ok((name, pubsub, event))
 }
 
+/// `msg`'s unused capacity ([`Message::unused`]) as two ordered ranges inside its bytes from
+/// `from` on, the second after the first.
+fn unused_from<T: Message>(msg: &T, from: usize) -> [std::ops::Range<usize>; 2] {
+    let n = size_of::<T>();
+    let clip = |r: std::ops::Range<usize>, lo: usize| {
+        let start = r.start.clamp(lo, n);
+        start..r.end.clamp(start, n)
+    };
+    let [a, b] = msg.unused();
+    let a = clip(a, from);
+    let b = clip(b, a.end);
+    [a, b]
+}
+
 /// The bytes of a sample that its MAC covers: everything after the MAC field except the
 /// unused capacity of its lists ([`Message::unused`]), in order.
 fn mac_content<T: Message>(msg: &T) -> [&[u8]; 3] {
@@ -155,20 +169,37 @@ fn mac_content<T: Message>(msg: &T) -> [&[u8]; 3] {
     // the header (and with it the 32-byte MAC) is its first field.
     let bytes =
         unsafe { std::slice::from_raw_parts((msg as *const T).cast::<u8>(), size_of::<T>()) };
-    let n = bytes.len();
-    // Each range inside the payload after the MAC, the second after the first.
-    let clip = |r: std::ops::Range<usize>, lo: usize| {
-        let start = r.start.clamp(lo, n);
-        start..r.end.clamp(start, n)
-    };
-    let [a, b] = msg.unused();
-    let a = clip(a, KEY_LEN);
-    let b = clip(b, a.end);
+    let [a, b] = unused_from(msg, KEY_LEN);
     [
         &bytes[KEY_LEN..a.start],
         &bytes[a.end..b.start],
         &bytes[b.end..],
     ]
+}
+
+/// A private copy of the sample `shared` in shared memory: its content, and zeros where its
+/// lists' unused capacity is (a receiver's copy holds only what the MAC covers). Only the
+/// content is read from shared memory: a snapshot of three obstacles is 0.4 of its 12 KB, and
+/// every byte read there is a cache line fetched from the writer's core. The unused ranges
+/// are computed from the lengths found in shared memory, which another process may still
+/// change: the copy is checked on its own lengths afterwards ([`clear_unused`], then the MAC),
+/// so a length that changed in between only fails the MAC.
+fn copy_out<T: Message>(shared: &T) -> T {
+    let [a, b] = unused_from(shared, 0);
+    let mut copy = MaybeUninit::<T>::uninit();
+    let src = (shared as *const T).cast::<u8>();
+    let dst = copy.as_mut_ptr().cast::<u8>();
+    // SAFETY: the ranges are ordered and inside size_of::<T>(), so every byte of the copy is
+    // written exactly once, copied or zeroed; T is Pod, so any bytes are a valid T. A byte
+    // copy (not a typed one) keeps every byte the MAC covers.
+    unsafe {
+        std::ptr::copy_nonoverlapping(src, dst, a.start);
+        dst.add(a.start).write_bytes(0, a.end - a.start);
+        std::ptr::copy_nonoverlapping(src.add(a.end), dst.add(a.end), b.start - a.end);
+        dst.add(b.start).write_bytes(0, b.end - b.start);
+        std::ptr::copy_nonoverlapping(src.add(b.end), dst.add(b.end), size_of::<T>() - b.end);
+        copy.assume_init()
+    }
 }
 
 /// The MAC of `msg` under `key`: what a publisher puts in its header.
@@ -483,8 +514,9 @@ impl<T: Message> Subscriber<T> {
     }
 
     /// Hand every accepted message to `f` in arrival order (the [`super::Waiter`] consumes
-    /// the wake-ups). Each sample is first copied out of shared memory (another process may still write
-    /// there), then checked on the copy: MAC, replay, run, content. Rejected messages are
+    /// the wake-ups). Each sample is first copied out of shared memory (another process may
+    /// still write there; only its content, `copy_out`), then checked on the copy: MAC,
+    /// replay, run, content. Rejected messages are
     /// counted and logged once per kind, never passed on. Returns the number accepted.
     pub fn drain(&self, mut f: impl FnMut(&T, Received)) -> Result<usize, IpcError> {
         let mut n = 0;
@@ -494,18 +526,7 @@ impl<T: Message> Subscriber<T> {
                 reason: format!("{e:?}"),
             })?;
             let Some(sample) = sample else { break };
-            let mut copy = MaybeUninit::<T>::uninit();
-            // SAFETY: a byte copy of a T into uninitialised storage of a T; T is Pod, so any
-            // bytes are a valid T. A byte copy (not a typed one) keeps every byte the MAC
-            // covers.
-            let mut msg: T = unsafe {
-                std::ptr::copy_nonoverlapping(
-                    (sample.payload() as *const T).cast::<u8>(),
-                    copy.as_mut_ptr().cast::<u8>(),
-                    size_of::<T>(),
-                );
-                copy.assume_init()
-            };
+            let mut msg = copy_out(sample.payload());
             drop(sample);
             clear_unused(&mut msg);
             if let Some(r) = self.accept(&msg) {
@@ -584,11 +605,21 @@ impl<T: Message> Subscriber<T> {
         check: impl Fn(&T) -> Result<(), crate::protocol::ProtocolError>,
     ) -> Result<Vec<T>, IpcError> {
         let mut all = Vec::new();
-        self.drain(|m, _| match check(m) {
-            Ok(()) => all.push(*m),
-            Err(e) => self.reject(e.kind(), &e.to_string()),
-        })?;
+        self.drain_checked(check, |m| all.push(*m))?;
         Ok(all)
+    }
+
+    /// [`Subscriber::collect_checked`] handing each message to `f` instead of collecting
+    /// copies (a large message is copied once, where `f` keeps it).
+    pub fn drain_checked(
+        &self,
+        check: impl Fn(&T) -> Result<(), crate::protocol::ProtocolError>,
+        mut f: impl FnMut(&T),
+    ) -> Result<usize, IpcError> {
+        self.drain(|m, _| match check(m) {
+            Ok(()) => f(m),
+            Err(e) => self.reject(e.kind(), &e.to_string()),
+        })
     }
 
     /// Rejections so far, by kind.
@@ -624,5 +655,62 @@ impl<T: Message> Subscriber<T> {
             );
         }
         *count += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::{ObstacleObs, ObstacleSnapshot};
+
+    fn bytes<T>(msg: &T) -> &[u8] {
+        // SAFETY: test messages are Pod.
+        unsafe { std::slice::from_raw_parts((msg as *const T).cast::<u8>(), size_of::<T>()) }
+    }
+
+    #[test]
+    fn a_copy_out_of_shared_memory_holds_the_content_and_zeros_in_unused_capacity() {
+        let key = RunKey::from_bytes([3; KEY_LEN]);
+        let mut sent = ObstacleSnapshot {
+            snapshot_no: 7,
+            ..Default::default()
+        };
+        for id in 1..=3 {
+            let o = ObstacleObs {
+                id,
+                radius: 10.0 * f64::from(id),
+                ..Default::default()
+            };
+            sent.obstacles.push(o).unwrap();
+        }
+        sent.header.mac = seal(&key, &sent);
+        // What a reused chunk holds past the list's end: whatever the last sample left there.
+        let mut shared = sent;
+        let tail = unused_from(&shared, 0)[0].clone();
+        assert!(tail.len() > 100 * size_of::<ObstacleObs>(), "{tail:?}");
+        // SAFETY: inside the value; any bytes are a valid ObstacleSnapshot.
+        unsafe {
+            (&mut shared as *mut ObstacleSnapshot)
+                .cast::<u8>()
+                .add(tail.start)
+                .write_bytes(0xAB, tail.len());
+        }
+        let copy = copy_out(&shared);
+        assert_eq!(
+            bytes(&copy),
+            bytes(&sent),
+            "content copied, capacity zeroed"
+        );
+        assert!(authentic(&key, &copy));
+        // A length raised in shared memory after sealing: copied, and not authentic.
+        let mut grown = shared;
+        grown.obstacles.set_raw_len(5);
+        let mut copy = copy_out(&grown);
+        clear_unused(&mut copy);
+        assert_eq!(copy.obstacles.len(), 5);
+        assert!(!authentic(&key, &copy));
+        // A length beyond the capacity: every byte copied, no range out of bounds.
+        grown.obstacles.set_raw_len(u32::MAX);
+        assert_eq!(bytes(&copy_out(&grown)), bytes(&grown));
     }
 }
