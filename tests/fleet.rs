@@ -129,6 +129,37 @@ fn each_vehicle_flies_only_its_share_and_the_fleet_adds_up() {
 }
 
 #[test]
+fn vehicles_put_in_the_water_one_at_a_time_keep_apart_where_launched_together_they_collide() {
+    // Staggered (the default): every pair under way stays beyond the separation (30 m).
+    let dir = temp_dir("fleet-stagger");
+    let code = fly(&dir);
+    let r = fleet_report(&dir);
+    assert_eq!(code, Some(0), "{r}");
+    assert!(
+        r["vehicle_collisions"].as_array().unwrap().is_empty(),
+        "{r}"
+    );
+    assert!(r["min_separation_m"].as_f64().unwrap() >= 30.0, "{r}");
+    // All at once, the first two leave the start side by side: the emulators and the
+    // report's own check of the tracks both see it.
+    let dir = temp_dir("fleet-together");
+    let code = fly_with(&dir, &["--launch-interval-s", "0"]);
+    let r = fleet_report(&dir);
+    assert_eq!(code, Some(1), "{r}");
+    let first = &r["vehicle_collisions"][0];
+    assert_eq!(first["vehicles"], serde_json::json!(["v1", "v2"]), "{r}");
+    assert!(first["distance_m"].as_f64().unwrap() < 30.0, "{r}");
+    assert!(
+        first["sim_time_s"].as_f64().unwrap() < 60.0,
+        "near the start: {r}"
+    );
+    let hit: u64 = (r["vehicles"].as_array().unwrap().iter())
+        .map(|v| v["collisions"].as_u64().unwrap())
+        .sum();
+    assert!(hit > 0, "{r}");
+}
+
+#[test]
 fn a_fleet_flown_twice_gives_the_same_report() {
     let (a, b) = (temp_dir("fleet-a"), temp_dir("fleet-b"));
     assert_eq!(fly(&a), fly(&b));
