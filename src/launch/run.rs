@@ -131,11 +131,8 @@ impl RunArgs {
         }
         let mut buses = Vec::new();
         for seat in seats {
+            // The sweep above removed this run's dead nodes too (a reused `--run-id`).
             let id = in_seat(&run.id, seat)?;
-            let removed = shared_types::ipc::cleanup_dead_nodes(&id).map_err(Failure::internal)?;
-            if removed > 0 && !self.quiet {
-                eprintln!("removed stale resources of {removed} dead node(s)");
-            }
             let bus = Bus::join(&id, &run.key, "launcher", false).map_err(Failure::internal)?;
             buses.push((seat.map(str::to_string), bus));
         }

@@ -300,34 +300,30 @@ impl RoleLogic for EmulatorNode {
             .collect();
         let budget = self.step_budget();
         let others = !routes.is_empty() || !paths.is_empty();
-        let mut pending = Some((routes, paths, acks));
-        if let Some(mut ahead) = self.ahead.take()
-            && let Some((_, _, acks)) = &pending
-        {
-            match ahead.decide(others, acks) {
-                Decision::Confirmed => {
-                    pending = None;
-                    // The path planner waits for the snapshot, nobody for the states before
-                    // it (each topic keeps its own order).
-                    let (snapshot, rest): (Vec<Output>, Vec<Output>) = (ahead.commit())
-                        .into_iter()
-                        .partition(|o| matches!(o, Output::Snapshot(_)));
-                    self.emit(&snapshot)?;
-                    self.emit(&rest)?;
-                }
-                Decision::Undecided => {
-                    ahead.extend(&mut self.world, budget);
-                    self.ahead = Some(ahead);
-                    pending = None;
-                }
-                Decision::Refuted => ahead.abandon(&mut self.world),
+        let decision = self.ahead.as_ref().map(|a| a.decide(others, &acks));
+        match (self.ahead.take(), decision) {
+            (Some(ahead), Some(Decision::Confirmed)) => {
+                // The path planner waits for the snapshot, nobody for the states before it
+                // (each topic keeps its own order).
+                let (snapshot, rest): (Vec<Output>, Vec<Output>) = (ahead.commit())
+                    .into_iter()
+                    .partition(|o| matches!(o, Output::Snapshot(_)));
+                self.emit(&snapshot)?;
+                self.emit(&rest)?;
             }
-        }
-        if let Some((routes, paths, acks)) = pending {
-            self.on_routes(routes);
-            self.on_paths(paths);
-            for a in acks {
-                self.world.on_ack(a);
+            (Some(mut ahead), Some(Decision::Undecided)) => {
+                ahead.extend(&mut self.world, budget);
+                self.ahead = Some(ahead);
+            }
+            (refuted, _) => {
+                if let Some(ahead) = refuted {
+                    ahead.abandon(&mut self.world);
+                }
+                self.on_routes(routes);
+                self.on_paths(paths);
+                for a in acks {
+                    self.world.on_ack(a);
+                }
             }
         }
         if self.ahead.is_none() {

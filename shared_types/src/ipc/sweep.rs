@@ -36,7 +36,7 @@ pub fn retire(prefix: &str) -> Result<bool, IpcError> {
     if nodes > 0 {
         return Ok(false);
     }
-    remove_node_counter(prefix)?;
+    remove_node_counter(&config);
     Sleepers::sweep_prefix(prefix);
     Ok(true)
 }
@@ -46,11 +46,9 @@ pub fn retire(prefix: &str) -> Result<bool, IpcError> {
 /// less than it says: the counter only makes node ids unique together with the process id
 /// and the creation time, so a process creating a node in the same instant keeps a unique
 /// id from a fresh count.
-fn remove_node_counter(prefix: &str) -> Result<(), IpcError> {
-    let config = config_of_prefix(prefix)?;
+fn remove_node_counter(config: &iceoryx2::config::Config) {
     // SAFETY: see above; a failed removal (already gone) changes nothing.
-    let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&config) };
-    Ok(())
+    let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(config) };
 }
 
 /// Retire every domain of this stack whose nodes are all dead, remove the node counters of
@@ -76,7 +74,8 @@ pub fn sweep_finished_runs() -> usize {
         .filter(|p| retire(p).unwrap_or(false))
         .count();
     for prefix in counters.difference(&with_nodes) {
-        if remove_node_counter(prefix).is_ok() {
+        if let Ok(config) = config_of_prefix(prefix) {
+            remove_node_counter(&config);
             removed += 1;
         }
     }
