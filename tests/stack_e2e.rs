@@ -135,15 +135,19 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     assert!(lat.contains_key("route-planner/mission_progress"));
     assert!(lat.contains_key("vehicle-emulator/local_path"));
     // The launcher's recorder accounts for every snapshot the path planner judged (one per
-    // 5 s sonar cycle) and every vehicle state (one per simulated second): recorded or
-    // counted lost (its queue overflowed while the launcher had no core: under CI's load it
-    // lost 76 of 8657 states once).
+    // 5 s sonar cycle) and every vehicle state (one per simulated second): recorded, left
+    // unread (it shows a state every 2 s and a snapshot every 50 s) or counted lost (its
+    // queue overflowed while the launcher had no core: under CI's load it lost 76 of 8657
+    // states once).
     let snapshots = &lat["launcher/obstacle_snapshot"];
     let judged = lat["path-planner/obstacle_snapshot"]["count"]
         .as_u64()
         .unwrap();
     assert_eq!(
-        snapshots["count"].as_u64().unwrap() + snapshots["lost"].as_u64().unwrap(),
+        ["count", "skipped", "lost"]
+            .iter()
+            .map(|k| snapshots[k].as_u64().unwrap())
+            .sum::<u64>(),
         judged,
         "{snapshots}"
     );
@@ -151,8 +155,14 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
     // A state lost before the first one recorded is not counted (no gap yet): at most a
     // queue (1024) of them.
     let states = &lat["launcher/vehicle_state"];
-    let accounted = (states["count"].as_u64().unwrap() + states["lost"].as_u64().unwrap()) as f64;
+    let accounted = ["count", "skipped", "lost"]
+        .iter()
+        .map(|k| states[k].as_u64().unwrap())
+        .sum::<u64>() as f64;
     assert!(accounted <= t && accounted > t - 1024.0, "{states}");
+    // Recorded: the states the recorder shows, one per 2 s, no more.
+    let recorded = states["count"].as_u64().unwrap() as f64;
+    assert!(recorded <= (t / 2.0).ceil() + 1.0, "{states}");
     // The emulator's checkpoint is its final state: this mission's, over, at the destination
     // (within the 15 m acceptance radius of waypoint 30), after the mission's steps of 0.5 s.
     let checkpoint: serde_json::Value =

@@ -634,7 +634,6 @@ impl Follow {
         let routes = subs.route.collect_checked(|r| check_route(sc, r))?;
         let paths = subs.path.collect_checked(|p| check_path(sc, p))?;
         let progress = subs.progress.collect_checked(|p| check_progress(sc, p))?;
-        let snapshots = subs.snapshot.collect_checked(|o| check_snapshot(sc, o))?;
         for r in routes {
             if self.rec.on_route(&r) {
                 self.log.route(&r, &self.scenario)?;
@@ -661,17 +660,40 @@ impl Follow {
                 self.print_waypoint(&p)?;
             }
         }
-        for v in subs.state.collect()? {
-            let t = v.header.sim_time_s;
-            self.seen.sim_time = self.seen.sim_time.max(t);
-            self.log.state(&v)?;
-            if self.trajectory.last().is_none_or(|last| t - last[0] >= 2.0) {
-                self.trajectory
-                    .push([t, v.position[0], v.position[1], v.position[2]]);
-            }
-        }
-        for o in snapshots {
-            self.log.snapshot(&o)?;
+        // The recorder shows a state every 2 s and a snapshot every 50 s of simulation time
+        // (the trajectory keeps the same states); the others are left unread — in lockstep
+        // that is half the states and nine snapshots in ten, the launcher's largest cost
+        // beside the two roles that set the pace.
+        let mut failed = None;
+        subs.state.drain_sampled(
+            self,
+            |me, h| me.log.wants_state(h.sim_time_s),
+            |me, v, _| {
+                let t = v.header.sim_time_s;
+                me.seen.sim_time = me.seen.sim_time.max(t);
+                if let Err(e) = me.log.state(v) {
+                    failed.get_or_insert(e);
+                }
+                if me.trajectory.last().is_none_or(|last| t - last[0] >= 2.0) {
+                    me.trajectory
+                        .push([t, v.position[0], v.position[1], v.position[2]]);
+                }
+            },
+        )?;
+        subs.snapshot.drain_sampled(
+            self,
+            |me, h| me.log.wants_snapshot(h.sim_time_s),
+            |me, o, _| match check_snapshot(&me.scenario, o) {
+                Ok(()) => {
+                    if let Err(e) = me.log.snapshot(o) {
+                        failed.get_or_insert(e);
+                    }
+                }
+                Err(e) => subs.snapshot.reject_content(e.kind(), &e.to_string()),
+            },
+        )?;
+        if let Some(e) = failed {
+            return Err(e.into());
         }
         self.log.follow_role_logs(false)?;
         for (role, sub) in &subs.heartbeats {

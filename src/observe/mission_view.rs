@@ -109,6 +109,16 @@ impl MissionView {
         self.emit(f)
     }
 
+    /// Whether [`MissionView::state`] would show a state of simulation time `t`.
+    pub fn wants_state(&self, t: f64) -> bool {
+        self.scene.wants_state(t)
+    }
+
+    /// Whether [`MissionView::snapshot`] would show a snapshot of simulation time `t`.
+    pub fn wants_snapshot(&self, t: f64) -> bool {
+        self.scene.wants_snapshot(t)
+    }
+
     pub fn state(&mut self, v: &VehicleState) -> Result<(), LogError> {
         let f = self.scene.state(v);
         self.emit(f)

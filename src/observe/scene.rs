@@ -181,6 +181,22 @@ const SNAPSHOT_PERIOD_S: f64 = 50.0;
 
 /// Which period `t` falls in. Thinning by simulation time, not by arrival, keeps the log the
 /// same from run to run of one seed (the launcher reads its topics in turns of varying size).
+/// The `/vehicle_state` JSON frame, the most frequent: written straight from a struct, not
+/// built as a `Value` map first. Its fields in alphabetical order, as every other frame's
+/// keys come out of `serde_json`'s map, so the bytes are what a `json!` map gives.
+#[derive(serde::Serialize)]
+struct StateJson {
+    attitude: [f64; 3],
+    cross_track_m: f64,
+    edge_index: u32,
+    following: bool,
+    from: u32,
+    position: [f64; 3],
+    route_version: u32,
+    to: u32,
+    velocity: [f64; 3],
+}
+
 fn period(t: f64, every: f64) -> u64 {
     (t.max(0.0) / every) as u64
 }
@@ -284,7 +300,7 @@ impl Scene {
         Self::frame(topic, t, done.map_err(|e| e.to_string()))
     }
 
-    fn json(topic: Topic, t: f64, v: &Value) -> Result<Frame, EncodeError> {
+    fn json(topic: Topic, t: f64, v: &impl serde::Serialize) -> Result<Frame, EncodeError> {
         Self::frame(topic, t, serde_json::to_vec(v).map_err(|e| e.to_string()))
     }
 
@@ -383,13 +399,17 @@ impl Scene {
         ])
     }
 
+    /// Whether a vehicle state of simulation time `t` would be shown ([`Scene::state`]): a
+    /// reader may leave the others unread.
+    pub fn wants_state(&self, t: f64) -> bool {
+        self.last_state
+            .is_none_or(|last| t - last >= STATE_PERIOD_S)
+    }
+
     /// The vehicle, at most every [`STATE_PERIOD_S`] of simulation time.
     pub fn state(&mut self, v: &VehicleState) -> Result<Vec<Frame>, EncodeError> {
         let t = v.header.sim_time_s;
-        if self
-            .last_state
-            .is_some_and(|last| t - last < STATE_PERIOD_S)
-        {
+        if !self.wants_state(t) {
             return Ok(Vec::new());
         }
         self.last_state = Some(t);
@@ -407,11 +427,17 @@ impl Scene {
             frame_id: "world".into(),
             pose: pose(v.position, yaw),
         };
-        let raw = json!({
-            "position": v.position, "attitude": v.attitude, "velocity": v.velocity,
-            "cross_track_m": v.cross_track_m, "route_version": v.route_version,
-            "edge_index": v.edge_index, "from": v.from, "to": v.to, "following": v.following == 1,
-        });
+        let raw = StateJson {
+            attitude: v.attitude,
+            cross_track_m: v.cross_track_m,
+            edge_index: v.edge_index,
+            following: v.following == 1,
+            from: v.from,
+            position: v.position,
+            route_version: v.route_version,
+            to: v.to,
+            velocity: v.velocity,
+        };
         let mut frames = vec![
             Self::sdk(Topic::Pose, t, &p)?,
             Self::json(Topic::VehicleState, t, &raw)?,
@@ -436,9 +462,15 @@ impl Scene {
         Self::sdk(Topic::Trajectory, t, &m)
     }
 
+    /// Whether an obstacle snapshot of simulation time `t` would be shown
+    /// ([`Scene::snapshot`]): a reader may leave the others unread.
+    pub fn wants_snapshot(&self, t: f64) -> bool {
+        self.snapshot_period != Some(period(t, SNAPSHOT_PERIOD_S))
+    }
+
     pub fn snapshot(&mut self, s: &ObstacleSnapshot) -> Result<Vec<Frame>, EncodeError> {
         let t = s.header.sim_time_s;
-        if self.snapshot_period == Some(period(t, SNAPSHOT_PERIOD_S)) {
+        if !self.wants_snapshot(t) {
             return Ok(Vec::new());
         }
         self.snapshot_period = Some(period(t, SNAPSHOT_PERIOD_S));
@@ -528,6 +560,28 @@ mod tests {
         );
         let ts = m.timestamp.unwrap();
         assert_eq!((ts.sec(), ts.nsec()), (12, 500_000_000));
+    }
+
+    #[test]
+    fn a_state_frame_is_the_json_map_of_its_fields() {
+        let mut s = Scene::new();
+        let mut v = VehicleState::default();
+        v.header.sim_time_s = 3.0;
+        (v.position, v.attitude, v.velocity) =
+            ([1.5, -2.0, 30.25], [0.0, 0.1, -3.0], [1e-9, 2.0, 0.0]);
+        (v.cross_track_m, v.route_version, v.edge_index) = (-0.75, 3, 4);
+        (v.from, v.to, v.following) = (7, 9, 1);
+        let frames = s.state(&v).unwrap();
+        let f = frames
+            .iter()
+            .find(|f| f.topic == Topic::VehicleState)
+            .unwrap();
+        let map = json!({
+            "position": v.position, "attitude": v.attitude, "velocity": v.velocity,
+            "cross_track_m": v.cross_track_m, "route_version": v.route_version,
+            "edge_index": v.edge_index, "from": v.from, "to": v.to, "following": true,
+        });
+        assert_eq!(String::from_utf8_lossy(&f.data), map.to_string());
     }
 
     #[test]

@@ -9,10 +9,14 @@ pub struct TopicLatency {
     hist: Histogram<u64>,
     /// Last sequence number per publisher.
     last_seq: std::collections::BTreeMap<u64, u64>,
+    /// Samples skipped unread per publisher since its last received one.
+    skipped_since: std::collections::BTreeMap<u64, u64>,
     pub received: u64,
     pub lost: u64,
     pub out_of_order: u64,
     pub rejected: u64,
+    /// Samples the reader left unread ([`TopicLatency::skip`]).
+    pub skipped: u64,
 }
 
 /// Serialisable summary (microseconds), as it appears in `report.json`.
@@ -26,6 +30,9 @@ pub struct LatencySummary {
     pub lost: u64,
     pub out_of_order: u64,
     pub rejected: u64,
+    /// Left unread by a reader that uses only some samples (the launcher's recorder).
+    #[serde(default)]
+    pub skipped: u64,
 }
 
 impl Default for TopicLatency {
@@ -42,10 +49,12 @@ impl TopicLatency {
             hist: Histogram::new_with_bounds(1, 100_000_000_000, 3)
                 .expect("valid histogram bounds"),
             last_seq: std::collections::BTreeMap::new(),
+            skipped_since: std::collections::BTreeMap::new(),
             received: 0,
             lost: 0,
             out_of_order: 0,
             rejected: 0,
+            skipped: 0,
         }
     }
 
@@ -56,18 +65,28 @@ impl TopicLatency {
         if latency_ns > 0 {
             self.hist.saturating_record(latency_ns);
         }
+        let skipped = self.skipped_since.remove(&publisher).unwrap_or(0);
         let last = self.last_seq.entry(publisher).or_insert(0);
         if *last != 0 && seq != 0 {
             if seq == *last + 1 {
                 // in order
             } else if seq > *last {
-                self.lost += seq - *last - 1;
+                self.lost += (seq - *last - 1).saturating_sub(skipped);
             } else {
                 self.out_of_order += 1;
                 return;
             }
         }
         *last = seq;
+    }
+
+    /// A sample the reader skipped unread ([`super::Subscriber::drain_sampled`]), from what
+    /// its unchecked header calls `publisher`: neither received nor lost. Only the count is
+    /// kept (not the sequence number, which nobody checked), and a gap before the next
+    /// received sample is lost only beyond it.
+    pub fn skip(&mut self, publisher: u64) {
+        *self.skipped_since.entry(publisher).or_insert(0) += 1;
+        self.skipped += 1;
     }
 
     pub fn reject(&mut self) {
@@ -81,6 +100,7 @@ impl TopicLatency {
         self.lost += other.lost;
         self.out_of_order += other.out_of_order;
         self.rejected += other.rejected;
+        self.skipped += other.skipped;
     }
 
     pub fn record_value_ns(&mut self, ns: u64) {
@@ -98,6 +118,7 @@ impl TopicLatency {
             lost: self.lost,
             out_of_order: self.out_of_order,
             rejected: self.rejected,
+            skipped: self.skipped,
         }
     }
 }
@@ -123,5 +144,22 @@ mod tests {
         let s = t.summary();
         assert_eq!(s.count, 8);
         assert!(s.p50_us >= 2.9 && s.p50_us <= 3.1, "{s:?}");
+    }
+
+    #[test]
+    fn samples_skipped_unread_are_not_lost_but_a_gap_beyond_them_is() {
+        let mut t = TopicLatency::new();
+        t.record(7, 1, 1000);
+        t.skip(7);
+        t.skip(7);
+        t.record(7, 4, 1000); // 2, 3 skipped
+        t.skip(7);
+        t.record(7, 8, 1000); // 5 skipped, 6 and 7 lost
+        t.skip(8); // another publisher's skip does not excuse 7's gap
+        t.record(7, 10, 1000); // 9 lost
+        assert_eq!(t.lost, 3);
+        assert_eq!(t.skipped, 4);
+        assert_eq!(t.received, 4);
+        assert_eq!(t.summary().count, 4);
     }
 }

@@ -20,7 +20,7 @@ use super::latency::TopicLatency;
 use super::wait::WakeSource;
 use super::wake::{Sleepers, Wake};
 use super::{Bus, Ipc, IpcError, KEY_LEN, RunKey, monotonic_ns};
-use crate::messages::{IdRange, Message};
+use crate::messages::{Header, IdRange, Message};
 
 /// Quality of service of one topic. One table ([`TopicQos::of`]) for the whole stack, so every
 /// process opens a service with the same settings.
@@ -532,6 +532,42 @@ impl<T: Message> Subscriber<T> {
             if let Some(r) = self.accept(&msg) {
                 n += 1;
                 f(&msg, r);
+            }
+        }
+        Ok(n)
+    }
+
+    /// [`Subscriber::drain`] for a reader that uses only some samples (a recorder that keeps
+    /// one pose in two): `wanted` sees each sample's header where it lies in shared memory,
+    /// and only a sample it wants is copied out, checked and handed to `f`. The others cost a
+    /// receive and nothing more; they are neither accepted nor rejected, and their sequence
+    /// numbers are not counted as lost. Nothing from a skipped sample reaches the reader but
+    /// the decision to skip it. Both see `reader`, whose state (what it kept last) decides.
+    /// Returns the number accepted.
+    pub fn drain_sampled<R>(
+        &self,
+        reader: &mut R,
+        wanted: impl Fn(&R, &Header) -> bool,
+        mut f: impl FnMut(&mut R, &T, Received),
+    ) -> Result<usize, IpcError> {
+        let mut n = 0;
+        loop {
+            let sample = self.subscriber.receive().map_err(|e| IpcError::Receive {
+                service: self.service.clone(),
+                reason: format!("{e:?}"),
+            })?;
+            let Some(sample) = sample else { break };
+            let header = *sample.payload().header();
+            if !wanted(reader, &header) {
+                self.stats.borrow_mut().skip(header.publisher_id);
+                continue;
+            }
+            let mut msg = copy_out(sample.payload());
+            drop(sample);
+            clear_unused(&mut msg);
+            if let Some(r) = self.accept(&msg) {
+                n += 1;
+                f(reader, &msg, r);
             }
         }
         Ok(n)
