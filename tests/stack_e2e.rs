@@ -152,17 +152,30 @@ fn full_mission_succeeds_and_reports_the_contract_keys() {
         "{snapshots}"
     );
     assert!(judged as f64 >= (t / 5.0).floor() - 1.0);
-    // A state lost before the first one recorded is not counted (no gap yet): at most a
-    // queue (1024) of them.
+    // States come several to a message (a sonar period's five in lockstep): at most one
+    // message per state, none lost here, and the trajectory the recorder wrote holds a state
+    // every 2 s from the first second to the end — every state it wanted reached it.
     let states = &lat["launcher/vehicle_state"];
-    let accounted = ["count", "skipped", "lost"]
+    let messages = ["count", "skipped", "lost"]
         .iter()
         .map(|k| states[k].as_u64().unwrap())
         .sum::<u64>() as f64;
-    assert!(accounted <= t && accounted > t - 1024.0, "{states}");
-    // Recorded: the states the recorder shows, one per 2 s, no more.
-    let recorded = states["count"].as_u64().unwrap() as f64;
-    assert!(recorded <= (t / 2.0).ceil() + 1.0, "{states}");
+    assert!(messages <= t && messages >= (t / 8.0).floor(), "{states}");
+    assert_eq!(states["lost"], 0, "{states}");
+    let rows: Vec<f64> = std::fs::read_to_string(dir.join("trajectory.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(rows.first(), Some(&1.0));
+    assert_eq!(rows.last(), Some(&t), "the final state");
+    assert!(rows.windows(2).all(|w| w[1] - w[0] == 2.0 || w[1] == t));
+    assert_eq!(
+        rows.len() as f64,
+        ((t - 1.0) / 2.0).ceil() + 1.0,
+        "one per 2 s and the last"
+    );
     // The emulator's checkpoint is its final state: this mission's, over, at the destination
     // (within the 15 m acceptance radius of waypoint 30), after the mission's steps of 0.5 s.
     let checkpoint: serde_json::Value =

@@ -18,6 +18,9 @@ pub const MAX_OBSTACLES_PER_EDGE: usize = 24;
 /// Obstacles in one snapshot: what can reach the path planner's widest window about the
 /// active and the next edge (their own, earlier edges' and moving charted ones), nearest first.
 pub const MAX_SNAPSHOT_OBSTACLES: usize = 128;
+/// Vehicle states in one message: a lockstep sonar period holds five (5 s at one per
+/// second); more in one turn go in several messages.
+pub const MAX_STATES_PER_MESSAGE: usize = 8;
 
 /// Top speed of the 6-DOF REMUS-100 model at full propeller rpm (Prestero 2001 quotes a
 /// maximum of about 5 knots). The emulator's tests check the model against this figure.

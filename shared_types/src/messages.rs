@@ -249,14 +249,15 @@ fn header_ok(message: &'static str, h: &Header) -> Result<(), MessageError> {
 }
 
 // ---------------------------------------------------------------------------------------
-// VehicleState
+// VehicleStates
 
-/// The vehicle's state at a fixed simulation rate (emulator → planners, launcher).
+/// One state of the vehicle, at a fixed simulation rate.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("auv.VehicleState")]
-pub struct VehicleState {
-    pub header: Header,
+#[type_name("auv.StateSample")]
+pub struct StateSample {
+    /// Simulation time of this state.
+    pub sim_time_s: f64,
     /// η position (x, y, z), z = depth, m.
     pub position: [f64; 3],
     /// η attitude (φ, θ, ψ), rad.
@@ -273,23 +274,45 @@ pub struct VehicleState {
     /// 1 while following a path, 0 while holding (no path).
     pub following: u32,
 }
-unsafe impl Pod for VehicleState {}
 
-impl Message for VehicleState {
+/// The vehicle's states since the emulator last published, oldest first (emulator →
+/// launcher, bridges): one per turn of the emulator — in real time the state of the moment,
+/// in lockstep the states of a sonar period at once. One message, one MAC and one hand-over
+/// per turn instead of one per state (five per sonar period in lockstep). `header.sim_time_s`
+/// is the newest state's time.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.VehicleStates")]
+pub struct VehicleStates {
+    pub header: Header,
+    pub states: FixedVec<StateSample, MAX_STATES_PER_MESSAGE>,
+}
+unsafe impl Pod for VehicleStates {}
+
+impl Message for VehicleStates {
     const TOPIC: &'static str = "vehicle_state";
-    const NAME: &'static str = "VehicleState";
+    const NAME: &'static str = "VehicleStates";
     fn header(&self) -> &Header {
         &self.header
     }
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
     }
+    fn unused(&self) -> [std::ops::Range<usize>; 2] {
+        [within(self, &self.states, self.states.unused_bytes()), 0..0]
+    }
     fn validate(&self, _ids: &IdRange) -> Result<(), MessageError> {
-        header_ok(Self::NAME, &self.header)?;
-        finite_all(Self::NAME, "position", &self.position)?;
-        finite_all(Self::NAME, "attitude", &self.attitude)?;
-        finite_all(Self::NAME, "velocity", &self.velocity)?;
-        finite(Self::NAME, "cross_track_m", self.cross_track_m)
+        let n = Self::NAME;
+        header_ok(n, &self.header)?;
+        self.states.check_len(n, "states")?;
+        for s in self.states.as_slice() {
+            finite(n, "states.sim_time_s", s.sim_time_s)?;
+            finite_all(n, "states.position", &s.position)?;
+            finite_all(n, "states.attitude", &s.attitude)?;
+            finite_all(n, "states.velocity", &s.velocity)?;
+            finite(n, "states.cross_track_m", s.cross_track_m)?;
+        }
+        Ok(())
     }
 }
 
@@ -1025,7 +1048,8 @@ const _: () = {
     use core::mem::{align_of, size_of};
     assert!(size_of::<Header>() == HEADER);
     assert!(align_of::<Header>() == 8);
-    assert!(size_of::<VehicleState>() == HEADER + 10 * 8 + 6 * 4);
+    assert!(size_of::<StateSample>() == 11 * 8 + 6 * 4);
+    assert!(size_of::<VehicleStates>() == HEADER + 8 + 112 * MAX_STATES_PER_MESSAGE);
     assert!(size_of::<PathSample>() == 32);
     assert!(size_of::<ObstacleObs>() == 16 + 10 * 8);
     assert!(

@@ -17,7 +17,7 @@
 use std::mem::{MaybeUninit, align_of, size_of};
 
 use crate::messages::{
-    LocalPath, Message, MissionProgress, ObstacleSnapshot, PathAck, Route, VehicleState,
+    LocalPath, Message, MissionProgress, ObstacleSnapshot, PathAck, Route, VehicleStates,
 };
 
 /// Bump when any bridged payload changes meaning without changing its size.
@@ -34,7 +34,7 @@ pub const BRIDGED_TOPICS: [&str; 6] = [
     PathAck::TOPIC,
     MissionProgress::TOPIC,
     ObstacleSnapshot::TOPIC,
-    VehicleState::TOPIC,
+    VehicleStates::TOPIC,
 ];
 
 /// The topic's code on the wire.
@@ -248,7 +248,7 @@ mod tests {
             layout_hash::<PathAck>(PathAck::TOPIC),
             layout_hash::<MissionProgress>(MissionProgress::TOPIC),
             layout_hash::<ObstacleSnapshot>(ObstacleSnapshot::TOPIC),
-            layout_hash::<VehicleState>(VehicleState::TOPIC),
+            layout_hash::<VehicleStates>(VehicleStates::TOPIC),
         ];
         for (i, a) in hashes.iter().enumerate() {
             for b in &hashes[i + 1..] {

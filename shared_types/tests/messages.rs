@@ -120,15 +120,25 @@ fn nan_is_rejected_naming_the_field() {
             ..
         })
     ));
-    let mut v = VehicleState::default();
-    v.position[1] = f64::NAN;
+    let mut v = VehicleStates::default();
+    let mut s = StateSample::default();
+    v.states.push(s).unwrap();
+    s.position[1] = f64::NAN;
+    v.states.push(s).unwrap();
     assert_eq!(
         v.validate(&IDS),
         Err(MessageError::NotFinite {
-            message: "VehicleState",
-            field: "position"
+            message: "VehicleStates",
+            field: "states.position"
         })
     );
+    // A length beyond the capacity (another process wrote it) is refused, never read past.
+    let cap = shared_types::limits::MAX_STATES_PER_MESSAGE;
+    v.states.set_raw_len(cap as u32 + 1);
+    assert!(matches!(
+        v.validate(&IDS),
+        Err(MessageError::OverCapacity { field: "states", capacity, .. }) if capacity == cap
+    ));
 }
 
 #[test]
@@ -273,7 +283,7 @@ fn all_zero_messages_are_safe_to_validate() {
         })
     ));
     assert!(ObstacleSnapshot::default().validate(&IDS).is_ok());
-    assert!(VehicleState::default().validate(&IDS).is_ok());
+    assert!(VehicleStates::default().validate(&IDS).is_ok());
     assert!(PathAck::default().validate(&IDS).is_ok());
 }
 

@@ -3,12 +3,18 @@
 //! wanted one is checked like any other.
 
 use shared_types::ipc::{Bus, Publisher, RunId, RunKey, Subscriber};
-use shared_types::messages::{IdRange, VehicleState};
+use shared_types::messages::{IdRange, StateSample, VehicleStates};
 
-fn state(t: f64) -> VehicleState {
-    let mut v = VehicleState::default();
+fn state(t: f64) -> VehicleStates {
+    let mut v = VehicleStates::default();
     v.header.sim_time_s = t;
-    v.position = [t, 0.0, 10.0];
+    v.states
+        .push(StateSample {
+            sim_time_s: t,
+            position: [t, 0.0, 10.0],
+            ..Default::default()
+        })
+        .unwrap();
     v
 }
 
@@ -16,8 +22,8 @@ fn state(t: f64) -> VehicleState {
 fn only_the_wanted_samples_are_checked_and_handed_on() {
     let run = RunId::new(&format!("sampled-{}", std::process::id())).unwrap();
     let bus = Bus::join(&run, &RunKey::generate().unwrap(), "sampled", false).unwrap();
-    let mut publ = Publisher::<VehicleState>::new(&bus).unwrap();
-    let sub = Subscriber::<VehicleState>::new(&bus, IdRange::default()).unwrap();
+    let mut publ = Publisher::<VehicleStates>::new(&bus).unwrap();
+    let sub = Subscriber::<VehicleStates>::new(&bus, IdRange::default()).unwrap();
     for t in [0.0, 1.0, 2.0] {
         publ.publish_copy(t, &state(t)).unwrap();
     }
@@ -38,7 +44,7 @@ fn only_the_wanted_samples_are_checked_and_handed_on() {
         .drain_sampled(
             &mut kept,
             |_, h| h.sim_time_s.fract() == 0.0 && (h.sim_time_s as i64) % 2 == 0,
-            |kept, v, _| kept.push(v.position[0]),
+            |kept, v, _| kept.push(v.states.as_slice()[0].position[0]),
         )
         .unwrap();
     assert_eq!(accepted, 3);

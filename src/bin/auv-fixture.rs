@@ -32,7 +32,7 @@ use shared_types::ipc::{
 };
 use shared_types::messages::{
     Heartbeat, IdRange, LocalPath, Message, MissionProgress, MissionStatus, ObstacleSnapshot,
-    PathAck, Role, Route, RouteReason, VehicleState,
+    PathAck, Role, Route, RouteReason, VehicleStates,
 };
 use shared_types::mission::RouteSolver;
 use shared_types::node::{RoleContext, heartbeat_topic};
@@ -181,7 +181,7 @@ fn open_services(run_id: &str, hold_ms: u64) -> anyhow::Result<()> {
     let _route = Subscriber::<Route>::new(&bus, ids)?;
     let _path = Subscriber::<LocalPath>::new(&bus, ids)?;
     let _ack = Subscriber::<PathAck>::new(&bus, ids)?;
-    let _state = Subscriber::<VehicleState>::new(&bus, ids)?;
+    let _state = Subscriber::<VehicleStates>::new(&bus, ids)?;
     let _progress = Subscriber::<MissionProgress>::new(&bus, ids)?;
     let _snapshot = Subscriber::<ObstacleSnapshot>::new(&bus, ids)?;
     let _beats: Vec<Subscriber<Heartbeat>> = Role::MISSION
@@ -410,7 +410,7 @@ mod proxy {
         let mut route = Forward::<Route>::new(outer, inner, ids)?;
         let mut path = Forward::<LocalPath>::new(outer, inner, ids)?;
         let mut ack = Forward::<PathAck>::new(outer, inner, ids)?;
-        let mut state = Forward::<VehicleState>::new(inner, outer, ids)?;
+        let mut state = Forward::<VehicleStates>::new(inner, outer, ids)?;
         let mut progress = Forward::<MissionProgress>::new(inner, outer, ids)?;
         let mut snapshot = Forward::<ObstacleSnapshot>::new(inner, outer, ids)?;
         // What the rogue captures of the genuine traffic on the real run.

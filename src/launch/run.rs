@@ -25,7 +25,7 @@ use shared_types::ipc::{
 };
 use shared_types::messages::{
     Heartbeat, IdRange, LocalPath, MissionProgress, MissionStatus, ObstacleSnapshot, Role, Route,
-    VehicleState,
+    VehicleStates,
 };
 use shared_types::node::{RoleStats, heartbeat_topic};
 use shared_types::protocol::{check_path, check_progress, check_route, check_snapshot};
@@ -412,7 +412,7 @@ struct LauncherSubscribers {
     route: Subscriber<Route>,
     path: Subscriber<LocalPath>,
     progress: Subscriber<MissionProgress>,
-    state: Subscriber<VehicleState>,
+    state: Subscriber<VehicleStates>,
     /// One heartbeat service per process, in its seat.
     heartbeats: Vec<(Role, Subscriber<Heartbeat>)>,
     snapshot: Subscriber<ObstacleSnapshot>,
@@ -662,21 +662,24 @@ impl Follow {
         }
         // The recorder shows a state every 2 s and a snapshot every 50 s of simulation time
         // (the trajectory keeps the same states); the others are left unread — in lockstep
-        // that is half the states and nine snapshots in ten, the launcher's largest cost
-        // beside the two roles that set the pace.
+        // nine snapshots in ten, the launcher's largest cost beside the two roles that set
+        // the pace. A message of states none of which it shows is one whose newest it
+        // would not show.
         let mut failed = None;
         subs.state.drain_sampled(
             self,
             |me, h| me.log.wants_state(h.sim_time_s),
-            |me, v, _| {
-                let t = v.header.sim_time_s;
-                me.seen.sim_time = me.seen.sim_time.max(t);
-                if let Err(e) = me.log.state(v) {
-                    failed.get_or_insert(e);
-                }
-                if me.trajectory.last().is_none_or(|last| t - last[0] >= 2.0) {
-                    me.trajectory
-                        .push([t, v.position[0], v.position[1], v.position[2]]);
+            |me, m, _| {
+                for v in m.states.as_slice() {
+                    let t = v.sim_time_s;
+                    me.seen.sim_time = me.seen.sim_time.max(t);
+                    if let Err(e) = me.log.state(v) {
+                        failed.get_or_insert(e);
+                    }
+                    if me.trajectory.last().is_none_or(|last| t - last[0] >= 2.0) {
+                        me.trajectory
+                            .push([t, v.position[0], v.position[1], v.position[2]]);
+                    }
                 }
             },
         )?;

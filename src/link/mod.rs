@@ -12,7 +12,7 @@ pub mod side;
 
 use shared_types::messages::{
     LocalPath, Message, MissionProgress, MissionStatus, ObstacleSnapshot, PathAck, Route,
-    VehicleState,
+    VehicleStates,
 };
 
 /// Whether a message ends the mission (only a final `MissionProgress` does).
@@ -38,7 +38,7 @@ pub fn for_topic<F: ForTopic>(topic: &str, f: F) -> Option<F::Out> {
         "path_ack" => f.with::<PathAck>(never),
         "mission_progress" => f.with::<MissionProgress>(progress_ends),
         "obstacle_snapshot" => f.with::<ObstacleSnapshot>(never),
-        "vehicle_state" => f.with::<VehicleState>(never),
+        "vehicle_state" => f.with::<VehicleStates>(never),
         _ => return None,
     })
 }

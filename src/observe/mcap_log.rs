@@ -215,7 +215,7 @@ pub fn check(path: &Path) -> Result<BTreeMap<String, ChannelCheck>, String> {
 mod tests {
     use super::*;
     use crate::observe::scene::{Scene, Topic};
-    use shared_types::messages::VehicleState;
+    use shared_types::messages::StateSample;
 
     #[test]
     fn a_written_log_reads_back_with_the_well_known_schemas() {
@@ -225,9 +225,9 @@ mod tests {
         let mut log = McapLog::create(&path).unwrap();
         let mut scene = Scene::new();
         log.write(&scene.graph(&sc).unwrap());
-        let mut v = VehicleState::default();
+        let mut v = StateSample::default();
         for t in 0..10 {
-            v.header.sim_time_s = f64::from(t);
+            v.sim_time_s = f64::from(t);
             log.write(&scene.state(&v).unwrap());
         }
         log.write(&scene.log("launcher", "warning: a test line").unwrap());
@@ -258,7 +258,7 @@ mod tests {
             check_sdk_message("/scene/path #3", "foxglove.SceneUpdate", &[0x0a, 0xff]).unwrap_err();
         assert!(e.starts_with("/scene/path #3"), "{e}");
         let mut scene = Scene::new();
-        let mut v = VehicleState::default();
+        let mut v = StateSample::default();
         v.position[0] = f64::NAN;
         let f = scene.state(&v).unwrap();
         let pose = f.iter().find(|f| f.topic == Topic::Pose).unwrap();

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use shared_types::Scenario;
-use shared_types::messages::{LocalPath, MissionProgress, ObstacleSnapshot, Route, VehicleState};
+use shared_types::messages::{LocalPath, MissionProgress, ObstacleSnapshot, Route, StateSample};
 
 use super::live::{Live, LiveSummary};
 use super::mcap_log::{LogError, McapLog};
@@ -119,7 +119,7 @@ impl MissionView {
         self.scene.wants_snapshot(t)
     }
 
-    pub fn state(&mut self, v: &VehicleState) -> Result<(), LogError> {
+    pub fn state(&mut self, v: &StateSample) -> Result<(), LogError> {
         let f = self.scene.state(v);
         self.emit(f)
     }

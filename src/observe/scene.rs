@@ -26,7 +26,7 @@ use foxglove::messages::{
 use foxglove::{Context, Encode, RawChannel};
 use serde_json::{Value, json};
 use shared_types::Scenario;
-use shared_types::messages::{LocalPath, MissionProgress, ObstacleSnapshot, Route, VehicleState};
+use shared_types::messages::{LocalPath, MissionProgress, ObstacleSnapshot, Route, StateSample};
 
 use super::raw_schema;
 
@@ -407,8 +407,8 @@ impl Scene {
     }
 
     /// The vehicle, at most every [`STATE_PERIOD_S`] of simulation time.
-    pub fn state(&mut self, v: &VehicleState) -> Result<Vec<Frame>, EncodeError> {
-        let t = v.header.sim_time_s;
+    pub fn state(&mut self, v: &StateSample) -> Result<Vec<Frame>, EncodeError> {
+        let t = v.sim_time_s;
         if !self.wants_state(t) {
             return Ok(Vec::new());
         }
@@ -540,10 +540,12 @@ mod tests {
     #[test]
     fn a_pose_decodes_to_what_was_sent_with_depth_as_negative_z() {
         let mut s = Scene::new();
-        let mut v = VehicleState::default();
-        v.header.sim_time_s = 12.5;
-        v.position = [100.0, -40.0, 30.0];
-        v.attitude = [0.0, 0.0, std::f64::consts::FRAC_PI_2];
+        let v = StateSample {
+            sim_time_s: 12.5,
+            position: [100.0, -40.0, 30.0],
+            attitude: [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+            ..Default::default()
+        };
         let frames = s.state(&v).unwrap();
         let f = frames.iter().find(|f| f.topic == Topic::Pose).unwrap();
         assert_eq!(f.log_time_ns, 12_500_000_000);
@@ -565,12 +567,19 @@ mod tests {
     #[test]
     fn a_state_frame_is_the_json_map_of_its_fields() {
         let mut s = Scene::new();
-        let mut v = VehicleState::default();
-        v.header.sim_time_s = 3.0;
-        (v.position, v.attitude, v.velocity) =
-            ([1.5, -2.0, 30.25], [0.0, 0.1, -3.0], [1e-9, 2.0, 0.0]);
-        (v.cross_track_m, v.route_version, v.edge_index) = (-0.75, 3, 4);
-        (v.from, v.to, v.following) = (7, 9, 1);
+        let v = StateSample {
+            sim_time_s: 3.0,
+            position: [1.5, -2.0, 30.25],
+            attitude: [0.0, 0.1, -3.0],
+            velocity: [1e-9, 2.0, 0.0],
+            cross_track_m: -0.75,
+            route_version: 3,
+            edge_index: 4,
+            from: 7,
+            to: 9,
+            path_id: 2,
+            following: 1,
+        };
         let frames = s.state(&v).unwrap();
         let f = frames
             .iter()
@@ -587,10 +596,10 @@ mod tests {
     #[test]
     fn states_are_thinned_to_the_state_period() {
         let mut s = Scene::new();
-        let mut v = VehicleState::default();
+        let mut v = StateSample::default();
         let mut poses = 0;
         for k in 0..100 {
-            v.header.sim_time_s = f64::from(k) * 0.5;
+            v.sim_time_s = f64::from(k) * 0.5;
             poses += s
                 .state(&v)
                 .unwrap()

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use shared_types::clock::monotonic_ns;
 use shared_types::ipc::{Bus, IpcError, Publisher, Subscriber, TopicLatency, WakeSource};
 use shared_types::messages::{
-    LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route, VehicleState,
+    LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route, StateSample, VehicleStates,
 };
 use shared_types::node::{Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, run_role};
 use shared_types::protocol::{check_path, check_route};
@@ -25,8 +25,10 @@ use shared_types::protocol::{check_path, check_route};
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::lookahead::{Decision, Lookahead};
 use crate::world::{
-    AckIn, CollisionKind, Output, PathIn, Phase, RouteIn, World, WorldConfig, WorldState,
+    AckIn, CollisionKind, Output, PathIn, Phase, ProgressOut, RouteIn, StateOut, World,
+    WorldConfig, WorldState,
 };
+use shared_types::limits::MAX_STATES_PER_MESSAGE;
 
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
@@ -52,9 +54,71 @@ impl NodeError {
 const LOCKSTEP_CHUNK: u64 = 4000;
 
 struct Publishers {
-    state: Publisher<VehicleState>,
+    state: Publisher<VehicleStates>,
     progress: Publisher<MissionProgress>,
     snapshot: Publisher<ObstacleSnapshot>,
+}
+
+/// Publish `outs` in order, consecutive vehicle states together in messages of up to
+/// [`MAX_STATES_PER_MESSAGE`]; `on_progress` runs before a progress is published.
+fn publish_all(
+    p: &mut Publishers,
+    outs: &[Output],
+    mut on_progress: impl FnMut(&ProgressOut) -> Result<(), NodeError>,
+) -> Result<(), NodeError> {
+    let mut states: Vec<&StateOut> = Vec::new();
+    for o in outs {
+        if let Output::State(v) = o {
+            states.push(v);
+            if states.len() == MAX_STATES_PER_MESSAGE {
+                publish_states(&mut p.state, &states)?;
+                states.clear();
+            }
+            continue;
+        }
+        if !states.is_empty() {
+            publish_states(&mut p.state, &states)?;
+            states.clear();
+        }
+        if let Output::Progress(g) = o {
+            on_progress(g)?;
+        }
+        publish(p, o)?;
+    }
+    if !states.is_empty() {
+        publish_states(&mut p.state, &states)?;
+    }
+    Ok(())
+}
+
+/// One `VehicleStates` message of `states` (at most [`MAX_STATES_PER_MESSAGE`]), stamped with
+/// the newest one's time.
+fn publish_states(p: &mut Publisher<VehicleStates>, states: &[&StateOut]) -> Result<(), NodeError> {
+    let Some(newest) = states.last() else {
+        return Ok(());
+    };
+    p.publish(newest.sim_time_s, |m: &mut VehicleStates| {
+        for v in states {
+            m.states
+                .push(StateSample {
+                    sim_time_s: v.sim_time_s,
+                    position: v.position,
+                    attitude: v.attitude,
+                    velocity: v.velocity,
+                    cross_track_m: v.cross_track_m,
+                    route_version: v.route_version,
+                    edge_index: v.edge_index,
+                    from: v.from,
+                    to: v.to,
+                    path_id: v.path_id,
+                    following: u32::from(v.following),
+                })
+                .map_err(|capacity| format!("states: more than {capacity}"))?;
+        }
+        Ok::<(), String>(())
+    })
+    .map_err(IpcError::from)?;
+    Ok(())
 }
 
 fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
@@ -86,22 +150,8 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
                 })
                 .map_err(IpcError::from)?;
         }
-        Output::State(v) => {
-            let msg = VehicleState {
-                position: v.position,
-                attitude: v.attitude,
-                velocity: v.velocity,
-                cross_track_m: v.cross_track_m,
-                route_version: v.route_version,
-                edge_index: v.edge_index,
-                from: v.from,
-                to: v.to,
-                path_id: v.path_id,
-                following: u32::from(v.following),
-                ..Default::default()
-            };
-            p.state.publish_copy(v.sim_time_s, &msg)?;
-        }
+        // Batched by `publish_all`; a lone one goes as a batch of one.
+        Output::State(v) => publish_states(&mut p.state, &[v])?,
         Output::Collision {
             kind,
             obstacle,
@@ -236,26 +286,24 @@ impl EmulatorNode {
 
     /// Publish what the world produced; a waypoint is checkpointed before anyone hears of it.
     fn emit(&mut self, outs: &[Output]) -> Result<(), NodeError> {
-        for o in outs {
-            if let Output::Progress(g) = o {
-                // A waypoint anyone has heard of must survive a crash, or a restarted
-                // emulator would announce an older one the planners have passed. `advance`
-                // stops at a waypoint, so the world is in exactly that state.
-                if let Some(dir) = &self.ctx.run_dir {
-                    checkpoint::write(
-                        dir,
-                        &Checkpoint {
-                            seed: self.ctx.mission.simulation.seed,
-                            mission_name: self.ctx.mission.name.clone(),
-                            state: self.world.st.clone(),
-                        },
-                    )?;
-                }
-                self.reaction.progress_sent = Some((g.edges_done, monotonic_ns()));
+        let (ctx, world, reaction) = (&self.ctx, &self.world, &mut self.reaction);
+        publish_all(&mut self.pubs, outs, |g| {
+            // A waypoint anyone has heard of must survive a crash, or a restarted
+            // emulator would announce an older one the planners have passed. `advance`
+            // stops at a waypoint, so the world is in exactly that state.
+            if let Some(dir) = &ctx.run_dir {
+                checkpoint::write(
+                    dir,
+                    &Checkpoint {
+                        seed: ctx.mission.simulation.seed,
+                        mission_name: ctx.mission.name.clone(),
+                        state: world.st.clone(),
+                    },
+                )?;
             }
-            publish(&mut self.pubs, o)?;
-        }
-        Ok(())
+            reaction.progress_sent = Some((g.edges_done, monotonic_ns()));
+            Ok(())
+        })
     }
 
     /// The world as the others know it: without a look-ahead's steps.
@@ -379,9 +427,7 @@ fn start_world(ctx: &RoleContext, pubs: &mut Publishers) -> Result<World, NodeEr
         }
         None => {
             let mut w = World::new(cfg);
-            for o in w.start() {
-                publish(pubs, &o)?;
-            }
+            publish_all(pubs, &w.start(), |_| Ok(()))?;
             Ok(w)
         }
     }
