@@ -5,6 +5,8 @@
 //! the path (3-D LOS). The commanded through-water heading corrects for the known mean
 //! current so that the velocity over ground points at the LOS target (crab angle).
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
 use crate::P3;
@@ -15,9 +17,11 @@ const SEARCH_AHEAD: usize = 12;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PathFollower {
-    points: Vec<P3>,
+    // Shared, never changed: the world's state is copied at every lockstep look-ahead
+    // (`crate::lookahead`), and a path of 512 points is 16 KB.
+    points: Arc<[P3]>,
     /// Cumulative length at each point.
-    cum: Vec<f64>,
+    cum: Arc<[f64]>,
     seg: usize,
     pub lookahead: f64,
     pub acceptance_radius: f64,
@@ -61,8 +65,8 @@ impl PathFollower {
             cum.push(s);
         }
         PathFollower {
-            points,
-            cum,
+            points: points.into(),
+            cum: cum.into(),
             seg: 0,
             lookahead,
             acceptance_radius,

@@ -268,7 +268,7 @@ impl EmulatorNode {
                 edge_index: p.edge_index,
                 path_id: p.path_id,
                 t_expected_s: p.t_expected_s,
-                plan,
+                plan: plan.into(),
             });
         }
     }

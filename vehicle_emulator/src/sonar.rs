@@ -43,16 +43,16 @@ impl Sonar {
         wrap(bearing - yaw).abs() <= self.half_fov
     }
 
-    pub fn scan(
+    pub fn scan<'a>(
         &self,
         pos: P3,
         yaw: f64,
-        obstacles: &[TrueObstacle],
+        obstacles: impl IntoIterator<Item = &'a TrueObstacle>,
         rng: &mut Rng,
     ) -> Vec<Detection> {
         let noise = Normal::new(0.0, self.noise_sigma).ok();
         obstacles
-            .iter()
+            .into_iter()
             .filter(|o| self.sees(pos, yaw, o))
             .map(|o| {
                 let mut c = o.center;

@@ -110,7 +110,9 @@ pub struct PathIn {
     pub edge_index: u32,
     pub path_id: u32,
     pub t_expected_s: f64,
-    pub plan: PathPlan,
+    /// Shared: kept among the pending paths, which the world's state holds (see
+    /// `PathFollower`'s points).
+    pub plan: std::sync::Arc<PathPlan>,
 }
 
 /// The path planner's verdict on a snapshot.
@@ -790,7 +792,7 @@ impl World {
         let now = self.now();
         self.activate_edge_obstacles(from, to, now);
         // The path may have been planned for a predicted departure time: re-time it.
-        let mut plan = p.plan.clone();
+        let mut plan = PathPlan::clone(&p.plan);
         let shift = now - plan.depart_time_s;
         for s in &mut plan.samples {
             s.0 += shift;
@@ -1089,10 +1091,12 @@ impl World {
 
     /// Compare every moving obstacle's truth with the knowledge's prediction for `now`, before
     /// this period's sonar refines it.
-    fn count_coverage(&mut self, now: f64, truth: &[TrueObstacle]) {
+    fn count_coverage(&mut self, now: f64) {
         let margin = self.cfg.mission.path_planner.safety_margin_m;
-        for o in truth.iter().filter(|o| o.spec.kind == ObstacleKind::Moving) {
-            let Some(k) = self.st.knowledge.get(&o.spec.id) else {
+        let st = &mut self.st;
+        let truth = st.live.iter().flat_map(|e| e.obstacles.iter());
+        for o in truth.filter(|o| o.spec.kind == ObstacleKind::Moving) {
+            let Some(k) = st.knowledge.get(&o.spec.id) else {
                 continue;
             };
             let dt = (now - k.observed_at_s).max(0.0);
@@ -1107,7 +1111,7 @@ impl World {
                 o.center[1] - pred[1],
                 o.center[2] - pred[2],
             ];
-            let c = &mut self.st.coverage;
+            let c = &mut st.coverage;
             c.pairs += 1;
             let bound = k.radius + margin + PREDICTION_SIGMAS * sigma;
             if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + o.radius <= bound {
@@ -1124,15 +1128,10 @@ impl World {
         let now = self.now();
         let pos = self.st.vehicle.position();
         let yaw = self.st.vehicle.yaw();
-        let all: Vec<TrueObstacle> = self
-            .st
-            .live
-            .iter()
-            .flat_map(|e| e.obstacles.iter().cloned())
-            .collect();
-        self.count_coverage(now, &all);
+        self.count_coverage(now);
         self.hear_fleet(now);
-        let detections = self.cfg.sonar.scan(pos, yaw, &all, &mut self.st.rng_sonar);
+        let live = self.st.live.iter().flat_map(|e| e.obstacles.iter());
+        let detections = self.cfg.sonar.scan(pos, yaw, live, &mut self.st.rng_sonar);
         for d in detections {
             if let Some(k) = self.st.knowledge.get_mut(&d.id)
                 && k.kind == ObstacleKind::Moving

@@ -90,7 +90,7 @@ impl Script {
                         edge_index: pos as u32,
                         path_id: 0,
                         t_expected_s: 0.0,
-                        plan,
+                        plan: plan.into(),
                     });
                 }
                 Output::Snapshot(sn) => w.on_ack(AckIn {

@@ -209,7 +209,7 @@ fn answer(world: &mut World, o: &Output, route: &RoutePlan, paths: &[PathPlan]) 
                     edge_index: k as u32,
                     path_id: 0,
                     t_expected_s: route.edge_expected_s[k],
-                    plan: plan.clone(),
+                    plan: plan.clone().into(),
                 });
             }
         }
