@@ -179,8 +179,6 @@ const TRAJECTORY_PERIOD_S: f64 = 250.0;
 /// One obstacle snapshot is shown per period of this much simulation time.
 const SNAPSHOT_PERIOD_S: f64 = 50.0;
 
-/// Which period `t` falls in. Thinning by simulation time, not by arrival, keeps the log the
-/// same from run to run of one seed (the launcher reads its topics in turns of varying size).
 /// The `/vehicle_state` JSON frame, the most frequent: written straight from a struct, not
 /// built as a `Value` map first. Its fields in alphabetical order, as every other frame's
 /// keys come out of `serde_json`'s map, so the bytes are what a `json!` map gives.
@@ -197,6 +195,8 @@ struct StateJson {
     velocity: [f64; 3],
 }
 
+/// Which period `t` falls in. Thinning by simulation time, not by arrival, keeps the log the
+/// same from run to run of one seed (the launcher reads its topics in turns of varying size).
 fn period(t: f64, every: f64) -> u64 {
     (t.max(0.0) / every) as u64
 }

@@ -519,22 +519,7 @@ impl<T: Message> Subscriber<T> {
     /// replay, run, content. Rejected messages are
     /// counted and logged once per kind, never passed on. Returns the number accepted.
     pub fn drain(&self, mut f: impl FnMut(&T, Received)) -> Result<usize, IpcError> {
-        let mut n = 0;
-        loop {
-            let sample = self.subscriber.receive().map_err(|e| IpcError::Receive {
-                service: self.service.clone(),
-                reason: format!("{e:?}"),
-            })?;
-            let Some(sample) = sample else { break };
-            let mut msg = copy_out(sample.payload());
-            drop(sample);
-            clear_unused(&mut msg);
-            if let Some(r) = self.accept(&msg) {
-                n += 1;
-                f(&msg, r);
-            }
-        }
-        Ok(n)
+        self.drain_sampled(&mut (), |_, _| true, |_, m, r| f(m, r))
     }
 
     /// [`Subscriber::drain`] for a reader that uses only some samples (a recorder that keeps
