@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use shared_types::messages::Role;
 
 use crate::exit::CmdResult;
+use crate::launch::allocator::AllocatorArgs;
 use crate::launch::fleet::FleetRunArgs;
 use crate::launch::{bridge::BridgeArgs, keygen::KeygenArgs, role::RoleArgs, run::RunArgs};
 use crate::observe::monitor::MonitorArgs;
@@ -80,9 +81,13 @@ pub enum FleetCommand {
     /// Split the mission's tasks among N vehicles (each task collected once, each route
     /// within its vehicle's budget); every vehicle starts and ends where the mission does.
     Plan(FleetPlanArgs),
-    /// Fly the mission with N vehicles, each a complete stack collecting its share of the
-    /// tasks and giving way to those launched before it; DIR/fleet-report.json adds them up.
+    /// Fly the mission with N vehicles at once, each a complete stack collecting its share of
+    /// the tasks, all joined to the fleet's allocator over zenoh and keeping clear of each
+    /// other; DIR/fleet-report.json adds them up.
     Run(FleetRunArgs),
+    /// The fleet's shore-side process (`fleet run` starts it): hears every vehicle's state,
+    /// tells each the others', holds the fleet's clock in lockstep, sees a vehicle lost.
+    Allocator(AllocatorArgs),
 }
 
 pub fn dispatch(cli: Cli) -> CmdResult {
@@ -105,6 +110,7 @@ pub fn dispatch(cli: Cli) -> CmdResult {
         Command::Fleet { what } => match what {
             FleetCommand::Plan(a) => a.run(),
             FleetCommand::Run(a) => a.run(),
+            FleetCommand::Allocator(a) => a.run(),
         },
         Command::Keygen(a) => a.run(),
         Command::Bridge(a) => a.run(),

@@ -269,10 +269,12 @@ fn a_vehicle_gives_way_to_one_that_stands_on_its_path() {
 }
 
 #[test]
-fn a_lost_vehicles_unflown_tasks_are_handed_on_or_listed_lost_none_twice() {
-    // At the default launch interval every vehicle is in the water when v2 is lost at its
-    // second waypoint: its tasks are lost. Launched 600 s apart, v1 lost at 300 s leaves
-    // its tasks to the two launched after it.
+fn a_lost_vehicles_unflown_tasks_are_listed_lost_none_twice() {
+    // Every process of v2 is killed at the first sonar period after its second waypoint;
+    // the allocator sees it go (its bridge's liveliness token) and the other two finish.
+    // Launched 600 s apart, v1 killed at 300 s (a sonar period: 5 s) leaves its tasks with
+    // two vehicles still on deck. Nobody is handed a lost vehicle's tasks yet: they are
+    // listed lost.
     let dir = temp_dir("fleet-kill");
     let code = fly_with(&dir, &["--kill-vehicle", "v2@waypoint:2"]);
     check_loss(&dir, code, "v2", 2);
@@ -282,13 +284,9 @@ fn a_lost_vehicles_unflown_tasks_are_handed_on_or_listed_lost_none_twice() {
         &["--kill-vehicle", "v1@300", "--launch-interval-s", "600"],
     );
     check_loss(&dir, code, "v1", 0);
-    let handed_on = fleet_report(&dir)["reallocations"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|m| m["from"] == "v1" && m["to"].is_string())
-        .count();
-    assert!(handed_on > 0, "no task of v1 handed on");
+    let a: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
+    assert_eq!(a["losses"][0]["time_s"], 300.0, "{a}");
 }
 
 /// `lost` was lost (after `waypoints` waypoints, if not 0), the others finished, and each of
@@ -316,17 +314,23 @@ fn check_loss(dir: &Path, code: Option<i32>, lost_name: &str, waypoints: usize) 
         .iter()
         .find(|v| v["name"] == lost_name)
         .unwrap();
+    // Its stack was killed, not ended: no report of its own; the allocator saw it go.
+    assert!(!dir.join(lost_name).join("report.json").exists());
+    let a: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
+    let loss = &a["losses"][0];
+    assert_eq!(loss["vehicle"], lost_name, "{a}");
+    assert_eq!(loss["injected"], true, "{a}");
+    assert_eq!(loss["detected_by"], "liveliness", "{a}");
     if waypoints > 0 {
-        // Lost on reaching that waypoint: its own report says so.
-        let own: serde_json::Value = serde_json::from_slice(
-            &std::fs::read(dir.join(lost_name).join("report.json")).unwrap(),
-        )
-        .unwrap();
-        assert_eq!(
-            own["waypoints"].as_array().unwrap().len(),
-            waypoints,
-            "{own}"
-        );
+        // Lost at the sonar period on which it had reached that waypoint.
+        let seen = a["vehicles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["name"] == lost_name)
+            .unwrap();
+        assert_eq!(seen["edges_done"], waypoints, "{a}");
     }
     let flown_by_v2: Vec<(u64, u64)> = v2["collected_tasks"]
         .as_array()
@@ -377,7 +381,10 @@ fn check_loss(dir: &Path, code: Option<i32>, lost_name: &str, waypoints: usize) 
             .as_array()
             .unwrap()
             .iter()
-            .find(|m| m["from"] == lost_name && pair(&m["tasks"][0]) == *t)
+            .find(|m| {
+                m["from"] == lost_name
+                    && m["tasks"].as_array().unwrap().iter().any(|x| pair(x) == *t)
+            })
             .unwrap_or_else(|| {
                 panic!("task {t:?} of {lost_name} neither handed on nor listed lost: {r}")
             });
@@ -531,4 +538,44 @@ fn each_vehicle_starts_ends_and_budgets_as_the_missions_team_says() {
     let bad = stack(&["validate", f], T);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("team[1].start"));
+}
+
+#[test]
+fn joining_a_fleet_needs_a_vehicle_of_one_and_a_fleet_needs_the_flag() {
+    // No [fleet] section: nothing names the vehicle on the fleet's link.
+    let dir = temp_dir("join-no-fleet");
+    let out = stack(
+        &[
+            "run",
+            "--quiet",
+            "--out",
+            dir.join("r").to_str().unwrap(),
+            "--join-fleet",
+            "tcp/127.0.0.1:9",
+        ],
+        T,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--join-fleet"));
+    // A mission that says it flies with its fleet, run without the link to one, would wait
+    // for it forever: refused before anything starts.
+    let mission = stack(&["mission", "--print"], T);
+    let mut text = String::from_utf8(mission.stdout).unwrap();
+    text.push_str("\n[fleet]\nvehicle = \"v1\"\ntasks = []\nlive = true\n");
+    let file = dir.join("live.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = stack(
+        &[
+            "run",
+            "--quiet",
+            "--mission",
+            file.to_str().unwrap(),
+            "--out",
+            dir.join("r2").to_str().unwrap(),
+        ],
+        T,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("fleet.live"));
+    assert!(!dir.join("r2").join("report.json").exists());
 }

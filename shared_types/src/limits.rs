@@ -21,6 +21,13 @@ pub const MAX_SNAPSHOT_OBSTACLES: usize = 128;
 /// Vehicle states in one message: a lockstep sonar period holds five (5 s at one per
 /// second); more in one turn go in several messages.
 pub const MAX_STATES_PER_MESSAGE: usize = 8;
+/// Fixes of one vehicle in a fleet message: a sonar period's states (five at the default
+/// 5 s and 1 Hz; a longer period sends its newest eight).
+pub const MAX_FLEET_FIXES: usize = 8;
+/// Vehicles of a fleet (`fleet run --vehicles`).
+pub const MAX_FLEET_VEHICLES: usize = 64;
+/// Other vehicles one fleet tick tells a vehicle of: the nearest under way.
+pub const MAX_FLEET_PEERS: usize = 15;
 
 /// Top speed of the 6-DOF REMUS-100 model at full propeller rpm (Prestero 2001 quotes a
 /// maximum of about 5 knots). The emulator's tests check the model against this figure.

@@ -237,6 +237,17 @@ fn waypoint_id(
     }
 }
 
+fn status_ok(message: &'static str, status: u32) -> Result<(), MessageError> {
+    match MissionStatus::from_code(status) {
+        Some(_) => Ok(()),
+        None => Err(MessageError::UnknownCode {
+            message,
+            field: "status",
+            code: status,
+        }),
+    }
+}
+
 fn header_ok(message: &'static str, h: &Header) -> Result<(), MessageError> {
     in_range(
         message,
@@ -311,6 +322,190 @@ impl Message for VehicleStates {
             finite_all(n, "states.attitude", &s.attitude)?;
             finite_all(n, "states.velocity", &s.velocity)?;
             finite(n, "states.cross_track_m", s.cross_track_m)?;
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// FleetState, FleetTick
+
+/// Where a vehicle of a fleet was at one moment, and how fast it went.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.FleetFix")]
+pub struct FleetFix {
+    pub sim_time_s: f64,
+    pub position: [f64; 3],
+    /// Velocity over ground, m/s.
+    pub velocity: [f64; 3],
+}
+
+fn fixes_ok(
+    n: &'static str,
+    field: &'static str,
+    fixes: &FixedVec<FleetFix, MAX_FLEET_FIXES>,
+) -> Result<(), MessageError> {
+    fixes.check_len(n, field)?;
+    let mut last = f64::NEG_INFINITY;
+    for f in fixes.as_slice() {
+        in_range(n, field, f.sim_time_s, 0.0, 1e9, "[0, 1e9]")?;
+        finite_all(n, field, &f.position)?;
+        finite_all(n, field, &f.velocity)?;
+        if f.sim_time_s <= last {
+            return Err(MessageError::Inconsistent {
+                message: n,
+                field,
+                reason: "fixes must be in increasing time",
+            });
+        }
+        last = f.sim_time_s;
+    }
+    Ok(())
+}
+
+/// A vehicle's report to its fleet (emulator → bridge → the fleet's allocator), at every
+/// sonar period and once more when its mission ends: where it was since the last one, where
+/// it is on its route, what it has collected. `header.sim_time_s` is the period's end; in
+/// lockstep the emulator then waits for the [`FleetTick`] of that time.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.FleetState")]
+pub struct FleetState {
+    pub header: Header,
+    /// [`MissionStatus`] code: a final one leaves the fleet.
+    pub status: u32,
+    /// 1 once in the water (0: waiting at the start, at the surface, for its launch).
+    pub under_way: u32,
+    pub edges_done: u32,
+    /// The waypoint it is at or last left.
+    pub waypoint: u32,
+    /// Contact episodes with other vehicles closer than the separation, so far.
+    pub collisions_vehicle: u32,
+    pub _pad: u32,
+    /// T_available left = budget − elapsed.
+    pub t_available_s: f64,
+    pub collected_weight: f64,
+    /// Its states since its last report, oldest first (the newest [`MAX_FLEET_FIXES`]).
+    pub fixes: FixedVec<FleetFix, MAX_FLEET_FIXES>,
+    /// Task edges collected so far, as (lower id, higher id).
+    pub collected_tasks: FixedVec<[u32; 2], MAX_TASKS>,
+}
+unsafe impl Pod for FleetState {}
+
+impl Message for FleetState {
+    const TOPIC: &'static str = "fleet_state";
+    const NAME: &'static str = "FleetState";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn unused(&self) -> [std::ops::Range<usize>; 2] {
+        [
+            within(self, &self.fixes, self.fixes.unused_bytes()),
+            within(
+                self,
+                &self.collected_tasks,
+                self.collected_tasks.unused_bytes(),
+            ),
+        ]
+    }
+    fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
+        let n = Self::NAME;
+        header_ok(n, &self.header)?;
+        status_ok(n, self.status)?;
+        if self.under_way > 1 {
+            return Err(MessageError::UnknownCode {
+                message: n,
+                field: "under_way",
+                code: self.under_way,
+            });
+        }
+        waypoint_id(n, "waypoint", self.waypoint, ids)?;
+        finite(n, "t_available_s", self.t_available_s)?;
+        finite(n, "collected_weight", self.collected_weight)?;
+        fixes_ok(n, "fixes", &self.fixes)?;
+        if self
+            .fixes
+            .as_slice()
+            .last()
+            .is_some_and(|f| f.sim_time_s > self.header.sim_time_s)
+        {
+            return Err(MessageError::Inconsistent {
+                message: n,
+                field: "fixes",
+                reason: "no fix may be newer than header.sim_time_s",
+            });
+        }
+        self.collected_tasks.check_len(n, "collected_tasks")?;
+        for [a, b] in self.collected_tasks.as_slice() {
+            waypoint_id(n, "collected_tasks", *a, ids)?;
+            waypoint_id(n, "collected_tasks", *b, ids)?;
+        }
+        Ok(())
+    }
+}
+
+/// Another vehicle of the fleet as one [`FleetTick`] tells it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.FleetPeer")]
+pub struct FleetPeer {
+    /// Its number in the fleet (`v3` is 3).
+    pub vehicle: u32,
+    pub _pad: u32,
+    /// Its fixes of the period, oldest first.
+    pub fixes: FixedVec<FleetFix, MAX_FLEET_FIXES>,
+}
+
+/// What the fleet's allocator tells one vehicle after a sonar period (allocator → that
+/// vehicle's bridge → its emulator): the other vehicles under way and where they were in
+/// the period. `header.sim_time_s` is the period's end, the time of the [`FleetState`]s it
+/// answers; in lockstep it is the barrier the vehicle waits at.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auv.FleetTick")]
+pub struct FleetTick {
+    pub header: Header,
+    /// The vehicle it is for (its number in the fleet).
+    pub vehicle: u32,
+    pub _pad: u32,
+    /// The nearest others under way, at most [`MAX_FLEET_PEERS`].
+    pub peers: FixedVec<FleetPeer, MAX_FLEET_PEERS>,
+}
+unsafe impl Pod for FleetTick {}
+
+impl Message for FleetTick {
+    const TOPIC: &'static str = "fleet_tick";
+    const NAME: &'static str = "FleetTick";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+    fn unused(&self) -> [std::ops::Range<usize>; 2] {
+        [within(self, &self.peers, self.peers.unused_bytes()), 0..0]
+    }
+    fn validate(&self, _ids: &IdRange) -> Result<(), MessageError> {
+        let n = Self::NAME;
+        header_ok(n, &self.header)?;
+        self.peers.check_len(n, "peers")?;
+        for p in self.peers.as_slice() {
+            if p.vehicle == 0
+                || p.vehicle as usize > MAX_FLEET_VEHICLES
+                || p.vehicle == self.vehicle
+            {
+                return Err(MessageError::OutOfRange {
+                    message: n,
+                    field: "peers.vehicle",
+                    value: f64::from(p.vehicle),
+                    range: "1..=64, not the vehicle itself",
+                });
+            }
+            fixes_ok(n, "peers.fixes", &p.fixes)?;
         }
         Ok(())
     }
@@ -423,13 +618,7 @@ impl Message for MissionProgress {
     fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
         let n = Self::NAME;
         header_ok(n, &self.header)?;
-        if MissionStatus::from_code(self.status).is_none() {
-            return Err(MessageError::UnknownCode {
-                message: n,
-                field: "status",
-                code: self.status,
-            });
-        }
+        status_ok(n, self.status)?;
         waypoint_id(n, "current_waypoint", self.current_waypoint, ids)?;
         if self.previous_waypoint != 0 {
             waypoint_id(n, "previous_waypoint", self.previous_waypoint, ids)?;
@@ -1069,5 +1258,12 @@ const _: () = {
     );
     assert!(size_of::<PathAck>() == HEADER + 24);
     assert!(size_of::<Heartbeat>() == HEADER + 16);
+    assert!(size_of::<FleetFix>() == 7 * 8);
+    assert!(
+        size_of::<FleetState>()
+            == HEADER + 24 + 16 + (8 + 56 * MAX_FLEET_FIXES) + (8 + 8 * MAX_TASKS)
+    );
+    assert!(size_of::<FleetPeer>() == 8 + 8 + 56 * MAX_FLEET_FIXES);
+    assert!(size_of::<FleetTick>() == HEADER + 8 + 8 + size_of::<FleetPeer>() * MAX_FLEET_PEERS);
     assert!(align_of::<LocalPath>() == 8 && align_of::<Route>() == 8);
 };

@@ -89,6 +89,22 @@ pub struct FleetShare {
     /// stack ends, its tasks not yet flown left to the fleet.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lost_at: Option<LossTrigger>,
+    /// Flies with the fleet as it happens (`run --join-fleet` sets it, starting the bridge
+    /// that carries `fleet_state` out and `fleet_tick` in): its state goes to the fleet's
+    /// allocator at every sonar period, the others' come back, and in lockstep it waits for
+    /// them there. Its name must then be `v<number>`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub live: bool,
+}
+
+impl FleetShare {
+    /// Its number in the fleet: `v3` is 3 (1..=64); `None` for another name.
+    pub fn number(&self) -> Option<u32> {
+        let k: u32 = self.vehicle.strip_prefix('v')?.parse().ok()?;
+        (1..=crate::limits::MAX_FLEET_VEHICLES as u32)
+            .contains(&k)
+            .then_some(k)
+    }
 }
 
 /// When a vehicle of a fleet is lost.
@@ -1154,6 +1170,11 @@ impl Mission {
                 "must be a finite number >= 0 and below budget.t_available_s".into(),
             );
             v.non_negative("fleet.separation_m", f.separation_m);
+            v.check(
+                "fleet.vehicle",
+                !f.live || f.number().is_some(),
+                "a vehicle flying with its fleet is named v1 .. v64".into(),
+            );
             for (i, o) in f.others.iter().enumerate() {
                 let ok = o.track.iter().all(|r| r.iter().all(|x| x.is_finite()))
                     && o.track.windows(2).all(|w| w[1][0] > w[0][0]);

@@ -17,7 +17,8 @@
 use std::mem::{MaybeUninit, align_of, size_of};
 
 use crate::messages::{
-    LocalPath, Message, MissionProgress, ObstacleSnapshot, PathAck, Route, VehicleStates,
+    FleetState, FleetTick, LocalPath, Message, MissionProgress, ObstacleSnapshot, PathAck, Route,
+    VehicleStates,
 };
 
 /// Bump when any bridged payload changes meaning without changing its size.
@@ -27,15 +28,24 @@ const MAGIC: [u8; 4] = *b"AUVZ";
 pub const PREFIX: usize = 16;
 
 /// The topics a bridge can carry, in topic-code order (heartbeats stay on their host: each
-/// side's supervisor watches its own processes).
-pub const BRIDGED_TOPICS: [&str; 6] = [
+/// side's supervisor watches its own processes): a vehicle's own ([`MISSION_TOPICS`]), then
+/// its fleet's ([`FLEET_TOPICS`]).
+pub const BRIDGED_TOPICS: [&str; 8] = [
     Route::TOPIC,
     LocalPath::TOPIC,
     PathAck::TOPIC,
     MissionProgress::TOPIC,
     ObstacleSnapshot::TOPIC,
     VehicleStates::TOPIC,
+    FleetState::TOPIC,
+    FleetTick::TOPIC,
 ];
+
+/// What one vehicle's processes say to each other (and a shore station watches).
+pub const MISSION_TOPICS: &[&str] = BRIDGED_TOPICS.split_at(6).0;
+
+/// What a vehicle and its fleet's allocator say to each other (`fleet run`).
+pub const FLEET_TOPICS: &[&str] = BRIDGED_TOPICS.split_at(6).1;
 
 /// The topic's code on the wire.
 pub fn topic_code(topic: &str) -> Option<u16> {
@@ -249,6 +259,8 @@ mod tests {
             layout_hash::<MissionProgress>(MissionProgress::TOPIC),
             layout_hash::<ObstacleSnapshot>(ObstacleSnapshot::TOPIC),
             layout_hash::<VehicleStates>(VehicleStates::TOPIC),
+            layout_hash::<FleetState>(FleetState::TOPIC),
+            layout_hash::<FleetTick>(FleetTick::TOPIC),
         ];
         for (i, a) in hashes.iter().enumerate() {
             for b in &hashes[i + 1..] {

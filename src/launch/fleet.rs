@@ -1,24 +1,26 @@
-//! `auv-stack fleet run`: N vehicles share one mission's tasks.
+//! `auv-stack fleet run`: N vehicles share one mission's tasks and fly at once.
 //!
 //! The allocation ([`crate::tools::fleet::allocate`], `route_planner::team`) splits the tasks
-//! before anything starts; each vehicle is then a complete stack — `run` as a child process,
-//! with its own iceoryx2 domain (run id `<fleet>-vK`), run key and run directory `DIR/vK/` —
-//! whose mission is the fleet's with its share written in (`[fleet]`: its tasks, the others
-//! being edges like any other to it; its launch time; the separation; the tracks of the
-//! vehicles it gives way to). The vehicles are put in the water one at a time
-//! (`--launch-interval-s`) into one world (one seed: the same obstacles, currents and clock).
+//! before anything starts. The fleet's allocator ([`super::allocator`], `fleet allocator`)
+//! listens on a loopback port; each vehicle with tasks is then a complete stack — `run
+//! --join-fleet` as a child process, with its own iceoryx2 domain (run id `<fleet>-vK`), the
+//! fleet key, its run directory `DIR/vK/` — on the mission with its share written in
+//! (`[fleet]`: its tasks, the others being edges like any other to it; its launch time; the
+//! separation). All fly at once in one world (one seed: the same obstacles, currents and
+//! clock), put in the water one at a time (`--launch-interval-s`).
 //!
-//! Keeping apart is prioritised planning: v1 has right of way, v2 gives way to v1, v3 to
-//! both, ... Each vehicle's emulator plays the vehicles before it along their tracks, tells
-//! it their state at every sonar period (as the fleet's state messages would), and counts an
-//! approach closer than the separation as a collision (kind `vehicle`); its path planner
-//! avoids them like any moving obstacle. So the stacks fly one after another, each once the
-//! tracks it gives way to are known. `DIR/fleet-report.json` adds the vehicles up against
-//! the allocation's upper bound and one vehicle alone, and checks the separation again on
-//! the tracks, every second, independently of the emulators.
+//! At every sonar period each vehicle reports to the allocator over zenoh and hears back
+//! where the others under way were; its path planner avoids them like any moving obstacle,
+//! its emulator counts an approach closer than the separation as a collision (kind
+//! `vehicle`). In lockstep the allocator holds the fleet's clock, so the same seed gives the
+//! same fleet. `--kill-vehicle` has the allocator ask for a vehicle's death at a sonar
+//! period; this launcher SIGKILLs every process of it, the allocator sees its link go.
+//! `DIR/fleet-report.json` adds the vehicles up against the allocation's upper bound and
+//! one vehicle alone, and checks the separation again on the tracks, every second,
+//! independently of the emulators.
 //!
-//! Not yet (issue #33): a shore allocator process over zenoh, the vehicles flying at once
-//! and exchanging their states live, and a lost vehicle's tasks handed on.
+//! Not yet (issue #33): handing a lost vehicle's tasks to the others (they are listed
+//! lost), `--cut-link`, the fleet in the shore monitor and one MCAP scene.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -28,13 +30,14 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
-use shared_types::ipc::RunId;
-use shared_types::messages::MissionStatus;
-use shared_types::mission::{FleetShare, FleetTrack, LossTrigger};
+use shared_types::ipc::{RunId, RunKey};
+use shared_types::mission::{ClockMode, FleetShare, LossTrigger};
 use shared_types::{Mission, Scenario};
 
+use super::allocator::{AllocatedVehicle, AllocationFile, AllocatorLog};
 use crate::args::{ClockArgs, MissionArgs, mode_name};
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
+use crate::link::session::Endpoint;
 use crate::observe::report::Report;
 use crate::tools::fleet::{Allocation, allocate, team_of};
 
@@ -76,34 +79,91 @@ pub struct FleetRunArgs {
     pub quiet: bool,
 }
 
-/// A vehicle's stack, killed (with its process group's roles, by their parent-death signal)
-/// if the fleet run ends first.
+/// `--kill-vehicle vK@SIMTIME` or `vK@waypoint:N` of a fleet of `vehicles`: the vehicle's
+/// name and when it is lost.
+pub fn parse_kill(spec: &str, vehicles: u32) -> Result<(String, LossTrigger), Failure> {
+    let bad = |why: String| Failure::bad_input(anyhow::anyhow!("--kill-vehicle {spec:?}: {why}"));
+    let (name, when) = spec
+        .split_once('@')
+        .ok_or_else(|| bad("expected vK@SIMTIME or vK@waypoint:N".into()))?;
+    name.strip_prefix('v')
+        .and_then(|k| k.parse().ok())
+        .and_then(|k: u32| (1..=vehicles).contains(&k).then_some(k))
+        .ok_or_else(|| bad(format!("no vehicle {name:?} (v1..v{vehicles})")))?;
+    let trigger = match when.strip_prefix("waypoint:") {
+        Some(n) => LossTrigger::Waypoint(
+            n.parse()
+                .ok()
+                .filter(|n| *n >= 1)
+                .ok_or_else(|| bad(format!("{n:?} is not a waypoint count >= 1")))?,
+        ),
+        None => LossTrigger::SimTime(
+            when.parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite() && *t >= 0.0)
+                .ok_or_else(|| bad(format!("{when:?} is not a simulation time in seconds")))?,
+        ),
+    };
+    Ok((name.to_string(), trigger))
+}
+
+/// A vehicle's stack, killed (with its roles, by their parent-death signal) if the fleet run
+/// ends first.
 struct Vehicle {
     name: String,
     dir: PathBuf,
     /// `None`: given no task, it stays on deck (is never launched).
     child: Option<Child>,
     exit: Option<i32>,
+    /// Killed by the fleet (`--kill-vehicle`, or the fleet ending without it).
+    killed: bool,
 }
 
 impl Vehicle {
-    /// Its stack's exit code once it ends; `None` if it is still running after `patience`
-    /// (its own `--timeout` should have ended it) or was never started.
-    fn wait(&mut self, patience: Duration) -> std::io::Result<Option<i32>> {
-        let deadline = Instant::now() + patience;
-        let Some(child) = self.child.as_mut() else {
-            return Ok(None);
-        };
-        loop {
-            if let Some(status) = child.try_wait()? {
-                return Ok(Some(status.code().unwrap_or(INTERNAL)));
-            }
-            if Instant::now() > deadline {
-                return Ok(None);
-            }
-            std::thread::sleep(Duration::from_millis(5));
+    /// Note its stack's exit code once it has ended.
+    fn poll(&mut self) -> std::io::Result<()> {
+        if let (None, Some(child)) = (self.exit, self.child.as_mut())
+            && let Some(status) = child.try_wait()?
+        {
+            self.exit = Some(status.code().unwrap_or(INTERNAL));
+        }
+        Ok(())
+    }
+
+    /// Every process of its stack at once: SIGKILL of its launcher.
+    fn kill(&mut self) {
+        if let (None, Some(child)) = (self.exit, self.child.as_mut()) {
+            let _ = child.kill();
+            let _ = child.wait();
+            self.killed = true;
         }
     }
+}
+
+/// The fleet's allocator as `fleet run` holds it: the process, its kill requests, where the
+/// vehicles' bridges connect to it, the fleet key.
+struct FleetLink {
+    allocator: Child,
+    requests: std::sync::mpsc::Receiver<String>,
+    endpoint: Endpoint,
+    key_file: PathBuf,
+}
+
+/// What the allocator saw (empty if it wrote nothing).
+fn read_allocator_log(dir: &Path) -> AllocatorLog {
+    std::fs::read(dir.join("allocator.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or(AllocatorLog {
+            vehicles: Vec::new(),
+            losses: Vec::new(),
+            reports_in: 0,
+            ticks_out: 0,
+            bytes_in: 0,
+            bytes_out: 0,
+            refused: 0,
+            wall_s: 0.0,
+        })
 }
 
 impl Drop for Vehicle {
@@ -123,7 +183,9 @@ impl FleetRunArgs {
         self.clock.apply(&mut mission)?;
         let scenario = Scenario::generate(&mission)?;
         let separation = self.separation(&mission, &scenario)?;
-        let kills = self.kills()?;
+        for spec in &self.kill_vehicle {
+            parse_kill(spec, self.vehicles)?;
+        }
         // Each budget from the vehicle's launch: the k-th launched has k intervals less.
         let team = team_of(&mission, &scenario, self.vehicles, self.launch_interval_s)?;
         let plan = allocate(&mission, &scenario, &team)?;
@@ -137,6 +199,7 @@ impl FleetRunArgs {
             .with_context(|| format!("cannot create the fleet directory {}", dir.display()))
             .map_err(Failure::bad_input)?;
         let fleet_id = RunId::generate(scenario.seed);
+        let lockstep = mission.simulation.mode == ClockMode::Lockstep;
         if !self.quiet {
             eprintln!(
                 "fleet {} of {} vehicles (seed {}, {}), fleet directory {}",
@@ -148,66 +211,46 @@ impl FleetRunArgs {
             );
         }
         let exe = std::env::current_exe().map_err(Failure::internal)?;
-        let acceptance = mission.simulation.acceptance_radius_m;
-        // In order of priority: each vehicle gives way to those before it, whose tracks
-        // are then known (prioritised planning: v1 has right of way over all).
-        let names: Vec<String> = plan.vehicles.iter().map(|v| v.name.clone()).collect();
-        let mut shares: Vec<Vec<[u32; 2]>> =
-            plan.vehicles.iter().map(|v| v.tasks.clone()).collect();
-        let mut reallocations = Vec::new();
-        let mut vehicles: Vec<Vehicle> = Vec::new();
-        let mut others: Vec<FleetTrack> = Vec::new();
-        for (k, name) in names.iter().enumerate() {
-            if shares[k].is_empty() {
+        let link = self
+            .start_allocator(&exe, &dir, &plan, lockstep)
+            .map_err(Failure::internal)?;
+        let mut vehicles = Vec::new();
+        let mut launched = 0;
+        for (k, v) in plan.vehicles.iter().enumerate() {
+            if v.tasks.is_empty() {
                 vehicles.push(Vehicle {
-                    name: name.clone(),
-                    dir: dir.join(name),
+                    name: v.name.clone(),
+                    dir: dir.join(&v.name),
                     child: None,
                     exit: Some(SUCCESS),
+                    killed: false,
                 });
                 continue;
             }
             let own = FleetShare {
-                vehicle: name.clone(),
-                tasks: shares[k].clone(),
-                launch_s: self.launch_interval_s * others.len() as f64,
+                vehicle: v.name.clone(),
+                tasks: v.tasks.clone(),
+                launch_s: self.launch_interval_s * f64::from(launched),
                 separation_m: separation,
-                others: others.clone(),
-                lost_at: kills.get(name.as_str()).copied(),
+                others: Vec::new(),
+                lost_at: None,
+                live: true,
             };
-            let mut v = self
-                .start(&exe, &mission, &dir, &fleet_id, own, members[k])
-                .map_err(Failure::internal)?;
-            let patience = Duration::from_secs_f64(self.timeout.max(1.0) + 10.0);
-            v.exit = v.wait(patience).map_err(Failure::internal)?;
-            let landed = read_report(&v.dir);
-            let lost = self.loss(&shares, k, &landed, others.len() + 1);
-            let moves = match lost {
-                Some(lost) => {
-                    let fleet = (names.as_slice(), members.as_slice());
-                    self.reassign(&mission, &scenario, &mut shares, fleet, &lost)?
-                }
-                None => Vec::new(),
-            };
-            reallocations.extend(moves);
-            let track = read_track(&v.dir.join("trajectory.csv")).unwrap_or_default();
-            others.push(FleetTrack {
-                vehicle: name.clone(),
-                track: under_way(&track, &scenario, (members[k].0, members[k].1), acceptance)
-                    .into_iter()
-                    .map(|(t, p)| [t, p[0], p[1], p[2]])
-                    .collect(),
-            });
-            vehicles.push(v);
+            launched += 1;
+            vehicles.push(
+                self.start(&exe, &mission, (&dir, &fleet_id, &link), own, members[k])
+                    .map_err(Failure::internal)?,
+            );
         }
+        let allocator_exit = self.supervise(link, &mut vehicles)?;
+        let log = read_allocator_log(&dir);
         let report = FleetReport::gather(
             &plan,
-            &shares,
-            reallocations,
+            &log,
             &vehicles,
             &scenario,
             separation,
-            acceptance,
+            mission.simulation.acceptance_radius_m,
             self.launch_interval_s,
         )?;
         let text = serde_json::to_string_pretty(&report).map_err(Failure::internal)?;
@@ -217,7 +260,10 @@ impl FleetRunArgs {
         if !self.quiet {
             report.print(&dir);
         }
-        let failed_stack = vehicles.iter().any(|v| v.exit.is_none_or(|c| c > 1));
+        let failed_stack = allocator_exit != Some(SUCCESS)
+            || vehicles
+                .iter()
+                .any(|v| !v.killed && v.exit.is_none_or(|c| c > 1));
         Ok(if failed_stack {
             INTERNAL
         } else if report.success {
@@ -227,134 +273,127 @@ impl FleetRunArgs {
         })
     }
 
-    /// `--kill-vehicle` as vehicle name → when it is lost.
-    fn kills(&self) -> Result<BTreeMap<&str, LossTrigger>, Failure> {
-        let mut out = BTreeMap::new();
-        for spec in &self.kill_vehicle {
-            let bad =
-                |why: String| Failure::bad_input(anyhow::anyhow!("--kill-vehicle {spec:?}: {why}"));
-            let (name, when) = spec
-                .split_once('@')
-                .ok_or_else(|| bad("expected vK@SIMTIME or vK@waypoint:N".into()))?;
-            name.strip_prefix('v')
-                .and_then(|k| k.parse().ok())
-                .and_then(|k: u32| (1..=self.vehicles).contains(&k).then_some(k))
-                .ok_or_else(|| bad(format!("no vehicle {name:?} (v1..v{})", self.vehicles)))?;
-            let trigger = match when.strip_prefix("waypoint:") {
-                Some(n) => LossTrigger::Waypoint(
-                    n.parse()
-                        .ok()
-                        .filter(|n| *n >= 1)
-                        .ok_or_else(|| bad(format!("{n:?} is not a waypoint count >= 1")))?,
-                ),
-                None => LossTrigger::SimTime(
-                    when.parse::<f64>()
-                        .ok()
-                        .filter(|t| t.is_finite() && *t >= 0.0)
-                        .ok_or_else(|| {
-                            bad(format!("{when:?} is not a simulation time in seconds"))
-                        })?,
-                ),
-            };
-            out.insert(name, trigger);
-        }
-        Ok(out)
-    }
-
-    /// Vehicle `k`'s loss, if its report says it was lost; `launched` vehicles are in the
-    /// water by then, itself included.
-    fn loss(
+    /// The fleet's key and allocation in `dir`, and its allocator, listening on a free
+    /// loopback port for the vehicles' bridges.
+    fn start_allocator(
         &self,
-        shares: &[Vec<[u32; 2]>],
-        k: usize,
-        report: &Report,
-        launched: usize,
-    ) -> Option<Loss> {
-        if report.status != Some(MissionStatus::Lost) {
-            return None;
-        }
-        Some(Loss {
-            vehicle: k,
-            time_s: report.mission_time_s,
-            unflown: shares[k]
-                .iter()
-                .filter(|t| !report.collected_tasks.iter().any(|&(a, b)| same(t, [a, b])))
-                .copied()
+        exe: &Path,
+        dir: &Path,
+        plan: &Allocation,
+        lockstep: bool,
+    ) -> anyhow::Result<FleetLink> {
+        let key_file = dir.join("fleet.key");
+        RunKey::generate()?.write_new_file(&key_file)?;
+        let allocation = AllocationFile {
+            vehicles: (plan.vehicles.iter())
+                .filter(|v| !v.tasks.is_empty())
+                .map(|v| AllocatedVehicle {
+                    name: v.name.clone(),
+                    tasks: v.tasks.clone(),
+                })
                 .collect(),
-            next_launch_s: self.launch_interval_s * launched as f64,
+        };
+        let allocation_file = dir.join("allocation.json");
+        std::fs::write(
+            &allocation_file,
+            serde_json::to_string_pretty(&allocation)? + "\n",
+        )?;
+        let endpoint = Endpoint::free_loopback()?;
+        let mut cmd = Command::new(exe);
+        cmd.args(["fleet", "allocator", "--listen", endpoint.as_str()])
+            .arg("--key-file")
+            .arg(&key_file)
+            .arg("--allocation")
+            .arg(&allocation_file)
+            .arg("--out")
+            .arg(dir.join("allocator.json"))
+            .arg("--timeout")
+            .arg((self.timeout + 10.0).to_string())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::from(std::fs::File::create(
+                dir.join("allocator.log"),
+            )?));
+        if lockstep {
+            cmd.arg("--lockstep");
+        }
+        for k in &self.kill_vehicle {
+            cmd.arg("--kill-vehicle").arg(k);
+        }
+        let mut child = cmd.spawn().context("cannot start the fleet's allocator")?;
+        // Its requests to kill a vehicle, a line each (`kill vK`).
+        let (tx, requests) = std::sync::mpsc::channel();
+        let stdout = child
+            .stdout
+            .take()
+            .context("the allocator's stdout is not piped")?;
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(stdout)
+                .lines()
+                .map_while(Result::ok)
+            {
+                if let Some(name) = line.strip_prefix("kill ") {
+                    let _ = tx.send(name.trim().to_string());
+                }
+            }
+        });
+        Ok(FleetLink {
+            allocator: child,
+            requests,
+            endpoint,
+            key_file,
         })
     }
 
-    /// After a vehicle is lost, the vehicles launched after the loss share their tasks and
-    /// its unflown ones anew; what none of them can fly in time is left out (lost). Those
-    /// already in the water keep theirs: handing a task to a vehicle under way is not built
-    /// (the stacks fly one after another, so the loss is news only to vehicles not launched
-    /// yet). The moves, as the report lists them.
-    fn reassign(
+    /// Until every vehicle's stack and the allocator have ended: a vehicle the allocator
+    /// asks to be killed loses every process at once (SIGKILL of its launcher; its roles
+    /// follow by their parent-death signal). The allocator's exit code.
+    fn supervise(
         &self,
-        mission: &Mission,
-        scenario: &Scenario,
-        shares: &mut [Vec<[u32; 2]>],
-        (names, members): (&[String], &[(u32, u32, f64)]),
-        lost: &Loss,
-    ) -> Result<Vec<Move>, Failure> {
-        let later: Vec<usize> = (lost.vehicle + 1..shares.len()).collect();
-        if lost.unflown.is_empty() || later.is_empty() || lost.next_launch_s < lost.time_s {
-            return Ok(lost
-                .unflown
-                .iter()
-                .map(|t| Move {
-                    time_s: lost.time_s,
-                    reason: format!("{} lost; no vehicle launched after it", names[lost.vehicle]),
-                    from: Some(names[lost.vehicle].clone()),
-                    to: None,
-                    tasks: vec![*t],
-                })
-                .collect());
+        mut link: FleetLink,
+        vehicles: &mut [Vehicle],
+    ) -> Result<Option<i32>, Failure> {
+        let deadline = Instant::now() + Duration::from_secs_f64(self.timeout.max(1.0) + 20.0);
+        let mut allocator_exit = None;
+        loop {
+            match link.requests.recv_timeout(Duration::from_millis(5)) {
+                Ok(name) => {
+                    if let Some(v) = vehicles.iter_mut().find(|v| v.name == name) {
+                        v.kill();
+                        if !self.quiet {
+                            eprintln!("fleet: {name} lost (killed, --kill-vehicle)");
+                        }
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {}
+            }
+            for v in vehicles.iter_mut() {
+                v.poll().map_err(Failure::internal)?;
+            }
+            if allocator_exit.is_none() {
+                allocator_exit = link
+                    .allocator
+                    .try_wait()
+                    .map_err(Failure::internal)?
+                    .map(|s| s.code().unwrap_or(INTERNAL));
+            }
+            let stacks_done = vehicles.iter().all(|v| v.exit.is_some() || v.killed);
+            if stacks_done && allocator_exit.is_some() {
+                return Ok(allocator_exit);
+            }
+            // A fleet without its allocator waits for nobody: end it.
+            let allocator_failed = allocator_exit.is_some_and(|c| c != SUCCESS);
+            if allocator_failed || Instant::now() > deadline {
+                for v in vehicles.iter_mut() {
+                    v.kill();
+                }
+                let _ = link.allocator.kill();
+                let _ = link.allocator.wait();
+                return Ok(allocator_exit.or(Some(INTERNAL)));
+            }
         }
-        let mut owner: Vec<([u32; 2], usize)> =
-            lost.unflown.iter().map(|t| (*t, lost.vehicle)).collect();
-        for &j in &later {
-            owner.extend(shares[j].iter().map(|t| (*t, j)));
-        }
-        let mut pool = scenario.clone();
-        pool.tasks
-            .retain(|t| owner.iter().any(|(o, _)| same(o, [t.from, t.to])));
-        let team: Vec<(u32, u32, f64)> = (later.iter().enumerate())
-            .map(|(i, &j)| {
-                let (a, b, t) = members[j];
-                (
-                    a,
-                    b,
-                    t - lost.next_launch_s - self.launch_interval_s * i as f64,
-                )
-            })
-            .collect();
-        let plan = allocate(mission, &pool, &team)?;
-        let new_owner = |t: &[u32; 2]| {
-            later
-                .iter()
-                .zip(&plan.vehicles)
-                .find(|(_, v)| v.tasks.iter().any(|n| same(n, *t)))
-                .map(|(&j, _)| j)
-        };
-        let moves = owner
-            .iter()
-            .filter_map(|&(t, from)| {
-                let to = new_owner(&t);
-                (to != Some(from)).then(|| Move {
-                    time_s: lost.time_s,
-                    reason: format!("{} lost", names[lost.vehicle]),
-                    from: Some(names[from].clone()),
-                    to: to.map(|j| names[j].clone()),
-                    tasks: vec![t],
-                })
-            })
-            .collect();
-        for (&j, new) in later.iter().zip(&plan.vehicles) {
-            shares[j] = new.tasks.clone();
-        }
-        Ok(moves)
     }
 
     /// The separation to keep, once the flags are checked against the mission.
@@ -380,13 +419,12 @@ impl FleetRunArgs {
         }
     }
 
-    /// Start vehicle `name`'s stack on its share of the tasks.
+    /// Start vehicle `name`'s stack on its share of the tasks, joined to the fleet.
     fn start(
         &self,
         exe: &Path,
         mission: &Mission,
-        fleet_dir: &Path,
-        fleet_id: &RunId,
+        (fleet_dir, fleet_id, link): (&Path, &RunId, &FleetLink),
         share: FleetShare,
         (start, destination, t_available_s): (u32, u32, f64),
     ) -> anyhow::Result<Vehicle> {
@@ -414,6 +452,10 @@ impl FleetRunArgs {
             .arg(format!("{}-{name}", fleet_id.as_str()))
             .arg("--timeout")
             .arg(self.timeout.to_string())
+            .arg("--key-file")
+            .arg(&link.key_file)
+            .arg("--join-fleet")
+            .arg(link.endpoint.as_str())
             .stdin(Stdio::null())
             .stdout(Stdio::from(log.try_clone()?))
             .stderr(Stdio::from(log));
@@ -428,6 +470,7 @@ impl FleetRunArgs {
             dir,
             child: Some(child),
             exit: None,
+            killed: false,
         })
     }
 }
@@ -461,15 +504,6 @@ struct Move {
     /// `None`: no vehicle left can fly it in time (lost).
     to: Option<String>,
     tasks: Vec<[u32; 2]>,
-}
-
-/// A vehicle lost: which, when, its tasks it had not flown, and when the next vehicle can
-/// be launched at the earliest.
-struct Loss {
-    vehicle: usize,
-    time_s: f64,
-    unflown: Vec<[u32; 2]>,
-    next_launch_s: f64,
 }
 
 /// Whether two `[from, to]` pairs name the same (undirected) task edge.
@@ -525,49 +559,17 @@ struct FleetReport {
 }
 
 impl FleetReport {
-    #[allow(clippy::too_many_arguments)]
     fn gather(
         plan: &Allocation,
-        shares: &[Vec<[u32; 2]>],
-        reallocations: Vec<Move>,
+        log: &AllocatorLog,
         vehicles: &[Vehicle],
         scenario: &shared_types::Scenario,
         separation: f64,
         acceptance: f64,
         launch_interval_s: f64,
     ) -> Result<FleetReport, Failure> {
-        let mut rows = Vec::new();
-        let mut tracks = Vec::new();
-        for ((v, share), planned) in vehicles.iter().zip(shares).zip(&plan.vehicles) {
-            let report = read_report(&v.dir);
-            let status = match v.child {
-                None => "idle".to_string(),
-                Some(_) => report
-                    .status
-                    .and_then(|s| serde_json::to_value(s).ok())
-                    .and_then(|s| s.as_str().map(str::to_owned))
-                    .unwrap_or_else(|| "no report".into()),
-            };
-            rows.push(VehicleRow {
-                name: v.name.clone(),
-                exit_code: v.exit,
-                status,
-                total_weight: report.total_weight,
-                collected_tasks: report.collected_tasks.clone(),
-                allocated_tasks: share.clone(),
-                final_route: report.final_route.clone(),
-                t_remaining_s: match v.child {
-                    None => planned.t_available_s,
-                    Some(_) => report.t_remaining_s,
-                },
-                collisions: report.collisions,
-                collisions_by_kind: report.collisions_by_kind.clone(),
-                faults: report.faults.clone(),
-            });
-            let track = read_track(&v.dir.join("trajectory.csv")).unwrap_or_default();
-            let ends = (planned.start, planned.destination);
-            tracks.push(under_way(&track, scenario, ends, acceptance));
-        }
+        let shares: Vec<Vec<[u32; 2]>> = plan.vehicles.iter().map(|v| v.tasks.clone()).collect();
+        let (rows, tracks) = vehicle_rows(plan, log, vehicles, scenario, acceptance);
         // From the tracks, independently of what each vehicle's emulator counted (the one
         // with right of way counts none: it does not know the others).
         let (approaches, min_separation) = approaches(&rows, &tracks, separation);
@@ -623,7 +625,22 @@ impl FleetReport {
                     tasks: v.tasks.clone(),
                 })
                 .collect(),
-            reallocations,
+            // No survivor is handed a lost vehicle's tasks yet (issue #33): they are lost.
+            reallocations: (log.losses.iter())
+                .filter(|l| !l.unflown.is_empty())
+                .map(|l| Move {
+                    time_s: l.time_s,
+                    reason: format!(
+                        "{} lost ({}, seen by {})",
+                        l.vehicle,
+                        if l.injected { "killed" } else { "by itself" },
+                        l.detected_by
+                    ),
+                    from: Some(l.vehicle.clone()),
+                    to: None,
+                    tasks: l.unflown.clone(),
+                })
+                .collect(),
             // Given to a vehicle at some point, flown by none.
             lost_tasks: tasks
                 .iter()
@@ -670,6 +687,71 @@ impl FleetReport {
         );
         println!("report {}", dir.join("fleet-report.json").display());
     }
+}
+
+/// `(t, [x, y, z])` rows of a vehicle's trajectory.
+type Track = Vec<(f64, [f64; 3])>;
+
+/// Each vehicle as the fleet report lists it, and its track while under way: from its own
+/// report, or, for a vehicle lost with its stack, from what the allocator last heard.
+fn vehicle_rows(
+    plan: &Allocation,
+    log: &AllocatorLog,
+    vehicles: &[Vehicle],
+    scenario: &shared_types::Scenario,
+    acceptance: f64,
+) -> (Vec<VehicleRow>, Vec<Track>) {
+    let weight_of = |t: &(u32, u32)| {
+        (plan.tasks.iter())
+            .find(|&&(a, b, _)| same(&[a, b], [t.0, t.1]))
+            .map_or(0.0, |&(_, _, w)| w)
+    };
+    let mut rows = Vec::new();
+    let mut tracks = Vec::new();
+    for (v, planned) in vehicles.iter().zip(&plan.vehicles) {
+        let report = read_report(&v.dir);
+        let seen = log.vehicles.iter().find(|l| l.name == v.name);
+        let lost = v.killed || seen.is_some_and(|l| l.member == "lost");
+        let status = match v.child {
+            None => "idle".to_string(),
+            Some(_) if lost => "lost".to_string(),
+            Some(_) => report
+                .status
+                .and_then(|s| serde_json::to_value(s).ok())
+                .and_then(|s| s.as_str().map(str::to_owned))
+                .unwrap_or_else(|| "no report".into()),
+        };
+        // A vehicle lost with its stack left no report: what the fleet last heard of it.
+        let collected: Vec<(u32, u32)> = match (lost, seen) {
+            (true, Some(l)) => l.collected_tasks.iter().map(|t| (t[0], t[1])).collect(),
+            _ => report.collected_tasks.clone(),
+        };
+        rows.push(VehicleRow {
+            name: v.name.clone(),
+            exit_code: v.exit.filter(|_| !v.killed),
+            status,
+            total_weight: if lost {
+                collected.iter().map(weight_of).fold(0.0, |a, w| a + w)
+            } else {
+                report.total_weight
+            },
+            collected_tasks: collected,
+            allocated_tasks: planned.tasks.clone(),
+            final_route: report.final_route.clone(),
+            t_remaining_s: match (v.child.is_some(), lost, seen) {
+                (false, ..) => planned.t_available_s,
+                (true, true, Some(l)) => l.t_available_s.unwrap_or(0.0),
+                _ => report.t_remaining_s,
+            },
+            collisions: report.collisions,
+            collisions_by_kind: report.collisions_by_kind.clone(),
+            faults: report.faults.clone(),
+        });
+        let track = read_track(&v.dir.join("trajectory.csv")).unwrap_or_default();
+        let ends = (planned.start, planned.destination);
+        tracks.push(under_way(&track, scenario, ends, acceptance));
+    }
+    (rows, tracks)
 }
 
 /// A fleet directory must not hold another fleet run's results (they would be mixed).

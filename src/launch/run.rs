@@ -95,6 +95,12 @@ pub struct RunArgs {
     /// shore station (`monitor --connect`) can connect there too.
     #[arg(long, value_name = "ENDPOINT", requires = "split")]
     pub link: Option<String>,
+    /// Fly with a fleet: a bridge beside the run connects to the fleet's allocator at
+    /// ENDPOINT (`fleet run` starts one), carrying `fleet_state` out and `fleet_tick` in. The
+    /// mission's `[fleet]` names the vehicle (`v1` .. `v64`), which then hears the others
+    /// as it flies and, in lockstep, waits for the fleet at every sonar period.
+    #[arg(long, value_name = "ENDPOINT", conflicts_with = "split")]
+    pub join_fleet: Option<String>,
     /// Run PROGRAM instead of `auv-stack ROLE` for a role (test fixtures), ROLE=PROGRAM.
     #[arg(long, value_name = "ROLE=PROGRAM", hide = true)]
     pub exec: Vec<String>,
@@ -223,11 +229,31 @@ struct Prepared {
 const FRONT: &str = "front";
 const BACK: &str = "back";
 
-/// The processes of a run: the three roles, or with `--split` the emulator and the front
-/// bridge in seat `front`, the planners and the back bridge in seat `back`.
-fn processes(args: &RunArgs) -> Result<Vec<ProcSpec>, Failure> {
+/// The processes of a run: the three roles (and with `--join-fleet` the bridge to the
+/// fleet), or with `--split` the emulator and the front bridge in seat `front`, the planners
+/// and the back bridge in seat `back`.
+fn processes(args: &RunArgs, mission: &Mission) -> Result<Vec<ProcSpec>, Failure> {
     if !args.split {
-        return Ok(Role::MISSION.into_iter().map(ProcSpec::new).collect());
+        let mut procs: Vec<ProcSpec> = Role::MISSION.into_iter().map(ProcSpec::new).collect();
+        if let Some(e) = &args.join_fleet {
+            let allocator = Endpoint::parse("--join-fleet", e).map_err(Failure::bad_input)?;
+            let vehicle = mission.fleet.as_ref().map_or("", |f| f.vehicle.as_str());
+            procs.push(ProcSpec {
+                args: vec![
+                    "--vehicle".into(),
+                    vehicle.into(),
+                    "--side".into(),
+                    "front".into(),
+                    "--sole-publisher".into(),
+                    "--topics".into(),
+                    shared_types::wire::FLEET_TOPICS.join(","),
+                    "--connect".into(),
+                    allocator.to_string(),
+                ],
+                ..ProcSpec::new(Role::BridgeFront)
+            });
+        }
+        return Ok(procs);
     }
     crate::launch::bridge::check_vehicle(&args.vehicle)?;
     let link = match &args.link {
@@ -297,6 +323,7 @@ fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
     };
     let mut mission = args.mission.load()?;
     args.clock.apply(&mut mission)?;
+    join_fleet(args, &mut mission)?;
     let scenario = Scenario::generate(&mission)?;
     let seed = mission.simulation.seed;
     let id = match &args.run_id {
@@ -318,7 +345,7 @@ fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
     if let Some(seed) = args.chaos {
         faults.extend(chaos(seed, scenario.t_available_s));
     }
-    let mut procs = processes(args)?;
+    let mut procs = processes(args, &mission)?;
     for (role, program) in parse_overrides(&args.exec)? {
         for p in procs.iter_mut().filter(|p| p.role == role) {
             p.program = Some(program.clone());
@@ -357,6 +384,32 @@ fn prepare(args: &RunArgs) -> Result<Prepared, Failure> {
         faults,
         procs,
     })
+}
+
+/// With `--join-fleet` the mission flies with its fleet (`fleet.live`); a mission that says
+/// so without the flag would wait for a fleet nobody connects it to.
+fn join_fleet(args: &RunArgs, mission: &mut Mission) -> Result<(), Failure> {
+    let bad = |m: String| Failure::bad_input(anyhow::anyhow!(m));
+    match (&args.join_fleet, mission.fleet.as_mut()) {
+        (None, Some(f)) if f.live => Err(bad(
+            "fleet.live: set by `run --join-fleet ENDPOINT` (the bridge to the fleet); without it the vehicle would wait for a fleet nobody connects it to"
+                .into(),
+        )),
+        (Some(_), None) => Err(bad(
+            "--join-fleet: the mission has no [fleet] section naming the vehicle (fleet.vehicle = \"v1\" and its fleet.tasks)"
+                .into(),
+        )),
+        (Some(_), Some(f)) => {
+            f.live = true;
+            f.number().map(|_| ()).ok_or_else(|| {
+                bad(format!(
+                    "fleet.vehicle {:?}: a vehicle flying with its fleet is named v1 .. v64",
+                    f.vehicle
+                ))
+            })
+        }
+        (None, _) => Ok(()),
+    }
 }
 
 /// `runs/<timestamp>-<seed>/`, with `-2`, `-3`, … when that already exists.

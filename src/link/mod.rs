@@ -11,8 +11,8 @@ pub mod session;
 pub mod side;
 
 use shared_types::messages::{
-    LocalPath, Message, MissionProgress, MissionStatus, ObstacleSnapshot, PathAck, Route,
-    VehicleStates,
+    FleetState, FleetTick, LocalPath, Message, MissionProgress, MissionStatus, ObstacleSnapshot,
+    PathAck, Route, VehicleStates,
 };
 
 /// Whether a message ends the mission (only a final `MissionProgress` does).
@@ -32,6 +32,9 @@ pub fn for_topic<F: ForTopic>(topic: &str, f: F) -> Option<F::Out> {
     fn progress_ends(p: &MissionProgress) -> bool {
         MissionStatus::from_code(p.status).is_some_and(|s| s != MissionStatus::Running)
     }
+    fn fleet_state_ends(p: &FleetState) -> bool {
+        MissionStatus::from_code(p.status).is_some_and(|s| s != MissionStatus::Running)
+    }
     Some(match topic {
         "route" => f.with::<Route>(never),
         "local_path" => f.with::<LocalPath>(never),
@@ -39,6 +42,8 @@ pub fn for_topic<F: ForTopic>(topic: &str, f: F) -> Option<F::Out> {
         "mission_progress" => f.with::<MissionProgress>(progress_ends),
         "obstacle_snapshot" => f.with::<ObstacleSnapshot>(never),
         "vehicle_state" => f.with::<VehicleStates>(never),
+        "fleet_state" => f.with::<FleetState>(fleet_state_ends),
+        "fleet_tick" => f.with::<FleetTick>(never),
         _ => return None,
     })
 }

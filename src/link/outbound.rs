@@ -155,14 +155,7 @@ impl Sender {
     ) -> anyhow::Result<Sender> {
         let publishers: Vec<zenoh::pubsub::Publisher<'static>> = keys
             .iter()
-            .map(|k| {
-                session
-                    .declare_publisher(k.clone())
-                    // A lockstep mission must not lose a message: wait for the link instead.
-                    .congestion_control(zenoh::qos::CongestionControl::Block)
-                    .wait()
-                    .map_err(|e| anyhow::anyhow!("cannot declare the zenoh publisher {k}: {e}"))
-            })
+            .map(|k| super::session::lossless_publisher(session, k.clone()))
             .collect::<anyhow::Result<_>>()?;
         let periodic: Vec<bool> = keys.iter().map(|k| k.ends_with("/vehicle_state")).collect();
         Ok(Sender {

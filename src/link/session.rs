@@ -211,6 +211,49 @@ pub fn open(
     })
 }
 
+/// The frames a bridge that announced the liveliness token `token`
+/// (`auv/<vehicle>/_bridge/<side>`) still holds in its `_recent` cache, oldest first: what a
+/// peer that joined late missed. With the cache's key; none when the token names no
+/// vehicle or nobody answers within [`QUERY_TIMEOUT`].
+pub fn recent_frames(session: &zenoh::Session, token: &str) -> (String, Vec<Vec<u8>>) {
+    use zenoh::Wait;
+    let Some(vehicle) = token.strip_prefix("auv/").and_then(|t| t.split('/').next()) else {
+        return (String::new(), Vec::new());
+    };
+    let side = token.rsplit('/').next().unwrap_or("");
+    let key = format!("auv/{vehicle}/_recent/{side}");
+    let Ok(replies) = session
+        .get(key.clone())
+        .target(zenoh::query::QueryTarget::All)
+        .consolidation(zenoh::query::ConsolidationMode::None)
+        .timeout(QUERY_TIMEOUT)
+        .wait()
+    else {
+        return (key, Vec::new());
+    };
+    let mut frames = Vec::new();
+    while let Ok(reply) = replies.recv() {
+        if let Ok(sample) = reply.result() {
+            frames.push(sample.payload().to_bytes().into_owned());
+        }
+    }
+    (key, frames)
+}
+
+/// A publisher on `key` that waits for the link rather than drop a message (a lockstep
+/// mission must not lose one).
+pub fn lossless_publisher(
+    session: &zenoh::Session,
+    key: String,
+) -> anyhow::Result<zenoh::pubsub::Publisher<'static>> {
+    use zenoh::Wait;
+    session
+        .declare_publisher(key.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("cannot declare the zenoh publisher {key}: {e}"))
+}
+
 /// How long a query for a peer's recent messages may take before the bridge goes on without
 /// the answer (and asks again at the next gap).
 pub const QUERY_TIMEOUT: Duration = Duration::from_secs(2);

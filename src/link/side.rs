@@ -2,7 +2,7 @@
 
 use clap::ValueEnum;
 use shared_types::messages::Role;
-use shared_types::wire::BRIDGED_TOPICS;
+use shared_types::wire::MISSION_TOPICS;
 
 /// Which computer a bridge sits on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -37,7 +37,7 @@ impl Side {
         match self {
             Side::Front => matches!(
                 topic,
-                "mission_progress" | "obstacle_snapshot" | "vehicle_state"
+                "mission_progress" | "obstacle_snapshot" | "vehicle_state" | "fleet_state"
             ),
             Side::Back => matches!(topic, "route" | "local_path" | "path_ack"),
             Side::Shore => false,
@@ -45,12 +45,14 @@ impl Side {
     }
 
     /// The topics bridged when `--topics` is not given: what the other side's processes
-    /// consume, plus vehicle states for the shore.
+    /// consume, plus vehicle states for the shore (a fleet's topics only when named:
+    /// `run --join-fleet` does).
     pub fn default_topics(self) -> Vec<&'static str> {
         match self {
-            Side::Front | Side::Shore => BRIDGED_TOPICS.to_vec(),
-            Side::Back => BRIDGED_TOPICS
-                .into_iter()
+            Side::Front | Side::Shore => MISSION_TOPICS.to_vec(),
+            Side::Back => MISSION_TOPICS
+                .iter()
+                .copied()
                 .filter(|t| *t != "vehicle_state")
                 .collect(),
         }

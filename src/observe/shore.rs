@@ -168,30 +168,11 @@ fn tap(
 
 /// A bridge's recent frames (its `_recent` cache): what a shore that joined late missed.
 fn recent(session: &zenoh::Session, token: &str) -> Vec<Event> {
-    let Some(name) = vehicle_of(token) else {
-        return Vec::new();
-    };
-    let side = token.rsplit('/').next().unwrap_or("");
-    let key = format!("auv/{name}/_recent/{side}");
-    let Ok(replies) = session
-        .get(key.clone())
-        .target(zenoh::query::QueryTarget::All)
-        .consolidation(zenoh::query::ConsolidationMode::None)
-        .timeout(session::QUERY_TIMEOUT)
-        .wait()
-    else {
-        return Vec::new();
-    };
-    let mut out = Vec::new();
-    while let Ok(reply) = replies.recv() {
-        if let Ok(sample) = reply.result() {
-            out.push(Event::Frame(
-                key.clone(),
-                sample.payload().to_bytes().into_owned(),
-            ));
-        }
-    }
-    out
+    let (key, frames) = session::recent_frames(session, token);
+    frames
+        .into_iter()
+        .map(|f| Event::Frame(key.clone(), f))
+        .collect()
 }
 
 fn follow(sessions: &[zenoh::Session], rx: &Receiver<Event>, args: &ShoreArgs) -> CmdResult {

@@ -1,10 +1,19 @@
-//! The other vehicles of a fleet, as this vehicle's world has them (`fleet.others` of its
-//! mission): each follows its recorded track while under way, is known to this vehicle
-//! through the fleet's state messages (its position and velocity, at every sonar period,
-//! planned around like a moving obstacle), and is a collision when closer than the
-//! separation.
+//! The other vehicles of a fleet, as this vehicle's world has them.
+//!
+//! * Flying with the fleet (`fleet.live`, [`FleetLink`]): at every sonar period the vehicle
+//!   reports its fixes of the period to the fleet's allocator and hears back where the
+//!   others under way were ([`TickIn`]); in lockstep it waits for that answer, so every
+//!   vehicle's world sees the others at the same simulation times. Each other vehicle is a
+//!   moving obstacle from its last fix (planned around like any), and an approach closer
+//!   than the separation at any fix is a collision (kind `vehicle`).
+//! * Giving way to recorded tracks (`fleet.others`, [`OtherVehicle`]): each follows its
+//!   track while under way, known to this vehicle at every sonar period.
 
+use std::collections::BTreeSet;
+
+use serde::{Deserialize, Serialize};
 use shared_types::domain::ObstacleEstimate;
+use shared_types::limits::MAX_FLEET_FIXES;
 use shared_types::mission::Mission;
 use shared_types::obstacle::ObstacleKind;
 use shared_types::world::WORLD_OBSTACLE_ID_BASE;
@@ -83,6 +92,131 @@ pub fn others(mission: &Mission) -> Vec<OtherVehicle> {
         .collect()
 }
 
+/// The obstacle id of vehicle number `vehicle` of the fleet.
+pub fn peer_id(vehicle: u32) -> u32 {
+    FLEET_ID_BASE + vehicle
+}
+
+/// A vehicle at one moment: time, position, velocity over ground.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fix {
+    pub t: f64,
+    pub p: P3,
+    pub v: P3,
+}
+
+/// Another vehicle under way as a tick tells it: its number and its fixes of the period.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PeerIn {
+    pub vehicle: u32,
+    pub fixes: Vec<Fix>,
+}
+
+/// The fleet after the period ending at `sim_time_s`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickIn {
+    pub sim_time_s: f64,
+    pub peers: Vec<PeerIn>,
+}
+
+/// This vehicle's side of a live fleet (part of the checkpoint).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FleetLink {
+    /// Lockstep: the tick it waits for (the time of its last report).
+    pub awaiting: Option<f64>,
+    /// The sonar period's snapshot waits for that tick (the others in it are of its time).
+    pub snapshot_due: bool,
+    /// The final report (mission over) has gone out.
+    pub final_sent: bool,
+    /// The time of the last tick taken.
+    last_tick_s: Option<f64>,
+    /// Own fixes not reported yet, and the last ones reported (to check the peers' against).
+    unsent: Vec<Fix>,
+    recent: Vec<Fix>,
+    /// Obstacle ids of the vehicles the last tick told of.
+    heard: BTreeSet<u32>,
+}
+
+impl FleetLink {
+    /// An own fix (at the state rate; one not newer than the last is ignored).
+    pub fn record(&mut self, fix: Fix) {
+        if self.recent.last().is_some_and(|f| f.t >= fix.t) {
+            return;
+        }
+        self.unsent.push(fix);
+        self.recent.push(fix);
+        let keep = 3 * MAX_FLEET_FIXES;
+        if self.recent.len() > keep {
+            self.recent.drain(..self.recent.len() - keep);
+        }
+    }
+
+    /// The fixes for the next report: the newest [`MAX_FLEET_FIXES`] since the last one.
+    pub fn take_unsent(&mut self) -> Vec<Fix> {
+        let from = self.unsent.len().saturating_sub(MAX_FLEET_FIXES);
+        let out = self.unsent[from..].to_vec();
+        self.unsent.clear();
+        out
+    }
+
+    /// Whether `tick` is news: in lockstep the one awaited, in real time a newer one. Taking
+    /// it ends the wait.
+    pub fn take(&mut self, tick: &TickIn, lockstep: bool) -> bool {
+        let news = if lockstep {
+            self.awaiting == Some(tick.sim_time_s)
+        } else {
+            self.last_tick_s.is_none_or(|t| tick.sim_time_s > t)
+        };
+        if news {
+            self.awaiting = None;
+            self.last_tick_s = Some(tick.sim_time_s);
+        }
+        news
+    }
+
+    /// The vehicles `tick` tells of, by obstacle id; returns those it no longer tells of.
+    pub fn hear(&mut self, tick: &TickIn) -> Vec<u32> {
+        let now: BTreeSet<u32> = tick.peers.iter().map(|p| peer_id(p.vehicle)).collect();
+        let gone = self.heard.difference(&now).copied().collect();
+        self.heard = now;
+        gone
+    }
+
+    /// Where this vehicle was at `t`: between its recent fixes (linear), `None` outside them.
+    pub fn own_at(&self, t: f64) -> Option<P3> {
+        let k = self.recent.partition_point(|f| f.t < t);
+        let b = self.recent.get(k)?;
+        if b.t == t {
+            return Some(b.p);
+        }
+        let a = self.recent.get(k.checked_sub(1)?)?;
+        let f = (t - a.t) / (b.t - a.t);
+        Some(std::array::from_fn(|i| a.p[i] + f * (b.p[i] - a.p[i])))
+    }
+}
+
+/// What another vehicle's last fix tells this one: a moving obstacle of radius
+/// `separation` about it, σ `sigma_m`, drifting like the others.
+pub fn peer_estimate(
+    vehicle: u32,
+    fix: &Fix,
+    separation: f64,
+    sigma_m: f64,
+    sigma_growth: f64,
+) -> ObstacleEstimate {
+    ObstacleEstimate {
+        id: peer_id(vehicle),
+        kind: ObstacleKind::Moving,
+        sensed: true,
+        position: fix.p,
+        velocity: fix.v,
+        radius: separation,
+        sigma_m,
+        sigma_growth,
+        observed_at_s: fix.t,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,5 +246,74 @@ mod tests {
         assert_eq!(e.position, [2.0, 0.0, 20.0]);
         assert_eq!(e.kind, ObstacleKind::Moving);
         assert_eq!((e.radius, e.observed_at_s), (30.0, 11.0));
+    }
+
+    fn fix(t: f64, x: f64) -> Fix {
+        Fix {
+            t,
+            p: [x, 0.0, 20.0],
+            v: [1.0, 0.0, 0.0],
+        }
+    }
+
+    #[test]
+    fn a_live_link_reports_each_fix_once_and_remembers_where_it_was() {
+        let mut l = FleetLink::default();
+        for k in 1..=5 {
+            l.record(fix(f64::from(k), 2.0 * f64::from(k)));
+        }
+        let sent = l.take_unsent();
+        assert_eq!(sent.len(), 5);
+        assert!(l.take_unsent().is_empty());
+        // Exactly at a fix, between two (2 m per second), and outside them.
+        assert_eq!(l.own_at(3.0), Some([6.0, 0.0, 20.0]));
+        assert_eq!(l.own_at(3.25), Some([6.5, 0.0, 20.0]));
+        assert_eq!(l.own_at(0.5), None);
+        assert_eq!(l.own_at(5.5), None);
+        // A long period reports its newest fixes only.
+        for k in 6..=20 {
+            l.record(fix(f64::from(k), 0.0));
+        }
+        let sent = l.take_unsent();
+        assert_eq!(sent.len(), MAX_FLEET_FIXES);
+        assert_eq!(sent.last().map(|f| f.t), Some(20.0));
+    }
+
+    #[test]
+    fn lockstep_takes_the_awaited_tick_only_and_real_time_any_newer_one() {
+        let tick = |t: f64| TickIn {
+            sim_time_s: t,
+            peers: vec![],
+        };
+        let mut l = FleetLink {
+            awaiting: Some(10.0),
+            ..Default::default()
+        };
+        assert!(!l.take(&tick(5.0), true));
+        assert!(l.take(&tick(10.0), true));
+        assert_eq!(l.awaiting, None);
+        assert!(!l.take(&tick(10.0), true));
+        let mut r = FleetLink::default();
+        assert!(r.take(&tick(5.0), false));
+        assert!(!r.take(&tick(5.0), false));
+        assert!(!r.take(&tick(4.0), false));
+        assert!(r.take(&tick(6.0), false));
+    }
+
+    #[test]
+    fn vehicles_no_longer_told_of_are_forgotten() {
+        let mut l = FleetLink::default();
+        let peers = |ks: &[u32]| TickIn {
+            sim_time_s: 5.0,
+            peers: ks
+                .iter()
+                .map(|&k| PeerIn {
+                    vehicle: k,
+                    fixes: vec![fix(5.0, 0.0)],
+                })
+                .collect(),
+        };
+        assert!(l.hear(&peers(&[2, 3])).is_empty());
+        assert_eq!(l.hear(&peers(&[3])), vec![peer_id(2)]);
     }
 }

@@ -1,7 +1,9 @@
 //! The vehicle-emulator process: owns the sim clock and plays vehicle and ocean on iceoryx2.
 //!
 //! Subscribes to `route`, `local_path` and `path_ack`; publishes `vehicle_state`,
-//! `mission_progress`, `obstacle_snapshot` and `heartbeat`.
+//! `mission_progress`, `obstacle_snapshot` and `heartbeat`. Flying with a fleet
+//! (`fleet.live`) it also publishes `fleet_state` at every sonar period and takes the
+//! fleet's answer from `fleet_tick` (in lockstep it waits for it there).
 //!
 //! * Lockstep: the world runs as fast as it can and stops whenever it needs an answer (a route
 //!   decision at a waypoint, the next edge's path, the verdict on a snapshot); the process then
@@ -17,15 +19,17 @@ use std::time::{Duration, Instant};
 use shared_types::clock::monotonic_ns;
 use shared_types::ipc::{Bus, IpcError, Publisher, Subscriber, TopicLatency, WakeSource};
 use shared_types::messages::{
-    LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route, StateSample, VehicleStates,
+    FleetFix, FleetState, FleetTick, LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route,
+    StateSample, VehicleStates,
 };
 use shared_types::node::{Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, run_role};
 use shared_types::protocol::{check_path, check_route};
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
+use crate::fleet::{Fix, PeerIn, TickIn};
 use crate::lookahead::{Decision, Lookahead};
 use crate::world::{
-    AckIn, CollisionKind, Output, PathIn, Phase, ProgressOut, RouteIn, StateOut, World,
+    AckIn, CollisionKind, FleetOut, Output, PathIn, Phase, ProgressOut, RouteIn, StateOut, World,
     WorldConfig, WorldState,
 };
 use shared_types::limits::MAX_STATES_PER_MESSAGE;
@@ -57,6 +61,8 @@ struct Publishers {
     state: Publisher<VehicleStates>,
     progress: Publisher<MissionProgress>,
     snapshot: Publisher<ObstacleSnapshot>,
+    /// Flying with the fleet (`fleet.live`).
+    fleet: Option<Publisher<FleetState>>,
 }
 
 /// Publish `outs` in order, consecutive vehicle states together in messages of up to
@@ -152,6 +158,11 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
         }
         // Batched by `publish_all`; a lone one goes as a batch of one.
         Output::State(v) => publish_states(&mut p.state, &[v])?,
+        Output::Fleet(f) => {
+            if let Some(fleet) = p.fleet.as_mut() {
+                publish_fleet(fleet, f)?;
+            }
+        }
         Output::Collision {
             kind,
             obstacle,
@@ -173,6 +184,55 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
     Ok(())
 }
 
+fn publish_fleet(p: &mut Publisher<FleetState>, f: &FleetOut) -> Result<(), NodeError> {
+    p.publish(f.sim_time_s, |m: &mut FleetState| {
+        m.status = f.status as u32;
+        m.under_way = u32::from(f.under_way);
+        m.edges_done = f.edges_done;
+        m.waypoint = f.waypoint;
+        m.collisions_vehicle = f.collisions_vehicle;
+        m.t_available_s = f.t_available_s;
+        m.collected_weight = f.collected_weight;
+        for x in &f.fixes {
+            m.fixes
+                .push(FleetFix {
+                    sim_time_s: x.t,
+                    position: x.p,
+                    velocity: x.v,
+                })
+                .map_err(|capacity| format!("fixes: more than {capacity}"))?;
+        }
+        let tasks: Vec<[u32; 2]> = f.collected.iter().map(|&(a, b)| [a, b]).collect();
+        m.collected_tasks
+            .set(&tasks, "FleetState", "collected_tasks")
+            .map_err(|e| e.to_string())
+    })
+    .map_err(IpcError::from)?;
+    Ok(())
+}
+
+/// A tick as the world takes it.
+fn tick_in(t: &FleetTick) -> TickIn {
+    let fixes = |fs: &[FleetFix]| {
+        fs.iter()
+            .map(|f| Fix {
+                t: f.sim_time_s,
+                p: f.position,
+                v: f.velocity,
+            })
+            .collect()
+    };
+    TickIn {
+        sim_time_s: t.header.sim_time_s,
+        peers: (t.peers.as_slice().iter())
+            .map(|p| PeerIn {
+                vehicle: p.vehicle,
+                fixes: fixes(p.fixes.as_slice()),
+            })
+            .collect(),
+    }
+}
+
 /// Re-plan reaction: from publishing the MissionProgress that triggered a re-plan to
 /// receiving the new route's first path.
 #[derive(Default)]
@@ -187,26 +247,39 @@ struct EmulatorInputs {
     route: Subscriber<Route>,
     path: Subscriber<LocalPath>,
     ack: Subscriber<PathAck>,
+    /// Flying with the fleet (`fleet.live`).
+    fleet: Option<Subscriber<FleetTick>>,
 }
 
 impl Inputs for EmulatorInputs {
     fn wake_sources(&self) -> Vec<WakeSource<'_>> {
-        vec![
+        let mut w = vec![
             self.route.wake_source(),
             self.path.wake_source(),
             self.ack.wake_source(),
-        ]
+        ];
+        w.extend(self.fleet.as_ref().map(|f| f.wake_source()));
+        w
     }
     fn has_samples(&self) -> bool {
-        self.route.has_samples() || self.path.has_samples() || self.ack.has_samples()
+        self.route.has_samples()
+            || self.path.has_samples()
+            || self.ack.has_samples()
+            || self.fleet.as_ref().is_some_and(|f| f.has_samples())
     }
     fn rejected(&self) -> u64 {
-        self.route.rejected_count() + self.path.rejected_count() + self.ack.rejected_count()
+        self.route.rejected_count()
+            + self.path.rejected_count()
+            + self.ack.rejected_count()
+            + self.fleet.as_ref().map_or(0, |f| f.rejected_count())
     }
     fn report(&self, stats: &mut RoleStats) {
         stats.add_subscriber(&self.route);
         stats.add_subscriber(&self.path);
         stats.add_subscriber(&self.ack);
+        if let Some(f) = &self.fleet {
+            stats.add_subscriber(f);
+        }
     }
 }
 
@@ -221,6 +294,8 @@ struct EmulatorNode {
     step0: u64,
     /// The next sonar period, flown while a verdict is pending (lockstep).
     ahead: Option<Lookahead>,
+    /// Fleet ticks come in while a look-ahead runs: taken once it is decided.
+    ticks: Vec<TickIn>,
 }
 
 impl EmulatorNode {
@@ -346,6 +421,11 @@ impl RoleLogic for EmulatorNode {
                 still_valid: a.still_valid == 1,
             })
             .collect();
+        if let Some(f) = &inputs.fleet {
+            let own = self.ctx.mission.fleet.as_ref().and_then(|f| f.number());
+            let ticks = f.collect()?;
+            (self.ticks).extend(ticks.iter().filter(|t| Some(t.vehicle) == own).map(tick_in));
+        }
         let budget = self.step_budget();
         let others = !routes.is_empty() || !paths.is_empty();
         let decision = self.ahead.as_ref().map(|a| a.decide(others, &acks));
@@ -375,6 +455,10 @@ impl RoleLogic for EmulatorNode {
             }
         }
         if self.ahead.is_none() {
+            for t in std::mem::take(&mut self.ticks) {
+                let outs = self.world.on_fleet(&t);
+                self.emit(&outs)?;
+            }
             let outs = self.world.advance(budget);
             self.emit(&outs)?;
             self.ahead = Lookahead::start(&mut self.world, budget);
@@ -390,6 +474,9 @@ impl RoleLogic for EmulatorNode {
     fn refresh(&self) {
         self.pubs.progress.refresh();
         self.pubs.snapshot.refresh();
+        if let Some(f) = &self.pubs.fleet {
+            f.refresh();
+        }
     }
 
     fn report(&self, stats: &mut RoleStats) {
@@ -435,15 +522,18 @@ fn start_world(ctx: &RoleContext, pubs: &mut Publishers) -> Result<World, NodeEr
 
 pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
     let bus = Bus::join(&ctx.run, &ctx.key, ctx.role.as_str(), true)?;
+    let live = ctx.mission.fleet.as_ref().is_some_and(|f| f.live);
     let inputs = EmulatorInputs {
         route: Subscriber::new(&bus, ctx.ids)?,
         path: Subscriber::new(&bus, ctx.ids)?,
         ack: Subscriber::new(&bus, ctx.ids)?,
+        fleet: live.then(|| Subscriber::new(&bus, ctx.ids)).transpose()?,
     };
     let mut pubs = Publishers {
         state: Publisher::new(&bus)?,
         progress: Publisher::new(&bus)?,
         snapshot: Publisher::new(&bus)?,
+        fleet: live.then(|| Publisher::new(&bus)).transpose()?,
     };
     let world = start_world(&ctx, &mut pubs)?;
     let reaction = Reaction {
@@ -459,6 +549,7 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         wall0: Instant::now(),
         step0,
         ahead: None,
+        ticks: Vec::new(),
     };
     run_role(&ctx, &inputs, &mut logic)
 }

@@ -23,7 +23,7 @@ use shared_types::scenario::Scenario;
 use shared_types::world::WORLD_OBSTACLE_ID_BASE;
 
 use crate::P3;
-use crate::fleet::OtherVehicle;
+use crate::fleet::{Fix, FleetLink, OtherVehicle, TickIn, peer_estimate, peer_id};
 use crate::guidance::PathFollower;
 use crate::kinematic::Command;
 use crate::obstacles::{TrueObstacle, uncertain_radius};
@@ -169,9 +169,25 @@ pub struct StateOut {
     pub following: bool,
 }
 
+/// A report to the fleet (`fleet.live`): at every sonar period and once at the end.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleetOut {
+    pub sim_time_s: f64,
+    pub status: MissionStatus,
+    pub under_way: bool,
+    pub edges_done: u32,
+    pub waypoint: u32,
+    pub collisions_vehicle: u32,
+    pub t_available_s: f64,
+    pub collected_weight: f64,
+    pub fixes: Vec<Fix>,
+    pub collected: Vec<(u32, u32)>,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Output {
     Progress(ProgressOut),
+    Fleet(FleetOut),
     Snapshot(SnapshotOut),
     State(StateOut),
     Collision {
@@ -274,6 +290,9 @@ pub struct WorldState {
     /// A mid-edge request to announce at the next `advance`.
     #[serde(default)]
     announce: bool,
+    /// Its side of a live fleet.
+    #[serde(default)]
+    pub fleet: FleetLink,
 }
 
 /// At every sonar period, for every moving obstacle in the water: did its truth lie inside
@@ -307,6 +326,8 @@ pub struct WorldConfig {
     /// The fleet's vehicles this one gives way to, and how far it keeps from them.
     others: Vec<OtherVehicle>,
     separation_m: f64,
+    /// Flies with its fleet as it happens (`fleet.live`).
+    pub live: bool,
     /// When it is put in the water (a fleet's later vehicles wait; 0 alone), and when it
     /// is lost (`fleet run --kill-vehicle`).
     launch_s: f64,
@@ -337,6 +358,7 @@ impl WorldConfig {
                 + mission.path_planner.safety_margin_m,
             others: crate::fleet::others(mission),
             separation_m: mission.fleet.as_ref().map_or(0.0, |f| f.separation_m),
+            live: mission.fleet.as_ref().is_some_and(|f| f.live),
             launch_s: mission.fleet.as_ref().map_or(0.0, |f| f.launch_s),
             lost_at: mission.fleet.as_ref().and_then(|f| f.lost_at),
         }
@@ -392,6 +414,7 @@ impl World {
             coverage: Coverage::default(),
             mid_edge: 0,
             announce: false,
+            fleet: FleetLink::default(),
         };
         let mut world = World { cfg, st };
         world.chart_obstacles();
@@ -504,6 +527,7 @@ impl World {
     /// Whether time runs without an answer from the planners (in lockstep too).
     pub fn can_run(&self) -> bool {
         matches!(self.st.phase, Phase::Driving | Phase::Launching)
+            && self.st.fleet.awaiting.is_none()
     }
 
     pub fn t_available_left(&self) -> f64 {
@@ -938,11 +962,15 @@ impl World {
         for _ in 0..max_steps {
             match self.st.phase {
                 Phase::Done => break,
+                _ if self.st.fleet.awaiting.is_some() => break,
                 Phase::Driving | Phase::Launching => {}
                 _ if self.cfg.lockstep => break,
                 _ => {}
             }
             self.step(&mut out);
+            if self.cfg.live {
+                self.report_to_fleet(&mut out);
+            }
             if self.st.phase == Phase::Launching && self.now() >= self.cfg.launch_s {
                 self.st.phase = Phase::AwaitDecision;
                 out.push(Output::Progress(self.progress()));
@@ -953,6 +981,106 @@ impl World {
             if stop {
                 break;
             }
+        }
+        // A mission ended by a message (a route that says finish) still leaves the fleet.
+        if self.cfg.live && self.st.phase == Phase::Done {
+            self.report_to_fleet(&mut out);
+        }
+        out
+    }
+
+    /// After a step, flying with the fleet: record the fix at the state rate; report at
+    /// every sonar period (in lockstep then wait for the fleet's answer) and when the
+    /// mission is over.
+    fn report_to_fleet(&mut self, out: &mut Vec<Output>) {
+        if self.st.fleet.final_sent {
+            return;
+        }
+        let step = self.st.step;
+        let done = self.st.phase == Phase::Done;
+        if step.is_multiple_of(self.cfg.state_every) && self.st.fleet.awaiting.is_none() {
+            let k = self.st.vehicle.kinematics();
+            let fix = Fix {
+                t: self.now(),
+                p: k.position,
+                v: k.velocity,
+            };
+            self.st.fleet.record(fix);
+        }
+        let period_end = step > 0 && step.is_multiple_of(self.cfg.snapshot_every);
+        if !(done || period_end) {
+            return;
+        }
+        if !done && self.cfg.lockstep {
+            self.st.fleet.awaiting = Some(self.now());
+        }
+        self.st.fleet.final_sent = done;
+        out.push(Output::Fleet(FleetOut {
+            sim_time_s: self.now(),
+            status: self.st.status,
+            under_way: self.st.phase != Phase::Launching,
+            edges_done: self.st.edges_done,
+            waypoint: self.current_waypoint(),
+            collisions_vehicle: self.st.vehicle_approaches,
+            t_available_s: self.t_available_left(),
+            collected_weight: self.st.collected_weight,
+            fixes: self.st.fleet.take_unsent(),
+            collected: self.st.collected.clone(),
+        }));
+    }
+
+    /// The fleet's answer to a report: the others under way become moving obstacles at
+    /// their last fix, an approach closer than the separation at any of their fixes is a
+    /// collision (none while this vehicle waits on deck), and the sonar period's snapshot,
+    /// held for this answer, is taken.
+    pub fn on_fleet(&mut self, tick: &TickIn) -> Vec<Output> {
+        let mut out = Vec::new();
+        if !self.cfg.live
+            || self.st.phase == Phase::Done
+            || !self.st.fleet.take(tick, self.cfg.lockstep)
+        {
+            return out;
+        }
+        for gone in self.st.fleet.hear(tick) {
+            self.st.knowledge.remove(&gone);
+            self.st.in_contact.remove(&gone);
+        }
+        let (sep, sigma) = (self.cfg.separation_m, self.cfg.sonar.noise_sigma);
+        let on_deck = self.st.phase == Phase::Launching;
+        for peer in &tick.peers {
+            let Some(last) = peer.fixes.last() else {
+                continue;
+            };
+            let e = peer_estimate(peer.vehicle, last, sep, sigma, self.cfg.sigma_growth);
+            self.st.knowledge.insert(e.id, e);
+            if on_deck {
+                continue;
+            }
+            let id = peer_id(peer.vehicle);
+            for f in &peer.fixes {
+                let Some(own) = self.st.fleet.own_at(f.t) else {
+                    continue;
+                };
+                if distance(own, f.p) >= sep {
+                    self.st.in_contact.remove(&id);
+                } else if self.st.in_contact.insert(id) {
+                    self.st.collisions += 1;
+                    self.st.vehicle_approaches += 1;
+                    out.push(Output::Collision {
+                        kind: CollisionKind::Vehicle,
+                        obstacle: id,
+                        sim_time_s: f.t,
+                        position: own,
+                    });
+                }
+            }
+        }
+        if std::mem::take(&mut self.st.fleet.snapshot_due) && self.st.phase == Phase::Driving {
+            let snap = self.snapshot();
+            self.st.phase = Phase::AwaitAck {
+                snapshot_no: snap.snapshot_no,
+            };
+            out.push(Output::Snapshot(snap));
         }
         out
     }
@@ -1041,6 +1169,11 @@ impl World {
             return;
         }
         if driving && self.st.step.is_multiple_of(self.cfg.snapshot_every) {
+            if self.cfg.live && self.cfg.lockstep {
+                // Taken once the fleet has answered: the others in it are of its time.
+                self.st.fleet.snapshot_due = true;
+                return;
+            }
             let snap = self.snapshot();
             if self.cfg.lockstep {
                 self.st.phase = Phase::AwaitAck {

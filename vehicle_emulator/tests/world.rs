@@ -460,3 +460,135 @@ fn a_look_ahead_that_any_other_message_refutes_puts_the_world_back_where_it_stop
     w.on_ack(keeps);
     assert!(!w.advance(1_000_000).is_empty());
 }
+
+#[test]
+fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_close_one() {
+    use shared_types::mission::FleetShare;
+    use vehicle_emulator::fleet::{Fix, PeerIn, TickIn, peer_id};
+    use vehicle_emulator::world::CollisionKind;
+
+    let (mut m, s, route) = setup();
+    m.fleet = Some(FleetShare {
+        vehicle: "v1".into(),
+        tasks: s.tasks.iter().map(|t| [t.from, t.to]).collect(),
+        launch_s: 0.0,
+        separation_m: 30.0,
+        others: Vec::new(),
+        lost_at: None,
+        live: true,
+    });
+    let s = Scenario::generate(&m).unwrap();
+    let period = m.sonar.period_s;
+    let mut w = World::new(WorldConfig::new(&m, &s));
+    let script = Script { route };
+    let first = w.start();
+    script.serve(&mut w, &first);
+
+    // To the first sonar period: one report with the period's fixes (one a second), no
+    // snapshot yet, and the world stands still until the fleet answers.
+    let outs = w.advance(1_000_000);
+    let reports: Vec<_> = outs
+        .iter()
+        .filter_map(|o| match o {
+            Output::Fleet(f) => Some(f.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(reports.len(), 1);
+    let r = &reports[0];
+    assert_eq!(r.sim_time_s, period);
+    let times: Vec<f64> = r.fixes.iter().map(|f| f.t).collect();
+    assert_eq!(times, (1..=5).map(f64::from).collect::<Vec<_>>());
+    assert!(r.under_way);
+    assert!(!outs.iter().any(|o| matches!(o, Output::Snapshot(_))));
+    let t = w.now();
+    assert!(w.advance(1000).is_empty());
+    assert_eq!(w.now(), t);
+    // An answer for another time is not the one awaited.
+    assert!(
+        w.on_fleet(&TickIn {
+            sim_time_s: t - period,
+            peers: vec![]
+        })
+        .is_empty()
+    );
+    assert!(!w.can_run());
+
+    let tick = |t: f64, own: [f64; 3], dx: f64| TickIn {
+        sim_time_s: t,
+        peers: vec![PeerIn {
+            vehicle: 2,
+            fixes: vec![Fix {
+                t,
+                p: [own[0] + dx, own[1], own[2]],
+                v: [1.0, 0.0, 0.0],
+            }],
+        }],
+    };
+    let vehicle_hits = |outs: &[Output]| {
+        outs.iter()
+            .filter(|o| {
+                matches!(
+                    o,
+                    Output::Collision {
+                        kind: CollisionKind::Vehicle,
+                        ..
+                    }
+                )
+            })
+            .count()
+    };
+    // v2 10 m from where this vehicle was: a collision (30 m separation), and the held
+    // snapshot is taken with v2 in it, as wide as the separation.
+    let outs = w.on_fleet(&tick(t, r.fixes.last().unwrap().p, 10.0));
+    assert_eq!(vehicle_hits(&outs), 1);
+    let snap = outs
+        .iter()
+        .find_map(|o| match o {
+            Output::Snapshot(sn) => Some(sn.clone()),
+            _ => None,
+        })
+        .expect("the held snapshot");
+    let v2 = snap
+        .obstacles
+        .iter()
+        .find(|e| e.id == peer_id(2))
+        .expect("v2 in the snapshot");
+    assert_eq!(v2.radius, 30.0);
+
+    // The next periods: still close (the same approach, not counted again), then apart,
+    // then close again (a new one).
+    let ack = |w: &mut World, outs: &[Output]| {
+        for o in outs {
+            if let Output::Snapshot(sn) = o {
+                w.on_ack(AckIn {
+                    snapshot_no: sn.snapshot_no,
+                    route_version: sn.route_version,
+                    edge_index: sn.edge_index,
+                    path_id: 0,
+                    still_valid: true,
+                });
+            }
+        }
+    };
+    ack(&mut w, &outs);
+    let mut counted = Vec::new();
+    for dx in [20.0, 80.0, 5.0] {
+        let report = (0..100)
+            .find_map(|_| {
+                let outs = w.advance(1_000_000);
+                script.serve(&mut w, &outs);
+                outs.into_iter().find_map(|o| match o {
+                    Output::Fleet(f) => Some(f),
+                    _ => None,
+                })
+            })
+            .expect("a report");
+        let now = w.now();
+        assert_eq!((now % period, report.sim_time_s), (0.0, now));
+        let outs = w.on_fleet(&tick(now, report.fixes.last().unwrap().p, dx));
+        counted.push(vehicle_hits(&outs));
+        ack(&mut w, &outs);
+    }
+    assert_eq!(counted, vec![0, 0, 1]);
+}

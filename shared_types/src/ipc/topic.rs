@@ -55,6 +55,10 @@ impl TopicQos {
             // while it was down; receivers ignore verdicts on other snapshots.
             "path_ack" => (16, 64),
             "vehicle_state" => (0, 1024),
+            // A vehicle of a fleet reports and then waits (lockstep) for the answer: a bridge
+            // that subscribes after the report, or an emulator restarted before the answer,
+            // must still find it.
+            "fleet_state" | "fleet_tick" => (1, 64),
             _ => (0, 64),
         };
         TopicQos {

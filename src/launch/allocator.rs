@@ -1,0 +1,471 @@
+//! `auv-stack fleet allocator`: the fleet's shore-side process. The vehicles' bridges
+//! (`run --join-fleet`) connect to it over zenoh; it hears every vehicle's `fleet_state`,
+//! answers each with a `fleet_tick` (the others under way, [`super::fleet_clock`]), holds
+//! the fleet's clock in lockstep, kills a vehicle at its `--kill-vehicle` time (by asking
+//! its launcher: a line `kill vK` on stdout) and sees a vehicle lost when its bridge's
+//! liveliness token goes. What it saw goes to `--out` (JSON) when the last vehicle is done.
+//!
+//! Every frame is authenticated with the fleet key and validated before it counts; a tick
+//! is signed with the fleet key for the vehicle's own run (the run id its reports carry).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+use serde::{Deserialize, Serialize};
+use shared_types::ipc::{RunKey, authentic, seal};
+use shared_types::limits::MAX_WAYPOINTS;
+use shared_types::messages::{
+    FleetPeer, FleetState, FleetTick, Header, IdRange, Message, MissionStatus,
+};
+use shared_types::wire;
+use zenoh::Wait;
+
+use super::fleet_clock::{Due, FleetClock, Member, Report, Tick, Vehicle};
+use crate::exit::{CmdResult, Failure, INTERNAL, SUCCESS};
+use crate::link::session::{self, Endpoint};
+
+#[derive(Debug, Args, Clone)]
+pub struct AllocatorArgs {
+    /// Where the vehicles' bridges connect, e.g. tcp/127.0.0.1:7460.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: String,
+    /// The fleet key (owner-only, `auv-stack keygen`): every vehicle's run key.
+    #[arg(long, value_name = "FILE")]
+    pub key_file: PathBuf,
+    /// The vehicles and their tasks: `{"vehicles": [{"name": "v1", "tasks": [[1, 2]]}]}`.
+    #[arg(long, value_name = "FILE")]
+    pub allocation: PathBuf,
+    /// Hold the fleet's clock: a vehicle hears of the others only once all have reported
+    /// the same sonar period (without it, each report is answered at once).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Lose vehicle vK at simulation time T or on reaching its N-th waypoint: vK@T or
+    /// vK@waypoint:N (repeatable); its launcher is asked to kill it (`kill vK` on stdout).
+    #[arg(long, value_name = "vK@WHEN")]
+    pub kill_vehicle: Vec<String>,
+    /// What the allocator saw (JSON), written when the last vehicle is done.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Give up (exit 3) after this many wall seconds.
+    #[arg(long, default_value_t = 600.0, value_name = "S")]
+    pub timeout: f64,
+}
+
+/// The vehicles and their tasks (`--allocation`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AllocationFile {
+    pub vehicles: Vec<AllocatedVehicle>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AllocatedVehicle {
+    pub name: String,
+    pub tasks: Vec<[u32; 2]>,
+}
+
+/// What the allocator saw (`--out`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AllocatorLog {
+    pub vehicles: Vec<VehicleLog>,
+    pub losses: Vec<LossLog>,
+    pub reports_in: u64,
+    pub ticks_out: u64,
+    pub bytes_in: u64,
+    pub bytes_out: u64,
+    /// Frames refused (unauthenticated, malformed, from no vehicle of the fleet).
+    pub refused: u64,
+    pub wall_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct VehicleLog {
+    pub name: String,
+    /// `ended` (its mission's own status in `status`), `lost`, or `never_heard`.
+    pub member: String,
+    pub status: Option<MissionStatus>,
+    pub last_report_s: Option<f64>,
+    /// T_available left at its last report.
+    pub t_available_s: Option<f64>,
+    /// Edges it had flown (waypoints reached after its start) at its last report.
+    pub edges_done: Option<u32>,
+    pub collected_tasks: Vec<[u32; 2]>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LossLog {
+    pub vehicle: String,
+    pub time_s: f64,
+    /// `--kill-vehicle` (else: it went by itself).
+    pub injected: bool,
+    /// How the loss was seen.
+    pub detected_by: String,
+    /// Its tasks not collected when it was lost.
+    pub unflown: Vec<[u32; 2]>,
+}
+
+enum Event {
+    Frame(String, Vec<u8>),
+    Token(String, bool),
+}
+
+/// The vehicle a key `auv/<vehicle>/...` is about.
+fn vehicle_of(key: &str) -> Option<&str> {
+    key.strip_prefix("auv/")?.split('/').next()
+}
+
+impl AllocatorArgs {
+    pub fn run(&self) -> CmdResult {
+        let listen = Endpoint::parse("--listen", &self.listen).map_err(Failure::bad_input)?;
+        listen
+            .check_listen("--listen")
+            .map_err(Failure::bad_input)?;
+        let key = RunKey::from_file(&self.key_file).map_err(Failure::bad_input)?;
+        let mut clock = FleetClock::new(self.read_allocation()?, self.lockstep);
+        for spec in &self.kill_vehicle {
+            let (name, when) = super::fleet::parse_kill(spec, clock.vehicles.len() as u32)?;
+            let k = clock.find(&name).ok_or_else(|| {
+                Failure::bad_input(anyhow::anyhow!(
+                    "--kill-vehicle {spec:?}: {name} is not in the allocation"
+                ))
+            })?;
+            clock.kill_at(k, when);
+        }
+        let session = session::open(session::Mode::Router, &[listen], &[], None)
+            .map_err(Failure::bad_input)?;
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Event>(4096);
+        let _taps = tap(&session, &tx).map_err(Failure::internal)?;
+        let mut link = Link::new(&session, &clock, key).map_err(Failure::internal)?;
+        let started = Instant::now();
+        let deadline = started + Duration::from_secs_f64(self.timeout.max(0.0));
+        let code = link.follow(&session, &mut clock, &rx, deadline);
+        let log = link.log(&clock, started.elapsed().as_secs_f64());
+        let text = serde_json::to_string_pretty(&log).map_err(Failure::internal)?;
+        std::fs::write(&self.out, text + "\n")
+            .with_context(|| format!("cannot write {}", self.out.display()))
+            .map_err(Failure::internal)?;
+        Ok(code)
+    }
+
+    fn read_allocation(&self) -> Result<Vec<Vehicle>, Failure> {
+        let path = &self.allocation;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("--allocation {}", path.display()))
+            .map_err(Failure::bad_input)?;
+        let file: AllocationFile = serde_json::from_str(&text)
+            .with_context(|| format!("--allocation {}", path.display()))
+            .map_err(Failure::bad_input)?;
+        file.vehicles
+            .into_iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let number = shared_types::mission::FleetShare {
+                    vehicle: v.name.clone(),
+                    tasks: Vec::new(),
+                    launch_s: 0.0,
+                    separation_m: 0.0,
+                    others: Vec::new(),
+                    lost_at: None,
+                    live: true,
+                }
+                .number()
+                .ok_or_else(|| {
+                    Failure::bad_input(anyhow::anyhow!(
+                        "--allocation {}: vehicles[{i}].name {:?}: expected v1 .. v64",
+                        path.display(),
+                        v.name
+                    ))
+                })?;
+                Ok(Vehicle::new(&v.name, number, v.tasks))
+            })
+            .collect()
+    }
+}
+
+/// Every vehicle's reports, and its bridge's liveliness.
+fn tap(
+    session: &zenoh::Session,
+    tx: &SyncSender<Event>,
+) -> anyhow::Result<Vec<zenoh::pubsub::Subscriber<()>>> {
+    let frames = tx.clone();
+    let reports = session
+        .declare_subscriber(format!("auv/*/{}", FleetState::TOPIC))
+        .callback(move |s| {
+            let _ = frames.send(Event::Frame(
+                s.key_expr().as_str().to_string(),
+                s.payload().to_bytes().into_owned(),
+            ));
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("cannot subscribe to the fleet's reports: {e}"))?;
+    let tokens = tx.clone();
+    let bridges = session
+        .liveliness()
+        .declare_subscriber("auv/*/_bridge/front")
+        .history(true)
+        .callback(move |s| {
+            let up = s.kind() == zenoh::sample::SampleKind::Put;
+            let _ = tokens.send(Event::Token(s.key_expr().as_str().to_string(), up));
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("cannot watch the vehicles' bridges: {e}"))?;
+    Ok(vec![reports, bridges])
+}
+
+/// The reports a bridge that announced `token` still holds (its `_recent` cache holds every
+/// topic it sends), as (key, bytes).
+fn recent(session: &zenoh::Session, token: &str) -> Vec<(String, Vec<u8>)> {
+    let Some(vehicle) = vehicle_of(token) else {
+        return Vec::new();
+    };
+    let key = format!("auv/{vehicle}/{}", FleetState::TOPIC);
+    let (_, frames) = session::recent_frames(session, token);
+    (frames.into_iter())
+        .filter(|f| wire::frame_head(f).is_ok_and(|h| h.topic == FleetState::TOPIC))
+        .map(|f| (key.clone(), f))
+        .collect()
+}
+
+/// The allocator's ends of the link: one tick publisher per vehicle, and what it counted.
+struct Link {
+    key: RunKey,
+    publishers: Vec<zenoh::pubsub::Publisher<'static>>,
+    /// Per vehicle: the run id its reports carry, the last report's (publisher, seq), the
+    /// ticks sent.
+    run_hash: Vec<Option<u64>>,
+    last_seq: Vec<Option<(u64, u64)>>,
+    seq: Vec<u64>,
+    publisher_id: u64,
+    detected: Vec<String>,
+    reports_in: u64,
+    bytes_in: u64,
+    bytes_out: u64,
+    refused: u64,
+}
+
+impl Link {
+    fn new(session: &zenoh::Session, clock: &FleetClock, key: RunKey) -> anyhow::Result<Link> {
+        let publishers = (clock.vehicles.iter())
+            .map(|v| {
+                session::lossless_publisher(session, format!("auv/{}/{}", v.name, FleetTick::TOPIC))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        let n = clock.vehicles.len();
+        Ok(Link {
+            key,
+            publishers,
+            run_hash: vec![None; n],
+            last_seq: vec![None; n],
+            seq: vec![0; n],
+            publisher_id: (u64::from(std::process::id()) << 32)
+                ^ shared_types::clock::monotonic_ns(),
+            detected: Vec::new(),
+            reports_in: 0,
+            bytes_in: 0,
+            bytes_out: 0,
+            refused: 0,
+        })
+    }
+
+    /// Until every vehicle is done (exit 0) or the deadline (exit 3).
+    fn follow(
+        &mut self,
+        session: &zenoh::Session,
+        clock: &mut FleetClock,
+        rx: &Receiver<Event>,
+        deadline: Instant,
+    ) -> i32 {
+        loop {
+            if let Err(e) = self.act(clock) {
+                eprintln!("fleet-allocator: {e:#}");
+                return INTERNAL;
+            }
+            if clock.over() {
+                return SUCCESS;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                eprintln!("fleet-allocator: gave up waiting for the fleet (--timeout)");
+                return INTERNAL;
+            }
+            match rx.recv_timeout((deadline - now).min(Duration::from_millis(200))) {
+                Ok(Event::Frame(key, bytes)) => self.on_frame(clock, &key, &bytes),
+                Ok(Event::Token(key, true)) => {
+                    // A bridge that appears: first what it sent before the link was up.
+                    for (key, bytes) in recent(session, &key) {
+                        self.on_frame(clock, &key, &bytes);
+                    }
+                }
+                Ok(Event::Token(key, false)) => {
+                    if let Some(k) = vehicle_of(&key).and_then(|v| clock.find(v))
+                        && let Some(loss) = clock.on_gone(k)
+                    {
+                        eprintln!(
+                            "fleet-allocator: {} lost at t = {:.1} s (its link went), {} task(s) not flown",
+                            clock.vehicles[k].name,
+                            loss.time_s,
+                            loss.unflown.len()
+                        );
+                        self.detected.push("liveliness".into());
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return INTERNAL,
+            }
+        }
+    }
+
+    /// Do what is due: kill requests to the launcher, ticks to the vehicles.
+    fn act(&mut self, clock: &mut FleetClock) -> anyhow::Result<()> {
+        loop {
+            match clock.due() {
+                Due::Nothing => return Ok(()),
+                Due::Kill(ks) => {
+                    let mut out = std::io::stdout().lock();
+                    for k in ks {
+                        writeln!(out, "kill {}", clock.vehicles[k].name)?;
+                    }
+                    out.flush()?;
+                }
+                Due::Ticks(ticks) => {
+                    for t in ticks {
+                        self.send(&t, clock.vehicles[t.to].number)?;
+                    }
+                }
+            }
+        }
+    }
+
+    fn on_frame(&mut self, clock: &mut FleetClock, key: &str, bytes: &[u8]) {
+        let ids = IdRange {
+            waypoints: MAX_WAYPOINTS as u32,
+        };
+        let Some(k) = vehicle_of(key).and_then(|v| clock.find(v)) else {
+            self.refused += 1;
+            return;
+        };
+        let m: FleetState = match wire::decode(bytes) {
+            Ok(m) if authentic(&self.key, &m) => m,
+            Ok(_) | Err(_) => {
+                self.refused += 1;
+                eprintln!(
+                    "fleet-allocator: refused a frame on {key}: not a FleetState signed with the fleet key"
+                );
+                return;
+            }
+        };
+        if let Err(e) = m.validate(&ids) {
+            self.refused += 1;
+            eprintln!("fleet-allocator: refused a FleetState from {key}: {e}");
+            return;
+        }
+        let h = m.header;
+        // A vehicle's run is the one its first report names; a repeat is dropped.
+        if *self.run_hash[k].get_or_insert(h.run_id) != h.run_id {
+            self.refused += 1;
+            return;
+        }
+        if let Some((p, s)) = self.last_seq[k]
+            && p == h.publisher_id
+            && h.seq <= s
+        {
+            return;
+        }
+        self.last_seq[k] = Some((h.publisher_id, h.seq));
+        self.reports_in += 1;
+        self.bytes_in += bytes.len() as u64;
+        clock.on_report(
+            k,
+            Report {
+                t: h.sim_time_s,
+                status: MissionStatus::from_code(m.status).unwrap_or(MissionStatus::Running),
+                under_way: m.under_way == 1,
+                edges_done: m.edges_done,
+                t_available_s: m.t_available_s,
+                fixes: m.fixes.as_slice().to_vec(),
+                collected: m.collected_tasks.as_slice().to_vec(),
+            },
+        );
+    }
+
+    fn send(&mut self, t: &Tick, number: u32) -> anyhow::Result<()> {
+        let Some(run_id) = self.run_hash[t.to] else {
+            return Ok(());
+        };
+        self.seq[t.to] += 1;
+        let mut m = FleetTick {
+            header: Header {
+                seq: self.seq[t.to],
+                publish_ns: shared_types::clock::monotonic_ns(),
+                sim_time_s: t.t,
+                run_id,
+                publisher_id: self.publisher_id,
+                ..Header::default()
+            },
+            ..FleetTick::default()
+        };
+        m.vehicle = number;
+        for (number, fixes) in &t.peers {
+            let mut p = FleetPeer {
+                vehicle: *number,
+                ..FleetPeer::default()
+            };
+            p.fixes
+                .set(fixes, "FleetTick", "peers.fixes")
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            m.peers
+                .push(p)
+                .map_err(|c| anyhow::anyhow!("FleetTick.peers: more than {c}"))?;
+        }
+        m.header.mac = seal(&self.key, &m);
+        let mut frame = Vec::new();
+        wire::encode(&m, &mut frame);
+        self.bytes_out += frame.len() as u64;
+        self.publishers[t.to]
+            .put(frame)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("cannot send a tick to zenoh: {e}"))
+    }
+
+    fn log(&self, clock: &FleetClock, wall_s: f64) -> AllocatorLog {
+        AllocatorLog {
+            vehicles: (clock.vehicles.iter())
+                .map(|v| VehicleLog {
+                    name: v.name.clone(),
+                    member: match v.member {
+                        Member::Expected => "never_heard",
+                        Member::Flying | Member::Dying(_) => "flying",
+                        Member::Ended(..) => "ended",
+                        Member::Lost(_) => "lost",
+                    }
+                    .into(),
+                    status: v.last.as_ref().map(|r| r.status),
+                    last_report_s: v.last.as_ref().map(|r| r.t),
+                    t_available_s: v.last.as_ref().map(|r| r.t_available_s),
+                    edges_done: v.last.as_ref().map(|r| r.edges_done),
+                    collected_tasks: v.last.as_ref().map_or(Vec::new(), |r| r.collected.clone()),
+                })
+                .collect(),
+            losses: (clock.losses.iter().zip(&self.detected))
+                .map(|(l, how)| LossLog {
+                    vehicle: clock.vehicles[l.vehicle].name.clone(),
+                    time_s: l.time_s,
+                    injected: l.injected,
+                    detected_by: how.clone(),
+                    unflown: l.unflown.clone(),
+                })
+                .collect(),
+            reports_in: self.reports_in,
+            ticks_out: clock.ticks_sent,
+            bytes_in: self.bytes_in,
+            bytes_out: self.bytes_out,
+            refused: self.refused,
+            wall_s,
+        }
+    }
+}

@@ -1,0 +1,423 @@
+//! The fleet's allocator without its network: who is in the fleet, what each vehicle last
+//! reported, when a sonar period is complete, what each vehicle is told then, when a vehicle
+//! is to be lost (`--kill-vehicle`) and what it leaves undone.
+//!
+//! In lockstep the period ending at `t` is complete when every vehicle still in the fleet
+//! has reported at `t` (each then waits for its tick); only then does anyone hear of the
+//! others, so every vehicle's world sees the same fleet at the same simulation times
+//! whatever the processes' speeds. A vehicle due to be lost is killed at such a barrier and
+//! the barrier holds until its loss is seen (its bridge's liveliness token goes): the loss
+//! then happens at `t` in every run. In real time a vehicle is answered at once with what
+//! the others last said.
+
+use shared_types::limits::MAX_FLEET_PEERS;
+use shared_types::messages::{FleetFix, MissionStatus};
+use shared_types::mission::LossTrigger;
+
+/// One vehicle's report, as the allocator keeps it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    pub t: f64,
+    pub status: MissionStatus,
+    pub under_way: bool,
+    pub edges_done: u32,
+    pub t_available_s: f64,
+    pub fixes: Vec<FleetFix>,
+    pub collected: Vec<[u32; 2]>,
+}
+
+/// Where a vehicle stands with the fleet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Member {
+    /// Not heard of yet.
+    Expected,
+    Flying,
+    /// Its mission ended (its last report's status, at this time).
+    Ended(MissionStatus, f64),
+    /// Killed at the barrier at this time; its loss not seen yet.
+    Dying(f64),
+    /// Gone at this time (its last report's).
+    Lost(f64),
+}
+
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    pub name: String,
+    /// Its number in the fleet (`v3` is 3).
+    pub number: u32,
+    /// The tasks it was given.
+    pub tasks: Vec<[u32; 2]>,
+    pub member: Member,
+    pub last: Option<Report>,
+    /// The time of the last tick it was sent.
+    answered: Option<f64>,
+    kill: Option<LossTrigger>,
+}
+
+impl Vehicle {
+    pub fn new(name: &str, number: u32, tasks: Vec<[u32; 2]>) -> Vehicle {
+        Vehicle {
+            name: name.to_string(),
+            number,
+            tasks,
+            member: Member::Expected,
+            last: None,
+            answered: None,
+            kill: None,
+        }
+    }
+
+    /// Its tasks not in its last report's collected ones.
+    pub fn unflown(&self) -> Vec<[u32; 2]> {
+        let done = self.last.as_ref().map_or(&[][..], |r| &r.collected[..]);
+        (self.tasks.iter())
+            .filter(|t| !done.iter().any(|d| same(d, t)))
+            .copied()
+            .collect()
+    }
+
+    fn is_in(&self) -> bool {
+        matches!(
+            self.member,
+            Member::Expected | Member::Flying | Member::Dying(_)
+        )
+    }
+
+    fn due_to_die(&self, r: &Report) -> bool {
+        match self.kill {
+            Some(LossTrigger::SimTime(t)) => r.t >= t,
+            Some(LossTrigger::Waypoint(n)) => r.edges_done >= n,
+            None => false,
+        }
+    }
+}
+
+/// A task edge, either way round.
+pub fn same(a: &[u32; 2], b: &[u32; 2]) -> bool {
+    a == b || (a[0] == b[1] && a[1] == b[0])
+}
+
+/// What one vehicle is told: the time, and each other vehicle under way with its fixes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tick {
+    pub to: usize,
+    pub t: f64,
+    pub peers: Vec<(u32, Vec<FleetFix>)>,
+}
+
+/// A vehicle lost, and what it leaves undone.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Loss {
+    pub vehicle: usize,
+    pub time_s: f64,
+    /// Killed by `--kill-vehicle` (else: lost by itself).
+    pub injected: bool,
+    pub unflown: Vec<[u32; 2]>,
+}
+
+/// What the allocator is to do now.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Due {
+    /// Kill these vehicles (their time has come at this barrier).
+    Kill(Vec<usize>),
+    Ticks(Vec<Tick>),
+    Nothing,
+}
+
+pub struct FleetClock {
+    pub vehicles: Vec<Vehicle>,
+    lockstep: bool,
+    pub losses: Vec<Loss>,
+    pub ticks_sent: u64,
+}
+
+impl FleetClock {
+    pub fn new(vehicles: Vec<Vehicle>, lockstep: bool) -> FleetClock {
+        FleetClock {
+            vehicles,
+            lockstep,
+            losses: Vec::new(),
+            ticks_sent: 0,
+        }
+    }
+
+    /// `--kill-vehicle`: vehicle `k` is lost when its report meets `when`.
+    pub fn kill_at(&mut self, k: usize, when: LossTrigger) {
+        self.vehicles[k].kill = Some(when);
+    }
+
+    pub fn find(&self, name: &str) -> Option<usize> {
+        self.vehicles.iter().position(|v| v.name == name)
+    }
+
+    /// Vehicle `k` reported (reports from a vehicle no longer in the fleet are dropped).
+    pub fn on_report(&mut self, k: usize, r: Report) {
+        let v = &mut self.vehicles[k];
+        if !matches!(v.member, Member::Expected | Member::Flying) {
+            return;
+        }
+        if v.last.as_ref().is_some_and(|l| r.t < l.t) {
+            return;
+        }
+        v.member = if r.status.is_final() {
+            Member::Ended(r.status, r.t)
+        } else {
+            Member::Flying
+        };
+        v.last = Some(r);
+    }
+
+    /// Vehicle `k`'s link is gone: lost where it last reported, unless its mission had
+    /// ended. Returns the loss.
+    pub fn on_gone(&mut self, k: usize) -> Option<Loss> {
+        let v = &mut self.vehicles[k];
+        let t = v.last.as_ref().map_or(0.0, |r| r.t);
+        let injected = match v.member {
+            Member::Expected | Member::Flying => false,
+            Member::Dying(_) => true,
+            Member::Ended(..) | Member::Lost(_) => return None,
+        };
+        v.member = Member::Lost(t);
+        let loss = Loss {
+            vehicle: k,
+            time_s: t,
+            injected,
+            unflown: v.unflown(),
+        };
+        self.losses.push(loss.clone());
+        Some(loss)
+    }
+
+    /// No vehicle is still in the fleet.
+    pub fn over(&self) -> bool {
+        !self.vehicles.iter().any(Vehicle::is_in)
+    }
+
+    /// What to do now (call again after acting on it until [`Due::Nothing`]).
+    pub fn due(&mut self) -> Due {
+        if self.lockstep {
+            self.due_lockstep()
+        } else {
+            self.due_realtime()
+        }
+    }
+
+    fn due_lockstep(&mut self) -> Due {
+        let inside: Vec<usize> = (0..self.vehicles.len())
+            .filter(|&k| self.vehicles[k].is_in())
+            .collect();
+        // Everyone in the fleet has reported at one time and waits for its answer; a vehicle
+        // being killed holds the barrier until its loss is seen.
+        let mut t = None;
+        for &k in &inside {
+            let v = &self.vehicles[k];
+            let (Member::Flying, Some(r)) = (v.member, &v.last) else {
+                return Due::Nothing;
+            };
+            if v.answered == Some(r.t) || t.is_some_and(|t| t != r.t) {
+                return Due::Nothing;
+            }
+            t = Some(r.t);
+        }
+        let Some(t) = t else {
+            return Due::Nothing;
+        };
+        let dying: Vec<usize> = (inside.iter().copied())
+            .filter(|&k| {
+                let v = &self.vehicles[k];
+                v.last.as_ref().is_some_and(|r| v.due_to_die(r))
+            })
+            .collect();
+        if !dying.is_empty() {
+            for &k in &dying {
+                self.vehicles[k].member = Member::Dying(t);
+            }
+            return Due::Kill(dying);
+        }
+        Due::Ticks(inside.iter().map(|&k| self.tick(k, t)).collect())
+    }
+
+    fn due_realtime(&mut self) -> Due {
+        let mut kill = Vec::new();
+        let mut ticks = Vec::new();
+        for k in 0..self.vehicles.len() {
+            let v = &self.vehicles[k];
+            let (Member::Flying, Some(r)) = (v.member, &v.last) else {
+                continue;
+            };
+            if v.due_to_die(r) {
+                kill.push(k);
+            } else if v.answered != Some(r.t) {
+                ticks.push(self.tick(k, r.t));
+            }
+        }
+        if !kill.is_empty() {
+            for &k in &kill {
+                let t = self.vehicles[k].last.as_ref().map_or(0.0, |r| r.t);
+                self.vehicles[k].member = Member::Dying(t);
+            }
+            return Due::Kill(kill);
+        }
+        if ticks.is_empty() {
+            Due::Nothing
+        } else {
+            Due::Ticks(ticks)
+        }
+    }
+
+    /// Vehicle `k`'s tick at `t`: the others under way (their last reports), nearest first,
+    /// at most [`MAX_FLEET_PEERS`].
+    fn tick(&mut self, k: usize, t: f64) -> Tick {
+        let here = (self.vehicles[k].last.as_ref())
+            .and_then(|r| r.fixes.last())
+            .map(|f| f.position);
+        let mut peers: Vec<(f64, u32, Vec<FleetFix>)> = (self.vehicles.iter().enumerate())
+            .filter(|&(j, v)| j != k && v.member == Member::Flying)
+            .filter_map(|(_, v)| {
+                let r = v.last.as_ref().filter(|r| r.under_way)?;
+                let last = r.fixes.last()?;
+                let d = here.map_or(0.0, |h| {
+                    (0..3)
+                        .map(|i| (h[i] - last.position[i]).powi(2))
+                        .sum::<f64>()
+                });
+                Some((d, v.number, r.fixes.clone()))
+            })
+            .collect();
+        peers.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        peers.truncate(MAX_FLEET_PEERS);
+        self.vehicles[k].answered = Some(t);
+        self.ticks_sent += 1;
+        Tick {
+            to: k,
+            t,
+            peers: peers.into_iter().map(|(_, n, f)| (n, f)).collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fleet(n: u32, lockstep: bool) -> FleetClock {
+        let vehicles = (1..=n)
+            .map(|k| Vehicle::new(&format!("v{k}"), k, vec![[k, k + 10]]))
+            .collect();
+        FleetClock::new(vehicles, lockstep)
+    }
+
+    fn report(t: f64, x: f64) -> Report {
+        Report {
+            t,
+            status: MissionStatus::Running,
+            under_way: true,
+            edges_done: (t / 100.0) as u32,
+            t_available_s: 9000.0 - t,
+            fixes: vec![FleetFix {
+                sim_time_s: t,
+                position: [x, 0.0, 10.0],
+                velocity: [1.0, 0.0, 0.0],
+            }],
+            collected: Vec::new(),
+        }
+    }
+
+    fn ticks(d: Due) -> Vec<Tick> {
+        match d {
+            Due::Ticks(t) => t,
+            other => panic!("expected ticks, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_lockstep_period_closes_only_when_every_vehicle_has_reported_it() {
+        let mut c = fleet(3, true);
+        c.on_report(0, report(5.0, 0.0));
+        c.on_report(1, report(5.0, 50.0));
+        assert_eq!(c.due(), Due::Nothing);
+        c.on_report(2, report(5.0, 20.0));
+        let t = ticks(c.due());
+        assert_eq!(t.len(), 3);
+        // v1 hears v3 (20 m off) before v2 (50 m), and never itself.
+        assert_eq!(t[0].peers.iter().map(|p| p.0).collect::<Vec<_>>(), [3, 2]);
+        assert!(t.iter().all(|t| t.t == 5.0));
+        // Answered: nothing more until the next period is complete.
+        assert_eq!(c.due(), Due::Nothing);
+        c.on_report(0, report(10.0, 1.0));
+        assert_eq!(c.due(), Due::Nothing);
+    }
+
+    #[test]
+    fn a_vehicle_whose_mission_ended_leaves_the_barrier_and_the_ticks() {
+        let mut c = fleet(2, true);
+        c.on_report(0, report(5.0, 0.0));
+        let mut end = report(3.0, 9.0);
+        end.status = MissionStatus::Succeeded;
+        c.on_report(1, end);
+        let t = ticks(c.due());
+        assert_eq!(t.len(), 1);
+        assert!(t[0].peers.is_empty());
+        c.on_report(0, report(10.0, 0.0));
+        assert_eq!(ticks(c.due()).len(), 1);
+        let mut end = report(12.0, 0.0);
+        end.status = MissionStatus::Succeeded;
+        c.on_report(0, end);
+        assert!(c.over());
+    }
+
+    #[test]
+    fn a_kill_holds_the_barrier_until_the_loss_is_seen_and_leaves_its_tasks_unflown() {
+        let mut c = fleet(2, true);
+        c.kill_at(1, LossTrigger::Waypoint(2));
+        c.on_report(0, report(100.0, 0.0));
+        c.on_report(1, report(100.0, 500.0));
+        assert_eq!(ticks(c.due()).len(), 2);
+        c.on_report(0, report(200.0, 0.0));
+        let mut r = report(200.0, 500.0);
+        r.collected = vec![[12, 2]];
+        c.on_report(1, r);
+        assert_eq!(c.due(), Due::Kill(vec![1]));
+        assert_eq!(c.due(), Due::Nothing);
+        let loss = c.on_gone(1).expect("lost");
+        assert!(loss.injected);
+        assert_eq!(loss.time_s, 200.0);
+        // Its task [2, 12] was collected (either way round): nothing left undone.
+        assert!(loss.unflown.is_empty());
+        let t = ticks(c.due());
+        assert_eq!(t.len(), 1);
+        assert_eq!(t[0].to, 0);
+        assert!(t[0].peers.is_empty());
+    }
+
+    #[test]
+    fn a_vehicle_that_goes_by_itself_is_lost_with_its_unflown_tasks() {
+        let mut c = fleet(2, true);
+        c.on_report(0, report(5.0, 0.0));
+        c.on_report(1, report(5.0, 5.0));
+        ticks(c.due());
+        c.on_report(0, report(10.0, 0.0));
+        let loss = c.on_gone(1).expect("lost");
+        assert!(!loss.injected);
+        assert_eq!((loss.time_s, loss.unflown.clone()), (5.0, vec![[2, 12]]));
+        // The survivor is answered without it; an ended vehicle's link going is no loss.
+        assert_eq!(ticks(c.due()).len(), 1);
+        let mut end = report(15.0, 0.0);
+        end.status = MissionStatus::Succeeded;
+        c.on_report(0, end);
+        assert_eq!(c.on_gone(0), None);
+        assert!(c.over());
+    }
+
+    #[test]
+    fn in_real_time_each_report_is_answered_with_the_others_latest() {
+        let mut c = fleet(2, false);
+        c.on_report(0, report(5.0, 0.0));
+        let t = ticks(c.due());
+        assert_eq!((t.len(), t[0].peers.len()), (1, 0));
+        c.on_report(1, report(4.0, 3.0));
+        let t = ticks(c.due());
+        assert_eq!((t[0].to, t[0].peers[0].0), (1, 1));
+        assert_eq!(c.due(), Due::Nothing);
+    }
+}
