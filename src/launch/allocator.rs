@@ -81,6 +81,8 @@ pub struct AllocatorLog {
     /// Frames refused (unauthenticated, malformed, from no vehicle of the fleet).
     pub refused: u64,
     pub wall_s: f64,
+    /// The allocator's own CPU time.
+    pub cpu_s: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -466,6 +468,7 @@ impl Link {
             bytes_out: self.bytes_out,
             refused: self.refused,
             wall_s,
+            cpu_s: shared_types::clock::process_cpu_s(),
         }
     }
 }

@@ -163,6 +163,7 @@ fn read_allocator_log(dir: &Path) -> AllocatorLog {
             bytes_out: 0,
             refused: 0,
             wall_s: 0.0,
+            cpu_s: 0.0,
         })
 }
 
@@ -488,7 +489,7 @@ struct VehicleRow {
     final_route: Vec<u32>,
     t_remaining_s: f64,
     /// Collisions its own emulator counted: obstacles, seafloor, keep-out, and approaches
-    /// to the vehicles it gives way to.
+    /// to the other vehicles (at their fixes, as the fleet told it).
     collisions: u32,
     collisions_by_kind: BTreeMap<String, u32>,
     faults: Vec<serde_json::Value>,
@@ -570,8 +571,7 @@ impl FleetReport {
     ) -> Result<FleetReport, Failure> {
         let shares: Vec<Vec<[u32; 2]>> = plan.vehicles.iter().map(|v| v.tasks.clone()).collect();
         let (rows, tracks) = vehicle_rows(plan, log, vehicles, scenario, acceptance);
-        // From the tracks, independently of what each vehicle's emulator counted (the one
-        // with right of way counts none: it does not know the others).
+        // From the tracks, independently of what each vehicle's emulator counted.
         let (approaches, min_separation) = approaches(&rows, &tracks, separation);
         let tasks: Vec<TaskRow> = plan
             .tasks
