@@ -269,24 +269,70 @@ fn a_vehicle_gives_way_to_one_that_stands_on_its_path() {
 }
 
 #[test]
-fn a_lost_vehicles_unflown_tasks_are_listed_lost_none_twice() {
+fn a_lost_vehicles_unflown_tasks_are_handed_on_or_listed_lost_none_twice() {
     // Every process of v2 is killed at the first sonar period after its second waypoint;
-    // the allocator sees it go (its bridge's liveliness token) and the other two finish.
-    // Launched 600 s apart, v1 killed at 300 s (a sonar period: 5 s) leaves its tasks with
-    // two vehicles still on deck. Nobody is handed a lost vehicle's tasks yet: they are
-    // listed lost.
-    let dir = temp_dir("fleet-kill");
-    let code = fly_with(&dir, &["--kill-vehicle", "v2@waypoint:2"]);
-    check_loss(&dir, code, "v2", 2);
-    let dir = temp_dir("fleet-kill-early");
-    let code = fly_with(
-        &dir,
-        &["--kill-vehicle", "v1@300", "--launch-interval-s", "600"],
-    );
-    check_loss(&dir, code, "v1", 0);
-    let a: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
-    assert_eq!(a["losses"][0]["time_s"], 300.0, "{a}");
+    // the allocator sees it go (its bridge's liveliness token) and hands its unflown tasks,
+    // with the survivors' own, to the survivors under way, who re-plan. Launched 600 s
+    // apart, v1 killed at 300 s (a sonar period: 5 s) leaves its tasks to two vehicles still
+    // on deck.
+    for (name, extra, lost, waypoints, at) in [
+        (
+            "fleet-kill",
+            &["--kill-vehicle", "v2@waypoint:2"][..],
+            "v2",
+            2,
+            None,
+        ),
+        (
+            "fleet-kill-early",
+            &["--kill-vehicle", "v1@300", "--launch-interval-s", "600"][..],
+            "v1",
+            0,
+            Some(300.0),
+        ),
+    ] {
+        let dir = temp_dir(name);
+        let code = fly_with(&dir, extra);
+        check_loss(&dir, code, lost, waypoints);
+        let a: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
+        if let Some(t) = at {
+            assert_eq!(a["losses"][0]["time_s"], t, "{a}");
+        }
+        // Some task of the lost vehicle was handed to a survivor, who flew it.
+        let r = fleet_report(&dir);
+        let flown_by = |v: &str, t: (u64, u64)| {
+            r["vehicles"].as_array().unwrap().iter().any(|x| {
+                x["name"] == v
+                    && x["collected_tasks"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .any(|c| pair(c) == t)
+            })
+        };
+        let handed_on_and_flown = r["reallocations"].as_array().unwrap().iter().any(|m| {
+            m["from"] == lost
+                && m["to"]
+                    .as_str()
+                    .is_some_and(|to| flown_by(to, pair(&m["tasks"][0])))
+        });
+        assert!(
+            handed_on_and_flown,
+            "no task of {lost} handed on and flown: {r}"
+        );
+        // A survivor under way re-planned for its new share (one still on deck plans its
+        // first route over it).
+        if at.is_some() {
+            continue;
+        }
+        let reassigned = ["v1", "v2", "v3"].iter().any(|v| {
+            std::fs::read(dir.join(v).join("report.json"))
+                .ok()
+                .is_some_and(|b| String::from_utf8_lossy(&b).contains("reassigned"))
+        });
+        assert!(reassigned, "no survivor re-planned for its new share");
+    }
 }
 
 /// `lost` was lost (after `waypoints` waypoints, if not 0), the others finished, and each of

@@ -76,6 +76,12 @@ struct DecisionState {
     /// Ends of edges abandoned mid-way: no later route goes there.
     #[serde(default)]
     abandoned: BTreeSet<u32>,
+    /// The share of tasks planned over (a fleet's reallocation; 0: the mission's), and its
+    /// tasks.
+    #[serde(default)]
+    task_set: u32,
+    #[serde(default)]
+    tasks: Vec<[u32; 2]>,
 }
 
 struct Decisions {
@@ -84,6 +90,33 @@ struct Decisions {
 }
 
 impl Decisions {
+    /// A planner over the share of tasks `tasks` (`task_set` ≥ 1) or the mission's own;
+    /// `None` when the share names a task the mission does not have.
+    fn planner_for(ctx: &RoleContext, task_set: u32, tasks: &[[u32; 2]]) -> Option<RoutePlanner> {
+        if task_set == 0 {
+            return Some(RoutePlanner::new(&ctx.mission, &ctx.scenario));
+        }
+        let mut scenario = ctx.scenario.clone();
+        scenario.tasks = scenario.share_tasks(tasks)?;
+        Some(RoutePlanner::new(&ctx.mission, &scenario))
+    }
+
+    /// The emulator reports a new share of the tasks (a vehicle of the fleet was lost):
+    /// plan over it from now on. Whether it is new.
+    fn take_share(&mut self, m: &MissionProgress, ctx: &RoleContext) -> bool {
+        if m.task_set <= self.st.task_set {
+            return false;
+        }
+        let tasks = m.tasks.as_slice();
+        let Some(planner) = Self::planner_for(ctx, m.task_set, tasks) else {
+            return false;
+        };
+        self.planner = planner;
+        self.st.task_set = m.task_set;
+        self.st.tasks = tasks.to_vec();
+        true
+    }
+
     /// The next route version's request, from what the emulator reported.
     fn request(&self, p: &ProgressReport) -> RouteRequest {
         RouteRequest {
@@ -142,9 +175,11 @@ impl Decisions {
         self.st.mid_edge = 0;
         self.st.sim_time = m.elapsed_s;
         let here = p.current_waypoint;
+        let reassigned = self.take_share(m, ctx);
         let policy = self.planner.replan_policy().clone();
         let reason = match &self.st.route {
             None => RouteReason::Initial,
+            Some(_) if reassigned => RouteReason::Reassigned,
             Some(route) => {
                 let idx = route.waypoints.iter().position(|w| *w == here);
                 let next = idx.and_then(|i| route.waypoints.get(i + 1).map(|n| (here, *n)));
@@ -371,11 +406,12 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         progress: Subscriber::new(&bus, ctx.ids)?,
         path: Subscriber::new(&bus, ctx.ids)?,
     };
+    let st: DecisionState = load_state(&ctx)?.unwrap_or_default();
+    // Resumed after a reallocation: the share it was planning over.
+    let planner = Decisions::planner_for(&ctx, st.task_set, &st.tasks)
+        .unwrap_or_else(|| RoutePlanner::new(&ctx.mission, &ctx.scenario));
     let mut logic = RouteNode {
-        d: Decisions {
-            planner: RoutePlanner::new(&ctx.mission, &ctx.scenario),
-            st: load_state(&ctx)?.unwrap_or_default(),
-        },
+        d: Decisions { planner, st },
         route_pub: Publisher::new(&bus)?,
         ctx,
         mission_over: false,

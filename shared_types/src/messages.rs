@@ -237,6 +237,28 @@ fn waypoint_id(
     }
 }
 
+/// A share of tasks as a fleet hands it on: none at version 0, waypoint ids in range.
+fn share_ok(
+    message: &'static str,
+    task_set: u32,
+    tasks: &FixedVec<[u32; 2], MAX_TASKS>,
+    ids: &IdRange,
+) -> Result<(), MessageError> {
+    tasks.check_len(message, "tasks")?;
+    if task_set == 0 && !tasks.is_empty() {
+        return Err(MessageError::Inconsistent {
+            message,
+            field: "tasks",
+            reason: "task_set 0 is the mission's own share: no tasks listed",
+        });
+    }
+    for [a, b] in tasks.as_slice() {
+        waypoint_id(message, "tasks", *a, ids)?;
+        waypoint_id(message, "tasks", *b, ids)?;
+    }
+    Ok(())
+}
+
 fn status_ok(message: &'static str, status: u32) -> Result<(), MessageError> {
     match MissionStatus::from_code(status) {
         Some(_) => Ok(()),
@@ -380,8 +402,13 @@ pub struct FleetState {
     pub edges_done: u32,
     /// The waypoint it is at or last left.
     pub waypoint: u32,
+    /// The end of the edge it flies (`waypoint` when it is at one): where a new share of
+    /// tasks would start from.
+    pub heading_to: u32,
     /// Contact episodes with other vehicles closer than the separation, so far.
     pub collisions_vehicle: u32,
+    /// The version of the share of tasks it flies (0: its mission's; see [`FleetTick`]).
+    pub task_set: u32,
     pub _pad: u32,
     /// T_available left = budget − elapsed.
     pub t_available_s: f64,
@@ -424,6 +451,7 @@ impl Message for FleetState {
             });
         }
         waypoint_id(n, "waypoint", self.waypoint, ids)?;
+        waypoint_id(n, "heading_to", self.heading_to, ids)?;
         finite(n, "t_available_s", self.t_available_s)?;
         finite(n, "collected_weight", self.collected_weight)?;
         fixes_ok(n, "fixes", &self.fixes)?;
@@ -471,7 +499,11 @@ pub struct FleetTick {
     pub header: Header,
     /// The vehicle it is for (its number in the fleet).
     pub vehicle: u32,
-    pub _pad: u32,
+    /// The version of its share of tasks: 0 is its mission's, each reallocation (a vehicle
+    /// of the fleet lost) a higher one, listed in `tasks`.
+    pub task_set: u32,
+    /// Its share (`task_set` ≥ 1): the mission's task edges it is to collect, `[from, to]`.
+    pub tasks: FixedVec<[u32; 2], MAX_TASKS>,
     /// The nearest others under way, at most [`MAX_FLEET_PEERS`].
     pub peers: FixedVec<FleetPeer, MAX_FLEET_PEERS>,
 }
@@ -487,11 +519,15 @@ impl Message for FleetTick {
         &mut self.header
     }
     fn unused(&self) -> [std::ops::Range<usize>; 2] {
-        [within(self, &self.peers, self.peers.unused_bytes()), 0..0]
+        [
+            within(self, &self.tasks, self.tasks.unused_bytes()),
+            within(self, &self.peers, self.peers.unused_bytes()),
+        ]
     }
-    fn validate(&self, _ids: &IdRange) -> Result<(), MessageError> {
+    fn validate(&self, ids: &IdRange) -> Result<(), MessageError> {
         let n = Self::NAME;
         header_ok(n, &self.header)?;
+        share_ok(n, self.task_set, &self.tasks, ids)?;
         self.peers.check_len(n, "peers")?;
         for p in self.peers.as_slice() {
             if p.vehicle == 0
@@ -571,6 +607,10 @@ pub struct MissionProgress {
     pub collisions_keep_out: u32,
     /// ... and approaches to another vehicle of a fleet closer than its separation.
     pub collisions_vehicle: u32,
+    /// The share of tasks in force (a fleet's vehicle after a reallocation; 0: the
+    /// mission's), and its tasks: the route planner plans over these from here on.
+    pub task_set: u32,
+    pub _pad: u32,
     /// Executed time of the finished edge.
     pub edge_actual_s: f64,
     /// The path planner's T_path for the finished edge (last path flown on it).
@@ -587,6 +627,9 @@ pub struct MissionProgress {
     pub visited: FixedVec<u32, MAX_ROUTE_LEN>,
     /// Task edges collected so far, as (lower id, higher id).
     pub collected_tasks: FixedVec<[u32; 2], MAX_TASKS>,
+    /// The share `task_set` names (empty at 0). Beyond the two lists the MAC skips: its
+    /// unused capacity is signed as zeros (a progress is rare).
+    pub tasks: FixedVec<[u32; 2], MAX_TASKS>,
 }
 unsafe impl Pod for MissionProgress {}
 
@@ -643,6 +686,7 @@ impl Message for MissionProgress {
         finite_all(n, "position", &self.position)?;
         self.visited.check_len(n, "visited")?;
         self.collected_tasks.check_len(n, "collected_tasks")?;
+        share_ok(n, self.task_set, &self.tasks, ids)?;
         for w in self.visited.as_slice() {
             waypoint_id(n, "visited", *w, ids)?;
         }
@@ -686,6 +730,9 @@ pub enum RouteReason {
     /// finished in time for any route home (not in the paper: it re-plans at waypoints only).
     /// The route's first waypoint is 0, "here" (`Route::start_position`).
     MidEdge = 7,
+    /// Re-plan: the fleet handed this vehicle a new share of its tasks (another vehicle was
+    /// lost; not in the paper, which flies one vehicle).
+    Reassigned = 8,
 }
 
 impl RouteReason {
@@ -699,6 +746,7 @@ impl RouteReason {
             5 => RouteReason::Finished,
             6 => RouteReason::BestEffort,
             7 => RouteReason::MidEdge,
+            8 => RouteReason::Reassigned,
             _ => return None,
         })
     }
@@ -709,6 +757,7 @@ impl RouteReason {
                 | RouteReason::EdgeOverrun
                 | RouteReason::EdgeInfeasible
                 | RouteReason::MidEdge
+                | RouteReason::Reassigned
         )
     }
 }
@@ -1243,7 +1292,7 @@ const _: () = {
     assert!(size_of::<ObstacleObs>() == 16 + 10 * 8);
     assert!(
         size_of::<MissionProgress>()
-            == HEADER + 40 + 9 * 8 + (8 + 4 * MAX_ROUTE_LEN) + (8 + 8 * MAX_TASKS)
+            == HEADER + 48 + 9 * 8 + (8 + 4 * MAX_ROUTE_LEN) + 2 * (8 + 8 * MAX_TASKS)
     );
     assert!(
         size_of::<Route>()
@@ -1261,9 +1310,12 @@ const _: () = {
     assert!(size_of::<FleetFix>() == 7 * 8);
     assert!(
         size_of::<FleetState>()
-            == HEADER + 24 + 16 + (8 + 56 * MAX_FLEET_FIXES) + (8 + 8 * MAX_TASKS)
+            == HEADER + 32 + 16 + (8 + 56 * MAX_FLEET_FIXES) + (8 + 8 * MAX_TASKS)
     );
     assert!(size_of::<FleetPeer>() == 8 + 8 + 56 * MAX_FLEET_FIXES);
-    assert!(size_of::<FleetTick>() == HEADER + 8 + 8 + size_of::<FleetPeer>() * MAX_FLEET_PEERS);
+    assert!(
+        size_of::<FleetTick>()
+            == HEADER + 8 + (8 + 8 * MAX_TASKS) + 8 + size_of::<FleetPeer>() * MAX_FLEET_PEERS
+    );
     assert!(align_of::<LocalPath>() == 8 && align_of::<Route>() == 8);
 };

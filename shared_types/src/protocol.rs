@@ -124,9 +124,28 @@ pub fn check_progress(s: &Scenario, m: &MissionProgress) -> Result<(), ProtocolE
         .windows(2)
         .map(|p| (p[0].min(p[1]), p[0].max(p[1])))
         .collect();
+    // A vehicle of a fleet handed a new share collects from it: its weights are the
+    // mission's (every task it names must be one).
+    let share = match m.task_set {
+        0 => None,
+        _ => Some(
+            s.share_tasks(m.tasks.as_slice())
+                .ok_or_else(|| ProtocolError {
+                    message: M,
+                    field: "tasks",
+                    reason: "names a task the mission does not have".into(),
+                })?,
+        ),
+    };
+    let weight_of = |a: u32, b: u32| match &share {
+        None => s.task_weight(a, b),
+        Some(tasks) => (tasks.iter())
+            .find(|t| (t.from, t.to) == (a.min(b), a.max(b)))
+            .map_or(0.0, |t| t.weight),
+    };
     let mut weight = 0.0;
     for &[a, b] in m.collected_tasks.as_slice() {
-        let w = s.task_weight(a, b);
+        let w = weight_of(a, b);
         if w <= 0.0 {
             return fail(M, "collected_tasks", format!("{a}-{b} carries no task"));
         }

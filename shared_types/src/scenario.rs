@@ -55,6 +55,10 @@ pub struct Scenario {
     pub waypoints: Vec<Waypoint>,
     pub edges: Vec<Edge>,
     pub tasks: Vec<Task>,
+    /// Every task of the mission when this vehicle flies a share of them (`[fleet]`): what a
+    /// new share is drawn from ([`Scenario::share_tasks`]); empty outside a fleet.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fleet_tasks: Vec<Task>,
     pub t_available_s: f64,
     pub start: u32,
     pub destination: u32,
@@ -226,9 +230,9 @@ impl Scenario {
             }
         };
 
-        let tasks = match &mission.fleet {
-            Some(share) => share_of(tasks, share, mission)?,
-            None => tasks,
+        let (tasks, fleet_tasks) = match &mission.fleet {
+            Some(share) => (share_of(tasks.clone(), share, mission)?, tasks),
+            None => (tasks, Vec::new()),
         };
         let scenario = Scenario {
             name: mission.name.clone(),
@@ -236,6 +240,7 @@ impl Scenario {
             waypoints,
             edges,
             tasks,
+            fleet_tasks,
             t_available_s: mission.budget.t_available_s,
             start: g.start,
             destination: g.destination,
@@ -451,6 +456,24 @@ impl Scenario {
             pa,
             pb,
         ))
+    }
+
+    /// The mission's tasks that `share` names (`[from, to]` either way round), for a vehicle
+    /// of a fleet handed a new share; `None` if one is no task of the mission.
+    pub fn share_tasks(&self, share: &[[u32; 2]]) -> Option<Vec<Task>> {
+        let mut out: Vec<Task> = share
+            .iter()
+            .map(|&[a, b]| {
+                let key = (a.min(b), a.max(b));
+                self.fleet_tasks
+                    .iter()
+                    .find(|t| (t.from, t.to) == key)
+                    .copied()
+            })
+            .collect::<Option<_>>()?;
+        out.sort_by_key(|t| (t.from, t.to));
+        out.dedup_by_key(|t| (t.from, t.to));
+        Some(out)
     }
 
     pub fn task_weight(&self, a: u32, b: u32) -> f64 {

@@ -3,7 +3,10 @@
 //! answers each with a `fleet_tick` (the others under way, [`super::fleet_clock`]), holds
 //! the fleet's clock in lockstep, kills a vehicle at its `--kill-vehicle` time (by asking
 //! its launcher: a line `kill vK` on stdout) and sees a vehicle lost when its bridge's
-//! liveliness token goes. What it saw goes to `--out` (JSON) when the last vehicle is done.
+//! liveliness token goes, and then hands the tasks the lost vehicle had not flown, with the
+//! survivors' own, to the survivors anew (the team allocation over each survivor's next
+//! waypoint and time left; what none can fly in time is lost). What it saw goes to `--out`
+//! (JSON) when the last vehicle is done.
 //!
 //! Every frame is authenticated with the fleet key and validated before it counts; a tick
 //! is signed with the fleet key for the vehicle's own run (the run id its reports carry).
@@ -24,7 +27,7 @@ use shared_types::messages::{
 use shared_types::wire;
 use zenoh::Wait;
 
-use super::fleet_clock::{Due, FleetClock, Member, Report, Tick, Vehicle};
+use super::fleet_clock::{Due, FleetClock, Loss, Member, Report, Tick, Vehicle, same};
 use crate::exit::{CmdResult, Failure, INTERNAL, SUCCESS};
 use crate::link::session::{self, Endpoint};
 
@@ -36,9 +39,13 @@ pub struct AllocatorArgs {
     /// The fleet key (owner-only, `auv-stack keygen`): every vehicle's run key.
     #[arg(long, value_name = "FILE")]
     pub key_file: PathBuf,
-    /// The vehicles and their tasks: `{"vehicles": [{"name": "v1", "tasks": [[1, 2]]}]}`.
+    /// The vehicles and their tasks: `{"vehicles": [{"name": "v1", "start": 1,
+    /// "destination": 30, "launch_s": 0.0, "tasks": [[1, 2]]}]}`.
     #[arg(long, value_name = "FILE")]
     pub allocation: PathBuf,
+    /// The fleet's mission (its tasks, graph and seed): what a reallocation plans over.
+    #[arg(long, value_name = "FILE")]
+    pub mission: PathBuf,
     /// Hold the fleet's clock: a vehicle hears of the others only once all have reported
     /// the same sonar period (without it, each report is answered at once).
     #[arg(long)]
@@ -66,6 +73,10 @@ pub struct AllocationFile {
 #[serde(deny_unknown_fields)]
 pub struct AllocatedVehicle {
     pub name: String,
+    pub start: u32,
+    pub destination: u32,
+    /// When it is put in the water (s).
+    pub launch_s: f64,
     pub tasks: Vec<[u32; 2]>,
 }
 
@@ -74,6 +85,8 @@ pub struct AllocatedVehicle {
 pub struct AllocatorLog {
     pub vehicles: Vec<VehicleLog>,
     pub losses: Vec<LossLog>,
+    /// Tasks moved after a loss (`to` none: no survivor can fly it in time).
+    pub reallocations: Vec<Reallocation>,
     pub reports_in: u64,
     pub ticks_out: u64,
     pub bytes_in: u64,
@@ -97,6 +110,18 @@ pub struct VehicleLog {
     /// Edges it had flown (waypoints reached after its start) at its last report.
     pub edges_done: Option<u32>,
     pub collected_tasks: Vec<[u32; 2]>,
+    /// Its share at the end, and the share's version (0: the first allocation).
+    pub tasks: Vec<[u32; 2]>,
+    pub task_set: u32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Reallocation {
+    pub time_s: f64,
+    pub reason: String,
+    pub from: String,
+    pub to: Option<String>,
+    pub tasks: Vec<[u32; 2]>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -128,7 +153,10 @@ impl AllocatorArgs {
             .check_listen("--listen")
             .map_err(Failure::bad_input)?;
         let key = RunKey::from_file(&self.key_file).map_err(Failure::bad_input)?;
-        let mut clock = FleetClock::new(self.read_allocation()?, self.lockstep);
+        let mission = crate::formats::load_mission(Some(&self.mission))?;
+        let scenario = shared_types::Scenario::generate(&mission)?;
+        let (vehicles, plan) = self.read_allocation()?;
+        let mut clock = FleetClock::new(vehicles, self.lockstep);
         for spec in &self.kill_vehicle {
             let (name, when) = super::fleet::parse_kill(spec, clock.vehicles.len() as u32)?;
             let k = clock.find(&name).ok_or_else(|| {
@@ -143,6 +171,12 @@ impl AllocatorArgs {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Event>(4096);
         let _taps = tap(&session, &tx).map_err(Failure::internal)?;
         let mut link = Link::new(&session, &clock, key).map_err(Failure::internal)?;
+        link.team = Some(Team {
+            mission,
+            scenario,
+            plan,
+            version: 0,
+        });
         let started = Instant::now();
         let deadline = started + Duration::from_secs_f64(self.timeout.max(0.0));
         let code = link.follow(&session, &mut clock, &rx, deadline);
@@ -154,7 +188,7 @@ impl AllocatorArgs {
         Ok(code)
     }
 
-    fn read_allocation(&self) -> Result<Vec<Vehicle>, Failure> {
+    fn read_allocation(&self) -> Result<(Vec<Vehicle>, Vec<AllocatedVehicle>), Failure> {
         let path = &self.allocation;
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("--allocation {}", path.display()))
@@ -162,7 +196,9 @@ impl AllocatorArgs {
         let file: AllocationFile = serde_json::from_str(&text)
             .with_context(|| format!("--allocation {}", path.display()))
             .map_err(Failure::bad_input)?;
-        file.vehicles
+        let plan = file.vehicles.clone();
+        let vehicles = file
+            .vehicles
             .into_iter()
             .enumerate()
             .map(|(i, v)| {
@@ -185,7 +221,8 @@ impl AllocatorArgs {
                 })?;
                 Ok(Vehicle::new(&v.name, number, v.tasks))
             })
-            .collect()
+            .collect::<Result<Vec<_>, Failure>>()?;
+        Ok((vehicles, plan))
     }
 }
 
@@ -219,6 +256,123 @@ fn tap(
     Ok(vec![reports, bridges])
 }
 
+/// What a reallocation plans with: the fleet's mission and scenario (every task), each
+/// vehicle's start, destination and launch, and the last share version handed out.
+struct Team {
+    mission: shared_types::Mission,
+    scenario: shared_types::Scenario,
+    plan: Vec<AllocatedVehicle>,
+    version: u32,
+}
+
+/// The survivors' new shares after `loss`: the lost vehicle's unflown tasks and theirs (but
+/// the task edge each is flying now, which stays its own) allocated anew over each one's
+/// next waypoint, destination and time left; each changed share goes out as a new version
+/// with its next ticks; the moves as the log lists them.
+fn reallocate(
+    team: &mut Team,
+    clock: &mut FleetClock,
+    loss: &Loss,
+) -> anyhow::Result<Vec<Reallocation>> {
+    let survivors = clock.survivors();
+    let lost_name = clock.vehicles[loss.vehicle].name.clone();
+    let mut owner: Vec<([u32; 2], usize)> =
+        loss.unflown.iter().map(|t| (*t, loss.vehicle)).collect();
+    let mut kept: Vec<Vec<[u32; 2]>> = vec![Vec::new(); clock.vehicles.len()];
+    let mut members = Vec::new();
+    let speed = team.scenario.speed_mps.max(1e-3);
+    for &j in &survivors {
+        let v = &clock.vehicles[j];
+        let Some(r) = v.last.as_ref() else { continue };
+        let flying = [r.waypoint, r.heading_to];
+        for t in v.unflown() {
+            if r.under_way && flying[0] != flying[1] && same(&t, &flying) {
+                kept[j].push(t);
+            } else {
+                owner.push((t, j));
+            }
+        }
+        let at = team.plan.iter().find(|p| p.name == v.name);
+        let destination = at.map_or(team.scenario.destination, |p| p.destination);
+        let launch_s = at.map_or(0.0, |p| p.launch_s);
+        // Time left once at its next waypoint: the rest of the edge flown straight, or the
+        // wait on deck until its launch.
+        let to_go = match (
+            r.under_way,
+            r.fixes.last(),
+            team.scenario.waypoint(r.heading_to),
+        ) {
+            (false, ..) => (launch_s - r.t).max(0.0),
+            (true, Some(f), Some(w)) => {
+                let q = w.pos();
+                (0..3)
+                    .map(|i| (q[i] - f.position[i]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    / speed
+            }
+            _ => 0.0,
+        };
+        members.push((
+            j,
+            (
+                r.heading_to,
+                destination,
+                (r.t_available_s - to_go).max(0.0),
+            ),
+        ));
+    }
+    if owner.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut pool = team.scenario.clone();
+    pool.tasks
+        .retain(|t| owner.iter().any(|(o, _)| same(o, &[t.from, t.to])));
+    let planner = route_planner::RoutePlanner::new(&team.mission, &pool);
+    let vehicles: Vec<(u32, u32, f64)> = members.iter().map(|(_, m)| *m).collect();
+    let plan = planner.plan_team(&vehicles)?;
+    let tasks = planner.team_tasks();
+    let new_owner = |t: &[u32; 2]| {
+        (tasks.iter().zip(&plan.owner))
+            .find(|((a, b, _), _)| same(t, &[*a, *b]))
+            .and_then(|(_, o)| o.map(|i| members[i].0))
+    };
+    team.version += 1;
+    for &(j, _) in &members {
+        let mut share = kept[j].clone();
+        share.extend(
+            owner
+                .iter()
+                .filter(|(t, _)| new_owner(t) == Some(j))
+                .map(|(t, _)| *t),
+        );
+        let old = &clock.vehicles[j];
+        let unchanged = share.len() == old.unflown().len()
+            && share
+                .iter()
+                .all(|t| old.unflown().iter().any(|u| same(t, u)));
+        if !unchanged {
+            let mut full: Vec<[u32; 2]> =
+                (old.last.as_ref()).map_or(Vec::new(), |r| r.collected.clone());
+            full.extend(share);
+            clock.hand(j, team.version, full);
+        }
+    }
+    Ok(owner
+        .iter()
+        .filter_map(|&(t, from)| {
+            let to = new_owner(&t);
+            (to != Some(from)).then(|| Reallocation {
+                time_s: loss.time_s,
+                reason: format!("{lost_name} lost"),
+                from: clock.vehicles[from].name.clone(),
+                to: to.map(|k| clock.vehicles[k].name.clone()),
+                tasks: vec![t],
+            })
+        })
+        .collect())
+}
+
 /// The reports a bridge that announced `token` still holds (its `_recent` cache holds every
 /// topic it sends), as (key, bytes).
 fn recent(session: &zenoh::Session, token: &str) -> Vec<(String, Vec<u8>)> {
@@ -244,6 +398,9 @@ struct Link {
     seq: Vec<u64>,
     publisher_id: u64,
     detected: Vec<String>,
+    /// What a reallocation plans with (`None`: losses are only listed).
+    team: Option<Team>,
+    reallocations: Vec<Reallocation>,
     reports_in: u64,
     bytes_in: u64,
     bytes_out: u64,
@@ -267,6 +424,8 @@ impl Link {
             publisher_id: (u64::from(std::process::id()) << 32)
                 ^ shared_types::clock::monotonic_ns(),
             detected: Vec::new(),
+            team: None,
+            reallocations: Vec::new(),
             reports_in: 0,
             bytes_in: 0,
             bytes_out: 0,
@@ -314,6 +473,14 @@ impl Link {
                             loss.unflown.len()
                         );
                         self.detected.push("liveliness".into());
+                        if let Some(team) = self.team.as_mut() {
+                            match reallocate(team, clock, &loss) {
+                                Ok(moves) => self.reallocations.extend(moves),
+                                Err(e) => eprintln!(
+                                    "fleet-allocator: no reallocation after the loss: {e:#}"
+                                ),
+                            }
+                        }
                     }
                 }
                 Err(RecvTimeoutError::Timeout) => {}
@@ -388,6 +555,8 @@ impl Link {
                 status: MissionStatus::from_code(m.status).unwrap_or(MissionStatus::Running),
                 under_way: m.under_way == 1,
                 edges_done: m.edges_done,
+                waypoint: m.waypoint,
+                heading_to: m.heading_to,
                 t_available_s: m.t_available_s,
                 fixes: m.fixes.as_slice().to_vec(),
                 collected: m.collected_tasks.as_slice().to_vec(),
@@ -412,6 +581,10 @@ impl Link {
             ..FleetTick::default()
         };
         m.vehicle = number;
+        m.task_set = t.task_set;
+        m.tasks
+            .set(&t.tasks, "FleetTick", "tasks")
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
         for (number, fixes) in &t.peers {
             let mut p = FleetPeer {
                 vehicle: *number,
@@ -451,6 +624,8 @@ impl Link {
                     t_available_s: v.last.as_ref().map(|r| r.t_available_s),
                     edges_done: v.last.as_ref().map(|r| r.edges_done),
                     collected_tasks: v.last.as_ref().map_or(Vec::new(), |r| r.collected.clone()),
+                    tasks: v.tasks.clone(),
+                    task_set: v.task_set,
                 })
                 .collect(),
             losses: (clock.losses.iter().zip(&self.detected))
@@ -462,6 +637,7 @@ impl Link {
                     unflown: l.unflown.clone(),
                 })
                 .collect(),
+            reallocations: self.reallocations.clone(),
             reports_in: self.reports_in,
             ticks_out: clock.ticks_sent,
             bytes_in: self.bytes_in,

@@ -14,13 +14,13 @@
 //! its emulator counts an approach closer than the separation as a collision (kind
 //! `vehicle`). In lockstep the allocator holds the fleet's clock, so the same seed gives the
 //! same fleet. `--kill-vehicle` has the allocator ask for a vehicle's death at a sonar
-//! period; this launcher SIGKILLs every process of it, the allocator sees its link go.
+//! period; this launcher SIGKILLs every process of it, the allocator sees its link go and
+//! hands its unflown tasks to the survivors, who re-plan.
 //! `DIR/fleet-report.json` adds the vehicles up against the allocation's upper bound and
 //! one vehicle alone, and checks the separation again on the tracks, every second,
 //! independently of the emulators.
 //!
-//! Not yet (issue #33): handing a lost vehicle's tasks to the others (they are listed
-//! lost), `--cut-link`, the fleet in the shore monitor and one MCAP scene.
+//! Not yet (issue #33): `--cut-link`, the fleet in the shore monitor and one MCAP scene.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -157,6 +157,7 @@ fn read_allocator_log(dir: &Path) -> AllocatorLog {
         .unwrap_or(AllocatorLog {
             vehicles: Vec::new(),
             losses: Vec::new(),
+            reallocations: Vec::new(),
             reports_in: 0,
             ticks_out: 0,
             bytes_in: 0,
@@ -213,7 +214,7 @@ impl FleetRunArgs {
         }
         let exe = std::env::current_exe().map_err(Failure::internal)?;
         let link = self
-            .start_allocator(&exe, &dir, &plan, lockstep)
+            .start_allocator(&exe, (&dir, &mission), &plan, lockstep)
             .map_err(Failure::internal)?;
         let mut vehicles = Vec::new();
         let mut launched = 0;
@@ -279,17 +280,23 @@ impl FleetRunArgs {
     fn start_allocator(
         &self,
         exe: &Path,
-        dir: &Path,
+        (dir, mission): (&Path, &Mission),
         plan: &Allocation,
         lockstep: bool,
     ) -> anyhow::Result<FleetLink> {
         let key_file = dir.join("fleet.key");
         RunKey::generate()?.write_new_file(&key_file)?;
+        let mission_file = dir.join("mission.toml");
+        std::fs::write(&mission_file, mission.to_toml_string()?)?;
         let allocation = AllocationFile {
             vehicles: (plan.vehicles.iter())
                 .filter(|v| !v.tasks.is_empty())
-                .map(|v| AllocatedVehicle {
+                .enumerate()
+                .map(|(i, v)| AllocatedVehicle {
                     name: v.name.clone(),
+                    start: v.start,
+                    destination: v.destination,
+                    launch_s: self.launch_interval_s * i as f64,
                     tasks: v.tasks.clone(),
                 })
                 .collect(),
@@ -306,6 +313,8 @@ impl FleetRunArgs {
             .arg(&key_file)
             .arg("--allocation")
             .arg(&allocation_file)
+            .arg("--mission")
+            .arg(&mission_file)
             .arg("--out")
             .arg(dir.join("allocator.json"))
             .arg("--timeout")
@@ -582,14 +591,16 @@ impl FleetReport {
                 TaskRow {
                     task: [a, b],
                     weight,
-                    // The last in order that was given it: a task of a lost vehicle moves
-                    // to a later one.
-                    owner: shares
-                        .iter()
-                        .zip(&rows)
-                        .rev()
-                        .find(|(share, _)| share.iter().any(is))
-                        .map(|(_, r)| r.name.clone()),
+                    // Who holds it at the end: a lost vehicle's task may have been handed
+                    // on (the allocator's last shares), else who was given it first.
+                    owner: (log.reallocations.iter().rev())
+                        .find(|m| m.tasks.iter().any(is))
+                        .map(|m| m.to.clone())
+                        .unwrap_or_else(|| {
+                            (shares.iter().zip(&rows))
+                                .find(|(share, _)| share.iter().any(is))
+                                .map(|(_, r)| r.name.clone())
+                        }),
                     flown_by: rows
                         .iter()
                         .filter(|r| r.collected_tasks.iter().any(|&(x, y)| is(&[x, y])))
@@ -625,20 +636,14 @@ impl FleetReport {
                     tasks: v.tasks.clone(),
                 })
                 .collect(),
-            // No survivor is handed a lost vehicle's tasks yet (issue #33): they are lost.
-            reallocations: (log.losses.iter())
-                .filter(|l| !l.unflown.is_empty())
-                .map(|l| Move {
-                    time_s: l.time_s,
-                    reason: format!(
-                        "{} lost ({}, seen by {})",
-                        l.vehicle,
-                        if l.injected { "killed" } else { "by itself" },
-                        l.detected_by
-                    ),
-                    from: Some(l.vehicle.clone()),
-                    to: None,
-                    tasks: l.unflown.clone(),
+            // After a loss: who was handed what (`to` none: no survivor can fly it in time).
+            reallocations: (log.reallocations.iter())
+                .map(|m| Move {
+                    time_s: m.time_s,
+                    reason: m.reason.clone(),
+                    from: Some(m.from.clone()),
+                    to: m.to.clone(),
+                    tasks: m.tasks.clone(),
                 })
                 .collect(),
             // Given to a vehicle at some point, flown by none.

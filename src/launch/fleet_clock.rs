@@ -21,6 +21,10 @@ pub struct Report {
     pub status: MissionStatus,
     pub under_way: bool,
     pub edges_done: u32,
+    /// The waypoint it is at or last left.
+    pub waypoint: u32,
+    /// The end of the edge it flies (where a new share starts from).
+    pub heading_to: u32,
     pub t_available_s: f64,
     pub fixes: Vec<FleetFix>,
     pub collected: Vec<[u32; 2]>,
@@ -45,8 +49,10 @@ pub struct Vehicle {
     pub name: String,
     /// Its number in the fleet (`v3` is 3).
     pub number: u32,
-    /// The tasks it was given.
+    /// Its share of the tasks, and the share's version (0: the first allocation, which its
+    /// mission holds; a reallocation hands out a higher one in its ticks).
     pub tasks: Vec<[u32; 2]>,
+    pub task_set: u32,
     pub member: Member,
     pub last: Option<Report>,
     /// The time of the last tick it was sent.
@@ -60,6 +66,7 @@ impl Vehicle {
             name: name.to_string(),
             number,
             tasks,
+            task_set: 0,
             member: Member::Expected,
             last: None,
             answered: None,
@@ -97,12 +104,15 @@ pub fn same(a: &[u32; 2], b: &[u32; 2]) -> bool {
     a == b || (a[0] == b[1] && a[1] == b[0])
 }
 
-/// What one vehicle is told: the time, and each other vehicle under way with its fixes.
+/// What one vehicle is told: the time, each other vehicle under way with its fixes, and its
+/// share of the tasks.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tick {
     pub to: usize,
     pub t: f64,
     pub peers: Vec<(u32, Vec<FleetFix>)>,
+    pub task_set: u32,
+    pub tasks: Vec<[u32; 2]>,
 }
 
 /// A vehicle lost, and what it leaves undone.
@@ -186,6 +196,20 @@ impl FleetClock {
         };
         self.losses.push(loss.clone());
         Some(loss)
+    }
+
+    /// The vehicles that can still be handed tasks: flying (or on deck), not being killed.
+    pub fn survivors(&self) -> Vec<usize> {
+        (0..self.vehicles.len())
+            .filter(|&k| self.vehicles[k].member == Member::Flying)
+            .collect()
+    }
+
+    /// Vehicle `k`'s new share (version `task_set`), sent with its next ticks.
+    pub fn hand(&mut self, k: usize, task_set: u32, tasks: Vec<[u32; 2]>) {
+        let v = &mut self.vehicles[k];
+        v.tasks = tasks;
+        v.task_set = task_set;
     }
 
     /// No vehicle is still in the fleet.
@@ -286,12 +310,19 @@ impl FleetClock {
             .collect();
         peers.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         peers.truncate(MAX_FLEET_PEERS);
-        self.vehicles[k].answered = Some(t);
+        let v = &mut self.vehicles[k];
+        v.answered = Some(t);
         self.ticks_sent += 1;
         Tick {
             to: k,
             t,
             peers: peers.into_iter().map(|(_, n, f)| (n, f)).collect(),
+            task_set: v.task_set,
+            tasks: if v.task_set > 0 {
+                v.tasks.clone()
+            } else {
+                Vec::new()
+            },
         }
     }
 }
@@ -313,6 +344,8 @@ mod tests {
             status: MissionStatus::Running,
             under_way: true,
             edges_done: (t / 100.0) as u32,
+            waypoint: 1,
+            heading_to: 1,
             t_available_s: 9000.0 - t,
             fixes: vec![FleetFix {
                 sim_time_s: t,

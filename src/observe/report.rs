@@ -164,6 +164,7 @@ pub fn reason_name(r: RouteReason) -> &'static str {
         RouteReason::Finished => "finished",
         RouteReason::BestEffort => "best_effort",
         RouteReason::MidEdge => "mid_edge",
+        RouteReason::Reassigned => "reassigned",
     }
 }
 

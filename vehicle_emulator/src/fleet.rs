@@ -112,11 +112,14 @@ pub struct PeerIn {
     pub fixes: Vec<Fix>,
 }
 
-/// The fleet after the period ending at `sim_time_s`.
-#[derive(Debug, Clone, PartialEq)]
+/// The fleet after the period ending at `sim_time_s`, and this vehicle's share of the tasks
+/// (version `task_set`; 0: its mission's).
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct TickIn {
     pub sim_time_s: f64,
     pub peers: Vec<PeerIn>,
+    pub task_set: u32,
+    pub tasks: Vec<[u32; 2]>,
 }
 
 /// This vehicle's side of a live fleet (part of the checkpoint).
@@ -283,7 +286,7 @@ mod tests {
     fn lockstep_takes_the_awaited_tick_only_and_real_time_any_newer_one() {
         let tick = |t: f64| TickIn {
             sim_time_s: t,
-            peers: vec![],
+            ..TickIn::default()
         };
         let mut l = FleetLink {
             awaiting: Some(10.0),
@@ -312,6 +315,7 @@ mod tests {
                     fixes: vec![fix(5.0, 0.0)],
                 })
                 .collect(),
+            ..TickIn::default()
         };
         assert!(l.hear(&peers(&[2, 3])).is_empty());
         assert_eq!(l.hear(&peers(&[3])), vec![peer_id(2)]);

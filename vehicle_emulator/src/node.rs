@@ -139,6 +139,8 @@ fn publish(p: &mut Publishers, out: &Output) -> Result<(), NodeError> {
                     m.collisions_seafloor = g.groundings;
                     m.collisions_keep_out = g.keep_out_entries;
                     m.collisions_vehicle = g.vehicle_approaches;
+                    m.task_set = g.task_set;
+                    m.tasks.set(&g.tasks, "MissionProgress", "tasks")?;
                     m.write_report(&g.report)
                 })
                 .map_err(IpcError::from)?;
@@ -190,6 +192,8 @@ fn publish_fleet(p: &mut Publisher<FleetState>, f: &FleetOut) -> Result<(), Node
         m.under_way = u32::from(f.under_way);
         m.edges_done = f.edges_done;
         m.waypoint = f.waypoint;
+        m.heading_to = f.heading_to;
+        m.task_set = f.task_set;
         m.collisions_vehicle = f.collisions_vehicle;
         m.t_available_s = f.t_available_s;
         m.collected_weight = f.collected_weight;
@@ -230,6 +234,8 @@ fn tick_in(t: &FleetTick) -> TickIn {
                 fixes: fixes(p.fixes.as_slice()),
             })
             .collect(),
+        task_set: t.task_set,
+        tasks: t.tasks.as_slice().to_vec(),
     }
 }
 

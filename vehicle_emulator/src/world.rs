@@ -19,7 +19,7 @@ use shared_types::messages::{MissionStatus, RouteReason};
 use shared_types::mission::{ClockMode, LossTrigger, Mission};
 use shared_types::obstacle::{ObstacleKind, PREDICTION_SIGMAS, drift_sigma_growth};
 use shared_types::rng::{Rng, Stream, stream};
-use shared_types::scenario::Scenario;
+use shared_types::scenario::{Scenario, Task};
 use shared_types::world::WORLD_OBSTACLE_ID_BASE;
 
 use crate::P3;
@@ -129,6 +129,9 @@ pub struct AckIn {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProgressOut {
     pub report: ProgressReport,
+    /// The share of tasks in force (a fleet's reallocation; 0: the mission's) and its tasks.
+    pub task_set: u32,
+    pub tasks: Vec<[u32; 2]>,
     pub status: MissionStatus,
     pub edges_done: u32,
     pub collisions: u32,
@@ -177,6 +180,8 @@ pub struct FleetOut {
     pub under_way: bool,
     pub edges_done: u32,
     pub waypoint: u32,
+    pub heading_to: u32,
+    pub task_set: u32,
     pub collisions_vehicle: u32,
     pub t_available_s: f64,
     pub collected_weight: f64,
@@ -293,6 +298,9 @@ pub struct WorldState {
     /// Its side of a live fleet.
     #[serde(default)]
     pub fleet: FleetLink,
+    /// The share of tasks the fleet last handed it (version, tasks); none: its mission's.
+    #[serde(default)]
+    share: Option<(u32, Vec<Task>)>,
 }
 
 /// At every sonar period, for every moving obstacle in the water: did its truth lie inside
@@ -415,6 +423,7 @@ impl World {
             mid_edge: 0,
             announce: false,
             fleet: FleetLink::default(),
+            share: None,
         };
         let mut world = World { cfg, st };
         world.chart_obstacles();
@@ -568,6 +577,10 @@ impl World {
                 mid_edge: st.mid_edge,
                 position: st.vehicle.position(),
             },
+            task_set: st.share.as_ref().map_or(0, |s| s.0),
+            tasks: (st.share.iter())
+                .flat_map(|(_, ts)| ts.iter().map(|t| [t.from, t.to]))
+                .collect(),
             status: st.status,
             edges_done: st.edges_done,
             collisions: st.collisions,
@@ -989,6 +1002,26 @@ impl World {
         out
     }
 
+    /// The weight of task edge {a, b} in the share in force (0: no task of this vehicle's).
+    fn task_weight(&self, a: u32, b: u32) -> f64 {
+        match &self.st.share {
+            None => self.cfg.scenario.task_weight(a, b),
+            Some((_, tasks)) => (tasks.iter())
+                .find(|t| (t.from, t.to) == (a.min(b), a.max(b)))
+                .map_or(0.0, |t| t.weight),
+        }
+    }
+
+    /// A newer share of the tasks from the fleet: collected from the next edge on, and the
+    /// route planner hears of it at the next waypoint (a share naming a task the mission
+    /// does not have is not taken).
+    fn take_share(&mut self, tick: &TickIn) {
+        let newer = tick.task_set > self.st.share.as_ref().map_or(0, |s| s.0);
+        if let (true, Some(tasks)) = (newer, self.cfg.scenario.share_tasks(&tick.tasks)) {
+            self.st.share = Some((tick.task_set, tasks));
+        }
+    }
+
     /// After a step, flying with the fleet: record the fix at the state rate; report at
     /// every sonar period (in lockstep then wait for the fleet's answer) and when the
     /// mission is over.
@@ -1021,6 +1054,12 @@ impl World {
             under_way: self.st.phase != Phase::Launching,
             edges_done: self.st.edges_done,
             waypoint: self.current_waypoint(),
+            heading_to: self
+                .st
+                .edge
+                .as_ref()
+                .map_or(self.current_waypoint(), |e| e.to),
+            task_set: self.st.share.as_ref().map_or(0, |s| s.0),
             collisions_vehicle: self.st.vehicle_approaches,
             t_available_s: self.t_available_left(),
             collected_weight: self.st.collected_weight,
@@ -1041,6 +1080,7 @@ impl World {
         {
             return out;
         }
+        self.take_share(tick);
         for gone in self.st.fleet.hear(tick) {
             self.st.knowledge.remove(&gone);
             self.st.in_contact.remove(&gone);
@@ -1197,7 +1237,7 @@ impl World {
         self.st.last_decision_seq = 0;
         self.st.route_pos = e.edge_index + 1;
         let key = (e.from.min(e.to), e.from.max(e.to));
-        let w = self.cfg.scenario.task_weight(e.from, e.to);
+        let w = self.task_weight(e.from, e.to);
         if w > 0.0 && !self.st.collected.contains(&key) {
             self.st.collected.push(key);
             self.st.collected_weight += w;

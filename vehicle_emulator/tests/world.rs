@@ -508,7 +508,7 @@ fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_
     assert!(
         w.on_fleet(&TickIn {
             sim_time_s: t - period,
-            peers: vec![]
+            ..TickIn::default()
         })
         .is_empty()
     );
@@ -524,6 +524,7 @@ fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_
                 v: [1.0, 0.0, 0.0],
             }],
         }],
+        ..TickIn::default()
     };
     let vehicle_hits = |outs: &[Output]| {
         outs.iter()
