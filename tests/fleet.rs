@@ -625,3 +625,95 @@ fn joining_a_fleet_needs_a_vehicle_of_one_and_a_fleet_needs_the_flag() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("fleet.live"));
     assert!(!dir.join("r2").join("report.json").exists());
 }
+
+#[test]
+fn an_emulator_killed_mid_edge_in_a_fleet_changes_nothing() {
+    // A fleet of two flown by `fleet run`, then the same fleet flown by hand from its
+    // files (allocator, key, shares) with v1's emulator killed at t = 3000 s, mid-edge. The
+    // restarted emulator replays from its last waypoint and reports times already answered:
+    // the allocator must answer them again as it did, or the fleet waits for ever. Every
+    // vehicle's report is the one without the kill (timing and fault records aside).
+    use common::{ChildGuard, FAULT_FIELDS, TIMING_FIELDS, free_port, stack_bin};
+    let a = temp_dir("fleet-ref");
+    let code = stack(
+        &[
+            "fleet",
+            "run",
+            "--vehicles",
+            "2",
+            "--seed",
+            "1",
+            "--lockstep",
+            "--no-mcap",
+            "--quiet",
+            "--out",
+            a.to_str().unwrap(),
+        ],
+        T,
+    )
+    .status
+    .code();
+    assert_eq!(code, Some(0));
+    let b = temp_dir("fleet-rekill");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let path = |p: &Path| p.to_str().unwrap().to_string();
+    let mut allocator = ChildGuard::spawn(std::process::Command::new(stack_bin()).args([
+        "fleet",
+        "allocator",
+        "--listen",
+        &endpoint,
+        "--key-file",
+        &path(&a.join("fleet.key")),
+        "--allocation",
+        &path(&a.join("allocation.json")),
+        "--mission",
+        &path(&a.join("mission.toml")),
+        "--lockstep",
+        "--out",
+        &path(&b.join("allocator.json")),
+        "--timeout",
+        "120",
+    ]));
+    let mut vehicles: Vec<ChildGuard> = ["v1", "v2"]
+        .iter()
+        .map(|v| {
+            let mut cmd = std::process::Command::new(stack_bin());
+            cmd.args([
+                "run",
+                "--quiet",
+                "--no-plots",
+                "--no-mcap",
+                "--timeout",
+                "120",
+            ])
+            .args(["--mission", &path(&a.join(v).join("share.toml"))])
+            .args(["--key-file", &path(&a.join("fleet.key"))])
+            .args(["--join-fleet", &endpoint])
+            .args(["--run-id", &common::unique_run_id(v)])
+            .args(["--out", &path(&b.join(v))])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null());
+            if *v == "v1" {
+                cmd.args(["--kill", "vehicle-emulator@3000"]);
+            }
+            ChildGuard::spawn(&mut cmd)
+        })
+        .collect();
+    for v in &mut vehicles {
+        let status = v.wait_timeout(T).expect("the vehicle's run ended");
+        assert_eq!(status.code(), Some(0));
+    }
+    assert_eq!(allocator.wait_timeout(T).and_then(|s| s.code()), Some(0));
+    let drop: &[&[&str]] = &[TIMING_FIELDS, FAULT_FIELDS];
+    for v in ["v1", "v2"] {
+        let want = common::read_report(&a.join(v));
+        let got = common::read_report(&b.join(v));
+        assert_eq!(common::strip(&got, drop), common::strip(&want, drop), "{v}");
+    }
+    let killed = common::read_report(&b.join("v1"));
+    assert_eq!(
+        killed["faults"].as_array().map(Vec::len),
+        Some(1),
+        "{killed}"
+    );
+}

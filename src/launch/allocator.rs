@@ -548,7 +548,7 @@ impl Link {
         self.last_seq[k] = Some((h.publisher_id, h.seq));
         self.reports_in += 1;
         self.bytes_in += bytes.len() as u64;
-        clock.on_report(
+        let replay = clock.on_report(
             k,
             Report {
                 t: h.sim_time_s,
@@ -562,6 +562,11 @@ impl Link {
                 collected: m.collected_tasks.as_slice().to_vec(),
             },
         );
+        if let Some(t) = replay
+            && let Err(e) = self.send(&t, clock.vehicles[k].number)
+        {
+            eprintln!("fleet-allocator: cannot send a tick again: {e:#}");
+        }
     }
 
     fn send(&mut self, t: &Tick, number: u32) -> anyhow::Result<()> {

@@ -8,7 +8,8 @@
 //! whatever the processes' speeds. A vehicle due to be lost is killed at such a barrier and
 //! the barrier holds until its loss is seen (its bridge's liveliness token goes): the loss
 //! then happens at `t` in every run. In real time a vehicle is answered at once with what
-//! the others last said.
+//! the others last said. A vehicle whose emulator was restarted replays from its last
+//! waypoint: it reports times already answered again, and gets the same ticks again.
 
 use shared_types::limits::MAX_FLEET_PEERS;
 use shared_types::messages::{FleetFix, MissionStatus};
@@ -136,6 +137,8 @@ pub enum Due {
 
 pub struct FleetClock {
     pub vehicles: Vec<Vehicle>,
+    /// Every tick sent, per vehicle, by its time's bits: what a replay is answered with.
+    sent: Vec<std::collections::BTreeMap<u64, Tick>>,
     lockstep: bool,
     pub losses: Vec<Loss>,
     pub ticks_sent: u64,
@@ -144,6 +147,7 @@ pub struct FleetClock {
 impl FleetClock {
     pub fn new(vehicles: Vec<Vehicle>, lockstep: bool) -> FleetClock {
         FleetClock {
+            sent: vec![Default::default(); vehicles.len()],
             vehicles,
             lockstep,
             losses: Vec::new(),
@@ -160,14 +164,16 @@ impl FleetClock {
         self.vehicles.iter().position(|v| v.name == name)
     }
 
-    /// Vehicle `k` reported (reports from a vehicle no longer in the fleet are dropped).
-    pub fn on_report(&mut self, k: usize, r: Report) {
+    /// Vehicle `k` reported (reports from a vehicle no longer in the fleet are dropped). A
+    /// report of a time already answered is a replay (its emulator restarted from its last
+    /// waypoint): the tick it had then, to send again.
+    pub fn on_report(&mut self, k: usize, r: Report) -> Option<Tick> {
         let v = &mut self.vehicles[k];
         if !matches!(v.member, Member::Expected | Member::Flying) {
-            return;
+            return None;
         }
-        if v.last.as_ref().is_some_and(|l| r.t < l.t) {
-            return;
+        if v.last.as_ref().is_some_and(|l| r.t <= l.t) {
+            return self.sent[k].get(&r.t.to_bits()).cloned();
         }
         v.member = if r.status.is_final() {
             Member::Ended(r.status, r.t)
@@ -175,6 +181,7 @@ impl FleetClock {
             Member::Flying
         };
         v.last = Some(r);
+        None
     }
 
     /// Vehicle `k`'s link is gone: lost where it last reported, unless its mission had
@@ -313,7 +320,7 @@ impl FleetClock {
         let v = &mut self.vehicles[k];
         v.answered = Some(t);
         self.ticks_sent += 1;
-        Tick {
+        let tick = Tick {
             to: k,
             t,
             peers: peers.into_iter().map(|(_, n, f)| (n, f)).collect(),
@@ -323,7 +330,9 @@ impl FleetClock {
             } else {
                 Vec::new()
             },
-        }
+        };
+        self.sent[k].insert(t.to_bits(), tick.clone());
+        tick
     }
 }
 
@@ -440,6 +449,28 @@ mod tests {
         c.on_report(0, end);
         assert_eq!(c.on_gone(0), None);
         assert!(c.over());
+    }
+
+    #[test]
+    fn a_replayed_report_gets_the_tick_it_had_then_and_moves_nothing() {
+        let mut c = fleet(2, true);
+        c.on_report(0, report(5.0, 0.0));
+        c.on_report(1, report(5.0, 50.0));
+        let first = ticks(c.due());
+        c.on_report(0, report(10.0, 1.0));
+        c.on_report(1, report(10.0, 49.0));
+        ticks(c.due());
+        // v1's emulator restarts from before 5 s: it reports 5 s again.
+        let again = c
+            .on_report(0, report(5.0, 0.0))
+            .expect("the tick of 5 s again");
+        assert_eq!(again, first[0]);
+        // Its report of 10 s stays the one the barrier knows; nothing else is due.
+        assert_eq!(c.vehicles[0].last.as_ref().map(|r| r.t), Some(10.0));
+        assert_eq!(c.due(), Due::Nothing);
+        // A report of a time not answered yet is no replay.
+        c.on_report(0, report(15.0, 2.0));
+        assert_eq!(c.on_report(0, report(15.0, 2.0)), None);
     }
 
     #[test]
