@@ -627,13 +627,13 @@ fn joining_a_fleet_needs_a_vehicle_of_one_and_a_fleet_needs_the_flag() {
 }
 
 #[test]
-fn an_emulator_killed_mid_edge_in_a_fleet_changes_nothing() {
+fn a_role_killed_mid_edge_in_a_fleet_changes_nothing() {
     // A fleet of two flown by `fleet run`, then the same fleet flown by hand from its
-    // files (allocator, key, shares) with v1's emulator killed at t = 3000 s, mid-edge. The
+    // files (allocator, key, shares) with a role of v1 killed at t = 3000 s, mid-edge. A
     // restarted emulator replays from its last waypoint and reports times already answered:
-    // the allocator must answer them again as it did, or the fleet waits for ever. Every
-    // vehicle's report is the one without the kill (timing and fault records aside).
-    use common::{ChildGuard, FAULT_FIELDS, TIMING_FIELDS, free_port, stack_bin};
+    // the allocator must answer them again as it did. A restarted bridge takes v1's link
+    // down for a moment: the allocator must hold the fleet, not count v1 lost. Either way
+    // every vehicle's report is the one without the kill (timing and fault records aside).
     let a = temp_dir("fleet-ref");
     let code = stack(
         &[
@@ -654,6 +654,14 @@ fn an_emulator_killed_mid_edge_in_a_fleet_changes_nothing() {
     .status
     .code();
     assert_eq!(code, Some(0));
+    for role in ["vehicle-emulator", "bridge-front"] {
+        refly_with_a_kill(&a, role);
+    }
+}
+
+/// Fly the fleet of `a` again by hand with `role` of v1 killed at t = 3000 s, and compare.
+fn refly_with_a_kill(a: &Path, role: &str) {
+    use common::{ChildGuard, FAULT_FIELDS, TIMING_FIELDS, free_port, stack_bin};
     let b = temp_dir("fleet-rekill");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let path = |p: &Path| p.to_str().unwrap().to_string();
@@ -694,7 +702,7 @@ fn an_emulator_killed_mid_edge_in_a_fleet_changes_nothing() {
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null());
             if *v == "v1" {
-                cmd.args(["--kill", "vehicle-emulator@3000"]);
+                cmd.args(["--kill", &format!("{role}@3000")]);
             }
             ChildGuard::spawn(&mut cmd)
         })
@@ -708,7 +716,11 @@ fn an_emulator_killed_mid_edge_in_a_fleet_changes_nothing() {
     for v in ["v1", "v2"] {
         let want = common::read_report(&a.join(v));
         let got = common::read_report(&b.join(v));
-        assert_eq!(common::strip(&got, drop), common::strip(&want, drop), "{v}");
+        assert_eq!(
+            common::strip(&got, drop),
+            common::strip(&want, drop),
+            "{v}, {role} killed"
+        );
     }
     let killed = common::read_report(&b.join("v1"));
     assert_eq!(

@@ -256,6 +256,11 @@ fn tap(
     Ok(vec![reports, bridges])
 }
 
+/// How long a vehicle's link may stay down before it counts as lost: a bridge that crashed
+/// is restarted by the vehicle's launcher within a second (zenoh reconnects within 0.5 s);
+/// a killed vehicle is lost at once.
+const LINK_GRACE: Duration = Duration::from_secs(3);
+
 /// What a reallocation plans with: the fleet's mission and scenario (every task), each
 /// vehicle's start, destination and launch, and the last share version handed out.
 struct Team {
@@ -398,6 +403,8 @@ struct Link {
     seq: Vec<u64>,
     publisher_id: u64,
     detected: Vec<String>,
+    /// Since when each vehicle's link has been down (not killed: it may come back).
+    silent: Vec<Option<Instant>>,
     /// What a reallocation plans with (`None`: losses are only listed).
     team: Option<Team>,
     reallocations: Vec<Reallocation>,
@@ -424,6 +431,7 @@ impl Link {
             publisher_id: (u64::from(std::process::id()) << 32)
                 ^ shared_types::clock::monotonic_ns(),
             detected: Vec::new(),
+            silent: vec![None; n],
             team: None,
             reallocations: Vec::new(),
             reports_in: 0,
@@ -457,34 +465,59 @@ impl Link {
             match rx.recv_timeout((deadline - now).min(Duration::from_millis(200))) {
                 Ok(Event::Frame(key, bytes)) => self.on_frame(clock, &key, &bytes),
                 Ok(Event::Token(key, true)) => {
-                    // A bridge that appears: first what it sent before the link was up.
+                    // A bridge that (re)appears: back in the fleet if it had fallen silent,
+                    // then what it sent before the link was up.
+                    if let Some(k) = vehicle_of(&key).and_then(|v| clock.find(v)) {
+                        self.silent[k] = None;
+                        if let Some(t) = clock.on_link_up(k)
+                            && let Err(e) = self.send(&t, clock.vehicles[k].number)
+                        {
+                            eprintln!("fleet-allocator: cannot send a tick again: {e:#}");
+                        }
+                    }
                     for (key, bytes) in recent(session, &key) {
                         self.on_frame(clock, &key, &bytes);
                     }
                 }
                 Ok(Event::Token(key, false)) => {
-                    if let Some(k) = vehicle_of(&key).and_then(|v| clock.find(v))
-                        && let Some(loss) = clock.on_gone(k)
-                    {
-                        eprintln!(
-                            "fleet-allocator: {} lost at t = {:.1} s (its link went), {} task(s) not flown",
-                            clock.vehicles[k].name,
-                            loss.time_s,
-                            loss.unflown.len()
-                        );
-                        self.detected.push("liveliness".into());
-                        if let Some(team) = self.team.as_mut() {
-                            match reallocate(team, clock, &loss) {
-                                Ok(moves) => self.reallocations.extend(moves),
-                                Err(e) => eprintln!(
-                                    "fleet-allocator: no reallocation after the loss: {e:#}"
-                                ),
+                    if let Some(k) = vehicle_of(&key).and_then(|v| clock.find(v)) {
+                        match clock.on_link_down(k) {
+                            Some(loss) => self.lost(clock, loss),
+                            None if clock.vehicles[k].member == Member::Silent => {
+                                self.silent[k] = Some(Instant::now());
                             }
+                            None => {}
                         }
                     }
                 }
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => return INTERNAL,
+            }
+            // A link down for longer than a bridge takes to come back: the vehicle is lost.
+            for k in 0..self.silent.len() {
+                if self.silent[k].is_some_and(|since| since.elapsed() >= LINK_GRACE) {
+                    self.silent[k] = None;
+                    if let Some(loss) = clock.on_gone(k) {
+                        self.lost(clock, loss);
+                    }
+                }
+            }
+        }
+    }
+
+    /// A vehicle lost: say so, and hand its unflown tasks on.
+    fn lost(&mut self, clock: &mut FleetClock, loss: Loss) {
+        eprintln!(
+            "fleet-allocator: {} lost at t = {:.1} s (its link went), {} task(s) not flown",
+            clock.vehicles[loss.vehicle].name,
+            loss.time_s,
+            loss.unflown.len()
+        );
+        self.detected.push("liveliness".into());
+        if let Some(team) = self.team.as_mut() {
+            match reallocate(team, clock, &loss) {
+                Ok(moves) => self.reallocations.extend(moves),
+                Err(e) => eprintln!("fleet-allocator: no reallocation after the loss: {e:#}"),
             }
         }
     }
@@ -619,7 +652,7 @@ impl Link {
                     name: v.name.clone(),
                     member: match v.member {
                         Member::Expected => "never_heard",
-                        Member::Flying | Member::Dying(_) => "flying",
+                        Member::Flying | Member::Dying(_) | Member::Silent => "flying",
                         Member::Ended(..) => "ended",
                         Member::Lost(_) => "lost",
                     }

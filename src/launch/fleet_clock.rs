@@ -41,6 +41,8 @@ pub enum Member {
     Ended(MissionStatus, f64),
     /// Killed at the barrier at this time; its loss not seen yet.
     Dying(f64),
+    /// Its link went by itself: lost if it stays down (a bridge restarting comes back).
+    Silent,
     /// Gone at this time (its last report's).
     Lost(f64),
 }
@@ -87,7 +89,7 @@ impl Vehicle {
     fn is_in(&self) -> bool {
         matches!(
             self.member,
-            Member::Expected | Member::Flying | Member::Dying(_)
+            Member::Expected | Member::Flying | Member::Dying(_) | Member::Silent
         )
     }
 
@@ -184,13 +186,42 @@ impl FleetClock {
         None
     }
 
-    /// Vehicle `k`'s link is gone: lost where it last reported, unless its mission had
-    /// ended. Returns the loss.
+    /// Vehicle `k`'s link went: a vehicle being killed is lost now (the loss returned);
+    /// another falls silent (it holds the barrier) until its link comes back or the caller
+    /// gives up on it ([`FleetClock::on_gone`]).
+    pub fn on_link_down(&mut self, k: usize) -> Option<Loss> {
+        match self.vehicles[k].member {
+            Member::Dying(_) => self.on_gone(k),
+            Member::Expected | Member::Flying => {
+                self.vehicles[k].member = Member::Silent;
+                None
+            }
+            _ => None,
+        }
+    }
+
+    /// Vehicle `k`'s link is back after falling silent: in the fleet again, with the tick
+    /// of its last report to send again (it may have been lost with the link).
+    pub fn on_link_up(&mut self, k: usize) -> Option<Tick> {
+        let v = &mut self.vehicles[k];
+        if v.member != Member::Silent {
+            return None;
+        }
+        v.member = match v.last {
+            Some(_) => Member::Flying,
+            None => Member::Expected,
+        };
+        let t = v.last.as_ref()?.t;
+        self.sent[k].get(&t.to_bits()).cloned()
+    }
+
+    /// Vehicle `k` is gone: lost where it last reported, unless its mission had ended.
+    /// Returns the loss.
     pub fn on_gone(&mut self, k: usize) -> Option<Loss> {
         let v = &mut self.vehicles[k];
         let t = v.last.as_ref().map_or(0.0, |r| r.t);
         let injected = match v.member {
-            Member::Expected | Member::Flying => false,
+            Member::Expected | Member::Flying | Member::Silent => false,
             Member::Dying(_) => true,
             Member::Ended(..) | Member::Lost(_) => return None,
         };
@@ -421,7 +452,7 @@ mod tests {
         c.on_report(1, r);
         assert_eq!(c.due(), Due::Kill(vec![1]));
         assert_eq!(c.due(), Due::Nothing);
-        let loss = c.on_gone(1).expect("lost");
+        let loss = c.on_link_down(1).expect("lost");
         assert!(loss.injected);
         assert_eq!(loss.time_s, 200.0);
         // Its task [2, 12] was collected (either way round): nothing left undone.
@@ -433,12 +464,30 @@ mod tests {
     }
 
     #[test]
+    fn a_link_that_comes_back_holds_the_barrier_meanwhile_and_gets_its_tick_again() {
+        let mut c = fleet(2, true);
+        c.on_report(0, report(5.0, 0.0));
+        c.on_report(1, report(5.0, 5.0));
+        let sent = ticks(c.due());
+        c.on_report(0, report(10.0, 0.0));
+        assert_eq!(c.on_link_down(1), None);
+        c.on_report(1, report(10.0, 5.0));
+        // Silent: its report is not taken, the barrier holds.
+        assert_eq!(c.due(), Due::Nothing);
+        assert_eq!(c.on_link_up(1), Some(sent[1].clone()));
+        c.on_report(1, report(10.0, 5.0));
+        assert_eq!(ticks(c.due()).len(), 2);
+        assert!(c.losses.is_empty());
+    }
+
+    #[test]
     fn a_vehicle_that_goes_by_itself_is_lost_with_its_unflown_tasks() {
         let mut c = fleet(2, true);
         c.on_report(0, report(5.0, 0.0));
         c.on_report(1, report(5.0, 5.0));
         ticks(c.due());
         c.on_report(0, report(10.0, 0.0));
+        assert_eq!(c.on_link_down(1), None);
         let loss = c.on_gone(1).expect("lost");
         assert!(!loss.injected);
         assert_eq!((loss.time_s, loss.unflown.clone()), (5.0, vec![[2, 12]]));
