@@ -21,6 +21,11 @@ fn pair(t: &serde_json::Value) -> (u64, u64) {
 
 /// Flies `fleet run --vehicles 3` on seed 1 into `dir`, with `extra` flags; its exit code.
 fn fly_with(dir: &Path, extra: &[&str]) -> Option<i32> {
+    fly_logged(dir, &[&["--no-mcap"], extra].concat())
+}
+
+/// [`fly_with`], writing the MCAP files unless `extra` says `--no-mcap`.
+fn fly_logged(dir: &Path, extra: &[&str]) -> Option<i32> {
     let d = dir.to_str().unwrap();
     let mut args = vec![
         "fleet",
@@ -30,7 +35,6 @@ fn fly_with(dir: &Path, extra: &[&str]) -> Option<i32> {
         "--seed",
         "1",
         "--lockstep",
-        "--no-mcap",
         "--quiet",
         "--out",
         d,
@@ -160,10 +164,80 @@ fn vehicles_put_in_the_water_one_at_a_time_keep_apart_where_launched_together_th
 }
 
 #[test]
-fn a_fleet_flown_twice_gives_the_same_report() {
+fn a_fleet_flown_twice_gives_the_same_report_and_the_same_scene() {
     let (a, b) = (temp_dir("fleet-a"), temp_dir("fleet-b"));
-    assert_eq!(fly(&a), fly(&b));
+    assert_eq!(fly_logged(&a, &[]), fly_logged(&b, &[]));
     assert_eq!(fleet_report(&a), fleet_report(&b));
+    let scene = std::fs::read(a.join("fleet.mcap")).unwrap();
+    assert!(
+        scene == std::fs::read(b.join("fleet.mcap")).unwrap(),
+        "the fleet's scene differs between two lockstep runs of one seed"
+    );
+    check_scene(&a, &scene);
+}
+
+/// The fleet's scene says what the vehicles' own reports say: every vehicle drawn, and at
+/// the end each one's flown tasks thick in its entity, its last state naming them.
+fn check_scene(dir: &Path, scene: &[u8]) {
+    use foxglove::Decode;
+    use foxglove::messages::SceneUpdate;
+    let out = stack(&["check-log", dir.join("fleet.mcap").to_str().unwrap()], T);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = fleet_report(dir);
+    let mut graph = None;
+    let mut drawn = std::collections::BTreeSet::new();
+    let mut last_state = BTreeMap::new();
+    for m in mcap::MessageStream::new(scene).unwrap() {
+        let m = m.unwrap();
+        match m.channel.topic.as_str() {
+            "/fleet/graph" => graph = Some(SceneUpdate::decode(&m.data[..]).unwrap()),
+            "/fleet/vehicles" => {
+                for e in SceneUpdate::decode(&m.data[..]).unwrap().entities {
+                    drawn.insert(e.id);
+                }
+            }
+            "/fleet/state" => {
+                let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+                last_state.insert(v["vehicle"].as_str().unwrap().to_string(), v);
+            }
+            _ => {}
+        }
+    }
+    let graph = graph.expect("no /fleet/graph");
+    for v in r["vehicles"].as_array().unwrap() {
+        let name = v["name"].as_str().unwrap();
+        assert!(
+            drawn.contains(&format!("vehicle/{name}")),
+            "{name} never drawn"
+        );
+        let mut own: Vec<(u64, u64)> = v["collected_tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(pair)
+            .collect();
+        own.sort();
+        let mut said: Vec<(u64, u64)> = last_state[name]["collected_tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(pair)
+            .collect();
+        said.sort();
+        assert_eq!(said, own, "{name}'s last /fleet/state");
+        let e = (graph.entities.iter())
+            .find(|e| e.id == format!("tasks/{name}"))
+            .unwrap_or_else(|| panic!("no tasks/{name} in the last /fleet/graph"));
+        let thick: usize = (e.lines.iter())
+            .filter(|l| l.thickness > 5.0)
+            .map(|l| l.points.len() / 2)
+            .sum();
+        assert_eq!(thick, own.len(), "{name}'s flown tasks in the last graph");
+    }
 }
 
 #[test]
@@ -728,4 +802,102 @@ fn refly_with_a_kill(a: &Path, role: &str) {
         Some(1),
         "{killed}"
     );
+}
+
+#[test]
+fn a_shore_monitor_on_the_allocator_shows_who_owns_which_task() {
+    use common::{ChildGuard, free_port, stack_bin};
+    use std::process::{Command, Stdio};
+    // A realtime fleet (the monitor joins while it flies) losing v2 at its second waypoint;
+    // the monitor on the allocator's endpoint, with the first shares.
+    let dir = temp_dir("fleet-shore");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut fleet = ChildGuard::spawn(
+        Command::new(stack_bin())
+            .args(["fleet", "run", "--vehicles", "3", "--realtime", "400"])
+            .args(["--seed", "1", "--no-mcap", "--quiet", "--timeout", "150"])
+            .args(["--kill-vehicle", "v2@waypoint:2", "--listen", &endpoint])
+            .args(["--out", dir.to_str().unwrap()])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+    );
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    while !dir.join("allocation.json").exists() {
+        assert!(std::time::Instant::now() < deadline, "no allocation.json");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = stack(
+        &[
+            "monitor",
+            "--connect",
+            &endpoint,
+            "--key-file",
+            dir.join("fleet.key").to_str().unwrap(),
+            "--allocation",
+            dir.join("allocation.json").to_str().unwrap(),
+            "--vehicles",
+            "3",
+            "--timeout",
+            "150",
+        ],
+        T,
+    );
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    fleet.wait_timeout(T).expect("the fleet run ends");
+    let last = |name: &str| -> String {
+        (text.lines().rev())
+            .find(|l| l.starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("no line for {name}: {text}"))
+            .to_string()
+    };
+    let v2 = last("v2");
+    assert!(v2.contains("fleet: lost"), "{v2}");
+    assert!(v2.contains("bridge front lost"), "{v2}");
+    // Each survivor's last line: the share the allocator ended with, every task it flew
+    // marked, as its own report says.
+    let allocator: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
+    let r = fleet_report(&dir);
+    for name in ["v1", "v3"] {
+        let line = last(name);
+        let a = (allocator["vehicles"].as_array().unwrap().iter())
+            .find(|v| v["name"] == name)
+            .unwrap();
+        let share = format!("share v{} [", a["task_set"]);
+        let listed = line
+            .split_once(&share)
+            .unwrap_or_else(|| panic!("{name}: no {share:?} in {line}"))
+            .1
+            .split(']')
+            .next()
+            .unwrap();
+        let listed: std::collections::BTreeSet<(u64, u64, bool)> = listed
+            .split_whitespace()
+            .map(|t| {
+                let flown = t.ends_with('*');
+                let (a, b) = t.trim_end_matches('*').split_once('-').unwrap();
+                let (a, b): (u64, u64) = (a.parse().unwrap(), b.parse().unwrap());
+                (a.min(b), a.max(b), flown)
+            })
+            .collect();
+        let v = (r["vehicles"].as_array().unwrap().iter())
+            .find(|v| v["name"] == name)
+            .unwrap();
+        let flown: Vec<(u64, u64)> = v["collected_tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(pair)
+            .collect();
+        let expected: std::collections::BTreeSet<(u64, u64, bool)> = (a["tasks"].as_array())
+            .unwrap()
+            .iter()
+            .map(|t| {
+                let (x, y) = pair(t);
+                (x, y, flown.contains(&(x, y)))
+            })
+            .collect();
+        assert_eq!(listed, expected, "{name}: {line}");
+    }
 }

@@ -235,6 +235,42 @@ fn a_foxglove_client_decodes_the_scene_and_trajectory_of_a_realtime_mission() {
 }
 
 #[test]
+fn a_foxglove_client_sees_every_vehicle_of_a_fleet_in_one_scene() {
+    let dir = temp_dir("live-fleet");
+    let port = free_port();
+    let err = std::fs::File::create(dir.join("stderr.txt")).unwrap();
+    let mut run = ChildGuard::spawn(
+        Command::new(stack_bin())
+            .args(["fleet", "run", "--vehicles", "2", "--realtime", "400"])
+            .args(["--seed", "1", "--no-mcap", "--timeout", "120"])
+            .args(["--out", dir.to_str().unwrap()])
+            .args(["--live", &format!("127.0.0.1:{port}")])
+            .stdout(Stdio::null())
+            .stderr(err),
+    );
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let mut ws = connect(port, deadline);
+    let (seen, advertised, _) = watch(&mut ws, &["/fleet/vehicles"], 10, deadline);
+    assert_eq!(advertised, 5, "the fleet's channels, not a mission's");
+    assert_eq!(seen["/fleet/vehicles"].schema, "foxglove.SceneUpdate");
+    // A viewer that joins late gets the graph with the tasks' owners at once.
+    let mut late = connect(port, deadline);
+    let (seen, _, _) = watch(&mut late, &["/fleet/graph"], 1, deadline);
+    assert_eq!(seen["/fleet/graph"].decoded, 1);
+    drop(ws);
+    drop(late);
+    let status = run.wait_timeout(T).expect("the fleet run ends");
+    let stderr = std::fs::read_to_string(dir.join("stderr.txt")).unwrap();
+    assert!(matches!(status.code(), Some(0 | 1)), "{status:?}: {stderr}");
+    let log: Value =
+        serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
+    let live = &log["live"];
+    assert_eq!(live["address"], format!("127.0.0.1:{port}"));
+    assert_eq!(live["clients"], 2, "{live}");
+    assert!(live["sent"].as_u64().unwrap() > 100, "{live}");
+}
+
+#[test]
 fn a_viewer_that_stops_reading_does_not_hold_up_the_mission() {
     let dir = temp_dir("live-stalled");
     let port = free_port();

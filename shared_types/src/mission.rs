@@ -98,13 +98,18 @@ pub struct FleetShare {
 }
 
 impl FleetShare {
-    /// Its number in the fleet: `v3` is 3 (1..=64); `None` for another name.
+    /// Its number in the fleet ([`vehicle_number`]).
     pub fn number(&self) -> Option<u32> {
-        let k: u32 = self.vehicle.strip_prefix('v')?.parse().ok()?;
-        (1..=crate::limits::MAX_FLEET_VEHICLES as u32)
-            .contains(&k)
-            .then_some(k)
+        vehicle_number(&self.vehicle)
     }
+}
+
+/// A fleet vehicle's number: `v3` is 3 (1..=64); `None` for another name.
+pub fn vehicle_number(name: &str) -> Option<u32> {
+    let k: u32 = name.strip_prefix('v')?.parse().ok()?;
+    (1..=crate::limits::MAX_FLEET_VEHICLES as u32)
+        .contains(&k)
+        .then_some(k)
 }
 
 /// When a vehicle of a fleet is lost.

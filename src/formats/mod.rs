@@ -5,10 +5,12 @@
 //! * in: TOML missions (the native file), GeoJSON missions ([`geojson_mission`]), Nav2 route
 //!   graphs ([`nav2`]);
 //! * out: GeoJSON route and trajectory ([`geojson_out`]), KML ([`kml`]), QGroundControl plans
-//!   ([`qgc`]).
+//!   ([`qgc`]);
+//! * the fleet's first shares of the tasks ([`allocation`]).
 //!
 //! A leaf beside `args` and `exit`: it imports no other module of the binary but `exit`.
 
+pub mod allocation;
 pub mod geojson_mission;
 pub mod geojson_out;
 pub mod json_toml;

@@ -29,7 +29,12 @@ use zenoh::Wait;
 
 use super::fleet_clock::{Due, FleetClock, Loss, Member, Report, Tick, Vehicle, same};
 use crate::exit::{CmdResult, Failure, INTERNAL, SUCCESS};
+use crate::formats::allocation::{AllocatedVehicle, AllocationFile};
 use crate::link::session::{self, Endpoint};
+use crate::observe::fleet_scene::{FleetScene, FleetVehicle};
+use crate::observe::live::{Live, LiveSummary, parse_address};
+use crate::observe::mcap_log::McapLog;
+use crate::observe::scene::{EncodeError, Frame, Topic};
 
 #[derive(Debug, Args, Clone)]
 pub struct AllocatorArgs {
@@ -60,24 +65,16 @@ pub struct AllocatorArgs {
     /// Give up (exit 3) after this many wall seconds.
     #[arg(long, default_value_t = 600.0, value_name = "S")]
     pub timeout: f64,
-}
-
-/// The vehicles and their tasks (`--allocation`).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AllocationFile {
-    pub vehicles: Vec<AllocatedVehicle>,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AllocatedVehicle {
-    pub name: String,
-    pub start: u32,
-    pub destination: u32,
-    /// When it is put in the water (s).
-    pub launch_s: f64,
-    pub tasks: Vec<[u32; 2]>,
+    /// Write the fleet's scene (every vehicle, the tasks by owner) to this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
+    /// Serve the fleet's scene over the Foxglove WebSocket protocol at HOST:PORT.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub live: Option<String>,
+    /// The vehicles' separation (m): the size they are drawn at; default twice the
+    /// mission's acceptance radius.
+    #[arg(long, value_name = "M")]
+    pub separation_m: Option<f64>,
 }
 
 /// What the allocator saw (`--out`).
@@ -96,6 +93,9 @@ pub struct AllocatorLog {
     pub wall_s: f64,
     /// The allocator's own CPU time.
     pub cpu_s: f64,
+    /// What its live view did (`--live`).
+    #[serde(default)]
+    pub live: Option<LiveSummary>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -141,6 +141,17 @@ enum Event {
     Token(String, bool),
 }
 
+/// How the scene names where a vehicle stands with the fleet.
+fn member_name(m: Member) -> &'static str {
+    match m {
+        Member::Expected => "expected",
+        Member::Flying | Member::Dying => "flying",
+        Member::Silent => "silent",
+        Member::Ended(..) => "ended",
+        Member::Lost(_) => "lost",
+    }
+}
+
 /// The vehicle a key `auv/<vehicle>/...` is about.
 fn vehicle_of(key: &str) -> Option<&str> {
     key.strip_prefix("auv/")?.split('/').next()
@@ -166,11 +177,19 @@ impl AllocatorArgs {
             })?;
             clock.kill_at(k, when);
         }
+        let separation = self
+            .separation_m
+            .unwrap_or(2.0 * mission.simulation.acceptance_radius_m);
+        let view = View::open(
+            FleetScene::new(&scenario, separation),
+            self.mcap.as_deref(),
+            self.live.as_deref(),
+        )?;
         let session = session::open(session::Mode::Router, &[listen], &[], None)
             .map_err(Failure::bad_input)?;
         let (tx, rx) = std::sync::mpsc::sync_channel::<Event>(4096);
         let _taps = tap(&session, &tx).map_err(Failure::internal)?;
-        let mut link = Link::new(&session, &clock, key).map_err(Failure::internal)?;
+        let mut link = Link::new(&session, &clock, key, view).map_err(Failure::internal)?;
         link.team = Some(Team {
             mission,
             scenario,
@@ -180,7 +199,9 @@ impl AllocatorArgs {
         let started = Instant::now();
         let deadline = started + Duration::from_secs_f64(self.timeout.max(0.0));
         let code = link.follow(&session, &mut clock, &rx, deadline);
-        let log = link.log(&clock, started.elapsed().as_secs_f64());
+        let mut log = link.log(&clock, started.elapsed().as_secs_f64());
+        let fleet = link.fleet(&clock);
+        log.live = link.view.finish(&fleet).map_err(Failure::internal)?;
         let text = serde_json::to_string_pretty(&log).map_err(Failure::internal)?;
         std::fs::write(&self.out, text + "\n")
             .with_context(|| format!("cannot write {}", self.out.display()))
@@ -190,29 +211,14 @@ impl AllocatorArgs {
 
     fn read_allocation(&self) -> Result<(Vec<Vehicle>, Vec<AllocatedVehicle>), Failure> {
         let path = &self.allocation;
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("--allocation {}", path.display()))
-            .map_err(Failure::bad_input)?;
-        let file: AllocationFile = serde_json::from_str(&text)
-            .with_context(|| format!("--allocation {}", path.display()))
-            .map_err(Failure::bad_input)?;
+        let file = AllocationFile::read(path)?;
         let plan = file.vehicles.clone();
         let vehicles = file
             .vehicles
             .into_iter()
             .enumerate()
             .map(|(i, v)| {
-                let number = shared_types::mission::FleetShare {
-                    vehicle: v.name.clone(),
-                    tasks: Vec::new(),
-                    launch_s: 0.0,
-                    separation_m: 0.0,
-                    others: Vec::new(),
-                    lost_at: None,
-                    live: true,
-                }
-                .number()
-                .ok_or_else(|| {
+                let number = shared_types::mission::vehicle_number(&v.name).ok_or_else(|| {
                     Failure::bad_input(anyhow::anyhow!(
                         "--allocation {}: vehicles[{i}].name {:?}: expected v1 .. v64",
                         path.display(),
@@ -392,6 +398,101 @@ fn recent(session: &zenoh::Session, token: &str) -> Vec<(String, Vec<u8>)> {
         .collect()
 }
 
+/// The fleet's scene, to the MCAP file and the live view (either may be off).
+struct View {
+    scene: FleetScene,
+    mcap: Option<McapLog>,
+    live: Option<Live>,
+    /// An encoding error, said once.
+    failed: bool,
+}
+
+impl View {
+    fn open(
+        scene: FleetScene,
+        mcap: Option<&std::path::Path>,
+        live: Option<&str>,
+    ) -> Result<View, Failure> {
+        let mcap = (mcap.map(|p| McapLog::create(p, &Topic::FLEET)))
+            .transpose()
+            .map_err(Failure::bad_input)?;
+        let live = match live {
+            Some(a) => {
+                let address = parse_address(a).map_err(Failure::bad_input)?;
+                let live = Live::start(address, &Topic::FLEET).map_err(Failure::bad_input)?;
+                eprintln!(
+                    "fleet-allocator: live view on ws://{} (in Foxglove: Open connection)",
+                    live.address()
+                );
+                Some(live)
+            }
+            None => None,
+        };
+        Ok(View {
+            scene,
+            mcap,
+            live,
+            failed: false,
+        })
+    }
+
+    fn push(&mut self, frames: Result<Vec<Frame>, EncodeError>) {
+        match frames {
+            Ok(frames) => {
+                if let Some(m) = &self.mcap {
+                    m.write(&frames);
+                }
+                if let Some(l) = &self.live {
+                    l.push(&frames);
+                }
+            }
+            Err(e) if !self.failed => {
+                self.failed = true;
+                eprintln!("fleet-allocator: the fleet's scene stops: {e}");
+            }
+            Err(_) => {}
+        }
+    }
+
+    fn is_on(&self) -> bool {
+        self.mcap.is_some() || self.live.is_some()
+    }
+
+    fn show(&mut self, t: f64, fleet: &[FleetVehicle]) {
+        if self.is_on() {
+            let frames = self.scene.vehicles(t, fleet);
+            self.push(frames);
+        }
+    }
+
+    fn say(&mut self, line: &str) {
+        if self.is_on() {
+            let frame = self.scene.log(line).map(|f| vec![f]);
+            self.push(frame);
+        }
+    }
+
+    /// The fleet as it ended, every track, and the file closed.
+    fn finish(&mut self, fleet: &[FleetVehicle]) -> anyhow::Result<Option<LiveSummary>> {
+        let t = (fleet.iter())
+            .filter_map(|v| v.report_s)
+            .fold(0.0, f64::max);
+        self.show(t, fleet);
+        if self.is_on() {
+            let tracks = self
+                .scene
+                .tracks_frame(t, fleet)
+                .map(|f| f.into_iter().collect());
+            self.push(tracks);
+        }
+        if let Some(mut m) = self.mcap.take() {
+            m.flush()?;
+            m.finish()?;
+        }
+        Ok(self.live.take().map(Live::finish))
+    }
+}
+
 /// The allocator's ends of the link: one tick publisher per vehicle, and what it counted.
 struct Link {
     key: RunKey,
@@ -407,6 +508,9 @@ struct Link {
     silent: Vec<Option<Instant>>,
     /// What a reallocation plans with (`None`: losses are only listed).
     team: Option<Team>,
+    /// Each vehicle's last report taken.
+    last_state: Vec<Option<FleetState>>,
+    view: View,
     reallocations: Vec<Reallocation>,
     reports_in: u64,
     bytes_in: u64,
@@ -415,7 +519,12 @@ struct Link {
 }
 
 impl Link {
-    fn new(session: &zenoh::Session, clock: &FleetClock, key: RunKey) -> anyhow::Result<Link> {
+    fn new(
+        session: &zenoh::Session,
+        clock: &FleetClock,
+        key: RunKey,
+        view: View,
+    ) -> anyhow::Result<Link> {
         let publishers = (clock.vehicles.iter())
             .map(|v| {
                 session::lossless_publisher(session, format!("auv/{}/{}", v.name, FleetTick::TOPIC))
@@ -433,6 +542,8 @@ impl Link {
             detected: Vec::new(),
             silent: vec![None; n],
             team: None,
+            last_state: vec![None; n],
+            view,
             reallocations: Vec::new(),
             reports_in: 0,
             bytes_in: 0,
@@ -514,9 +625,25 @@ impl Link {
             loss.unflown.len()
         );
         self.detected.push("liveliness".into());
+        let name = clock.vehicles[loss.vehicle].name.clone();
+        self.view.say(&format!(
+            "{name} lost at t = {:.1} s, {} task(s) not flown",
+            loss.time_s,
+            loss.unflown.len()
+        ));
         if let Some(team) = self.team.as_mut() {
             match reallocate(team, clock, &loss) {
-                Ok(moves) => self.reallocations.extend(moves),
+                Ok(moves) => {
+                    for m in &moves {
+                        let [a, b] = m.tasks[0];
+                        self.view.say(&format!(
+                            "task {a}-{b}: {} -> {}",
+                            m.from,
+                            m.to.as_deref().unwrap_or("nobody (lost)")
+                        ));
+                    }
+                    self.reallocations.extend(moves);
+                }
                 Err(e) => eprintln!("fleet-allocator: no reallocation after the loss: {e:#}"),
             }
         }
@@ -531,12 +658,18 @@ impl Link {
                     let mut out = std::io::stdout().lock();
                     for k in ks {
                         writeln!(out, "kill {}", clock.vehicles[k].name)?;
+                        let line = format!("kill {} (--kill-vehicle)", clock.vehicles[k].name);
+                        self.view.say(&line);
                     }
                     out.flush()?;
                 }
                 Due::Ticks(ticks) => {
-                    for t in ticks {
-                        self.send(&t, clock.vehicles[t.to].number)?;
+                    for t in &ticks {
+                        self.send(t, clock.vehicles[t.to].number)?;
+                    }
+                    if let Some(t) = ticks.first() {
+                        let fleet = self.fleet(clock);
+                        self.view.show(t.t, &fleet);
                     }
                 }
             }
@@ -579,6 +712,7 @@ impl Link {
             return;
         }
         self.last_seq[k] = Some((h.publisher_id, h.seq));
+        self.last_state[k] = Some(m);
         self.reports_in += 1;
         self.bytes_in += bytes.len() as u64;
         let replay = clock.on_report(
@@ -645,6 +779,48 @@ impl Link {
             .map_err(|e| anyhow::anyhow!("cannot send a tick to zenoh: {e}"))
     }
 
+    /// Every vehicle as the shore knows it now (for the scene).
+    fn fleet(&self, clock: &FleetClock) -> Vec<FleetVehicle> {
+        (clock.vehicles.iter().zip(&self.last_state))
+            .map(|(v, m)| {
+                let start = (self.team.as_ref())
+                    .and_then(|t| {
+                        let p = t.plan.iter().find(|p| p.name == v.name)?;
+                        t.scenario.waypoint(p.start).map(|w| w.pos())
+                    })
+                    .unwrap_or([0.0; 3]);
+                let fixes: Vec<(f64, [f64; 3])> = (m.iter())
+                    .flat_map(|m| m.fixes.as_slice())
+                    .map(|f| (f.sim_time_s, f.position))
+                    .collect();
+                let r = v.last.as_ref();
+                FleetVehicle {
+                    vehicle: v.name.clone(),
+                    member: member_name(v.member).into(),
+                    status: match r.map(|r| r.status) {
+                        None | Some(MissionStatus::Running) => "running",
+                        Some(MissionStatus::Succeeded) => "succeeded",
+                        Some(_) => "failed",
+                    }
+                    .into(),
+                    position: fixes.last().map_or(start, |f| f.1),
+                    waypoint: m.map_or(0, |m| m.waypoint),
+                    heading_to: m.map_or(0, |m| m.heading_to),
+                    edges_done: m.map_or(0, |m| m.edges_done),
+                    t_available_s: m.map_or(0.0, |m| m.t_available_s),
+                    collected_weight: m.map_or(0.0, |m| m.collected_weight),
+                    task_set: v.task_set,
+                    tasks: v.tasks.clone(),
+                    collected_tasks: r.map_or(Vec::new(), |r| r.collected.clone()),
+                    collisions_vehicle: m.map_or(0, |m| m.collisions_vehicle),
+                    report_s: r.map(|r| r.t),
+                    number: v.number,
+                    fixes,
+                }
+            })
+            .collect()
+    }
+
     fn log(&self, clock: &FleetClock, wall_s: f64) -> AllocatorLog {
         AllocatorLog {
             vehicles: (clock.vehicles.iter())
@@ -652,7 +828,7 @@ impl Link {
                     name: v.name.clone(),
                     member: match v.member {
                         Member::Expected => "never_heard",
-                        Member::Flying | Member::Dying(_) | Member::Silent => "flying",
+                        Member::Flying | Member::Dying | Member::Silent => "flying",
                         Member::Ended(..) => "ended",
                         Member::Lost(_) => "lost",
                     }
@@ -683,6 +859,7 @@ impl Link {
             refused: self.refused,
             wall_s,
             cpu_s: shared_types::clock::process_cpu_s(),
+            live: None,
         }
     }
 }

@@ -34,9 +34,10 @@ use shared_types::ipc::{RunId, RunKey};
 use shared_types::mission::{ClockMode, FleetShare, LossTrigger};
 use shared_types::{Mission, Scenario};
 
-use super::allocator::{AllocatedVehicle, AllocationFile, AllocatorLog};
+use super::allocator::AllocatorLog;
 use crate::args::{ClockArgs, MissionArgs, mode_name};
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
+use crate::formats::allocation::{AllocatedVehicle, AllocationFile};
 use crate::link::session::Endpoint;
 use crate::observe::report::Report;
 use crate::tools::fleet::{Allocation, allocate, team_of};
@@ -71,9 +72,17 @@ pub struct FleetRunArgs {
     /// the vehicles launched after it, or are reported lost.
     #[arg(long, value_name = "vK@WHEN")]
     pub kill_vehicle: Vec<String>,
-    /// No per-vehicle mission.mcap.
+    /// No `fleet.mcap` (the fleet's scene) and no per-vehicle `mission.mcap`.
     #[arg(long)]
     pub no_mcap: bool,
+    /// Serve the fleet's scene (every vehicle, the tasks by owner) over the Foxglove
+    /// WebSocket protocol at HOST:PORT while the fleet flies.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub live: Option<String>,
+    /// Where the allocator listens for the vehicles (and a shore monitor may connect);
+    /// default a free loopback port.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Option<String>,
     /// No table on stdout.
     #[arg(long)]
     pub quiet: bool,
@@ -165,6 +174,7 @@ fn read_allocator_log(dir: &Path) -> AllocatorLog {
             refused: 0,
             wall_s: 0.0,
             cpu_s: 0.0,
+            live: None,
         })
 }
 
@@ -188,6 +198,17 @@ impl FleetRunArgs {
         for spec in &self.kill_vehicle {
             parse_kill(spec, self.vehicles)?;
         }
+        if let Some(a) = &self.live {
+            crate::observe::live::parse_address(a).map_err(Failure::bad_input)?;
+        }
+        let listen = match &self.listen {
+            Some(e) => {
+                let e = Endpoint::parse("--listen", e).map_err(Failure::bad_input)?;
+                e.check_listen("--listen").map_err(Failure::bad_input)?;
+                e
+            }
+            None => Endpoint::free_loopback().map_err(Failure::internal)?,
+        };
         // Each budget from the vehicle's launch: the k-th launched has k intervals less.
         let team = team_of(&mission, &scenario, self.vehicles, self.launch_interval_s)?;
         let plan = allocate(&mission, &scenario, &team)?;
@@ -214,8 +235,16 @@ impl FleetRunArgs {
         }
         let exe = std::env::current_exe().map_err(Failure::internal)?;
         let link = self
-            .start_allocator(&exe, (&dir, &mission), &plan, lockstep)
+            .start_allocator(
+                &exe,
+                (&dir, &mission),
+                &plan,
+                (lockstep, separation, listen),
+            )
             .map_err(Failure::internal)?;
+        if let (Some(a), false) = (&self.live, self.quiet) {
+            eprintln!("fleet: the fleet's scene live on ws://{a} (in Foxglove: Open connection)");
+        }
         let mut vehicles = Vec::new();
         let mut launched = 0;
         for (k, v) in plan.vehicles.iter().enumerate() {
@@ -282,7 +311,7 @@ impl FleetRunArgs {
         exe: &Path,
         (dir, mission): (&Path, &Mission),
         plan: &Allocation,
-        lockstep: bool,
+        (lockstep, separation, endpoint): (bool, f64, Endpoint),
     ) -> anyhow::Result<FleetLink> {
         let key_file = dir.join("fleet.key");
         RunKey::generate()?.write_new_file(&key_file)?;
@@ -306,7 +335,6 @@ impl FleetRunArgs {
             &allocation_file,
             serde_json::to_string_pretty(&allocation)? + "\n",
         )?;
-        let endpoint = Endpoint::free_loopback()?;
         let mut cmd = Command::new(exe);
         cmd.args(["fleet", "allocator", "--listen", endpoint.as_str()])
             .arg("--key-file")
@@ -326,6 +354,13 @@ impl FleetRunArgs {
             )?));
         if lockstep {
             cmd.arg("--lockstep");
+        }
+        cmd.arg("--separation-m").arg(separation.to_string());
+        if !self.no_mcap {
+            cmd.arg("--mcap").arg(dir.join("fleet.mcap"));
+        }
+        if let Some(a) = &self.live {
+            cmd.arg("--live").arg(a);
         }
         for k in &self.kill_vehicle {
             cmd.arg("--kill-vehicle").arg(k);

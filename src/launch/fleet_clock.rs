@@ -39,8 +39,8 @@ pub enum Member {
     Flying,
     /// Its mission ended (its last report's status, at this time).
     Ended(MissionStatus, f64),
-    /// Killed at the barrier at this time; its loss not seen yet.
-    Dying(f64),
+    /// Killed at a barrier; its loss not seen yet.
+    Dying,
     /// Its link went by itself: lost if it stays down (a bridge restarting comes back).
     Silent,
     /// Gone at this time (its last report's).
@@ -89,7 +89,7 @@ impl Vehicle {
     fn is_in(&self) -> bool {
         matches!(
             self.member,
-            Member::Expected | Member::Flying | Member::Dying(_) | Member::Silent
+            Member::Expected | Member::Flying | Member::Dying | Member::Silent
         )
     }
 
@@ -191,7 +191,7 @@ impl FleetClock {
     /// gives up on it ([`FleetClock::on_gone`]).
     pub fn on_link_down(&mut self, k: usize) -> Option<Loss> {
         match self.vehicles[k].member {
-            Member::Dying(_) => self.on_gone(k),
+            Member::Dying => self.on_gone(k),
             Member::Expected | Member::Flying => {
                 self.vehicles[k].member = Member::Silent;
                 None
@@ -222,7 +222,7 @@ impl FleetClock {
         let t = v.last.as_ref().map_or(0.0, |r| r.t);
         let injected = match v.member {
             Member::Expected | Member::Flying | Member::Silent => false,
-            Member::Dying(_) => true,
+            Member::Dying => true,
             Member::Ended(..) | Member::Lost(_) => return None,
         };
         v.member = Member::Lost(t);
@@ -292,7 +292,7 @@ impl FleetClock {
             .collect();
         if !dying.is_empty() {
             for &k in &dying {
-                self.vehicles[k].member = Member::Dying(t);
+                self.vehicles[k].member = Member::Dying;
             }
             return Due::Kill(dying);
         }
@@ -315,8 +315,7 @@ impl FleetClock {
         }
         if !kill.is_empty() {
             for &k in &kill {
-                let t = self.vehicles[k].last.as_ref().map_or(0.0, |r| r.t);
-                self.vehicles[k].member = Member::Dying(t);
+                self.vehicles[k].member = Member::Dying;
             }
             return Due::Kill(kill);
         }

@@ -39,6 +39,7 @@ use crate::link::session::Endpoint;
 use crate::observe::live::{DEFAULT_ADDRESS, Live};
 use crate::observe::mission_view::MissionView;
 use crate::observe::report::Recorder;
+use crate::observe::scene::Topic;
 
 #[derive(Debug, Args, Clone)]
 pub struct RunArgs {
@@ -295,7 +296,7 @@ fn start_live(args: &RunArgs) -> Result<Option<Live>, Failure> {
         return Ok(None);
     };
     let address = crate::observe::live::parse_address(a).map_err(Failure::bad_input)?;
-    let live = Live::start(address).map_err(Failure::bad_input)?;
+    let live = Live::start(address, &Topic::MISSION).map_err(Failure::bad_input)?;
     if !args.quiet {
         eprintln!(
             "live: Foxglove WebSocket on ws://{} (in Foxglove: Open connection)",

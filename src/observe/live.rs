@@ -90,7 +90,7 @@ impl ServerListener for Latched {
     }
 
     fn on_subscribe(&self, client: Client, channel: ChannelView) {
-        let Some(topic) = Topic::ALL.into_iter().find(|t| t.name() == channel.topic()) else {
+        let Some(topic) = self.channels.topic_named(channel.topic()) else {
             return;
         };
         let frame = self
@@ -124,9 +124,9 @@ pub fn parse_address(s: &str) -> Result<SocketAddr, LiveError> {
 
 impl Live {
     /// Bind the server (port 0: any free one) and start the thread that feeds it.
-    pub fn start(address: SocketAddr) -> Result<Live, LiveError> {
+    pub fn start(address: SocketAddr, topics: &[Topic]) -> Result<Live, LiveError> {
         let serve = |e: String| LiveError::Serve(address, e);
-        let channels = Arc::new(Channels::new().map_err(serve)?);
+        let channels = Arc::new(Channels::new(topics).map_err(serve)?);
         let latched = Arc::new(Latched {
             channels: Arc::clone(&channels),
             latest: Mutex::default(),

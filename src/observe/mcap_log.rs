@@ -14,7 +14,7 @@ use foxglove::{Decode, McapWriteOptions, McapWriter, McapWriterHandle};
 use serde_json::Value;
 
 use super::raw_schema::validate;
-use super::scene::{Channels, Frame};
+use super::scene::{Channels, Frame, Topic};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
@@ -31,9 +31,9 @@ pub struct McapLog {
 }
 
 impl McapLog {
-    pub fn create(path: &Path) -> Result<McapLog, LogError> {
+    pub fn create(path: &Path, topics: &[Topic]) -> Result<McapLog, LogError> {
         let p = path.display().to_string();
-        let channels = Channels::new().map_err(|e| LogError::Io(p.clone(), e))?;
+        let channels = Channels::new(topics).map_err(|e| LogError::Io(p.clone(), e))?;
         let options = McapWriteOptions::new().compression(None).profile("");
         let writer = McapWriter::with_options(options)
             .context(&channels.context)
@@ -214,7 +214,7 @@ pub fn check(path: &Path) -> Result<BTreeMap<String, ChannelCheck>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::observe::scene::{Scene, Topic};
+    use crate::observe::scene::Scene;
     use shared_types::messages::StateSample;
 
     #[test]
@@ -222,7 +222,7 @@ mod tests {
         let m = shared_types::Mission::paper().unwrap();
         let sc = shared_types::Scenario::generate(&m).unwrap();
         let path = std::env::temp_dir().join(format!("auv-mcap-{}.mcap", std::process::id()));
-        let mut log = McapLog::create(&path).unwrap();
+        let mut log = McapLog::create(&path, &Topic::MISSION).unwrap();
         let mut scene = Scene::new();
         log.write(&scene.graph(&sc).unwrap());
         let mut v = StateSample::default();

@@ -12,7 +12,7 @@ use shared_types::messages::{LocalPath, MissionProgress, ObstacleSnapshot, Route
 
 use super::live::{Live, LiveSummary};
 use super::mcap_log::{LogError, McapLog};
-use super::scene::{EncodeError, Frame, Scene};
+use super::scene::{EncodeError, Frame, Scene, Topic};
 
 /// How often the roles' log files are looked at.
 const LOG_POLL: Duration = Duration::from_millis(250);
@@ -67,7 +67,7 @@ impl MissionView {
         live: Option<Live>,
         role_logs: Vec<(String, PathBuf)>,
     ) -> Result<MissionView, LogError> {
-        let mcap = mcap.map(McapLog::create).transpose()?;
+        let mcap = (mcap.map(|p| McapLog::create(p, &Topic::MISSION))).transpose()?;
         let mut view = MissionView {
             scene: Scene::new(),
             mcap,

@@ -2,6 +2,7 @@
 //! the MCAP log and the live Foxglove view, plots, the monitors (local, and the shore view over zenoh) and the statistics
 //! helpers they share. Nothing here starts a process.
 
+pub mod fleet_scene;
 pub mod live;
 pub mod mcap_log;
 pub mod mission_view;

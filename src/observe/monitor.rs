@@ -36,6 +36,10 @@ pub struct MonitorArgs {
     /// With --connect: exit once N vehicles have been seen and every mission is over.
     #[arg(long, value_name = "N", requires = "connect")]
     pub vehicles: Option<usize>,
+    /// With --connect to a fleet's allocator: its first shares of the tasks (`fleet run`'s
+    /// `allocation.json`), so each vehicle's line names its tasks before any hand-over.
+    #[arg(long, value_name = "FILE", requires = "connect")]
+    pub allocation: Option<std::path::PathBuf>,
     /// With --connect: a zenoh configuration file instead of the loopback-only default.
     #[arg(long, value_name = "FILE", requires = "connect")]
     pub zenoh_config: Option<std::path::PathBuf>,
@@ -58,6 +62,7 @@ impl MonitorArgs {
                 key,
                 zenoh_config: self.zenoh_config.as_deref(),
                 vehicles: self.vehicles,
+                allocation: self.allocation.as_deref(),
                 timeout_s: self.timeout,
             });
         };

@@ -117,6 +117,29 @@ pub fn fault() -> Value {
     )
 }
 
+/// One vehicle of the fleet as the shore knows it (`/fleet/state`).
+pub fn fleet_vehicle() -> Value {
+    let edge = arr(int());
+    titled(
+        "auv.FleetVehicle",
+        obj(vec![
+            ("vehicle", string()),
+            ("member", string()),
+            ("status", string()),
+            ("position", arr(num())),
+            ("waypoint", int()),
+            ("heading_to", int()),
+            ("edges_done", int()),
+            ("t_available_s", num()),
+            ("collected_weight", num()),
+            ("task_set", int()),
+            ("tasks", arr(edge.clone())),
+            ("collected_tasks", arr(edge)),
+            ("collisions_vehicle", int()),
+        ]),
+    )
+}
+
 /// Check `v` against the JSON-schema subset used above (type, properties, required, items).
 pub fn validate(schema: &Value, v: &Value, at: &str) -> Result<(), String> {
     if let Some(t) = schema.get("type").and_then(Value::as_str) {

@@ -45,10 +45,15 @@ pub enum Topic {
     LocalPath,
     Progress,
     Faults,
+    FleetGraph,
+    FleetVehicles,
+    FleetTracks,
+    FleetState,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 12] = [
+    /// A vehicle's mission: what `run` logs and serves.
+    pub const MISSION: [Topic; 12] = [
         Topic::Graph,
         Topic::RouteScene,
         Topic::PathScene,
@@ -61,6 +66,16 @@ impl Topic {
         Topic::LocalPath,
         Topic::Progress,
         Topic::Faults,
+    ];
+
+    /// The fleet as the shore sees it: what the fleet's allocator logs and serves
+    /// ([`super::fleet_scene`]).
+    pub const FLEET: [Topic; 5] = [
+        Topic::FleetGraph,
+        Topic::FleetVehicles,
+        Topic::FleetTracks,
+        Topic::FleetState,
+        Topic::Log,
     ];
 
     pub fn name(self) -> &'static str {
@@ -77,6 +92,10 @@ impl Topic {
             Topic::LocalPath => "/local_path",
             Topic::Progress => "/mission_progress",
             Topic::Faults => "/faults",
+            Topic::FleetGraph => "/fleet/graph",
+            Topic::FleetVehicles => "/fleet/vehicles",
+            Topic::FleetTracks => "/fleet/tracks",
+            Topic::FleetState => "/fleet/state",
         }
     }
 
@@ -97,9 +116,13 @@ impl Topic {
             )
         }
         match self {
-            Topic::Graph | Topic::RouteScene | Topic::PathScene | Topic::Obstacles => {
-                sdk::<SceneUpdate>()
-            }
+            Topic::Graph
+            | Topic::RouteScene
+            | Topic::PathScene
+            | Topic::Obstacles
+            | Topic::FleetGraph
+            | Topic::FleetVehicles
+            | Topic::FleetTracks => sdk::<SceneUpdate>(),
             Topic::Pose => sdk::<PoseInFrame>(),
             Topic::Trajectory => sdk::<PosesInFrame>(),
             Topic::Log => sdk::<Log>(),
@@ -108,11 +131,12 @@ impl Topic {
             Topic::LocalPath => own(raw_schema::local_path()),
             Topic::Progress => own(raw_schema::progress()),
             Topic::Faults => own(raw_schema::fault()),
+            Topic::FleetState => own(raw_schema::fleet_vehicle()),
         }
     }
 }
 
-/// One channel per [`Topic`] in a fresh SDK context (so two sinks of one launcher, the file and
+/// One channel per topic of `topics` in a fresh SDK context (so two sinks of one launcher, the file and
 /// the live view, never see each other's channels).
 pub struct Channels {
     pub context: Arc<Context>,
@@ -120,10 +144,10 @@ pub struct Channels {
 }
 
 impl Channels {
-    pub fn new() -> Result<Channels, String> {
+    pub fn new(topics: &[Topic]) -> Result<Channels, String> {
         let context = Context::new();
         let mut channels = BTreeMap::new();
-        for topic in Topic::ALL {
+        for &topic in topics {
             let (schema, encoding) = topic.schema();
             let ch = context
                 .channel_builder(topic.name())
@@ -134,6 +158,11 @@ impl Channels {
             channels.insert(topic, ch);
         }
         Ok(Channels { context, channels })
+    }
+
+    /// The topic of this set named `name`.
+    pub fn topic_named(&self, name: &str) -> Option<Topic> {
+        self.channels.keys().copied().find(|t| t.name() == name)
     }
 
     pub fn log(&self, f: &Frame) {
@@ -197,19 +226,19 @@ struct StateJson {
 
 /// Which period `t` falls in. Thinning by simulation time, not by arrival, keeps the log the
 /// same from run to run of one seed (the launcher reads its topics in turns of varying size).
-fn period(t: f64, every: f64) -> u64 {
+pub(super) fn period(t: f64, every: f64) -> u64 {
     (t.max(0.0) / every) as u64
 }
 
-fn nanos(t: f64) -> u64 {
+pub(super) fn nanos(t: f64) -> u64 {
     (t.max(0.0) * 1e9) as u64
 }
 
-fn time(t: f64) -> Option<Timestamp> {
+pub(super) fn time(t: f64) -> Option<Timestamp> {
     Some(Timestamp::saturating_from_epoch_secs_f64(t.max(0.0)))
 }
 
-fn point(p: [f64; 3]) -> Point3 {
+pub(super) fn point(p: [f64; 3]) -> Point3 {
     Point3 {
         x: p[0],
         y: p[1],
@@ -217,7 +246,7 @@ fn point(p: [f64; 3]) -> Point3 {
     }
 }
 
-fn pose(p: [f64; 3], yaw: f64) -> Option<Pose> {
+pub(super) fn pose(p: [f64; 3], yaw: f64) -> Option<Pose> {
     Some(Pose {
         position: Some(Vector3 {
             x: p[0],
@@ -234,11 +263,11 @@ fn pose(p: [f64; 3], yaw: f64) -> Option<Pose> {
     })
 }
 
-fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
+pub(super) fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
     Some(Color { r, g, b, a })
 }
 
-fn entity(t: f64, id: &str) -> SceneEntity {
+pub(super) fn entity(t: f64, id: &str) -> SceneEntity {
     SceneEntity {
         timestamp: time(t),
         frame_id: "world".into(),
@@ -248,7 +277,7 @@ fn entity(t: f64, id: &str) -> SceneEntity {
     }
 }
 
-fn line(points: Vec<Point3>, thickness: f64, c: Option<Color>) -> LinePrimitive {
+pub(super) fn line(points: Vec<Point3>, thickness: f64, c: Option<Color>) -> LinePrimitive {
     LinePrimitive {
         r#type: line_primitive::Type::LineStrip as i32,
         pose: pose([0.0; 3], 0.0),
@@ -260,7 +289,21 @@ fn line(points: Vec<Point3>, thickness: f64, c: Option<Color>) -> LinePrimitive 
     }
 }
 
-fn sphere(p: [f64; 3], diameter: f64, c: Option<Color>) -> SpherePrimitive {
+/// The waypoints, start and destination green.
+pub(super) fn waypoint_spheres(s: &Scenario, diameter: f64) -> Vec<SpherePrimitive> {
+    (s.waypoints.iter())
+        .map(|w| {
+            let c = if w.id == s.start || w.id == s.destination {
+                color(0.1, 0.8, 0.2, 1.0)
+            } else {
+                color(0.2, 0.4, 1.0, 1.0)
+            };
+            sphere(w.pos(), diameter, c)
+        })
+        .collect()
+}
+
+pub(super) fn sphere(p: [f64; 3], diameter: f64, c: Option<Color>) -> SpherePrimitive {
     SpherePrimitive {
         pose: pose(p, 0.0),
         size: Some(Vector3 {
@@ -294,13 +337,17 @@ impl Scene {
         Scene::default()
     }
 
-    fn sdk<T: Encode>(topic: Topic, t: f64, m: &T) -> Result<Frame, EncodeError> {
+    pub(super) fn sdk<T: Encode>(topic: Topic, t: f64, m: &T) -> Result<Frame, EncodeError> {
         let mut data = Vec::with_capacity(m.encoded_len().unwrap_or(256));
         let done = m.encode(&mut data).map(|()| data);
         Self::frame(topic, t, done.map_err(|e| e.to_string()))
     }
 
-    fn json(topic: Topic, t: f64, v: &impl serde::Serialize) -> Result<Frame, EncodeError> {
+    pub(super) fn json(
+        topic: Topic,
+        t: f64,
+        v: &impl serde::Serialize,
+    ) -> Result<Frame, EncodeError> {
         Self::frame(topic, t, serde_json::to_vec(v).map_err(|e| e.to_string()))
     }
 
@@ -319,18 +366,7 @@ impl Scene {
     /// The waypoint graph and its task edges (the first frame of a log).
     pub fn graph(&mut self, s: &Scenario) -> Result<Vec<Frame>, EncodeError> {
         let mut e = entity(0.0, "graph");
-        e.spheres = s
-            .waypoints
-            .iter()
-            .map(|w| {
-                let c = if w.id == s.start || w.id == s.destination {
-                    color(0.1, 0.8, 0.2, 1.0)
-                } else {
-                    color(0.2, 0.4, 1.0, 1.0)
-                };
-                sphere(w.pos(), 80.0, c)
-            })
-            .collect();
+        e.spheres = waypoint_spheres(s, 80.0);
         let max_w = s.tasks.iter().map(|t| t.weight).fold(1.0, f64::max);
         e.lines = s
             .tasks
@@ -613,7 +649,7 @@ mod tests {
 
     #[test]
     fn every_topic_has_a_named_schema() {
-        for t in Topic::ALL {
+        for t in Topic::MISSION.into_iter().chain(Topic::FLEET) {
             let (schema, encoding) = t.schema();
             assert!(!schema.name.is_empty(), "{}", t.name());
             assert!(!schema.data.is_empty(), "{}", t.name());

@@ -16,12 +16,13 @@ use std::time::{Duration, Instant};
 use shared_types::ipc::{RunKey, authentic};
 use shared_types::limits::MAX_WAYPOINTS;
 use shared_types::messages::{
-    IdRange, Message, MissionProgress, MissionStatus, Route, RouteReason,
+    FleetState, FleetTick, IdRange, Message, MissionProgress, MissionStatus, Route, RouteReason,
 };
 use shared_types::wire;
 use zenoh::Wait;
 
 use crate::exit::{CmdResult, Failure, INTERNAL, SUCCESS};
+use crate::formats::allocation::AllocationFile;
 use crate::link::session::{self, Endpoint};
 use crate::observe::report::reason_name;
 
@@ -37,10 +38,80 @@ struct Vehicle {
     status: Option<MissionStatus>,
     last_fault: Option<String>,
     bridges: Vec<String>,
+    /// What its fleet's link says, once it reports `fleet_state`.
+    fleet: Option<FleetMember>,
+}
+
+/// A vehicle of a fleet (`run --join-fleet`) as the shore sees it on the allocator's link.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct FleetMember {
+    under_way: bool,
+    heading_to: u32,
+    /// The version of the share it flies, and the share when the shore knows it (version 0
+    /// is its mission's: known from `--allocation`; a higher one from its ticks).
+    task_set: u32,
+    share: Option<Vec<[u32; 2]>>,
+    /// A newer share handed out in a tick, not yet announced by the vehicle.
+    offered: Option<(u32, Vec<[u32; 2]>)>,
+    collected: Vec<[u32; 2]>,
+    collisions_vehicle: u32,
+}
+
+fn same(a: &[u32; 2], b: &[u32; 2]) -> bool {
+    a == b || (a[0] == b[1] && a[1] == b[0])
+}
+
+impl FleetMember {
+    /// `share v1 [3-8* 4-17]` (`*`: flown), or what is known without the share.
+    fn tasks(&self) -> String {
+        let flown = |t: &[u32; 2]| self.collected.iter().any(|c| same(c, t));
+        let list = |ts: &[[u32; 2]]| {
+            ts.iter()
+                .map(|t| format!("{}-{}{}", t[0], t[1], if flown(t) { "*" } else { "" }))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        let mut out = match &self.share {
+            Some(share) => format!("share v{} [{}]", self.task_set, list(share)),
+            None => format!(
+                "share v{} (its mission's), flown [{}]",
+                self.task_set,
+                list(&self.collected)
+            ),
+        };
+        if let Some((v, tasks)) = &self.offered
+            && *v > self.task_set
+        {
+            out.push_str(&format!(" -> v{v} [{}]", list(tasks)));
+        }
+        out
+    }
 }
 
 impl Vehicle {
     fn line(&self, name: &str) -> String {
+        let mut line = self.mission_line(name);
+        if let Some(f) = &self.fleet {
+            let state = if self.lost() {
+                "lost"
+            } else if self.over() {
+                "ended"
+            } else if f.under_way {
+                "under way"
+            } else {
+                "on deck"
+            };
+            line.push_str(&format!(
+                "  fleet: {state}, heading to {}, {} vehicle collision(s), {}",
+                f.heading_to,
+                f.collisions_vehicle,
+                f.tasks()
+            ));
+        }
+        line
+    }
+
+    fn mission_line(&self, name: &str) -> String {
         format!(
             "{name:<10} waypoint {:>3} ({:>2} edges)  t {:>7.1} s  T_available left {:>7.1} s  weight {:>5}  route v{:<3} {:<9}  bridges [{}]  last fault: {}",
             self.waypoint.map_or("-".to_string(), |w| w.to_string()),
@@ -61,7 +132,24 @@ impl Vehicle {
     }
 
     fn over(&self) -> bool {
-        self.status.is_some_and(|s| s != MissionStatus::Running)
+        self.status.is_some_and(|s| s != MissionStatus::Running) || self.lost()
+    }
+
+    /// What a line change is judged by: not the clock (a fleet vehicle reports every sonar
+    /// period; its line is new when it reaches a waypoint, its share or its state changes).
+    fn significant(&self) -> Vehicle {
+        Vehicle {
+            elapsed_s: 0.0,
+            t_left_s: 0.0,
+            ..self.clone()
+        }
+    }
+
+    /// A fleet vehicle whose link went and did not come back.
+    fn lost(&self) -> bool {
+        self.fleet.is_some()
+            && self.bridges.is_empty()
+            && self.status.is_none_or(|s| s == MissionStatus::Running)
     }
 }
 
@@ -84,6 +172,8 @@ pub struct ShoreArgs<'a> {
     pub zenoh_config: Option<&'a std::path::Path>,
     /// Exit once this many vehicles have been seen and all their missions are over.
     pub vehicles: Option<usize>,
+    /// A fleet's first shares (`allocation.json`).
+    pub allocation: Option<&'a std::path::Path>,
     pub timeout_s: f64,
 }
 
@@ -96,6 +186,12 @@ pub fn run(args: ShoreArgs) -> CmdResult {
         .map_err(Failure::bad_input)?;
     // One client session per endpoint: a zenoh client attaches to one router only (the
     // first of its endpoints that answers), and each vehicle's front bridge is its own router.
+    let first_shares: BTreeMap<String, Vec<[u32; 2]>> = match args.allocation {
+        Some(path) => (AllocationFile::read(path)?.vehicles.into_iter())
+            .map(|v| (v.name, v.tasks))
+            .collect(),
+        None => BTreeMap::new(),
+    };
     let (tx, rx) = std::sync::mpsc::sync_channel::<Event>(4096);
     let mut sessions = Vec::new();
     let mut taps = Vec::new();
@@ -119,7 +215,7 @@ pub fn run(args: ShoreArgs) -> CmdResult {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let code = follow(&sessions, &rx, &args);
+    let code = follow(&sessions, &rx, &args, &first_shares);
     drop(taps);
     for s in sessions {
         let _ = s.close().wait();
@@ -136,7 +232,12 @@ fn tap(
     tx: &std::sync::mpsc::SyncSender<Event>,
 ) -> Result<Taps, Failure> {
     let mut subs = Vec::new();
-    for topic in [Route::TOPIC, MissionProgress::TOPIC] {
+    for topic in [
+        Route::TOPIC,
+        MissionProgress::TOPIC,
+        FleetState::TOPIC,
+        FleetTick::TOPIC,
+    ] {
         let tx = tx.clone();
         subs.push(
             session
@@ -175,7 +276,12 @@ fn recent(session: &zenoh::Session, token: &str) -> Vec<Event> {
         .collect()
 }
 
-fn follow(sessions: &[zenoh::Session], rx: &Receiver<Event>, args: &ShoreArgs) -> CmdResult {
+fn follow(
+    sessions: &[zenoh::Session],
+    rx: &Receiver<Event>,
+    args: &ShoreArgs,
+    first_shares: &BTreeMap<String, Vec<[u32; 2]>>,
+) -> CmdResult {
     let ids = IdRange {
         waypoints: MAX_WAYPOINTS as u32,
     };
@@ -197,6 +303,14 @@ fn follow(sessions: &[zenoh::Session], rx: &Receiver<Event>, args: &ShoreArgs) -
         events.extend(event);
         for event in events {
             let (name, changed) = apply(&mut fleet, event, &args.key, &ids);
+            if let Some(f) = name.as_ref().and_then(|n| {
+                let v = fleet.get_mut(n)?;
+                let f = v.fleet.as_mut()?;
+                (f.task_set == 0 && f.share.is_none()).then_some(())?;
+                Some((f, first_shares.get(n)?))
+            }) {
+                f.0.share = Some(f.1.clone());
+            }
             if changed && let Some(name) = name {
                 if terminal {
                     // Redraw the fleet in place.
@@ -245,7 +359,7 @@ fn apply(
             if up {
                 v.bridges.push(side);
                 v.bridges.sort();
-            } else if !v.over() {
+            } else if !before.over() {
                 v.last_fault = Some(format!("bridge {side} lost at t {:.1} s", v.elapsed_s));
             }
             let changed = *v != before;
@@ -291,10 +405,49 @@ fn apply(
                     }
                     Err(e) => v.last_fault = Some(e),
                 },
+                Ok("fleet_state") => match checked::<FleetState>(&bytes, key, ids) {
+                    Ok(m) => {
+                        let t = m.header.sim_time_s;
+                        if t >= v.elapsed_s {
+                            v.waypoint = Some(m.waypoint);
+                            v.edges_done = m.edges_done;
+                            v.t_left_s = m.t_available_s;
+                            v.weight = m.collected_weight;
+                            v.elapsed_s = t;
+                            v.status = MissionStatus::from_code(m.status);
+                            let f = v.fleet.get_or_insert_with(FleetMember::default);
+                            f.under_way = m.under_way == 1;
+                            f.heading_to = m.heading_to;
+                            f.collected = m.collected_tasks.as_slice().to_vec();
+                            f.collisions_vehicle = m.collisions_vehicle;
+                            if m.task_set != f.task_set {
+                                f.task_set = m.task_set;
+                                f.share = (f.offered.as_ref())
+                                    .filter(|(v, _)| *v == m.task_set)
+                                    .map(|(_, tasks)| tasks.clone());
+                            }
+                        }
+                    }
+                    Err(e) => v.last_fault = Some(e),
+                },
+                Ok("fleet_tick") => match checked::<FleetTick>(&bytes, key, ids) {
+                    Ok(m) => {
+                        let f = v.fleet.get_or_insert_with(FleetMember::default);
+                        let newer = f.offered.as_ref().is_none_or(|(v, _)| m.task_set > *v);
+                        if m.task_set > 0 && newer {
+                            let tasks = m.tasks.as_slice().to_vec();
+                            if m.task_set == f.task_set {
+                                f.share = Some(tasks.clone());
+                            }
+                            f.offered = Some((m.task_set, tasks));
+                        }
+                    }
+                    Err(e) => v.last_fault = Some(e),
+                },
                 Ok(_) => {}
                 Err(e) => v.last_fault = Some(format!("refused a frame: {e}")),
             }
-            let changed = *v != before;
+            let changed = v.significant() != before.significant();
             (Some(name), changed)
         }
     }
