@@ -901,3 +901,104 @@ fn a_shore_monitor_on_the_allocator_shows_who_owns_which_task() {
         assert_eq!(listed, expected, "{name}: {line}");
     }
 }
+
+#[test]
+fn a_cut_link_loses_the_vehicle_and_back_it_flies_only_what_nobody_else_could() {
+    // v2's link to the allocator is cut at its second waypoint for 1500 s of the fleet's
+    // time: the allocator sees the link go, counts v2 lost after the grace, hands its unflown
+    // tasks on; when the link is back, v2 gets a new share (what nobody could fly, planned
+    // with it) and never flies a task it lost.
+    let dir = temp_dir("fleet-cut");
+    let code = fly_with(&dir, &["--cut-link", "v2@waypoint:2+1500"]);
+    let r = fleet_report(&dir);
+    assert_eq!(code, Some(0), "{r}");
+    assert!(r["duplicated_tasks"].as_array().unwrap().is_empty(), "{r}");
+    let a: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
+    let loss = &a["losses"][0];
+    assert_eq!(
+        (&loss["vehicle"], &loss["injected"], &loss["detected_by"]),
+        (
+            &serde_json::json!("v2"),
+            &serde_json::json!(true),
+            &serde_json::json!("liveliness")
+        ),
+        "{a}"
+    );
+    let moves = r["reallocations"].as_array().unwrap();
+    let handed = |reason: &str, to: &str| -> Vec<(u64, u64)> {
+        (moves.iter())
+            .filter(|m| m["reason"] == reason && m["to"] == to)
+            .map(|m| pair(&m["tasks"][0]))
+            .collect()
+    };
+    let v2 = (r["vehicles"].as_array().unwrap().iter())
+        .find(|v| v["name"] == "v2")
+        .unwrap();
+    assert_eq!(v2["status"], "succeeded", "back, it finished: {r}");
+    let before_cut: Vec<(u64, u64)> = (loss["unflown"].as_array().unwrap().iter())
+        .map(pair)
+        .collect();
+    let given_back = handed("v2 back", "v2");
+    for t in v2["collected_tasks"].as_array().unwrap().iter().map(pair) {
+        assert!(
+            !before_cut.contains(&t) || given_back.contains(&t),
+            "v2 flew {t:?}, handed on when it was lost: {r}"
+        );
+    }
+    // Every task v2 had not flown when it was lost went to a survivor or was listed lost,
+    // and the survivors flew what they were handed.
+    for t in &before_cut {
+        let m = (moves.iter())
+            .find(|m| m["reason"] == "v2 lost" && m["from"] == "v2" && pair(&m["tasks"][0]) == *t)
+            .unwrap_or_else(|| panic!("{t:?} of v2 not reallocated: {r}"));
+        if let Some(to) = m["to"].as_str() {
+            let flown = (r["vehicles"].as_array().unwrap().iter())
+                .find(|v| v["name"] == to)
+                .is_some_and(|v| {
+                    v["collected_tasks"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .any(|c| pair(c) == *t)
+                });
+            assert!(flown, "{to} was handed {t:?} and did not fly it: {r}");
+        }
+    }
+    assert!(moves.iter().any(|m| m["reason"] == "v2 back"), "{r}");
+}
+
+#[test]
+fn a_cut_that_cannot_be_flown_is_refused_before_anything_starts() {
+    for (extra, says) in [
+        (
+            &["--realtime", "100", "--cut-link", "v1@100"][..],
+            "needs --lockstep",
+        ),
+        (
+            &["--lockstep", "--cut-link", "v3@100"][..],
+            "no vehicle \"v3\"",
+        ),
+        (&["--lockstep", "--cut-link", "v1@100+0"][..], "seconds > 0"),
+        (
+            &["--lockstep", "--cut-link", "v1@waypoint:x"][..],
+            "waypoint count",
+        ),
+    ] {
+        let dir = temp_dir("fleet-cut-bad");
+        let mut args = vec!["fleet", "run", "--vehicles", "2", "--quiet", "--out"];
+        args.push(dir.to_str().unwrap());
+        args.extend_from_slice(extra);
+        let out = stack(&args, T);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(
+            err.contains("--cut-link") && err.contains(says),
+            "{extra:?}: {err}"
+        );
+        assert!(
+            !dir.join("allocation.json").exists(),
+            "{extra:?} started a fleet"
+        );
+    }
+}

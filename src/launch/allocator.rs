@@ -59,6 +59,11 @@ pub struct AllocatorArgs {
     /// vK@waypoint:N (repeatable); its launcher is asked to kill it (`kill vK` on stdout).
     #[arg(long, value_name = "vK@WHEN")]
     pub kill_vehicle: Vec<String>,
+    /// Cut vehicle vK's link at simulation time T or its N-th waypoint, for SECONDS of the
+    /// fleet's time (none: for good): vK@WHEN[+SECONDS] (repeatable, lockstep only); its
+    /// launcher is asked to (`cut vK`, `restore vK` on stdout).
+    #[arg(long, value_name = "vK@WHEN[+S]")]
+    pub cut_link: Vec<String>,
     /// What the allocator saw (JSON), written when the last vehicle is done.
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
@@ -128,7 +133,7 @@ pub struct Reallocation {
 pub struct LossLog {
     pub vehicle: String,
     pub time_s: f64,
-    /// `--kill-vehicle` (else: it went by itself).
+    /// `--kill-vehicle` or `--cut-link` (else: it went by itself).
     pub injected: bool,
     /// How the loss was seen.
     pub detected_by: String,
@@ -145,10 +150,10 @@ enum Event {
 fn member_name(m: Member) -> &'static str {
     match m {
         Member::Expected => "expected",
-        Member::Flying | Member::Dying => "flying",
+        Member::Flying | Member::Dying | Member::Cutting => "flying",
         Member::Silent => "silent",
         Member::Ended(..) => "ended",
-        Member::Lost(_) => "lost",
+        Member::Lost(_) | Member::Rejoining => "lost",
     }
 }
 
@@ -176,6 +181,20 @@ impl AllocatorArgs {
                 ))
             })?;
             clock.kill_at(k, when);
+        }
+        for spec in &self.cut_link {
+            let (name, when, for_s) = super::fleet::parse_cut(spec, clock.vehicles.len() as u32)?;
+            if !self.lockstep {
+                return Err(Failure::bad_input(anyhow::anyhow!(
+                    "--cut-link {spec:?}: needs --lockstep (a cut vehicle waits at its sonar period for the fleet)"
+                )));
+            }
+            let k = clock.find(&name).ok_or_else(|| {
+                Failure::bad_input(anyhow::anyhow!(
+                    "--cut-link {spec:?}: {name} is not in the allocation"
+                ))
+            })?;
+            clock.cut_at(k, when, for_s);
         }
         let separation = self
             .separation_m
@@ -276,19 +295,20 @@ struct Team {
     version: u32,
 }
 
-/// The survivors' new shares after `loss`: the lost vehicle's unflown tasks and theirs (but
-/// the task edge each is flying now, which stays its own) allocated anew over each one's
+/// The survivors' new shares: `extra` (a lost vehicle's unflown tasks, or those nobody could
+/// fly, with their last owner) and theirs (but the task edge each is flying now, which stays
+/// its own) allocated anew over each one's
 /// next waypoint, destination and time left; each changed share goes out as a new version
 /// with its next ticks; the moves as the log lists them.
 fn reallocate(
     team: &mut Team,
     clock: &mut FleetClock,
-    loss: &Loss,
+    extra: &[([u32; 2], usize)],
+    time_s: f64,
+    reason: &str,
 ) -> anyhow::Result<Vec<Reallocation>> {
     let survivors = clock.survivors();
-    let lost_name = clock.vehicles[loss.vehicle].name.clone();
-    let mut owner: Vec<([u32; 2], usize)> =
-        loss.unflown.iter().map(|t| (*t, loss.vehicle)).collect();
+    let mut owner: Vec<([u32; 2], usize)> = extra.to_vec();
     let mut kept: Vec<Vec<[u32; 2]>> = vec![Vec::new(); clock.vehicles.len()];
     let mut members = Vec::new();
     let speed = team.scenario.speed_mps.max(1e-3);
@@ -374,8 +394,8 @@ fn reallocate(
         .filter_map(|&(t, from)| {
             let to = new_owner(&t);
             (to != Some(from)).then(|| Reallocation {
-                time_s: loss.time_s,
-                reason: format!("{lost_name} lost"),
+                time_s,
+                reason: reason.to_string(),
                 from: clock.vehicles[from].name.clone(),
                 to: to.map(|k| clock.vehicles[k].name.clone()),
                 tasks: vec![t],
@@ -512,6 +532,8 @@ struct Link {
     last_state: Vec<Option<FleetState>>,
     view: View,
     reallocations: Vec<Reallocation>,
+    /// Tasks handed to nobody (none could fly them in time), with their last owner.
+    orphans: Vec<([u32; 2], usize)>,
     reports_in: u64,
     bytes_in: u64,
     bytes_out: u64,
@@ -545,6 +567,7 @@ impl Link {
             last_state: vec![None; n],
             view,
             reallocations: Vec::new(),
+            orphans: Vec::new(),
             reports_in: 0,
             bytes_in: 0,
             bytes_out: 0,
@@ -631,27 +654,75 @@ impl Link {
             loss.time_s,
             loss.unflown.len()
         ));
-        if let Some(team) = self.team.as_mut() {
-            match reallocate(team, clock, &loss) {
-                Ok(moves) => {
-                    for m in &moves {
-                        let [a, b] = m.tasks[0];
-                        self.view.say(&format!(
-                            "task {a}-{b}: {} -> {}",
-                            m.from,
-                            m.to.as_deref().unwrap_or("nobody (lost)")
-                        ));
-                    }
-                    self.reallocations.extend(moves);
-                }
-                Err(e) => eprintln!("fleet-allocator: no reallocation after the loss: {e:#}"),
-            }
+        let extra: Vec<([u32; 2], usize)> =
+            loss.unflown.iter().map(|t| (*t, loss.vehicle)).collect();
+        self.hand_on(clock, &extra, loss.time_s, &format!("{name} lost"));
+    }
+
+    /// Vehicle `k` is back from a cut link: its unflown tasks went to others when it was
+    /// lost, so its share is what it collected, and the tasks nobody could fly are planned
+    /// anew with it among the fleet (it always gets a new share version: the one it flew
+    /// before the cut is no longer its own).
+    fn rejoin(&mut self, clock: &mut FleetClock, k: usize) {
+        let name = clock.vehicles[k].name.clone();
+        let t = clock.vehicles[k].last.as_ref().map_or(0.0, |r| r.t);
+        eprintln!("fleet-allocator: {name} is back at t = {t:.1} s (its link came back)");
+        self.view.say(&format!("{name} is back at t = {t:.1} s"));
+        let collected =
+            (clock.vehicles[k].last.as_ref()).map_or(Vec::new(), |r| r.collected.clone());
+        let before = clock.vehicles[k].task_set;
+        clock.vehicles[k].tasks = collected;
+        let orphans = std::mem::take(&mut self.orphans);
+        self.hand_on(clock, &orphans, t, &format!("{name} back"));
+        if clock.vehicles[k].task_set == before
+            && let Some(team) = self.team.as_mut()
+        {
+            team.version += 1;
+            let tasks = clock.vehicles[k].tasks.clone();
+            clock.hand(k, team.version, tasks);
         }
     }
 
-    /// Do what is due: kill requests to the launcher, ticks to the vehicles.
+    /// Plan `extra` (task, its last owner) and the survivors' unflown tasks anew; log the
+    /// moves; what nobody can fly waits for a vehicle that comes back.
+    fn hand_on(
+        &mut self,
+        clock: &mut FleetClock,
+        extra: &[([u32; 2], usize)],
+        time_s: f64,
+        reason: &str,
+    ) {
+        let Some(team) = self.team.as_mut() else {
+            return;
+        };
+        match reallocate(team, clock, extra, time_s, reason) {
+            Ok(moves) => {
+                for m in &moves {
+                    let [a, b] = m.tasks[0];
+                    self.view.say(&format!(
+                        "task {a}-{b}: {} -> {}",
+                        m.from,
+                        m.to.as_deref().unwrap_or("nobody (lost)")
+                    ));
+                    if m.to.is_none()
+                        && let Some(from) = clock.find(&m.from)
+                    {
+                        self.orphans.push((m.tasks[0], from));
+                    }
+                }
+                self.reallocations.extend(moves);
+            }
+            Err(e) => eprintln!("fleet-allocator: no reallocation ({reason}): {e:#}"),
+        }
+    }
+
+    /// Do what is due: kill and cut requests to the launcher, shares to vehicles back from
+    /// a cut, ticks to the vehicles.
     fn act(&mut self, clock: &mut FleetClock) -> anyhow::Result<()> {
         loop {
+            for k in std::mem::take(&mut clock.rejoined) {
+                self.rejoin(clock, k);
+            }
             match clock.due() {
                 Due::Nothing => return Ok(()),
                 Due::Kill(ks) => {
@@ -659,6 +730,18 @@ impl Link {
                     for k in ks {
                         writeln!(out, "kill {}", clock.vehicles[k].name)?;
                         let line = format!("kill {} (--kill-vehicle)", clock.vehicles[k].name);
+                        self.view.say(&line);
+                    }
+                    out.flush()?;
+                }
+                Due::Cut(ks) | Due::Restore(ks) => {
+                    let cut = clock.vehicles[ks[0]].member == Member::Cutting;
+                    let word = if cut { "cut" } else { "restore" };
+                    let mut out = std::io::stdout().lock();
+                    for k in ks {
+                        writeln!(out, "{word} {}", clock.vehicles[k].name)?;
+                        let line =
+                            format!("{word} the link of {} (--cut-link)", clock.vehicles[k].name);
                         self.view.say(&line);
                     }
                     out.flush()?;
@@ -705,9 +788,11 @@ impl Link {
             self.refused += 1;
             return;
         }
+        // A vehicle back from a cut sends again what it last sent (it waits for its answer).
+        let again = clock.vehicles[k].member == Member::Rejoining;
         if let Some((p, s)) = self.last_seq[k]
             && p == h.publisher_id
-            && h.seq <= s
+            && (h.seq < s || (h.seq == s && !again))
         {
             return;
         }
@@ -828,9 +913,11 @@ impl Link {
                     name: v.name.clone(),
                     member: match v.member {
                         Member::Expected => "never_heard",
-                        Member::Flying | Member::Dying | Member::Silent => "flying",
+                        Member::Flying | Member::Dying | Member::Silent | Member::Cutting => {
+                            "flying"
+                        }
                         Member::Ended(..) => "ended",
-                        Member::Lost(_) => "lost",
+                        Member::Lost(_) | Member::Rejoining => "lost",
                     }
                     .into(),
                     status: v.last.as_ref().map(|r| r.status),

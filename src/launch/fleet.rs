@@ -35,6 +35,7 @@ use shared_types::mission::{ClockMode, FleetShare, LossTrigger};
 use shared_types::{Mission, Scenario};
 
 use super::allocator::AllocatorLog;
+use super::link_cut::CutLink;
 use crate::args::{ClockArgs, MissionArgs, mode_name};
 use crate::exit::{CmdResult, Failure, INTERNAL, MISSION_FAILED, SUCCESS};
 use crate::formats::allocation::{AllocatedVehicle, AllocationFile};
@@ -72,6 +73,12 @@ pub struct FleetRunArgs {
     /// the vehicles launched after it, or are reported lost.
     #[arg(long, value_name = "vK@WHEN")]
     pub kill_vehicle: Vec<String>,
+    /// Cut vehicle vK's link to the allocator at simulation time T or its N-th waypoint,
+    /// for SECONDS of the fleet's time (none: for good): vK@WHEN[+SECONDS] (repeatable,
+    /// lockstep only). The allocator counts it lost once the link has been down 3 s and
+    /// hands its tasks on; back, it flies what nobody else could.
+    #[arg(long, value_name = "vK@WHEN[+S]")]
+    pub cut_link: Vec<String>,
     /// No `fleet.mcap` (the fleet's scene) and no per-vehicle `mission.mcap`.
     #[arg(long)]
     pub no_mcap: bool,
@@ -91,7 +98,30 @@ pub struct FleetRunArgs {
 /// `--kill-vehicle vK@SIMTIME` or `vK@waypoint:N` of a fleet of `vehicles`: the vehicle's
 /// name and when it is lost.
 pub fn parse_kill(spec: &str, vehicles: u32) -> Result<(String, LossTrigger), Failure> {
-    let bad = |why: String| Failure::bad_input(anyhow::anyhow!("--kill-vehicle {spec:?}: {why}"));
+    parse_when("--kill-vehicle", spec, vehicles)
+}
+
+/// `--cut-link vK@WHEN[+SECONDS]`: the vehicle, when its link is cut, and for how long of
+/// the fleet's time (none: for good).
+pub fn parse_cut(spec: &str, vehicles: u32) -> Result<(String, LossTrigger, Option<f64>), Failure> {
+    let (when, for_s) = match spec.rsplit_once('+') {
+        Some((when, s)) => {
+            let s = s.parse::<f64>().ok().filter(|s| s.is_finite() && *s > 0.0);
+            let s = s.ok_or_else(|| {
+                Failure::bad_input(anyhow::anyhow!(
+                    "--cut-link {spec:?}: the cut's length after '+' is not a number of seconds > 0"
+                ))
+            })?;
+            (when, Some(s))
+        }
+        None => (spec, None),
+    };
+    let (name, trigger) = parse_when("--cut-link", when, vehicles)?;
+    Ok((name, trigger, for_s))
+}
+
+fn parse_when(flag: &str, spec: &str, vehicles: u32) -> Result<(String, LossTrigger), Failure> {
+    let bad = |why: String| Failure::bad_input(anyhow::anyhow!("{flag} {spec:?}: {why}"));
     let (name, when) = spec
         .split_once('@')
         .ok_or_else(|| bad("expected vK@SIMTIME or vK@waypoint:N".into()))?;
@@ -126,6 +156,8 @@ struct Vehicle {
     exit: Option<i32>,
     /// Killed by the fleet (`--kill-vehicle`, or the fleet ending without it).
     killed: bool,
+    /// Its link to the allocator, when it is to be cut (`--cut-link`).
+    link: Option<CutLink>,
 }
 
 impl Vehicle {
@@ -153,7 +185,7 @@ impl Vehicle {
 /// vehicles' bridges connect to it, the fleet key.
 struct FleetLink {
     allocator: Child,
-    requests: std::sync::mpsc::Receiver<String>,
+    requests: std::sync::mpsc::Receiver<(String, String)>,
     endpoint: Endpoint,
     key_file: PathBuf,
 }
@@ -195,20 +227,7 @@ impl FleetRunArgs {
         self.clock.apply(&mut mission)?;
         let scenario = Scenario::generate(&mission)?;
         let separation = self.separation(&mission, &scenario)?;
-        for spec in &self.kill_vehicle {
-            parse_kill(spec, self.vehicles)?;
-        }
-        if let Some(a) = &self.live {
-            crate::observe::live::parse_address(a).map_err(Failure::bad_input)?;
-        }
-        let listen = match &self.listen {
-            Some(e) => {
-                let e = Endpoint::parse("--listen", e).map_err(Failure::bad_input)?;
-                e.check_listen("--listen").map_err(Failure::bad_input)?;
-                e
-            }
-            None => Endpoint::free_loopback().map_err(Failure::internal)?,
-        };
+        let listen = self.check_faults_and_endpoints(&mission)?;
         // Each budget from the vehicle's launch: the k-th launched has k intervals less.
         let team = team_of(&mission, &scenario, self.vehicles, self.launch_interval_s)?;
         let plan = allocate(&mission, &scenario, &team)?;
@@ -255,6 +274,7 @@ impl FleetRunArgs {
                     child: None,
                     exit: Some(SUCCESS),
                     killed: false,
+                    link: None,
                 });
                 continue;
             }
@@ -365,8 +385,11 @@ impl FleetRunArgs {
         for k in &self.kill_vehicle {
             cmd.arg("--kill-vehicle").arg(k);
         }
+        for c in &self.cut_link {
+            cmd.arg("--cut-link").arg(c);
+        }
         let mut child = cmd.spawn().context("cannot start the fleet's allocator")?;
-        // Its requests to kill a vehicle, a line each (`kill vK`).
+        // Its requests, a line each: `kill vK`, `cut vK`, `restore vK`.
         let (tx, requests) = std::sync::mpsc::channel();
         let stdout = child
             .stdout
@@ -378,8 +401,10 @@ impl FleetRunArgs {
                 .lines()
                 .map_while(Result::ok)
             {
-                if let Some(name) = line.strip_prefix("kill ") {
-                    let _ = tx.send(name.trim().to_string());
+                if let Some((word, name)) = line.split_once(' ')
+                    && ["kill", "cut", "restore"].contains(&word)
+                {
+                    let _ = tx.send((word.to_string(), name.trim().to_string()));
                 }
             }
         });
@@ -403,11 +428,21 @@ impl FleetRunArgs {
         let mut allocator_exit = None;
         loop {
             match link.requests.recv_timeout(Duration::from_millis(5)) {
-                Ok(name) => {
+                Ok((word, name)) => {
                     if let Some(v) = vehicles.iter_mut().find(|v| v.name == name) {
-                        v.kill();
+                        let link = v.link.as_ref();
+                        match word.as_str() {
+                            "kill" => v.kill(),
+                            "cut" => link.into_iter().for_each(CutLink::cut),
+                            _ => link.into_iter().for_each(CutLink::restore),
+                        }
                         if !self.quiet {
-                            eprintln!("fleet: {name} lost (killed, --kill-vehicle)");
+                            let what = match word.as_str() {
+                                "kill" => "lost (killed, --kill-vehicle)",
+                                "cut" => "link cut (--cut-link)",
+                                _ => "link restored (--cut-link)",
+                            };
+                            eprintln!("fleet: {name} {what}");
                         }
                     }
                 }
@@ -424,6 +459,15 @@ impl FleetRunArgs {
                     .map_err(Failure::internal)?
                     .map(|s| s.code().unwrap_or(INTERNAL));
             }
+            // A vehicle whose link stays cut waits for a fleet that has ended: end it.
+            if allocator_exit.is_some() {
+                for v in vehicles
+                    .iter_mut()
+                    .filter(|v| v.link.as_ref().is_some_and(CutLink::is_cut))
+                {
+                    v.kill();
+                }
+            }
             let stacks_done = vehicles.iter().all(|v| v.exit.is_some() || v.killed);
             if stacks_done && allocator_exit.is_some() {
                 return Ok(allocator_exit);
@@ -438,6 +482,33 @@ impl FleetRunArgs {
                 let _ = link.allocator.wait();
                 return Ok(allocator_exit.or(Some(INTERNAL)));
             }
+        }
+    }
+
+    /// The fault flags and addresses checked before anything starts; where the allocator
+    /// listens.
+    fn check_faults_and_endpoints(&self, mission: &Mission) -> Result<Endpoint, Failure> {
+        for spec in &self.kill_vehicle {
+            parse_kill(spec, self.vehicles)?;
+        }
+        for spec in &self.cut_link {
+            parse_cut(spec, self.vehicles)?;
+            if mission.simulation.mode != ClockMode::Lockstep {
+                return Err(Failure::bad_input(anyhow::anyhow!(
+                    "--cut-link {spec:?}: needs --lockstep (a vehicle whose link is cut waits at its sonar period for the fleet)"
+                )));
+            }
+        }
+        if let Some(a) = &self.live {
+            crate::observe::live::parse_address(a).map_err(Failure::bad_input)?;
+        }
+        match &self.listen {
+            Some(e) => {
+                let e = Endpoint::parse("--listen", e).map_err(Failure::bad_input)?;
+                e.check_listen("--listen").map_err(Failure::bad_input)?;
+                Ok(e)
+            }
+            None => Endpoint::free_loopback().map_err(Failure::internal),
         }
     }
 
@@ -474,6 +545,9 @@ impl FleetRunArgs {
         (start, destination, t_available_s): (u32, u32, f64),
     ) -> anyhow::Result<Vehicle> {
         let name = share.vehicle.clone();
+        let cut = (self.cut_link.iter()).any(|c| c.split('@').next() == Some(name.as_str()));
+        let cut_link = cut.then(|| CutLink::start(&link.endpoint)).transpose()?;
+        let join = cut_link.as_ref().map_or(&link.endpoint, CutLink::endpoint);
         let dir = fleet_dir.join(&name);
         std::fs::create_dir_all(&dir)?;
         let mut own = mission.clone();
@@ -500,7 +574,7 @@ impl FleetRunArgs {
             .arg("--key-file")
             .arg(&link.key_file)
             .arg("--join-fleet")
-            .arg(link.endpoint.as_str())
+            .arg(join.as_str())
             .stdin(Stdio::null())
             .stdout(Stdio::from(log.try_clone()?))
             .stderr(Stdio::from(log));
@@ -516,6 +590,7 @@ impl FleetRunArgs {
             child: Some(child),
             exit: None,
             killed: false,
+            link: cut_link,
         })
     }
 }

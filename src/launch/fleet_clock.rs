@@ -41,10 +41,14 @@ pub enum Member {
     Ended(MissionStatus, f64),
     /// Killed at a barrier; its loss not seen yet.
     Dying,
+    /// Its link cut at a barrier (`--cut-link`), not seen to go yet.
+    Cutting,
     /// Its link went by itself: lost if it stays down (a bridge restarting comes back).
     Silent,
     /// Gone at this time (its last report's).
     Lost(f64),
+    /// Lost, its link restored at a barrier: back once it reports.
+    Rejoining,
 }
 
 #[derive(Debug, Clone)]
@@ -61,6 +65,14 @@ pub struct Vehicle {
     /// The time of the last tick it was sent.
     answered: Option<f64>,
     kill: Option<LossTrigger>,
+    /// `--cut-link`: when (taken once it fires), and for how long of the fleet's time
+    /// (none: for good).
+    cut: Option<LossTrigger>,
+    cut_for_s: Option<f64>,
+    /// Its link was cut at a barrier: lost, it comes back after `cut_for_s`.
+    was_cut: bool,
+    /// The fleet time its cut link comes back at.
+    restore_at: Option<f64>,
 }
 
 impl Vehicle {
@@ -74,6 +86,10 @@ impl Vehicle {
             last: None,
             answered: None,
             kill: None,
+            cut: None,
+            cut_for_s: None,
+            was_cut: false,
+            restore_at: None,
         }
     }
 
@@ -89,18 +105,32 @@ impl Vehicle {
     fn is_in(&self) -> bool {
         matches!(
             self.member,
-            Member::Expected | Member::Flying | Member::Dying | Member::Silent
-        )
+            Member::Expected
+                | Member::Flying
+                | Member::Dying
+                | Member::Cutting
+                | Member::Silent
+                | Member::Rejoining
+        ) || (self.restore_at.is_some() && matches!(self.member, Member::Lost(_)))
     }
 
     fn due_to_die(&self, r: &Report) -> bool {
-        match self.kill {
-            Some(LossTrigger::SimTime(t)) => r.t >= t,
-            Some(LossTrigger::Waypoint(n)) => r.edges_done >= n,
-            None => false,
-        }
+        self.kill.is_some_and(|when| met(when, r))
+    }
+
+    fn due_to_cut(&self, r: &Report) -> bool {
+        self.cut.is_some_and(|when| met(when, r))
     }
 }
+
+fn met(when: LossTrigger, r: &Report) -> bool {
+    match when {
+        LossTrigger::SimTime(t) => r.t >= t,
+        LossTrigger::Waypoint(n) => r.edges_done >= n,
+    }
+}
+
+impl Vehicle {}
 
 /// A task edge, either way round.
 pub fn same(a: &[u32; 2], b: &[u32; 2]) -> bool {
@@ -123,7 +153,7 @@ pub struct Tick {
 pub struct Loss {
     pub vehicle: usize,
     pub time_s: f64,
-    /// Killed by `--kill-vehicle` (else: lost by itself).
+    /// Killed by `--kill-vehicle` or cut off by `--cut-link` (else: lost by itself).
     pub injected: bool,
     pub unflown: Vec<[u32; 2]>,
 }
@@ -133,6 +163,9 @@ pub struct Loss {
 pub enum Due {
     /// Kill these vehicles (their time has come at this barrier).
     Kill(Vec<usize>),
+    /// Cut these vehicles' links, and restore those (`--cut-link`).
+    Cut(Vec<usize>),
+    Restore(Vec<usize>),
     Ticks(Vec<Tick>),
     Nothing,
 }
@@ -144,6 +177,8 @@ pub struct FleetClock {
     lockstep: bool,
     pub losses: Vec<Loss>,
     pub ticks_sent: u64,
+    /// Vehicles back from a cut link, not yet handed a share again.
+    pub rejoined: Vec<usize>,
 }
 
 impl FleetClock {
@@ -154,12 +189,20 @@ impl FleetClock {
             lockstep,
             losses: Vec::new(),
             ticks_sent: 0,
+            rejoined: Vec::new(),
         }
     }
 
     /// `--kill-vehicle`: vehicle `k` is lost when its report meets `when`.
     pub fn kill_at(&mut self, k: usize, when: LossTrigger) {
         self.vehicles[k].kill = Some(when);
+    }
+
+    /// `--cut-link`: vehicle `k`'s link is cut when its report meets `when`, and restored
+    /// when the fleet's clock has gone on `for_s` (lockstep only).
+    pub fn cut_at(&mut self, k: usize, when: LossTrigger, for_s: Option<f64>) {
+        self.vehicles[k].cut = Some(when);
+        self.vehicles[k].cut_for_s = for_s;
     }
 
     pub fn find(&self, name: &str) -> Option<usize> {
@@ -171,6 +214,16 @@ impl FleetClock {
     /// waypoint): the tick it had then, to send again.
     pub fn on_report(&mut self, k: usize, r: Report) -> Option<Tick> {
         let v = &mut self.vehicles[k];
+        if v.member == Member::Rejoining {
+            // Back from a cut: where it waited (or went on to) is its place in the fleet.
+            v.member = Member::Flying;
+            v.restore_at = None;
+            v.was_cut = false;
+            v.answered = None;
+            v.last = Some(r);
+            self.rejoined.push(k);
+            return None;
+        }
         if !matches!(v.member, Member::Expected | Member::Flying) {
             return None;
         }
@@ -192,7 +245,7 @@ impl FleetClock {
     pub fn on_link_down(&mut self, k: usize) -> Option<Loss> {
         match self.vehicles[k].member {
             Member::Dying => self.on_gone(k),
-            Member::Expected | Member::Flying => {
+            Member::Expected | Member::Flying | Member::Cutting => {
                 self.vehicles[k].member = Member::Silent;
                 None
             }
@@ -221,11 +274,14 @@ impl FleetClock {
         let v = &mut self.vehicles[k];
         let t = v.last.as_ref().map_or(0.0, |r| r.t);
         let injected = match v.member {
-            Member::Expected | Member::Flying | Member::Silent => false,
+            Member::Expected | Member::Flying | Member::Silent | Member::Cutting => v.was_cut,
             Member::Dying => true,
-            Member::Ended(..) | Member::Lost(_) => return None,
+            Member::Ended(..) | Member::Lost(_) | Member::Rejoining => return None,
         };
         v.member = Member::Lost(t);
+        if let (true, Some(for_s)) = (v.was_cut, v.cut_for_s) {
+            v.restore_at = Some(t + for_s);
+        }
         let loss = Loss {
             vehicle: k,
             time_s: t,
@@ -268,35 +324,69 @@ impl FleetClock {
         let inside: Vec<usize> = (0..self.vehicles.len())
             .filter(|&k| self.vehicles[k].is_in())
             .collect();
-        // Everyone in the fleet has reported at one time and waits for its answer; a vehicle
-        // being killed holds the barrier until its loss is seen.
-        let mut t = None;
+        // Everyone in the fleet has reported and waits for its answer; the earliest are
+        // answered first (all at one time but for a vehicle back from a cut, which catches
+        // up or is caught up with). A vehicle being killed or cut holds the barrier until
+        // its link is seen to go, one being restored until it reports again.
+        let mut t: Option<f64> = None;
         for &k in &inside {
             let v = &self.vehicles[k];
+            if matches!(v.member, Member::Lost(_)) {
+                continue;
+            }
             let (Member::Flying, Some(r)) = (v.member, &v.last) else {
                 return Due::Nothing;
             };
-            if v.answered == Some(r.t) || t.is_some_and(|t| t != r.t) {
+            if v.answered == Some(r.t) {
                 return Due::Nothing;
             }
-            t = Some(r.t);
+            t = Some(t.map_or(r.t, |t| t.min(r.t)));
         }
         let Some(t) = t else {
             return Due::Nothing;
         };
-        let dying: Vec<usize> = (inside.iter().copied())
+        let restore: Vec<usize> = (inside.iter().copied())
+            .filter(|&k| self.vehicles[k].restore_at.is_some_and(|at| t >= at))
+            .filter(|&k| matches!(self.vehicles[k].member, Member::Lost(_)))
+            .collect();
+        if !restore.is_empty() {
+            for &k in &restore {
+                self.vehicles[k].member = Member::Rejoining;
+            }
+            return Due::Restore(restore);
+        }
+        let now: Vec<usize> = (inside.iter().copied())
             .filter(|&k| {
                 let v = &self.vehicles[k];
-                v.last.as_ref().is_some_and(|r| v.due_to_die(r))
+                v.member == Member::Flying && v.last.as_ref().is_some_and(|r| r.t == t)
             })
             .collect();
+        let due = |f: fn(&Vehicle, &Report) -> bool| -> Vec<usize> {
+            (now.iter().copied())
+                .filter(|&k| {
+                    let v = &self.vehicles[k];
+                    v.last.as_ref().is_some_and(|r| f(v, r))
+                })
+                .collect()
+        };
+        let dying = due(Vehicle::due_to_die);
         if !dying.is_empty() {
             for &k in &dying {
                 self.vehicles[k].member = Member::Dying;
             }
             return Due::Kill(dying);
         }
-        Due::Ticks(inside.iter().map(|&k| self.tick(k, t)).collect())
+        let cut = due(Vehicle::due_to_cut);
+        if !cut.is_empty() {
+            for &k in &cut {
+                let v = &mut self.vehicles[k];
+                v.member = Member::Cutting;
+                v.cut = None;
+                v.was_cut = true;
+            }
+            return Due::Cut(cut);
+        }
+        Due::Ticks(now.iter().map(|&k| self.tick(k, t)).collect())
     }
 
     fn due_realtime(&mut self) -> Due {
@@ -329,6 +419,7 @@ impl FleetClock {
     /// Vehicle `k`'s tick at `t`: the others under way (their last reports), nearest first,
     /// at most [`MAX_FLEET_PEERS`].
     fn tick(&mut self, k: usize, t: f64) -> Tick {
+        let lockstep = self.lockstep;
         let here = (self.vehicles[k].last.as_ref())
             .and_then(|r| r.fixes.last())
             .map(|f| f.position);
@@ -336,13 +427,19 @@ impl FleetClock {
             .filter(|&(j, v)| j != k && v.member == Member::Flying)
             .filter_map(|(_, v)| {
                 let r = v.last.as_ref().filter(|r| r.under_way)?;
-                let last = r.fixes.last()?;
+                // In lockstep only what had happened by `t` (a vehicle catching up after a
+                // cut hears of nobody ahead of it in time); in real time the latest.
+                let fixes: Vec<FleetFix> = (r.fixes.iter())
+                    .filter(|f| !lockstep || f.sim_time_s <= t)
+                    .copied()
+                    .collect();
+                let last = fixes.last()?;
                 let d = here.map_or(0.0, |h| {
                     (0..3)
                         .map(|i| (h[i] - last.position[i]).powi(2))
                         .sum::<f64>()
                 });
-                Some((d, v.number, r.fixes.clone()))
+                Some((d, v.number, fixes.clone()))
             })
             .collect();
         peers.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -477,6 +574,58 @@ mod tests {
         c.on_report(1, report(10.0, 5.0));
         assert_eq!(ticks(c.due()).len(), 2);
         assert!(c.losses.is_empty());
+    }
+
+    #[test]
+    fn a_cut_link_is_a_loss_and_back_it_catches_up_with_the_fleet_alone() {
+        let mut c = fleet(2, true);
+        c.cut_at(1, LossTrigger::SimTime(10.0), Some(20.0));
+        c.on_report(0, report(5.0, 0.0));
+        c.on_report(1, report(5.0, 500.0));
+        assert_eq!(ticks(c.due()).len(), 2);
+        c.on_report(0, report(10.0, 0.0));
+        c.on_report(1, report(10.0, 500.0));
+        assert_eq!(c.due(), Due::Cut(vec![1]));
+        assert_eq!(
+            c.due(),
+            Due::Nothing,
+            "the barrier holds while the link goes"
+        );
+        assert_eq!(c.on_link_down(1), None);
+        let loss = c.on_gone(1).expect("lost once the link stays down");
+        assert!(loss.injected);
+        assert_eq!(loss.time_s, 10.0);
+        // The fleet flies on without it; at 30 s (10 + 20) its link is restored and the
+        // barrier waits for it.
+        for t in [10.0, 15.0, 20.0, 25.0] {
+            let sent = ticks(c.due());
+            assert_eq!((sent.len(), sent[0].to, sent[0].t), (1, 0, t));
+            c.on_report(0, report(t + 5.0, 0.0));
+        }
+        assert_eq!(c.due(), Due::Restore(vec![1]));
+        assert_eq!(c.due(), Due::Nothing);
+        assert!(!c.over());
+        // Back, it sends again the report it waits on (10 s): it is answered alone, hearing
+        // of nobody ahead of it in time, until it is at the fleet's time.
+        c.on_report(1, report(10.0, 500.0));
+        assert_eq!(c.rejoined, vec![1]);
+        for t in [10.0, 15.0, 20.0, 25.0] {
+            let sent = ticks(c.due());
+            assert_eq!((sent.len(), sent[0].to, sent[0].t), (1, 1, t));
+            assert!(sent[0].peers.is_empty(), "v1's fix is of 30 s: {sent:?}");
+            assert_eq!(c.due(), Due::Nothing);
+            c.on_report(1, report(t + 5.0, 500.0));
+        }
+        let both = ticks(c.due());
+        assert_eq!(
+            both.iter().map(|t| (t.to, t.t)).collect::<Vec<_>>(),
+            [(0, 30.0), (1, 30.0)]
+        );
+        assert_eq!(both[1].peers.len(), 1);
+        // Cut once: the same trigger met again is no cut.
+        c.on_report(0, report(35.0, 0.0));
+        c.on_report(1, report(35.0, 500.0));
+        assert_eq!(ticks(c.due()).len(), 2);
     }
 
     #[test]

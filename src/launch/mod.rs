@@ -7,6 +7,7 @@ mod faults;
 pub mod fleet;
 mod fleet_clock;
 pub mod keygen;
+mod link_cut;
 pub mod role;
 pub mod run;
 mod supervisor;
