@@ -5,8 +5,11 @@
 //! its launcher: a line `kill vK` on stdout) and sees a vehicle lost when its bridge's
 //! liveliness token goes, and then hands the tasks the lost vehicle had not flown, with the
 //! survivors' own, to the survivors anew (the team allocation over each survivor's next
-//! waypoint and time left; what none can fly in time is lost). What it saw goes to `--out`
-//! (JSON) when the last vehicle is done.
+//! waypoint and time left; what none can fly in time is lost). `--cut-link` asks the
+//! launcher to cut a vehicle's link (`cut vK`) and to restore it (`restore vK`); a vehicle
+//! back is handed what nobody could fly. What it saw goes to `--out` (JSON) when the last
+//! vehicle is done; the fleet's scene to `--mcap` and `--live`
+//! ([`crate::observe::fleet_scene`]).
 //!
 //! Every frame is authenticated with the fleet key and validated before it counts; a tick
 //! is signed with the fleet key for the vehicle's own run (the run id its reports carry).

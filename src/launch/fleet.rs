@@ -15,12 +15,15 @@
 //! `vehicle`). In lockstep the allocator holds the fleet's clock, so the same seed gives the
 //! same fleet. `--kill-vehicle` has the allocator ask for a vehicle's death at a sonar
 //! period; this launcher SIGKILLs every process of it, the allocator sees its link go and
-//! hands its unflown tasks to the survivors, who re-plan.
+//! hands its unflown tasks to the survivors, who re-plan. `--cut-link` puts a relay
+//! ([`super::link_cut`]) between a vehicle and the allocator, which this launcher cuts and
+//! restores when the allocator asks.
 //! `DIR/fleet-report.json` adds the vehicles up against the allocation's upper bound and
 //! one vehicle alone, and checks the separation again on the tracks, every second,
-//! independently of the emulators.
+//! independently of the emulators; `DIR/fleet.mcap` is the fleet's scene as the allocator
+//! saw it.
 //!
-//! Not yet (issue #33): `--cut-link`, the fleet in the shore monitor and one MCAP scene.
+//! Not yet (issue #33): the others' planned paths in the prediction, a hand-over mid-edge.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
