@@ -342,11 +342,10 @@ impl FleetClock {
             }
             t = Some(t.map_or(r.t, |t| t.min(r.t)));
         }
-        let Some(t) = t else {
-            return Due::Nothing;
-        };
+        // With nobody flying the fleet's clock has stopped: a cut link comes back now.
+        let t_fleet = t.unwrap_or(f64::INFINITY);
         let restore: Vec<usize> = (inside.iter().copied())
-            .filter(|&k| self.vehicles[k].restore_at.is_some_and(|at| t >= at))
+            .filter(|&k| self.vehicles[k].restore_at.is_some_and(|at| t_fleet >= at))
             .filter(|&k| matches!(self.vehicles[k].member, Member::Lost(_)))
             .collect();
         if !restore.is_empty() {
@@ -355,6 +354,9 @@ impl FleetClock {
             }
             return Due::Restore(restore);
         }
+        let Some(t) = t else {
+            return Due::Nothing;
+        };
         let now: Vec<usize> = (inside.iter().copied())
             .filter(|&k| {
                 let v = &self.vehicles[k];
@@ -626,6 +628,25 @@ mod tests {
         c.on_report(0, report(35.0, 0.0));
         c.on_report(1, report(35.0, 500.0));
         assert_eq!(ticks(c.due()).len(), 2);
+    }
+
+    #[test]
+    fn a_cut_longer_than_the_rest_of_the_fleets_mission_ends_when_the_others_do() {
+        let mut c = fleet(2, true);
+        c.cut_at(1, LossTrigger::SimTime(5.0), Some(1e6));
+        c.on_report(0, report(5.0, 0.0));
+        c.on_report(1, report(5.0, 500.0));
+        assert_eq!(c.due(), Due::Cut(vec![1]));
+        c.on_link_down(1);
+        c.on_gone(1).expect("lost");
+        ticks(c.due());
+        let mut end = report(10.0, 0.0);
+        end.status = MissionStatus::Succeeded;
+        c.on_report(0, end);
+        assert_eq!(c.due(), Due::Restore(vec![1]), "nobody flies: back now");
+        c.on_report(1, report(5.0, 500.0));
+        let t = ticks(c.due());
+        assert_eq!((t.len(), t[0].to, t[0].t), (1, 1, 5.0));
     }
 
     #[test]
