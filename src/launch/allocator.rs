@@ -306,16 +306,16 @@ struct Team {
 fn reallocate(
     team: &mut Team,
     clock: &mut FleetClock,
-    extra: &[([u32; 2], usize)],
+    (extra, among): (&[([u32; 2], usize)], &[usize]),
     time_s: f64,
     reason: &str,
 ) -> anyhow::Result<Vec<Reallocation>> {
-    let survivors = clock.survivors();
+    let survivors = among;
     let mut owner: Vec<([u32; 2], usize)> = extra.to_vec();
     let mut kept: Vec<Vec<[u32; 2]>> = vec![Vec::new(); clock.vehicles.len()];
     let mut members = Vec::new();
     let speed = team.scenario.speed_mps.max(1e-3);
-    for &j in &survivors {
+    for &j in survivors {
         let v = &clock.vehicles[j];
         let Some(r) = v.last.as_ref() else { continue };
         let flying = [r.waypoint, r.heading_to];
@@ -659,13 +659,16 @@ impl Link {
         ));
         let extra: Vec<([u32; 2], usize)> =
             loss.unflown.iter().map(|t| (*t, loss.vehicle)).collect();
-        self.hand_on(clock, &extra, loss.time_s, &format!("{name} lost"));
+        let survivors = clock.survivors();
+        let reason = format!("{name} lost");
+        self.hand_on(clock, (&extra, &survivors), loss.time_s, &reason);
     }
 
     /// Vehicle `k` is back from a cut link: its unflown tasks went to others when it was
-    /// lost, so its share is what it collected, and the tasks nobody could fly are planned
-    /// anew with it among the fleet (it always gets a new share version: the one it flew
-    /// before the cut is no longer its own).
+    /// lost, so its share is what it collected, plus what it can fly of the tasks nobody
+    /// could (the others' shares stay: they could not fly those then, and have less time
+    /// now); it always gets a new share version: the one it flew before the cut is no longer
+    /// its own.
     fn rejoin(&mut self, clock: &mut FleetClock, k: usize) {
         let name = clock.vehicles[k].name.clone();
         let t = clock.vehicles[k].last.as_ref().map_or(0.0, |r| r.t);
@@ -676,7 +679,7 @@ impl Link {
         let before = clock.vehicles[k].task_set;
         clock.vehicles[k].tasks = collected;
         let orphans = std::mem::take(&mut self.orphans);
-        self.hand_on(clock, &orphans, t, &format!("{name} back"));
+        self.hand_on(clock, (&orphans, &[k]), t, &format!("{name} back"));
         if clock.vehicles[k].task_set == before
             && let Some(team) = self.team.as_mut()
         {
@@ -686,19 +689,20 @@ impl Link {
         }
     }
 
-    /// Plan `extra` (task, its last owner) and the survivors' unflown tasks anew; log the
-    /// moves; what nobody can fly waits for a vehicle that comes back.
+    /// Plan `extra` (task, its last owner) and the unflown tasks of the vehicles `among`
+    /// anew over them; log the moves; what nobody can fly waits for a vehicle that comes
+    /// back.
     fn hand_on(
         &mut self,
         clock: &mut FleetClock,
-        extra: &[([u32; 2], usize)],
+        (extra, among): (&[([u32; 2], usize)], &[usize]),
         time_s: f64,
         reason: &str,
     ) {
         let Some(team) = self.team.as_mut() else {
             return;
         };
-        match reallocate(team, clock, extra, time_s, reason) {
+        match reallocate(team, clock, (extra, among), time_s, reason) {
             Ok(moves) => {
                 for m in &moves {
                     let [a, b] = m.tasks[0];

@@ -73,7 +73,7 @@ pub struct FleetRunArgs {
     pub timeout: f64,
     /// Lose vehicle vK (its stack ends where it is) at simulation time T or on reaching
     /// its N-th waypoint: vK@T or vK@waypoint:N (repeatable). Its tasks not yet flown go to
-    /// the vehicles launched after it, or are reported lost.
+    /// the survivors, or are reported lost.
     #[arg(long, value_name = "vK@WHEN")]
     pub kill_vehicle: Vec<String>,
     /// Cut vehicle vK's link to the allocator at simulation time T or its N-th waypoint,
