@@ -757,7 +757,7 @@ impl Link {
                     for t in &ticks {
                         self.send(t, clock.vehicles[t.to].number)?;
                     }
-                    if let Some(t) = ticks.first() {
+                    if let Some(t) = ticks.first().filter(|_| self.view.is_on()) {
                         let fleet = self.fleet(clock);
                         self.view.show(t.t, &fleet);
                     }

@@ -130,8 +130,6 @@ fn met(when: LossTrigger, r: &Report) -> bool {
     }
 }
 
-impl Vehicle {}
-
 /// A task edge, either way round.
 pub fn same(a: &[u32; 2], b: &[u32; 2]) -> bool {
     a == b || (a[0] == b[1] && a[1] == b[0])
