@@ -40,6 +40,11 @@ pub struct Edge {
     pub time_s: f64,
 }
 
+/// Whether two `[from, to]` pairs name the same undirected edge (either way round).
+pub fn same_edge(a: &[u32; 2], b: &[u32; 2]) -> bool {
+    a == b || (a[0] == b[1] && a[1] == b[0])
+}
+
 /// A task on an undirected edge, weighted by its priority w_Tij; `from < to`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Task {

@@ -27,10 +27,11 @@ use shared_types::limits::MAX_WAYPOINTS;
 use shared_types::messages::{
     FleetPeer, FleetState, FleetTick, Header, IdRange, Message, MissionStatus,
 };
+use shared_types::scenario::same_edge;
 use shared_types::wire;
 use zenoh::Wait;
 
-use super::fleet_clock::{Due, FleetClock, Loss, Member, Report, Tick, Vehicle, same};
+use super::fleet_clock::{Due, FleetClock, Loss, Member, Report, Tick, Vehicle};
 use crate::exit::{CmdResult, Failure, INTERNAL, SUCCESS};
 use crate::formats::allocation::{AllocatedVehicle, AllocationFile};
 use crate::link::session::{self, Endpoint};
@@ -320,7 +321,7 @@ fn reallocate(
         let Some(r) = v.last.as_ref() else { continue };
         let flying = [r.waypoint, r.heading_to];
         for t in v.unflown() {
-            if r.under_way && flying[0] != flying[1] && same(&t, &flying) {
+            if r.under_way && flying[0] != flying[1] && same_edge(&t, &flying) {
                 kept[j].push(t);
             } else {
                 owner.push((t, j));
@@ -361,14 +362,14 @@ fn reallocate(
     }
     let mut pool = team.scenario.clone();
     pool.tasks
-        .retain(|t| owner.iter().any(|(o, _)| same(o, &[t.from, t.to])));
+        .retain(|t| owner.iter().any(|(o, _)| same_edge(o, &[t.from, t.to])));
     let planner = route_planner::RoutePlanner::new(&team.mission, &pool);
     let vehicles: Vec<(u32, u32, f64)> = members.iter().map(|(_, m)| *m).collect();
     let plan = planner.plan_team(&vehicles)?;
     let tasks = planner.team_tasks();
     let new_owner = |t: &[u32; 2]| {
         (tasks.iter().zip(&plan.owner))
-            .find(|((a, b, _), _)| same(t, &[*a, *b]))
+            .find(|((a, b, _), _)| same_edge(t, &[*a, *b]))
             .and_then(|(_, o)| o.map(|i| members[i].0))
     };
     team.version += 1;
@@ -384,7 +385,7 @@ fn reallocate(
         let unchanged = share.len() == old.unflown().len()
             && share
                 .iter()
-                .all(|t| old.unflown().iter().any(|u| same(t, u)));
+                .all(|t| old.unflown().iter().any(|u| same_edge(t, u)));
         if !unchanged {
             let mut full: Vec<[u32; 2]> =
                 (old.last.as_ref()).map_or(Vec::new(), |r| r.collected.clone());

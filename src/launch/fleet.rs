@@ -35,6 +35,7 @@ use clap::Args;
 use serde::Serialize;
 use shared_types::ipc::{RunId, RunKey};
 use shared_types::mission::{ClockMode, FleetShare, LossTrigger};
+use shared_types::scenario::same_edge;
 use shared_types::{Mission, Scenario};
 
 use super::allocator::AllocatorLog;
@@ -629,11 +630,6 @@ struct Move {
     tasks: Vec<[u32; 2]>,
 }
 
-/// Whether two `[from, to]` pairs name the same (undirected) task edge.
-fn same(a: &[u32; 2], b: [u32; 2]) -> bool {
-    (a[0].min(a[1]), a[0].max(a[1])) == (b[0].min(b[1]), b[0].max(b[1]))
-}
-
 /// A run directory's report (empty when it has none).
 fn read_report(dir: &Path) -> Report {
     std::fs::read(dir.join("report.json"))
@@ -766,7 +762,7 @@ impl FleetReport {
                     let given = plan
                         .vehicles
                         .iter()
-                        .any(|v| v.tasks.iter().any(|g| same(g, t.task)));
+                        .any(|v| v.tasks.iter().any(|g| same_edge(g, &t.task)));
                     (given || t.owner.is_some()) && t.flown_by.is_empty()
                 })
                 .map(|t| t.task)
@@ -821,7 +817,7 @@ fn vehicle_rows(
 ) -> (Vec<VehicleRow>, Vec<Track>) {
     let weight_of = |t: &(u32, u32)| {
         (plan.tasks.iter())
-            .find(|&&(a, b, _)| same(&[a, b], [t.0, t.1]))
+            .find(|&&(a, b, _)| same_edge(&[a, b], &[t.0, t.1]))
             .map_or(0.0, |&(_, _, w)| w)
     };
     let mut rows = Vec::new();

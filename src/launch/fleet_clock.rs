@@ -14,6 +14,7 @@
 use shared_types::limits::MAX_FLEET_PEERS;
 use shared_types::messages::{FleetFix, MissionStatus};
 use shared_types::mission::LossTrigger;
+use shared_types::scenario::same_edge;
 
 /// One vehicle's report, as the allocator keeps it.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,7 +98,7 @@ impl Vehicle {
     pub fn unflown(&self) -> Vec<[u32; 2]> {
         let done = self.last.as_ref().map_or(&[][..], |r| &r.collected[..]);
         (self.tasks.iter())
-            .filter(|t| !done.iter().any(|d| same(d, t)))
+            .filter(|t| !done.iter().any(|d| same_edge(d, t)))
             .copied()
             .collect()
     }
@@ -128,11 +129,6 @@ fn met(when: LossTrigger, r: &Report) -> bool {
         LossTrigger::SimTime(t) => r.t >= t,
         LossTrigger::Waypoint(n) => r.edges_done >= n,
     }
-}
-
-/// A task edge, either way round.
-pub fn same(a: &[u32; 2], b: &[u32; 2]) -> bool {
-    a == b || (a[0] == b[1] && a[1] == b[0])
 }
 
 /// What one vehicle is told: the time, each other vehicle under way with its fixes, and its

@@ -15,6 +15,7 @@
 use foxglove::messages::{SceneUpdate, TextPrimitive, line_primitive, log};
 use serde::Serialize;
 use shared_types::Scenario;
+use shared_types::scenario::same_edge;
 
 use super::scene::{
     EncodeError, Frame, Scene, Topic, color, entity, line, period, point, pose, sphere, time,
@@ -90,10 +91,6 @@ fn vehicle_color(number: u32, alpha: f64) -> Option<foxglove::messages::Color> {
 
 fn grey(alpha: f64) -> Option<foxglove::messages::Color> {
     color(0.55, 0.55, 0.55, alpha)
-}
-
-fn same(a: &[u32; 2], b: &[u32; 2]) -> bool {
-    a == b || (a[0] == b[1] && a[1] == b[0])
 }
 
 impl FleetScene {
@@ -231,10 +228,10 @@ impl FleetScene {
             let id = [task.from, task.to];
             let flown_by = fleet
                 .iter()
-                .position(|v| v.collected_tasks.iter().any(|c| same(c, &id)));
+                .position(|v| v.collected_tasks.iter().any(|c| same_edge(c, &id)));
             let owner = fleet
                 .iter()
-                .position(|v| v.member != "lost" && v.tasks.iter().any(|c| same(c, &id)));
+                .position(|v| v.member != "lost" && v.tasks.iter().any(|c| same_edge(c, &id)));
             match (flown_by, owner) {
                 (Some(i), _) => by_vehicle[i].2.extend(points),
                 (None, Some(i)) => by_vehicle[i].1.extend(points),

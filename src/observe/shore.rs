@@ -18,6 +18,7 @@ use shared_types::limits::MAX_WAYPOINTS;
 use shared_types::messages::{
     FleetState, FleetTick, IdRange, Message, MissionProgress, MissionStatus, Route, RouteReason,
 };
+use shared_types::scenario::same_edge;
 use shared_types::wire;
 use zenoh::Wait;
 
@@ -57,14 +58,10 @@ struct FleetMember {
     collisions_vehicle: u32,
 }
 
-fn same(a: &[u32; 2], b: &[u32; 2]) -> bool {
-    a == b || (a[0] == b[1] && a[1] == b[0])
-}
-
 impl FleetMember {
     /// `share v1 [3-8* 4-17]` (`*`: flown), or what is known without the share.
     fn tasks(&self) -> String {
-        let flown = |t: &[u32; 2]| self.collected.iter().any(|c| same(c, t));
+        let flown = |t: &[u32; 2]| self.collected.iter().any(|c| same_edge(c, t));
         let list = |ts: &[[u32; 2]]| {
             ts.iter()
                 .map(|t| format!("{}-{}{}", t[0], t[1], if flown(t) { "*" } else { "" }))
