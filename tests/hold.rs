@@ -39,6 +39,7 @@ fn drifting_over_goal(kind: ObstacleKind) -> ObstacleEstimate {
         sigma_m: 0.0,
         sigma_growth: 0.0,
         observed_at_s: 0.0,
+        window_s: shared_types::domain::ALWAYS,
     }
 }
 

@@ -14,7 +14,7 @@ use shared_types::motion::ground_speed;
 use shared_types::domain::PathPlan;
 
 use crate::bspline::{BSpline, P3};
-use crate::model::{PlannedObstacle, SIGMA_FACTOR, dist, norm, point_segment, sub};
+use crate::model::{PlannedObstacle, SIGMA_FACTOR, dist, norm, sub};
 
 /// Result of the dense check.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,7 +60,7 @@ pub fn dense_check(
         prev = p;
         let t = depart + flight;
         for o in obstacles {
-            let c = dist(p, o.center_at(t)) - o.true_radius;
+            let c = o.distance_to_point(p, t) - o.true_radius;
             if c < min_clear {
                 min_clear = c;
                 worst = Some(o.id);
@@ -102,7 +102,7 @@ pub fn dense_check_plan(
             ];
             let t = t0 + f * (t1 - t0);
             for o in obstacles {
-                let c = dist(p, o.center_at(t)) - o.true_radius;
+                let c = o.distance_to_point(p, t) - o.true_radius;
                 if c < check.min_clearance_m {
                     check.min_clearance_m = c;
                     check.worst_obstacle = Some(o.id);
@@ -173,7 +173,7 @@ pub fn still_valid(
             }
             let tm = 0.5 * (t0.max(now) + t1);
             let r = radius(o, t1, safety_margin);
-            let (d, _) = point_segment(o.center_at(tm), a, b);
+            let d = o.distance_to_segment(tm, a, b);
             if d < r {
                 return Validity::Conflict {
                     obstacle: o.id,
@@ -193,7 +193,7 @@ pub fn penetration_ahead(samples: &[(f64, P3)], now: f64, obstacles: &[PlannedOb
     let deepest = |o: &PlannedObstacle| {
         ahead.windows(2).fold(0.0_f64, |worst, w| {
             let ((t0, a), (t1, b)) = (w[0], w[1]);
-            let (d, _) = point_segment(o.center_at(0.5 * (t0.max(now) + t1)), a, b);
+            let d = o.distance_to_segment(0.5 * (t0.max(now) + t1), a, b);
             worst.max(1.0 - d / o.radius_at(t1))
         })
     };
@@ -237,7 +237,7 @@ mod tests {
             for w in ahead.windows(2) {
                 let ((t0, a), (t1, b)) = (w[0], w[1]);
                 let tm = 0.5 * (t0.max(now) + t1);
-                let (d, _) = point_segment(o.center_at(tm), a, b);
+                let d = o.distance_to_segment(tm, a, b);
                 if d < radius(o, t1, margin) {
                     return Validity::Conflict {
                         obstacle: o.id,
@@ -260,6 +260,7 @@ mod tests {
             true_radius: radius - 10.0,
             sigma0: 0.0,
             sigma_growth: 0.0,
+            window: shared_types::domain::ALWAYS,
         }
     }
 
@@ -339,7 +340,16 @@ mod tests {
                         true_radius: rng.random_range(5.0..80.0),
                         sigma0: rng.random_range(0.0..10.0),
                         sigma_growth: rng.random_range(0.0..0.5),
+                        window: shared_types::domain::ALWAYS,
                     }
+                })
+                // Every third a stretch of a vehicle's plan: there for a while from its t0.
+                .map(|o| match o.id % 3 {
+                    1 => PlannedObstacle {
+                        window: [o.t0, o.t0 + 120.0 + 20.0 * f64::from(o.id)],
+                        ..o
+                    },
+                    _ => o,
                 })
                 .collect();
             let now = rng.random_range(0.0..(2.0 * n as f64));

@@ -692,7 +692,12 @@ fn point_chord_sq(o: &PlannedObstacle, time: f64, a: P3, ab: P3, len2: f64) -> f
     let projected = ((ac[0] * ab[0] + ac[1] * ab[1] + ac[2] * ab[2]) / len2).clamp(0.0, 1.0);
     let t = if len2 > 0.0 { projected } else { 0.0 };
     let e = [ac[0] - t * ab[0], ac[1] - t * ab[1], ac[2] - t * ab[2]];
-    e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
+    let d2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    if o.present_at(time) {
+        d2
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// The samples of one span: its chords' ends.
@@ -792,6 +797,12 @@ mod tests {
                     true_radius: 20.0,
                     sigma0: 2.0,
                     sigma_growth: if moving { 0.05 } else { 0.0 },
+                    // Two are stretches of a vehicle's plan: there only for a while.
+                    window: match i {
+                        3 => [450.0, 550.0],
+                        9 => [f64::MIN, 250.0],
+                        _ => shared_types::domain::ALWAYS,
+                    },
                 }
             })
             .collect();
@@ -867,7 +878,6 @@ mod tests {
     #[test]
     fn time_and_penalty_follow_their_definitions() {
         use crate::bspline::BSpline;
-        use crate::model::point_segment;
         use shared_types::motion::ground_speed;
         let mut rng = stream(7, Stream::Bench, &[]);
         let crowded = fixture_cost(&mut rng);
@@ -929,8 +939,8 @@ mod tests {
                         + h * h / 8.0 * d2_max
                         + o.speed() * (0.5 * dt_max + lag);
                     for k in k0..k1 {
-                        let c = o.center_at(0.5 * (time[k] + time[k + 1]));
-                        let (d, _) = point_segment(c, at[k].0, at[k + 1].0);
+                        let tm = 0.5 * (time[k] + time[k + 1]);
+                        let d = o.distance_to_segment(tm, at[k].0, at[k + 1].0);
                         worst = worst.max(1.0 - d / reach);
                     }
                 }

@@ -11,7 +11,7 @@
 use shared_types::motion::ground_speed;
 
 use crate::bspline::P3;
-use crate::model::{PlannedObstacle, norm, point_segment, sub};
+use crate::model::{PlannedObstacle, norm, sub};
 
 /// Loiter circle radius; at least twice the vehicle's minimum turn radius is used.
 pub const LOITER_RADIUS_M: f64 = 50.0;
@@ -100,7 +100,7 @@ pub fn is_clear(samples: &[(f64, P3)], obstacles: &[PlannedObstacle]) -> bool {
         obstacles.iter().all(|o| {
             // The obstacle moves during the chord: allow for half of that travel.
             let drift = 0.5 * o.speed() * (t1 - t0);
-            point_segment(o.center_at(tm), a, b).0 >= o.radius_at(t1) + drift
+            o.distance_to_segment(tm, a, b) >= o.radius_at(t1) + drift
         })
     })
 }
@@ -185,6 +185,7 @@ mod tests {
             true_radius: 8.0,
             sigma0: 0.0,
             sigma_growth: 0.0,
+            window: shared_types::domain::ALWAYS,
         };
         assert!(!is_clear(&l.samples, &[crossing(half)]));
         // The same crossing long before the loiter, or after it ended: clear.
@@ -270,6 +271,7 @@ mod tests {
             true_radius: 15.0,
             sigma0: 0.0,
             sigma_growth: 0.0,
+            window: shared_types::domain::ALWAYS,
         };
         assert!(
             !is_clear(&samples, &[at(24.0)]),
@@ -291,6 +293,7 @@ mod tests {
             true_radius: 15.0,
             sigma0: 0.0,
             sigma_growth: 0.0,
+            window: shared_types::domain::ALWAYS,
         };
         // Sitting in the middle of the circle, 50 m from every point: clear.
         assert!(is_clear(&l.samples, &[o]));

@@ -106,7 +106,8 @@ impl EdgeFrame {
 }
 
 /// An obstacle as the optimiser sees it: a sphere whose centre moves linearly from
-/// `center0` at `t0` and whose planning radius grows with the prediction horizon.
+/// `center0` at `t0` and whose planning radius grows with the prediction horizon; there only
+/// within its `window` (a stretch of another vehicle's planned path: while it flies it).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlannedObstacle {
     pub id: u32,
@@ -120,6 +121,9 @@ pub struct PlannedObstacle {
     pub true_radius: f64,
     pub sigma0: f64,
     pub sigma_growth: f64,
+    /// From when until when it is there ([`shared_types::domain::ALWAYS`] for an obstacle of
+    /// the sea).
+    pub window: [f64; 2],
 }
 
 impl PlannedObstacle {
@@ -135,12 +139,22 @@ impl PlannedObstacle {
             true_radius: e.radius,
             sigma0: e.sigma_m,
             sigma_growth: if moving { e.sigma_growth } else { 0.0 },
+            window: e.window_s,
         }
     }
 
-    /// Predicted centre at time `t` (no extrapolation backwards).
+    /// Whether it is there at `t`.
+    #[inline(always)]
+    pub fn present_at(&self, t: f64) -> bool {
+        self.window[0] <= t && t <= self.window[1]
+    }
+
+    /// Predicted centre at time `t` (no extrapolation backwards), within its window: the
+    /// centres at two times bound where it is between them, so a box about them is a broad
+    /// phase; whether it is there at all is [`PlannedObstacle::present_at`].
     #[inline]
     pub fn center_at(&self, t: f64) -> P3 {
+        let t = t.clamp(self.window[0], self.window[1]);
         let dt = (t - self.t0).max(0.0);
         [
             self.center0[0] + self.velocity[0] * dt,
@@ -163,6 +177,26 @@ impl PlannedObstacle {
 
     pub fn speed(&self) -> f64 {
         norm(self.velocity)
+    }
+
+    /// Distance from `p` to its centre at `t`; infinite when it is not there.
+    #[inline]
+    pub fn distance_to_point(&self, p: P3, t: f64) -> f64 {
+        if self.present_at(t) {
+            dist(p, self.center_at(t))
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Distance from its centre at `t` to the segment [a, b]; infinite when it is not there.
+    #[inline]
+    pub fn distance_to_segment(&self, t: f64, a: P3, b: P3) -> f64 {
+        if self.present_at(t) {
+            point_segment(self.center_at(t), a, b).0
+        } else {
+            f64::INFINITY
+        }
     }
 }
 
@@ -231,6 +265,7 @@ mod tests {
             true_radius: 20.0,
             sigma0: 2.0,
             sigma_growth: 0.3,
+            window: shared_types::domain::ALWAYS,
         };
         assert_eq!(o.center_at(100.0), [0.0, 0.0, 50.0]);
         assert_eq!(

@@ -28,7 +28,7 @@ use shared_types::motion::{ground_speed, straight_time};
 
 use crate::limits::WorldLimits;
 use crate::loiter::{LOITER_RADIUS_M, Loiter, helix, is_clear as loiter_is_clear, loiter};
-use crate::model::{EdgeFrame, PlannedObstacle, dist, norm, sub};
+use crate::model::{EdgeFrame, PlannedObstacle, norm, sub};
 use crate::parallel::SwarmCost;
 use shared_types::clock::thread_cpu_ns;
 use shared_types::obstacle::ObstacleKind;
@@ -538,7 +538,10 @@ impl PathPlanner {
         effort: &mut Effort,
     ) -> Option<(Loiter, Optimised)> {
         let all = self.planned_obstacles(&req.obstacles);
-        let blocked = |p: P3, t: f64| all.iter().any(|o| dist(p, o.center_at(t)) < o.radius_at(t));
+        let blocked = |p: P3, t: f64| {
+            all.iter()
+                .any(|o| o.distance_to_point(p, t) < o.radius_at(t))
+        };
         // Shortest total time wins; a hold alone longer than the best total screened so far
         // (minus the straight-line time, a lower bound on any curve) cannot win.
         let mut screened: Vec<ScreenedHold> = Vec::new();

@@ -7,7 +7,7 @@ use path_planner::cost::{CostParams, PathCost, Scratch};
 use path_planner::model::PlannedObstacle;
 use path_planner::{PathPlanner, PathRequest};
 use rand::RngExt;
-use shared_types::domain::ObstacleEstimate;
+use shared_types::domain::{ALWAYS, ObstacleEstimate};
 use shared_types::mission::Mission;
 use shared_types::obstacle::ObstacleKind;
 use shared_types::rng::{Stream, stream};
@@ -30,6 +30,7 @@ fn obstacle(id: u32, kind: ObstacleKind, pos: P3, r: f64) -> ObstacleEstimate {
         sigma_m: 0.0,
         sigma_growth: 0.0,
         observed_at_s: 0.0,
+        window_s: shared_types::domain::ALWAYS,
     }
 }
 
@@ -317,6 +318,7 @@ fn penalty_agrees_with_dense_check(moving_obstacles: bool) -> (usize, usize, f64
                 true_radius: r,
                 sigma0: 0.0,
                 sigma_growth: 0.0,
+                window: shared_types::domain::ALWAYS,
             });
         }
         let cost = PathCost::new(
@@ -633,4 +635,64 @@ fn no_wait_where_the_loiter_itself_is_not_clear() {
 
 fn dist2(a: P3, b: P3) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Another vehicle of a fleet: east at 2 m/s from (2100, 400) until t = 200 s, then north
+/// across the edge, at (2500, 1000) at t = 500 s, when a vehicle flying the edge straight is
+/// there too. As stretches of its plan (each there only while it flies it), or, as a vehicle
+/// that tells no plan is known, on at its velocity from its last fix.
+fn crossing_vehicle(with_plan: bool) -> Vec<ObstacleEstimate> {
+    let stretch = |k: u32, at: P3, v: P3, t: f64, window: [f64; 2]| ObstacleEstimate {
+        id: 100 + k,
+        kind: ObstacleKind::Moving,
+        sensed: true,
+        position: at,
+        velocity: v,
+        radius: 33.0,
+        sigma_m: 1.0,
+        sigma_growth: 0.05,
+        observed_at_s: t,
+        window_s: window,
+    };
+    let (east, north) = ([2.0, 0.0, 0.0], [0.0, 2.0, 0.0]);
+    if !with_plan {
+        return vec![stretch(0, [2100.0, 400.0, 50.0], east, 0.0, ALWAYS)];
+    }
+    vec![
+        stretch(0, [2100.0, 400.0, 50.0], east, 0.0, [ALWAYS[0], 200.0]),
+        stretch(1, [2500.0, 400.0, 50.0], north, 200.0, [200.0, 800.0]),
+        stretch(2, [2500.0, 1600.0, 50.0], north, 800.0, [800.0, ALWAYS[1]]),
+    ]
+}
+
+/// Where that vehicle really is at `t`.
+fn crossing_at(t: f64) -> P3 {
+    if t <= 200.0 {
+        [2100.0 + 2.0 * t, 400.0, 50.0]
+    } else {
+        [2500.0, 400.0 + 2.0 * (t - 200.0), 50.0]
+    }
+}
+
+/// The closest the plan's samples come to the crossing vehicle at their times.
+fn closest_to_crossing(plan: &shared_types::domain::PathPlan) -> f64 {
+    (plan.samples.iter())
+        .map(|&(t, p)| dist2(p, crossing_at(t)))
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn another_vehicle_is_kept_clear_of_along_the_path_it_plans() {
+    let planner = PathPlanner::new(&mission());
+    // Told only its velocity, it seems to pass far ahead of the edge: the straight line is
+    // planned, and meets it.
+    let blind = planner.plan(&request(crossing_vehicle(false)));
+    assert!(blind.plan.feasible);
+    assert!(blind.plan.t_path_s <= 1.001 * blind.t_straight);
+    assert!(closest_to_crossing(&blind.plan) < 30.0);
+    // Told its plan, the path keeps the separation from it all along.
+    let told = planner.plan(&request(crossing_vehicle(true)));
+    assert!(told.plan.feasible, "violation {}", told.plan.violation);
+    let closest = closest_to_crossing(&told.plan);
+    assert!(closest >= 30.0, "closest approach {closest:.1} m");
 }

@@ -190,9 +190,21 @@ pub struct ObstacleEstimate {
     /// σ growth per √s of prediction horizon (random-walk drift).
     pub sigma_growth: f64,
     pub observed_at_s: f64,
+    /// From when until when it is there: [`ALWAYS`] for an obstacle of the sea; one stretch
+    /// of a vehicle's planned path, flown at constant velocity from `position` at
+    /// `observed_at_s`, is there only while that vehicle flies it.
+    pub window_s: [f64; 2],
 }
 
+/// The window of an obstacle there at any time.
+pub const ALWAYS: [f64; 2] = [f64::MIN, f64::MAX];
+
 impl ObstacleEstimate {
+    /// Whether it is there at `t` (see [`ObstacleEstimate::window_s`]).
+    pub fn present_at(&self, t: f64) -> bool {
+        self.window_s[0] <= t && t <= self.window_s[1]
+    }
+
     /// The a-priori estimate of a scenario obstacle whose edge became active at `t0`;
     /// `sigma_growth` from [`crate::obstacle::drift_sigma_growth`].
     pub fn from_spec(spec: &ObstacleSpec, t0: f64, sigma_growth: f64) -> ObstacleEstimate {
@@ -210,6 +222,7 @@ impl ObstacleEstimate {
                 0.0
             },
             observed_at_s: t0,
+            window_s: ALWAYS,
         }
     }
 
@@ -225,6 +238,7 @@ impl ObstacleEstimate {
             sigma_m: self.sigma_m,
             sigma_growth: self.sigma_growth,
             observed_at_s: self.observed_at_s,
+            window_s: self.window_s,
         }
     }
 
@@ -239,6 +253,7 @@ impl ObstacleEstimate {
             sigma_m: o.sigma_m,
             sigma_growth: o.sigma_growth,
             observed_at_s: o.observed_at_s,
+            window_s: o.window_s,
         })
     }
 }

@@ -24,6 +24,9 @@ pub const MAX_STATES_PER_MESSAGE: usize = 8;
 /// Fixes of one vehicle in a fleet message: a sonar period's states (five at the default
 /// 5 s and 1 Hz; a longer period sends its newest eight).
 pub const MAX_FLEET_FIXES: usize = 8;
+/// Points of the path ahead a fleet vehicle tells the others of (its planned path, thinned
+/// to within a few metres, over as much of it as they reach).
+pub const MAX_FLEET_PLAN: usize = 8;
 /// Vehicles of a fleet (`fleet run --vehicles`).
 pub const MAX_FLEET_VEHICLES: usize = 64;
 /// Other vehicles one fleet tick tells a vehicle of: the nearest under way.

@@ -409,7 +409,8 @@ pub struct FleetState {
     pub collisions_vehicle: u32,
     /// The version of the share of tasks it flies (0: its mission's; see [`FleetTick`]).
     pub task_set: u32,
-    pub _pad: u32,
+    /// 1 when `plan` ends where its mission does (it is recovered there), 0 when it flies on.
+    pub plan_ends: u32,
     /// T_available left = budget − elapsed.
     pub t_available_s: f64,
     pub collected_weight: f64,
@@ -417,6 +418,9 @@ pub struct FleetState {
     pub fixes: FixedVec<FleetFix, MAX_FLEET_FIXES>,
     /// Task edges collected so far, as (lower id, higher id).
     pub collected_tasks: FixedVec<[u32; 2], MAX_TASKS>,
+    /// The path it plans to fly from its newest fix on, as timed points (the first its
+    /// position at `header.sim_time_s`); empty when it flies no planned path.
+    pub plan: FixedVec<PathSample, MAX_FLEET_PLAN>,
 }
 unsafe impl Pod for FleetState {}
 
@@ -443,13 +447,8 @@ impl Message for FleetState {
         let n = Self::NAME;
         header_ok(n, &self.header)?;
         status_ok(n, self.status)?;
-        if self.under_way > 1 {
-            return Err(MessageError::UnknownCode {
-                message: n,
-                field: "under_way",
-                code: self.under_way,
-            });
-        }
+        flag_ok(n, "under_way", self.under_way)?;
+        flag_ok(n, "plan_ends", self.plan_ends)?;
         waypoint_id(n, "waypoint", self.waypoint, ids)?;
         waypoint_id(n, "heading_to", self.heading_to, ids)?;
         finite(n, "t_available_s", self.t_available_s)?;
@@ -472,8 +471,50 @@ impl Message for FleetState {
             waypoint_id(n, "collected_tasks", *a, ids)?;
             waypoint_id(n, "collected_tasks", *b, ids)?;
         }
-        Ok(())
+        plan_ok(n, "plan", &self.plan)
     }
+}
+
+/// A 0/1 field.
+fn flag_ok(n: &'static str, field: &'static str, v: u32) -> Result<(), MessageError> {
+    if v > 1 {
+        return Err(MessageError::UnknownCode {
+            message: n,
+            field,
+            code: v,
+        });
+    }
+    Ok(())
+}
+
+/// A planned path's points: finite, times strictly increasing, none or at least two.
+fn plan_ok(
+    n: &'static str,
+    field: &'static str,
+    plan: &FixedVec<PathSample, MAX_FLEET_PLAN>,
+) -> Result<(), MessageError> {
+    plan.check_len(n, field)?;
+    if plan.len() == 1 {
+        return Err(MessageError::Inconsistent {
+            message: n,
+            field,
+            reason: "a plan needs at least two points",
+        });
+    }
+    let mut last = f64::NEG_INFINITY;
+    for s in plan.as_slice() {
+        in_range(n, field, s.t, 0.0, 1e9, "[0, 1e9]")?;
+        finite_all(n, field, &s.pos)?;
+        if s.t <= last {
+            return Err(MessageError::Inconsistent {
+                message: n,
+                field,
+                reason: "times must increase",
+            });
+        }
+        last = s.t;
+    }
+    Ok(())
 }
 
 /// Another vehicle of the fleet as one [`FleetTick`] tells it.
@@ -483,9 +524,12 @@ impl Message for FleetState {
 pub struct FleetPeer {
     /// Its number in the fleet (`v3` is 3).
     pub vehicle: u32,
-    pub _pad: u32,
+    /// See [`FleetState::plan_ends`].
+    pub plan_ends: u32,
     /// Its fixes of the period, oldest first.
     pub fixes: FixedVec<FleetFix, MAX_FLEET_FIXES>,
+    /// The path it plans to fly from its newest fix on (see [`FleetState::plan`]).
+    pub plan: FixedVec<PathSample, MAX_FLEET_PLAN>,
 }
 
 /// What the fleet's allocator tells one vehicle after a sonar period (allocator → that
@@ -542,6 +586,8 @@ impl Message for FleetTick {
                 });
             }
             fixes_ok(n, "peers.fixes", &p.fixes)?;
+            plan_ok(n, "peers.plan", &p.plan)?;
+            flag_ok(n, "peers.plan_ends", p.plan_ends)?;
         }
         Ok(())
     }
@@ -1066,6 +1112,9 @@ pub struct ObstacleObs {
     /// Growth of the position σ per √s of prediction horizon.
     pub sigma_growth: f64,
     pub observed_at_s: f64,
+    /// From when until when it is there ([`crate::domain::ALWAYS`], or a stretch of a
+    /// vehicle's planned path).
+    pub window_s: [f64; 2],
 }
 
 impl ObstacleObs {
@@ -1145,6 +1194,14 @@ impl Message for ObstacleSnapshot {
                 "[0, 1e3]",
             )?;
             finite(n, "obstacles.observed_at_s", o.observed_at_s)?;
+            finite_all(n, "obstacles.window_s", &o.window_s)?;
+            if o.window_s[0] > o.window_s[1] {
+                return Err(MessageError::Inconsistent {
+                    message: n,
+                    field: "obstacles.window_s",
+                    reason: "it must not end before it starts",
+                });
+            }
         }
         Ok(())
     }
@@ -1289,7 +1346,7 @@ const _: () = {
     assert!(size_of::<StateSample>() == 11 * 8 + 6 * 4);
     assert!(size_of::<VehicleStates>() == HEADER + 8 + 112 * MAX_STATES_PER_MESSAGE);
     assert!(size_of::<PathSample>() == 32);
-    assert!(size_of::<ObstacleObs>() == 16 + 10 * 8);
+    assert!(size_of::<ObstacleObs>() == 16 + 12 * 8);
     assert!(
         size_of::<MissionProgress>()
             == HEADER + 48 + 9 * 8 + (8 + 4 * MAX_ROUTE_LEN) + 2 * (8 + 8 * MAX_TASKS)
@@ -1303,16 +1360,22 @@ const _: () = {
             == HEADER + 40 + 7 * 8 + (8 + 24 * MAX_CONTROL_POINTS) + (8 + 32 * MAX_PATH_SAMPLES)
     );
     assert!(
-        size_of::<ObstacleSnapshot>() == HEADER + 8 + 8 + 16 + 24 + 8 + 96 * MAX_SNAPSHOT_OBSTACLES
+        size_of::<ObstacleSnapshot>()
+            == HEADER + 8 + 8 + 16 + 24 + 8 + 112 * MAX_SNAPSHOT_OBSTACLES
     );
     assert!(size_of::<PathAck>() == HEADER + 24);
     assert!(size_of::<Heartbeat>() == HEADER + 16);
     assert!(size_of::<FleetFix>() == 7 * 8);
     assert!(
         size_of::<FleetState>()
-            == HEADER + 32 + 16 + (8 + 56 * MAX_FLEET_FIXES) + (8 + 8 * MAX_TASKS)
+            == HEADER
+                + 32
+                + 16
+                + (8 + 56 * MAX_FLEET_FIXES)
+                + (8 + 8 * MAX_TASKS)
+                + (8 + 32 * MAX_FLEET_PLAN)
     );
-    assert!(size_of::<FleetPeer>() == 8 + 8 + 56 * MAX_FLEET_FIXES);
+    assert!(size_of::<FleetPeer>() == 8 + 8 + 56 * MAX_FLEET_FIXES + 8 + 32 * MAX_FLEET_PLAN);
     assert!(
         size_of::<FleetTick>()
             == HEADER + 8 + (8 + 8 * MAX_TASKS) + 8 + size_of::<FleetPeer>() * MAX_FLEET_PEERS

@@ -92,6 +92,7 @@ fn good_messages_round_trip() {
         sigma_m: 2.0,
         sigma_growth: 0.3,
         observed_at_s: 12.0,
+        window_s: shared_types::domain::ALWAYS,
     };
     snap.write_estimates(&[est]).unwrap();
     assert_eq!(snap.to_estimates(&IDS).unwrap(), vec![est]);
@@ -341,4 +342,83 @@ fn the_mac_covers_every_used_byte_and_skips_unused_capacity() {
     full.waypoints.set(&all, "Route", "waypoints").unwrap();
     full.header_mut().mac = seal(&key, &full);
     assert!(!authentic(&key, &flip(&full, wp + 4 * all.len() - 1)));
+}
+
+#[test]
+fn a_fleet_vehicle_plan_and_an_obstacle_window_are_checked_naming_the_field() {
+    use shared_types::messages::{FleetPeer, FleetState, FleetTick, PathSample};
+    let at = |t: f64, x: f64| PathSample {
+        t,
+        pos: [x, 0.0, 20.0],
+    };
+    let mut s = FleetState {
+        waypoint: 1,
+        heading_to: 1,
+        ..FleetState::default()
+    };
+    s.plan.set(&[at(5.0, 0.0), at(50.0, 90.0)], "", "").unwrap();
+    assert_eq!(s.validate(&IDS), Ok(()));
+    // Times that do not increase, a lone point, a NaN.
+    s.plan.set(&[at(5.0, 0.0), at(5.0, 90.0)], "", "").unwrap();
+    assert!(matches!(
+        s.validate(&IDS),
+        Err(MessageError::Inconsistent { field: "plan", .. })
+    ));
+    s.plan.set(&[at(5.0, 0.0)], "", "").unwrap();
+    assert!(matches!(
+        s.validate(&IDS),
+        Err(MessageError::Inconsistent { field: "plan", .. })
+    ));
+    s.plan
+        .set(&[at(5.0, 0.0), at(9.0, f64::NAN)], "", "")
+        .unwrap();
+    assert!(matches!(
+        s.validate(&IDS),
+        Err(MessageError::NotFinite { field: "plan", .. })
+    ));
+    // The same in a tick, for a peer.
+    let mut tick = FleetTick {
+        vehicle: 1,
+        ..FleetTick::default()
+    };
+    let mut peer = FleetPeer {
+        vehicle: 2,
+        ..FleetPeer::default()
+    };
+    peer.plan
+        .set(&[at(9.0, 0.0), at(5.0, 1.0)], "", "")
+        .unwrap();
+    tick.peers.push(peer).unwrap();
+    assert!(matches!(
+        tick.validate(&IDS),
+        Err(MessageError::Inconsistent {
+            field: "peers.plan",
+            ..
+        })
+    ));
+    // An obstacle there until before it is there.
+    let mut snap = ObstacleSnapshot::default();
+    let mut est = shared_types::domain::ObstacleEstimate {
+        id: 1,
+        kind: ObstacleKind::Moving,
+        sensed: true,
+        position: [0.0; 3],
+        velocity: [1.0, 0.0, 0.0],
+        radius: 30.0,
+        sigma_m: 1.0,
+        sigma_growth: 0.1,
+        observed_at_s: 10.0,
+        window_s: [10.0, 60.0],
+    };
+    snap.write_estimates(&[est]).unwrap();
+    assert_eq!(snap.to_estimates(&IDS).unwrap(), vec![est]);
+    est.window_s = [60.0, 10.0];
+    snap.write_estimates(&[est]).unwrap();
+    assert!(matches!(
+        snap.to_estimates(&IDS),
+        Err(MessageError::Inconsistent {
+            field: "obstacles.window_s",
+            ..
+        })
+    ));
 }

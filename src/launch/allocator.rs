@@ -820,6 +820,8 @@ impl Link {
                 t_available_s: m.t_available_s,
                 fixes: m.fixes.as_slice().to_vec(),
                 collected: m.collected_tasks.as_slice().to_vec(),
+                plan: m.plan.as_slice().to_vec(),
+                plan_ends: m.plan_ends == 1,
             },
         );
         if let Some(t) = replay
@@ -850,13 +852,17 @@ impl Link {
         m.tasks
             .set(&t.tasks, "FleetTick", "tasks")
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        for (number, fixes) in &t.peers {
+        for peer in &t.peers {
             let mut p = FleetPeer {
-                vehicle: *number,
+                vehicle: peer.number,
+                plan_ends: u32::from(peer.plan_ends),
                 ..FleetPeer::default()
             };
             p.fixes
-                .set(fixes, "FleetTick", "peers.fixes")
+                .set(&peer.fixes, "FleetTick", "peers.fixes")
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            p.plan
+                .set(&peer.plan, "FleetTick", "peers.plan")
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
             m.peers
                 .push(p)

@@ -12,7 +12,7 @@
 //! waypoint: it reports times already answered again, and gets the same ticks again.
 
 use shared_types::limits::MAX_FLEET_PEERS;
-use shared_types::messages::{FleetFix, MissionStatus};
+use shared_types::messages::{FleetFix, MissionStatus, PathSample};
 use shared_types::mission::LossTrigger;
 use shared_types::scenario::same_edge;
 
@@ -30,6 +30,10 @@ pub struct Report {
     pub t_available_s: f64,
     pub fixes: Vec<FleetFix>,
     pub collected: Vec<[u32; 2]>,
+    /// The path it plans from its last fix on (empty: none), and whether its mission ends
+    /// there.
+    pub plan: Vec<PathSample>,
+    pub plan_ends: bool,
 }
 
 /// Where a vehicle stands with the fleet.
@@ -131,13 +135,24 @@ fn met(when: LossTrigger, r: &Report) -> bool {
     }
 }
 
-/// What one vehicle is told: the time, each other vehicle under way with its fixes, and its
-/// share of the tasks.
+/// Another vehicle under way as a tick tells of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Peer {
+    pub number: u32,
+    pub fixes: Vec<FleetFix>,
+    /// The path it plans from its last fix on (empty: none), and whether its mission ends
+    /// there.
+    pub plan: Vec<PathSample>,
+    pub plan_ends: bool,
+}
+
+/// What one vehicle is told: the time, each other vehicle under way with its fixes and
+/// plan, and its share of the tasks.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tick {
     pub to: usize,
     pub t: f64,
-    pub peers: Vec<(u32, Vec<FleetFix>)>,
+    pub peers: Vec<Peer>,
     pub task_set: u32,
     pub tasks: Vec<[u32; 2]>,
 }
@@ -419,7 +434,7 @@ impl FleetClock {
         let here = (self.vehicles[k].last.as_ref())
             .and_then(|r| r.fixes.last())
             .map(|f| f.position);
-        let mut peers: Vec<(f64, u32, Vec<FleetFix>)> = (self.vehicles.iter().enumerate())
+        let mut peers: Vec<(f64, Peer)> = (self.vehicles.iter().enumerate())
             .filter(|&(j, v)| j != k && v.member == Member::Flying)
             .filter_map(|(_, v)| {
                 let r = v.last.as_ref().filter(|r| r.under_way)?;
@@ -435,10 +450,18 @@ impl FleetClock {
                         .map(|i| (h[i] - last.position[i]).powi(2))
                         .sum::<f64>()
                 });
-                Some((d, v.number, fixes.clone()))
+                // A plan from a later fix than the last one told is not told either.
+                let told = last.sim_time_s == r.t;
+                let peer = Peer {
+                    number: v.number,
+                    fixes,
+                    plan: if told { r.plan.clone() } else { Vec::new() },
+                    plan_ends: told && r.plan_ends,
+                };
+                Some((d, peer))
             })
             .collect();
-        peers.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        peers.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.number.cmp(&b.1.number)));
         peers.truncate(MAX_FLEET_PEERS);
         let v = &mut self.vehicles[k];
         v.answered = Some(t);
@@ -446,7 +469,7 @@ impl FleetClock {
         let tick = Tick {
             to: k,
             t,
-            peers: peers.into_iter().map(|(_, n, f)| (n, f)).collect(),
+            peers: peers.into_iter().map(|(_, p)| p).collect(),
             task_set: v.task_set,
             tasks: if v.task_set > 0 {
                 v.tasks.clone()
@@ -485,6 +508,8 @@ mod tests {
                 velocity: [1.0, 0.0, 0.0],
             }],
             collected: Vec::new(),
+            plan: Vec::new(),
+            plan_ends: false,
         }
     }
 
@@ -505,7 +530,10 @@ mod tests {
         let t = ticks(c.due());
         assert_eq!(t.len(), 3);
         // v1 hears v3 (20 m off) before v2 (50 m), and never itself.
-        assert_eq!(t[0].peers.iter().map(|p| p.0).collect::<Vec<_>>(), [3, 2]);
+        assert_eq!(
+            t[0].peers.iter().map(|p| p.number).collect::<Vec<_>>(),
+            [3, 2]
+        );
         assert!(t.iter().all(|t| t.t == 5.0));
         // Answered: nothing more until the next period is complete.
         assert_eq!(c.due(), Due::Nothing);
@@ -693,7 +721,7 @@ mod tests {
         assert_eq!((t.len(), t[0].peers.len()), (1, 0));
         c.on_report(1, report(4.0, 3.0));
         let t = ticks(c.due());
-        assert_eq!((t[0].to, t[0].peers[0].0), (1, 1));
+        assert_eq!((t[0].to, t[0].peers[0].number), (1, 1));
         assert_eq!(c.due(), Due::Nothing);
     }
 }

@@ -4,16 +4,18 @@
 //!   reports its fixes of the period to the fleet's allocator and hears back where the
 //!   others under way were ([`TickIn`]); in lockstep it waits for that answer, so every
 //!   vehicle's world sees the others at the same simulation times. Each other vehicle is a
-//!   moving obstacle from its last fix (planned around like any), and an approach closer
-//!   than the separation at any fix is a collision (kind `vehicle`).
+//!   moving obstacle: along the path it plans to fly, as it reports it ([`thin_plan`],
+//!   [`peer_estimates`]), else on from its last fix at its velocity; it is planned around
+//!   like any, and an approach closer than the separation at any fix is a collision (kind
+//!   `vehicle`).
 //! * Giving way to recorded tracks (`fleet.others`, [`OtherVehicle`]): each follows its
 //!   track while under way, known to this vehicle at every sonar period.
 
 use std::collections::BTreeSet;
 
 use serde::{Deserialize, Serialize};
-use shared_types::domain::ObstacleEstimate;
-use shared_types::limits::MAX_FLEET_FIXES;
+use shared_types::domain::{ALWAYS, ObstacleEstimate};
+use shared_types::limits::{MAX_FLEET_FIXES, MAX_FLEET_PLAN};
 use shared_types::mission::Mission;
 use shared_types::obstacle::ObstacleKind;
 use shared_types::world::WORLD_OBSTACLE_ID_BASE;
@@ -72,6 +74,7 @@ impl OtherVehicle {
             sigma_m,
             sigma_growth,
             observed_at_s: t,
+            window_s: ALWAYS,
         })
     }
 }
@@ -92,9 +95,94 @@ pub fn others(mission: &Mission) -> Vec<OtherVehicle> {
         .collect()
 }
 
-/// The obstacle id of vehicle number `vehicle` of the fleet.
+/// The obstacle id of vehicle number `vehicle` of the fleet (of the first stretch of its
+/// planned path; stretch k is `PLAN_ID_STRIDE`·k above it).
 pub fn peer_id(vehicle: u32) -> u32 {
     FLEET_ID_BASE + vehicle
+}
+
+/// Between the obstacle ids of one vehicle's stretches (above every vehicle number).
+pub const PLAN_ID_STRIDE: u32 = 1 << 16;
+
+/// The vehicle number of a fleet obstacle id (of any of its stretches).
+pub fn peer_of(id: u32) -> Option<u32> {
+    id.checked_sub(FLEET_ID_BASE).map(|d| d % PLAN_ID_STRIDE)
+}
+
+/// How far the stretches of a thinned plan may stray from the path, as a share of the
+/// separation (the others add it to the radius they keep clear of).
+pub const PLAN_TOLERANCE: f64 = 0.1;
+
+/// Points of a path looked at when thinning it (evenly spread over what is ahead): bounds
+/// the work of a report, and at the default sampling keeps them within a few metres of
+/// each other on a 1 km edge.
+const PLAN_CANDIDATES: usize = 96;
+
+/// A timed path up to where it first comes within `radius` of `center` (that point
+/// interpolated); the whole path if it never does.
+pub fn up_to_sphere(path: &[(f64, P3)], center: P3, radius: f64) -> Vec<(f64, P3)> {
+    let inside =
+        |p: &P3| (0..3).map(|i| (p[i] - center[i]).powi(2)).sum::<f64>() <= radius * radius;
+    let Some(k) = path.iter().position(|(_, p)| inside(p)) else {
+        return path.to_vec();
+    };
+    let mut out = path[..k].to_vec();
+    let Some(&(ta, a)) = out.last() else {
+        return out;
+    };
+    // Bisect the chord into the sphere for where it crosses (it starts outside).
+    let (tb, b) = path[k];
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        let p: P3 = std::array::from_fn(|i| a[i] + mid * (b[i] - a[i]));
+        if inside(&p) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    out.push((
+        ta + hi * (tb - ta),
+        std::array::from_fn(|i| a[i] + hi * (b[i] - a[i])),
+    ));
+    out
+}
+
+/// A timed path (`(now, here)` first, see `PathFollower::schedule_ahead`) as at most
+/// [`MAX_FLEET_PLAN`] points: each straight stretch between two kept points, flown at
+/// constant velocity, passes every point between them at its time within `tolerance`.
+/// When the path needs more points, the plan ends early (the rest is not told).
+pub fn thin_plan(path: &[(f64, P3)], tolerance: f64) -> Vec<(f64, P3)> {
+    if path.len() < 2 {
+        return Vec::new();
+    }
+    let step = path.len().div_ceil(PLAN_CANDIDATES).max(1);
+    let mut c: Vec<(f64, P3)> = path.iter().step_by(step).copied().collect();
+    if c.last() != path.last() {
+        c.push(path[path.len() - 1]);
+    }
+    let strays = |a: usize, b: usize| {
+        let ((ta, pa), (tb, pb)) = (c[a], c[b]);
+        c[a + 1..b].iter().any(|&(t, p)| {
+            let f = (t - ta) / (tb - ta);
+            let d2: f64 = (0..3)
+                .map(|i| (pa[i] + f * (pb[i] - pa[i]) - p[i]).powi(2))
+                .sum();
+            d2 > tolerance * tolerance
+        })
+    };
+    let mut kept = vec![c[0]];
+    let mut a = 0;
+    while a + 1 < c.len() && kept.len() < MAX_FLEET_PLAN {
+        let mut b = a + 1;
+        while b + 1 < c.len() && !strays(a, b + 1) {
+            b += 1;
+        }
+        kept.push(c[b]);
+        a = b;
+    }
+    kept
 }
 
 /// A vehicle at one moment: time, position, velocity over ground.
@@ -110,6 +198,10 @@ pub struct Fix {
 pub struct PeerIn {
     pub vehicle: u32,
     pub fixes: Vec<Fix>,
+    /// The path it plans to fly from its last fix on (empty: none told).
+    pub plan: Vec<(f64, P3)>,
+    /// The plan ends where its mission does (it is recovered there).
+    pub plan_ends: bool,
 }
 
 /// The fleet after the period ending at `sim_time_s`, and this vehicle's share of the tasks
@@ -136,7 +228,7 @@ pub struct FleetLink {
     /// Own fixes not reported yet, and the last ones reported (to check the peers' against).
     unsent: Vec<Fix>,
     recent: Vec<Fix>,
-    /// Obstacle ids of the vehicles the last tick told of.
+    /// The vehicles the last tick told of (their numbers).
     heard: BTreeSet<u32>,
 }
 
@@ -177,9 +269,9 @@ impl FleetLink {
         news
     }
 
-    /// The vehicles `tick` tells of, by obstacle id; returns those it no longer tells of.
+    /// The vehicles `tick` tells of, by number; returns those it no longer tells of.
     pub fn hear(&mut self, tick: &TickIn) -> Vec<u32> {
-        let now: BTreeSet<u32> = tick.peers.iter().map(|p| peer_id(p.vehicle)).collect();
+        let now: BTreeSet<u32> = tick.peers.iter().map(|p| p.vehicle).collect();
         let gone = self.heard.difference(&now).copied().collect();
         self.heard = now;
         gone
@@ -217,6 +309,81 @@ pub fn peer_estimate(
         sigma_m,
         sigma_growth,
         observed_at_s: fix.t,
+        window_s: ALWAYS,
+    }
+}
+
+/// What another vehicle's report tells this one: with a plan (its thinned path from its
+/// last fix on, and whether its mission ends there), one moving obstacle per stretch, each
+/// there only while the vehicle flies it, and after the plan's end — unless it is recovered
+/// there — on at the last stretch's velocity; without one, its last fix
+/// ([`peer_estimate`]). The radius is the separation plus the plan's tolerance; σ grows
+/// from the fix as for any moving obstacle.
+pub fn peer_estimates(
+    vehicle: u32,
+    fix: &Fix,
+    (plan, ends): (&[(f64, P3)], bool),
+    separation: f64,
+    sigma_m: f64,
+    sigma_growth: f64,
+) -> Vec<ObstacleEstimate> {
+    if plan.len() < 2 {
+        return vec![peer_estimate(
+            vehicle,
+            fix,
+            separation,
+            sigma_m,
+            sigma_growth,
+        )];
+    }
+    let radius = separation * (1.0 + PLAN_TOLERANCE);
+    let mut out = Vec::with_capacity(plan.len());
+    let mut velocity = fix.v;
+    for (k, w) in plan.windows(2).enumerate() {
+        let ((ta, a), (tb, b)) = (w[0], w[1]);
+        velocity = std::array::from_fn(|i| (b[i] - a[i]) / (tb - ta));
+        let from = if k == 0 { ALWAYS[0] } else { ta };
+        out.push(stretch(vehicle, k, a, velocity, ta, [from, tb]));
+    }
+    let (t_end, end) = plan[plan.len() - 1];
+    if !ends {
+        out.push(stretch(
+            vehicle,
+            plan.len() - 1,
+            end,
+            velocity,
+            t_end,
+            [t_end, ALWAYS[1]],
+        ));
+    }
+    for e in &mut out {
+        let dt = (e.observed_at_s - fix.t).max(0.0);
+        e.radius = radius;
+        e.sigma_m = (sigma_m * sigma_m + sigma_growth * sigma_growth * dt).sqrt();
+        e.sigma_growth = sigma_growth;
+    }
+    out
+}
+
+fn stretch(
+    vehicle: u32,
+    k: usize,
+    at: P3,
+    velocity: P3,
+    t: f64,
+    window_s: [f64; 2],
+) -> ObstacleEstimate {
+    ObstacleEstimate {
+        id: peer_id(vehicle) + PLAN_ID_STRIDE * k as u32,
+        kind: ObstacleKind::Moving,
+        sensed: true,
+        position: at,
+        velocity,
+        radius: 0.0,
+        sigma_m: 0.0,
+        sigma_growth: 0.0,
+        observed_at_s: t,
+        window_s,
     }
 }
 
@@ -313,11 +480,116 @@ mod tests {
                 .map(|&k| PeerIn {
                     vehicle: k,
                     fixes: vec![fix(5.0, 0.0)],
+                    plan: Vec::new(),
+                    plan_ends: false,
                 })
                 .collect(),
             ..TickIn::default()
         };
         assert!(l.hear(&peers(&[2, 3])).is_empty());
-        assert_eq!(l.hear(&peers(&[3])), vec![peer_id(2)]);
+        assert_eq!(l.hear(&peers(&[3])), vec![2]);
+    }
+
+    /// Where a timed path (linear between its points) is at `t`, within its times.
+    fn on(path: &[(f64, P3)], t: f64) -> P3 {
+        let k = path
+            .partition_point(|(s, _)| *s <= t)
+            .clamp(1, path.len() - 1);
+        let ((t0, a), (t1, b)) = (path[k - 1], path[k]);
+        let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        std::array::from_fn(|i| a[i] + f * (b[i] - a[i]))
+    }
+
+    fn gap(a: P3, b: P3) -> f64 {
+        (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+    }
+
+    #[test]
+    fn a_thinned_plan_stays_within_its_tolerance_of_the_path_at_every_time() {
+        // 600 m east at 2 m/s, a half circle of radius 60 m, 600 m back west; one point a
+        // second (more than the candidates looked at).
+        let mut path = Vec::new();
+        let mut t = 0.0;
+        for k in 0..300 {
+            path.push((t, [2.0 * f64::from(k), 0.0, 30.0]));
+            t += 1.0;
+        }
+        let arc_s = std::f64::consts::PI * 60.0 / 2.0;
+        for k in 0..=(arc_s as u32) {
+            let a = f64::from(k) / arc_s * std::f64::consts::PI;
+            path.push((t, [600.0 + 60.0 * a.sin(), 60.0 - 60.0 * a.cos(), 30.0]));
+            t += 1.0;
+        }
+        for k in 0..300 {
+            path.push((t, [600.0 - 2.0 * f64::from(k), 120.0, 30.0]));
+            t += 1.0;
+        }
+        let thin = thin_plan(&path, 3.0);
+        assert_eq!(thin[0], path[0]);
+        assert!(thin.len() <= MAX_FLEET_PLAN && thin.len() >= 3, "{thin:?}");
+        assert!(thin.windows(2).all(|w| w[1].0 > w[0].0));
+        // Within the tolerance (and a little for the candidates' spacing) wherever it goes.
+        let end = thin[thin.len() - 1].0;
+        for &(t, p) in path.iter().filter(|(t, _)| *t <= end) {
+            let d = gap(on(&thin, t), p);
+            assert!(d <= 3.0 + 1.0, "t {t}: {d:.2} m off");
+        }
+        // A straight path needs its two ends only.
+        let straight: Vec<(f64, P3)> = (0..500)
+            .map(|k| (f64::from(k), [1.5 * f64::from(k), 0.5 * f64::from(k), 20.0]))
+            .collect();
+        assert_eq!(thin_plan(&straight, 3.0), vec![straight[0], straight[499]]);
+        assert!(thin_plan(&straight[..1], 3.0).is_empty());
+    }
+
+    #[test]
+    fn a_plan_becomes_one_obstacle_per_stretch_there_only_while_it_is_flown() {
+        let plan = vec![
+            (100.0, [0.0, 0.0, 20.0]),
+            (150.0, [100.0, 0.0, 20.0]),
+            (250.0, [100.0, 200.0, 20.0]),
+        ];
+        let last = Fix {
+            t: 100.0,
+            p: plan[0].1,
+            v: [2.0, 0.0, 0.0],
+        };
+        let es = peer_estimates(4, &last, (&plan, false), 30.0, 1.0, 0.1);
+        assert_eq!(es.len(), 3, "two stretches and what comes after");
+        let ids: BTreeSet<u32> = es.iter().map(|e| e.id).collect();
+        assert_eq!(ids.len(), 3);
+        assert!(es.iter().all(|e| peer_of(e.id) == Some(4)));
+        assert_eq!(es[0].id, peer_id(4));
+        // At every time exactly where the plan has it, by the one stretch there then (both
+        // at a point where two meet), and on past the plan's end at its last velocity.
+        for k in 0..=400 {
+            let t = 100.0 + f64::from(k);
+            let there: Vec<&ObstacleEstimate> = es.iter().filter(|e| e.present_at(t)).collect();
+            assert!(!there.is_empty() && there.len() <= 2, "t {t}");
+            let expect = if t <= 250.0 {
+                on(&plan, t)
+            } else {
+                [100.0, 200.0 + 2.0 * (t - 250.0), 20.0]
+            };
+            for e in there {
+                let dt = t - e.observed_at_s;
+                let p = std::array::from_fn(|i| e.position[i] + e.velocity[i] * dt);
+                assert!(gap(p, expect) < 1e-9, "t {t}: {p:?} vs {expect:?}");
+            }
+        }
+        // Kept clear of by the separation and the plan's tolerance; σ grown from the fix.
+        assert!(
+            es.iter()
+                .all(|e| e.radius == 33.0 && e.kind == ObstacleKind::Moving)
+        );
+        assert_eq!(es[0].sigma_m, 1.0);
+        assert!((es[2].sigma_m - (1.0f64 + 0.01 * 150.0).sqrt()).abs() < 1e-12);
+        // Without a plan: the last fix, at its velocity, at any time.
+        let alone = peer_estimates(4, &last, (&[], false), 30.0, 1.0, 0.1);
+        assert_eq!(alone.len(), 1);
+        assert_eq!(
+            (alone[0].velocity, alone[0].window_s),
+            ([2.0, 0.0, 0.0], ALWAYS)
+        );
     }
 }

@@ -31,6 +31,9 @@ pub struct PathFollower {
     /// 17 % early; 8 m keeps it within 1.3 %.
     #[serde(default)]
     pub hold_end: usize,
+    /// When the plan has the vehicle at each point (empty: not known).
+    #[serde(default)]
+    times: Arc<[f64]>,
 }
 
 /// Lookahead on a loiter (see [`PathFollower::hold_end`]).
@@ -71,7 +74,49 @@ impl PathFollower {
             lookahead,
             acceptance_radius,
             hold_end: 0,
+            times: Arc::default(),
         }
+    }
+
+    /// The plan's time at each point (as many as the points, else ignored).
+    pub fn with_times(mut self, times: Vec<f64>) -> PathFollower {
+        if times.len() == self.points.len() {
+            self.times = times.into();
+        }
+        self
+    }
+
+    /// The rest of the path from `here` (a vehicle at `now`, near the segment it follows),
+    /// timed as planned but from now: `(now, here)`, then every point still ahead at
+    /// `now` + its planned time after the point of the path nearest `here`. Empty when the
+    /// plan's times are not known or nothing is ahead.
+    pub fn schedule_ahead(&self, here: P3, now: f64) -> Vec<(f64, P3)> {
+        let n = self.points.len();
+        if self.times.len() != n || n < 2 {
+            return Vec::new();
+        }
+        let k = self.seg.min(n - 2);
+        let (a, b) = (self.points[k], self.points[k + 1]);
+        let ab = sub(b, a);
+        let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+        let ap = sub(here, a);
+        let f = if len2 > 0.0 {
+            ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / len2).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let t_here = self.times[k] + f * (self.times[k + 1] - self.times[k]);
+        let mut out = vec![(now, here)];
+        for i in k + 1..n {
+            let t = now + (self.times[i] - t_here);
+            if t > out[out.len() - 1].0 {
+                out.push((t, self.points[i]));
+            }
+        }
+        if out.len() < 2 {
+            out.clear();
+        }
+        out
     }
 
     /// The first `hold_end + 1` points are a loiter.
@@ -234,5 +279,22 @@ mod tests {
         let tail = &xte[xte.len() / 2..];
         assert!(tail.iter().copied().fold(0.0, f64::max) < 15.0);
         assert!(xte[0] > 50.0);
+    }
+
+    #[test]
+    fn the_schedule_ahead_runs_from_here_and_now_as_planned() {
+        // Planned at 2 m/s from t = 50 s: (0,0) → (100,0) → (100,100).
+        let points = vec![[0.0, 0.0, 10.0], [100.0, 0.0, 10.0], [100.0, 100.0, 10.0]];
+        let mut f = PathFollower::new(points.clone(), 30.0, 10.0);
+        assert!(f.schedule_ahead([0.0; 3], 0.0).is_empty(), "no times: none");
+        f = f.with_times(vec![50.0, 100.0, 150.0]);
+        // Half-way along the first segment, 10 s late.
+        let here = [50.0, 1.0, 10.0];
+        f.update(here, 2.0, [0.0; 3]);
+        let s = f.schedule_ahead(here, 85.0);
+        assert_eq!(
+            s,
+            vec![(85.0, here), (110.0, points[1]), (160.0, points[2])]
+        );
     }
 }

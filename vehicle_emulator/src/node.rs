@@ -19,8 +19,8 @@ use std::time::{Duration, Instant};
 use shared_types::clock::monotonic_ns;
 use shared_types::ipc::{Bus, IpcError, Publisher, Subscriber, TopicLatency, WakeSource};
 use shared_types::messages::{
-    FleetFix, FleetState, FleetTick, LocalPath, MissionProgress, ObstacleSnapshot, PathAck, Route,
-    StateSample, VehicleStates,
+    FleetFix, FleetState, FleetTick, LocalPath, MissionProgress, ObstacleSnapshot, PathAck,
+    PathSample, Route, StateSample, VehicleStates,
 };
 use shared_types::node::{Exit, Inputs, RoleContext, RoleLogic, RoleStats, Turn, run_role};
 use shared_types::protocol::{check_path, check_route};
@@ -194,6 +194,7 @@ fn publish_fleet(p: &mut Publisher<FleetState>, f: &FleetOut) -> Result<(), Node
         m.waypoint = f.waypoint;
         m.heading_to = f.heading_to;
         m.task_set = f.task_set;
+        m.plan_ends = u32::from(f.plan_ends);
         m.collisions_vehicle = f.collisions_vehicle;
         m.t_available_s = f.t_available_s;
         m.collected_weight = f.collected_weight;
@@ -209,6 +210,14 @@ fn publish_fleet(p: &mut Publisher<FleetState>, f: &FleetOut) -> Result<(), Node
         let tasks: Vec<[u32; 2]> = f.collected.iter().map(|&(a, b)| [a, b]).collect();
         m.collected_tasks
             .set(&tasks, "FleetState", "collected_tasks")
+            .map_err(|e| e.to_string())?;
+        let plan: Vec<PathSample> = f
+            .plan
+            .iter()
+            .map(|&(t, pos)| PathSample { t, pos })
+            .collect();
+        m.plan
+            .set(&plan, "FleetState", "plan")
             .map_err(|e| e.to_string())
     })
     .map_err(IpcError::from)?;
@@ -232,6 +241,8 @@ fn tick_in(t: &FleetTick) -> TickIn {
             .map(|p| PeerIn {
                 vehicle: p.vehicle,
                 fixes: fixes(p.fixes.as_slice()),
+                plan: p.plan.as_slice().iter().map(|s| (s.t, s.pos)).collect(),
+                plan_ends: p.plan_ends == 1,
             })
             .collect(),
         task_set: t.task_set,

@@ -23,7 +23,10 @@ use shared_types::scenario::{Scenario, Task};
 use shared_types::world::WORLD_OBSTACLE_ID_BASE;
 
 use crate::P3;
-use crate::fleet::{Fix, FleetLink, OtherVehicle, TickIn, peer_estimate, peer_id};
+use crate::fleet::{
+    FLEET_ID_BASE, Fix, FleetLink, OtherVehicle, PLAN_TOLERANCE, TickIn, peer_estimates, peer_id,
+    peer_of, thin_plan, up_to_sphere,
+};
 use crate::guidance::PathFollower;
 use crate::kinematic::Command;
 use crate::obstacles::{TrueObstacle, uncertain_radius};
@@ -187,6 +190,10 @@ pub struct FleetOut {
     pub collected_weight: f64,
     pub fixes: Vec<Fix>,
     pub collected: Vec<(u32, u32)>,
+    /// The path ahead as the others are told it ([`thin_plan`]; empty off a path).
+    pub plan: Vec<(f64, P3)>,
+    /// The plan ends where the mission does: at the destination's acceptance sphere.
+    pub plan_ends: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1048,6 +1055,7 @@ impl World {
             self.st.fleet.awaiting = Some(self.now());
         }
         self.st.fleet.final_sent = done;
+        let (plan, plan_ends) = self.plan_ahead();
         out.push(Output::Fleet(FleetOut {
             sim_time_s: self.now(),
             status: self.st.status,
@@ -1065,11 +1073,34 @@ impl World {
             collected_weight: self.st.collected_weight,
             fixes: self.st.fleet.take_unsent(),
             collected: self.st.collected.clone(),
+            plan,
+            plan_ends,
         }));
     }
 
-    /// The fleet's answer to a report: the others under way become moving obstacles at
-    /// their last fix, an approach closer than the separation at any of their fixes is a
+    /// The path it flies from here on, thinned for the fleet (none while it waits for a path,
+    /// on deck or done), and whether it ends the mission: an edge to the destination is told
+    /// up to the acceptance sphere, where the vehicle is recovered.
+    fn plan_ahead(&self) -> (Vec<(f64, P3)>, bool) {
+        let flying = matches!(self.st.phase, Phase::Driving | Phase::AwaitAck { .. });
+        let Some(e) = self.st.edge.as_ref().filter(|_| flying) else {
+            return (Vec::new(), false);
+        };
+        let mut path = e
+            .follower
+            .schedule_ahead(self.st.vehicle.position(), self.now());
+        let ends = e.to == self.cfg.scenario.destination;
+        if ends {
+            let radius = self.cfg.mission.simulation.acceptance_radius_m;
+            path = up_to_sphere(&path, e.follower.end(), radius);
+        }
+        let plan = thin_plan(&path, PLAN_TOLERANCE * self.cfg.separation_m);
+        let ends = ends && !plan.is_empty();
+        (plan, ends)
+    }
+
+    /// The fleet's answer to a report: the others under way become moving obstacles along
+    /// the paths they plan (else on from their last fix), an approach closer than the separation at any of their fixes is a
     /// collision (none while this vehicle waits on deck), and the sonar period's snapshot,
     /// held for this answer, is taken.
     pub fn on_fleet(&mut self, tick: &TickIn) -> Vec<Output> {
@@ -1082,8 +1113,8 @@ impl World {
         }
         self.take_share(tick);
         for gone in self.st.fleet.hear(tick) {
-            self.st.knowledge.remove(&gone);
-            self.st.in_contact.remove(&gone);
+            self.forget_peer(gone);
+            self.st.in_contact.remove(&peer_id(gone));
         }
         let (sep, sigma) = (self.cfg.separation_m, self.cfg.sonar.noise_sigma);
         let on_deck = self.st.phase == Phase::Launching;
@@ -1091,8 +1122,12 @@ impl World {
             let Some(last) = peer.fixes.last() else {
                 continue;
             };
-            let e = peer_estimate(peer.vehicle, last, sep, sigma, self.cfg.sigma_growth);
-            self.st.knowledge.insert(e.id, e);
+            self.forget_peer(peer.vehicle);
+            let growth = self.cfg.sigma_growth;
+            let plan = (peer.plan.as_slice(), peer.plan_ends);
+            for e in peer_estimates(peer.vehicle, last, plan, sep, sigma, growth) {
+                self.st.knowledge.insert(e.id, e);
+            }
             if on_deck {
                 continue;
             }
@@ -1123,6 +1158,11 @@ impl World {
             out.push(Output::Snapshot(snap));
         }
         out
+    }
+
+    /// Drops what this vehicle knew of vehicle `number` of the fleet (every stretch).
+    fn forget_peer(&mut self, number: u32) {
+        (self.st.knowledge).retain(|&id, _| id < FLEET_ID_BASE || peer_of(id) != Some(number));
     }
 
     fn step(&mut self, out: &mut Vec<Output>) {
@@ -1328,6 +1368,8 @@ impl World {
             .st
             .knowledge
             .values()
+            // A stretch of another vehicle's plan flown already is of no more use.
+            .filter(|k| k.window_s[1] >= now)
             .filter_map(|k| {
                 let dt = (now - k.observed_at_s).max(0.0);
                 let c = [
@@ -1391,6 +1433,7 @@ fn follower_for(plan: &PathPlan, cfg: &WorldConfig) -> PathFollower {
         cfg.mission.simulation.acceptance_radius_m,
     )
     .with_hold(hold_end)
+    .with_times(plan.samples.iter().map(|s| s.0).collect())
 }
 
 #[cfg(test)]

@@ -500,6 +500,18 @@ fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_
     let times: Vec<f64> = r.fixes.iter().map(|f| f.t).collect();
     assert_eq!(times, (1..=5).map(f64::from).collect::<Vec<_>>());
     assert!(r.under_way);
+    // And the path it flies, for the others: from the last fix (still turning onto the
+    // line) to the edge's end, at the time the plan has it there.
+    let here = r.fixes.last().unwrap().p;
+    let end = s.waypoint(script.route[1]).unwrap().pos();
+    assert!((2..=4).contains(&r.plan.len()), "{:?}", r.plan);
+    assert_eq!(r.plan[0], (period, here));
+    let gap = |a: [f64; 3], b: [f64; 3]| (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt();
+    let (t_end, last) = r.plan[r.plan.len() - 1];
+    assert!(gap(last, end) < 1e-9);
+    let planned = (t_end - period) * m.vehicle.speed_mps;
+    let left = gap(end, here);
+    assert!((planned - left).abs() < 0.01 * left, "{planned} vs {left}");
     assert!(!outs.iter().any(|o| matches!(o, Output::Snapshot(_))));
     let t = w.now();
     assert!(w.advance(1000).is_empty());
@@ -523,6 +535,8 @@ fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_
                 p: [own[0] + dx, own[1], own[2]],
                 v: [1.0, 0.0, 0.0],
             }],
+            plan: Vec::new(),
+            plan_ends: false,
         }],
         ..TickIn::default()
     };
@@ -556,6 +570,7 @@ fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_
         .find(|e| e.id == peer_id(2))
         .expect("v2 in the snapshot");
     assert_eq!(v2.radius, 30.0);
+    assert_eq!(v2.window_s, shared_types::domain::ALWAYS);
 
     // The next periods: still close (the same approach, not counted again), then apart,
     // then close again (a new one).

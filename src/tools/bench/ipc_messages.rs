@@ -129,6 +129,7 @@ impl Fill for ObstacleSnapshot {
                 sigma_m: 1.0,
                 sigma_growth: 0.1,
                 observed_at_s: seq as f64,
+                window_s: shared_types::domain::ALWAYS,
             })
             .collect();
         self.write_estimates(&obstacles)
