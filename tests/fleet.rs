@@ -395,18 +395,89 @@ fn a_lost_vehicles_unflown_tasks_are_handed_on_or_listed_lost_none_twice() {
             handed_on_and_flown,
             "no task of {lost} handed on and flown: {r}"
         );
-        // A survivor under way re-planned for its new share (one still on deck plans its
-        // first route over it).
+        // Every survivor under way handed tasks re-planned for its new share: from where it
+        // was at the hand-over when it flew an edge that is no task of the new share (a
+        // route from "here", waypoint 0), else at its next waypoint (one still on deck plans
+        // its first route over it).
         if at.is_some() {
             continue;
         }
-        let reassigned = ["v1", "v2", "v3"].iter().any(|v| {
-            std::fs::read(dir.join(v).join("report.json"))
-                .ok()
-                .is_some_and(|b| String::from_utf8_lossy(&b).contains("reassigned"))
-        });
-        assert!(reassigned, "no survivor re-planned for its new share");
+        let handed: BTreeMap<&str, f64> = (r["reallocations"].as_array().unwrap().iter())
+            .filter(|m| m["from"] == lost)
+            .filter_map(|m| Some((m["to"].as_str()?, m["time_s"].as_f64()?)))
+            .collect();
+        assert!(!handed.is_empty(), "{r}");
+        for (v, t) in handed {
+            let own: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(dir.join(v).join("report.json")).unwrap())
+                    .unwrap();
+            let share = tasks_of(&a["vehicles"], "name", v);
+            let wanted = match flying_at(&own, t) {
+                Some((e, collected)) if share.contains(&e) && !collected => "reassigned",
+                Some(_) => "mid_edge",
+                None => "reassigned",
+            };
+            let replanned = own["route_calls"].as_array().unwrap().iter().any(|c| {
+                let when = c["sim_time_s"].as_f64().unwrap();
+                c["reason"] == wanted
+                    && match wanted {
+                        "mid_edge" => when == t && c["sequence"][0] == 0,
+                        _ => when >= t,
+                    }
+            });
+            let calls = &own["route_calls"];
+            assert!(
+                replanned,
+                "{v} did not re-plan ({wanted}) for its share of {t} s: {calls}"
+            );
+        }
     }
+}
+
+/// The `tasks` of the entry of `list` whose `key` is `name`, as pairs.
+fn tasks_of(list: &serde_json::Value, key: &str, name: &str) -> Vec<(u64, u64)> {
+    (list.as_array().unwrap().iter())
+        .find(|x| x[key] == name)
+        .unwrap()["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(pair)
+        .collect()
+}
+
+/// The edge a vehicle flew at `t` by its own report (lower id first), and whether it had
+/// collected that edge before; `None` before its first route or between edges.
+fn flying_at(report: &serde_json::Value, t: f64) -> Option<((u64, u64), bool)> {
+    let route = (report["route_calls"].as_array()?.iter())
+        .rfind(|c| c["sim_time_s"].as_f64().is_some_and(|d| d < t))?;
+    let decided = route["sim_time_s"].as_f64()?;
+    let reached: Vec<u64> = (report["waypoints"].as_array()?.iter())
+        .filter(|w| {
+            w["sim_time_s"]
+                .as_f64()
+                .is_some_and(|s| s > decided && s <= t)
+        })
+        .filter_map(|w| w["waypoint"].as_u64())
+        .collect();
+    let seq = route["sequence"].as_array()?;
+    let (a, b) = (
+        seq.get(reached.len())?.as_u64()?,
+        seq.get(reached.len() + 1)?.as_u64()?,
+    );
+    let start = report["route_calls"][0]["sequence"][0].as_u64()?;
+    let before: Vec<u64> = std::iter::once(start)
+        .chain(
+            (report["waypoints"].as_array()?.iter())
+                .filter(|w| w["sim_time_s"].as_f64().is_some_and(|s| s <= t))
+                .filter_map(|w| w["waypoint"].as_u64()),
+        )
+        .collect();
+    let edge = (a.min(b), a.max(b));
+    let collected = before
+        .windows(2)
+        .any(|w| (w[0].min(w[1]), w[0].max(w[1])) == edge);
+    Some((edge, collected))
 }
 
 /// `lost` was lost (after `waypoints` waypoints, if not 0), the others finished, and each of
@@ -458,17 +529,7 @@ fn check_loss(dir: &Path, code: Option<i32>, lost_name: &str, waypoints: usize) 
         .iter()
         .map(pair)
         .collect();
-    let given_v2: Vec<(u64, u64)> = r["allocations"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|a| a["to"] == lost_name)
-        .unwrap()["tasks"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(pair)
-        .collect();
+    let given_v2 = tasks_of(&r["allocations"], "to", lost_name);
     let lost: Vec<(u64, u64)> = r["lost_tasks"]
         .as_array()
         .unwrap()

@@ -237,12 +237,17 @@ impl Decisions {
         let Ok(p) = m.to_report(&ctx.ids) else {
             return Ok(None);
         };
-        // The edge being flown is given up: reaching its end was what cost too much.
-        if let Some(end) = self.st.route.as_ref().and_then(|r| {
-            r.waypoints
-                .get(self.st.position_index as usize + 1)
-                .copied()
-        }) {
+        // A new share of the fleet's tasks asks for a route over it from here; otherwise the
+        // edge being flown is given up: reaching its end was what cost too much.
+        let reassigned = self.take_share(m, ctx);
+        if let Some(end) = (self.st.route.as_ref())
+            .filter(|_| !reassigned)
+            .and_then(|r| {
+                r.waypoints
+                    .get(self.st.position_index as usize + 1)
+                    .copied()
+            })
+        {
             self.st.abandoned.insert(end);
         }
         let req = self.request(&p);

@@ -1019,14 +1019,31 @@ impl World {
         }
     }
 
-    /// A newer share of the tasks from the fleet: collected from the next edge on, and the
-    /// route planner hears of it at the next waypoint (a share naming a task the mission
-    /// does not have is not taken).
+    /// A newer share of the tasks from the fleet (a share naming a task the mission does not
+    /// have is not taken). Flying an edge that is no task of it still to collect, the
+    /// vehicle stops and asks for a route from where it is, over the new share
+    /// (`RouteReason::MidEdge`): the edge may lead where the share no longer goes. On a task
+    /// edge of it, or at a waypoint, the route planner hears of it at the next decision.
     fn take_share(&mut self, tick: &TickIn) {
         let newer = tick.task_set > self.st.share.as_ref().map_or(0, |s| s.0);
-        if let (true, Some(tasks)) = (newer, self.cfg.scenario.share_tasks(&tick.tasks)) {
-            self.st.share = Some((tick.task_set, tasks));
+        let Some(tasks) = newer
+            .then(|| self.cfg.scenario.share_tasks(&tick.tasks))
+            .flatten()
+        else {
+            return;
+        };
+        self.st.share = Some((tick.task_set, tasks));
+        let flying = matches!(self.st.phase, Phase::Driving | Phase::AwaitAck { .. });
+        let Some(e) = self.st.edge.as_ref().filter(|_| flying) else {
+            return;
+        };
+        let key = (e.from.min(e.to), e.from.max(e.to));
+        if self.task_weight(e.from, e.to) > 0.0 && !self.st.collected.contains(&key) {
+            return;
         }
+        self.st.mid_edge += 1;
+        self.st.announce = true;
+        self.st.phase = Phase::AwaitDecision;
     }
 
     /// After a step, flying with the fleet: record the fix at the state rate; report at
