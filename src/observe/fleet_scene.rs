@@ -4,7 +4,7 @@
 //! | topic | schema | content |
 //! |---|---|---|
 //! | `/fleet/graph` | `foxglove.SceneUpdate` | waypoints, and each task edge in the colour of the vehicle whose share it is (thick once flown, grey if nobody's), at the start and whenever a share or a collection changes |
-//! | `/fleet/vehicles` | `foxglove.SceneUpdate` | every vehicle (sphere of the separation's diameter, its name), at each sonar period answered |
+//! | `/fleet/vehicles` | `foxglove.SceneUpdate` | every vehicle (sphere of the separation's diameter, its name, the path it plans as a thin line), at each sonar period answered |
 //! | `/fleet/tracks` | `foxglove.SceneUpdate` | every vehicle's track so far (20 s spacing), every 250 s and at the end |
 //! | `/fleet/state` | `auv.FleetVehicle` (JSON) | each vehicle's report as the allocator took it, with its share |
 //! | `/log` | `foxglove.Log` | the allocator's lines: losses, hand-overs, kills |
@@ -44,6 +44,8 @@ pub struct FleetVehicle {
     pub collisions_vehicle: u32,
     /// The time of its report (none: not heard of yet).
     pub report_s: Option<f64>,
+    /// The path it plans from its last fix, as it told the others: `[t, x, y, z]`.
+    pub plan: Vec<[f64; 4]>,
     #[serde(skip)]
     pub number: u32,
     /// Fixes since its last report, oldest first: (time, position).
@@ -164,6 +166,10 @@ impl FleetScene {
                     format!("{} ({})", v.vehicle, v.member)
                 },
             }];
+            if v.plan.len() >= 2 && !lost {
+                let points = v.plan.iter().map(|p| point([p[1], p[2], p[3]])).collect();
+                e.lines = vec![line(points, 1.0, vehicle_color(v.number, 0.5))];
+            }
             update.entities.push(e);
         }
         if !update.entities.is_empty() {
@@ -296,6 +302,7 @@ mod tests {
             collected_tasks: flown.to_vec(),
             collisions_vehicle: 0,
             report_s: Some(0.0),
+            plan: Vec::new(),
             number,
             fixes: vec![(0.0, [0.0; 3]), (30.0, [1.0, 0.0, 0.0])],
         }
@@ -344,6 +351,45 @@ mod tests {
         assert!(again.iter().all(|f| f.topic != Topic::FleetGraph));
         assert!(again.iter().all(|f| f.topic != Topic::FleetState));
         assert!(again.iter().any(|f| f.topic == Topic::FleetVehicles));
+    }
+
+    #[test]
+    fn a_vehicle_is_drawn_with_the_path_it_plans_unless_it_is_lost() {
+        let s = Scenario::generate(&shared_types::mission::Mission::paper().unwrap()).unwrap();
+        let mut scene = FleetScene::new(&s, 30.0);
+        let mut v1 = vehicle("v1", 1, &[[1, 2]], &[]);
+        v1.plan = vec![
+            [30.0, 1.0, 0.0, 20.0],
+            [90.0, 120.0, 0.0, 20.0],
+            [200.0, 120.0, 300.0, 25.0],
+        ];
+        let mut v2 = vehicle("v2", 2, &[[3, 4]], &[]);
+        v2.plan = v1.plan.clone();
+        v2.member = "lost".into();
+        let frames = scene.vehicles(30.0, &[v1, v2]).unwrap();
+        let update = decode(
+            frames
+                .iter()
+                .find(|f| f.topic == Topic::FleetVehicles)
+                .unwrap(),
+        );
+        let lines = |id: &str| {
+            let e = update.entities.iter().find(|e| e.id == id).unwrap();
+            e.lines.iter().map(|l| l.points.len()).collect::<Vec<_>>()
+        };
+        assert_eq!(lines("vehicle/v1"), vec![3]);
+        assert!(lines("vehicle/v2").is_empty());
+        let e = update
+            .entities
+            .iter()
+            .find(|e| e.id == "vehicle/v1")
+            .unwrap();
+        let far = &e.lines[0].points[2];
+        assert_eq!(
+            (far.x, far.y, far.z),
+            (120.0, 300.0, -25.0),
+            "depth down, as the vehicles"
+        );
     }
 
     #[test]
