@@ -915,6 +915,8 @@ fn a_shore_monitor_on_the_allocator_shows_who_owns_which_task() {
     let v2 = last("v2");
     assert!(v2.contains("fleet: lost"), "{v2}");
     assert!(v2.contains("bridge front lost"), "{v2}");
+    // A fleet vehicle's routes stay aboard: the shore shows none rather than a version 0.
+    assert!(v2.contains("route -") && !v2.contains("route v0"), "{v2}");
     // Each survivor's last line: the share the allocator ended with, every task it flew
     // marked, as its own report says.
     let allocator: serde_json::Value =

@@ -109,14 +109,18 @@ impl Vehicle {
     }
 
     fn mission_line(&self, name: &str) -> String {
+        // No route heard (a fleet vehicle's routes stay aboard): none shown.
+        let route = match self.route_version {
+            0 => "-   ".to_string(),
+            v => format!("v{v:<3}"),
+        };
         format!(
-            "{name:<10} waypoint {:>3} ({:>2} edges)  t {:>7.1} s  T_available left {:>7.1} s  weight {:>5}  route v{:<3} {:<9}  bridges [{}]  last fault: {}",
+            "{name:<10} waypoint {:>3} ({:>2} edges)  t {:>7.1} s  T_available left {:>7.1} s  weight {:>5}  route {route} {:<9}  bridges [{}]  last fault: {}",
             self.waypoint.map_or("-".to_string(), |w| w.to_string()),
             self.edges_done,
             self.elapsed_s,
             self.t_left_s,
             self.weight,
-            self.route_version,
             match self.status {
                 None => "",
                 Some(MissionStatus::Running) => "running",
