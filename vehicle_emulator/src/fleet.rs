@@ -55,27 +55,33 @@ impl OtherVehicle {
         Some(std::array::from_fn(|i| (b[i] - a[i]) / (t1 - t0)))
     }
 
-    /// What its state message at `t` tells this vehicle: a moving obstacle of radius
-    /// `separation` about its position, σ `sigma_m`, drifting like the others.
-    pub fn estimate(
+    /// What it tells this vehicle at `t`: its track from there on is the path it plans, as
+    /// a live vehicle's plan is ([`peer_estimates`]: thinned, ending where the track does);
+    /// nothing when it is not under way.
+    pub fn estimates(
         &self,
         t: f64,
         separation: f64,
         sigma_m: f64,
         sigma_growth: f64,
-    ) -> Option<ObstacleEstimate> {
-        Some(ObstacleEstimate {
-            id: self.id,
-            kind: ObstacleKind::Moving,
-            sensed: true,
-            position: self.position_at(t)?,
-            velocity: self.velocity_at(t)?,
-            radius: separation,
+    ) -> Vec<ObstacleEstimate> {
+        let (Some(p), Some(v)) = (self.position_at(t), self.velocity_at(t)) else {
+            return Vec::new();
+        };
+        let ahead: Vec<(f64, P3)> = std::iter::once((t, p))
+            .chain(self.track.iter().filter(|(s, _)| *s > t).copied())
+            .collect();
+        let plan = thin_plan(&ahead, PLAN_TOLERANCE * separation);
+        let fix = Fix { t, p, v };
+        let number = peer_of(self.id).unwrap_or(0);
+        peer_estimates(
+            number,
+            &fix,
+            (&plan, true),
+            separation,
             sigma_m,
             sigma_growth,
-            observed_at_s: t,
-            window_s: ALWAYS,
-        })
+        )
     }
 }
 
@@ -412,10 +418,18 @@ mod tests {
         assert_eq!(v.velocity_at(13.0), Some([2.0, 0.0, 0.0]));
         assert_eq!(v.position_at(9.9), None);
         assert_eq!(v.position_at(20.0), None);
-        let e = v.estimate(11.0, 30.0, 1.0, 0.1).unwrap();
-        assert_eq!(e.position, [2.0, 0.0, 20.0]);
+        // Straight on: one stretch from where it is to the track's end, and nothing after.
+        let es = v.estimates(11.0, 30.0, 1.0, 0.1);
+        assert_eq!(es.len(), 1);
+        let e = es[0];
+        assert_eq!(
+            (e.id, e.position, e.velocity),
+            (v.id, [2.0, 0.0, 20.0], [2.0, 0.0, 0.0])
+        );
         assert_eq!(e.kind, ObstacleKind::Moving);
-        assert_eq!((e.radius, e.observed_at_s), (30.0, 11.0));
+        assert_eq!((e.radius, e.observed_at_s), (33.0, 11.0));
+        assert_eq!(e.window_s, [ALWAYS[0], 20.0]);
+        assert!(v.estimates(20.0, 30.0, 1.0, 0.1).is_empty());
     }
 
     fn fix(t: f64, x: f64) -> Fix {

@@ -941,15 +941,12 @@ impl World {
 
     /// The other vehicles' state messages: each one under way is known where it is now.
     fn hear_fleet(&mut self, now: f64) {
-        let sigma = self.cfg.sonar.noise_sigma;
+        let (sep, sigma) = (self.cfg.separation_m, self.cfg.sonar.noise_sigma);
         for o in &self.cfg.others {
-            match o.estimate(now, self.cfg.separation_m, sigma, self.cfg.sigma_growth) {
-                Some(e) => {
-                    self.st.knowledge.insert(o.id, e);
-                }
-                None => {
-                    self.st.knowledge.remove(&o.id);
-                }
+            let number = peer_of(o.id);
+            (self.st.knowledge).retain(|&id, _| id < FLEET_ID_BASE || peer_of(id) != number);
+            for e in o.estimates(now, sep, sigma, self.cfg.sigma_growth) {
+                self.st.knowledge.insert(e.id, e);
             }
         }
     }
