@@ -913,8 +913,8 @@ impl Link {
                     collected_tasks: r.map_or(Vec::new(), |r| r.collected.clone()),
                     collisions_vehicle: m.map_or(0, |m| m.collisions_vehicle),
                     report_s: r.map(|r| r.t),
-                    // To 0.1 m and 0.1 s: far inside the plan's own tolerance, and a third of
-                    // the JSON's bytes.
+                    // To 0.1 m and 0.1 s: far inside the plan's own tolerance, and 40 % fewer
+                    // bytes in the scene.
                     plan: (r.iter().flat_map(|r| &r.plan))
                         .map(|s| {
                             [s.t, s.pos[0], s.pos[1], s.pos[2]].map(|x| (x * 10.0).round() / 10.0)

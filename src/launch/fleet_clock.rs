@@ -524,16 +524,25 @@ mod tests {
     fn a_lockstep_period_closes_only_when_every_vehicle_has_reported_it() {
         let mut c = fleet(3, true);
         c.on_report(0, report(5.0, 0.0));
-        c.on_report(1, report(5.0, 50.0));
+        let mut v2 = report(5.0, 50.0);
+        let at = |t: f64, x: f64| PathSample {
+            t,
+            pos: [x, 0.0, 10.0],
+        };
+        v2.plan = vec![at(5.0, 50.0), at(95.0, 140.0)];
+        v2.plan_ends = true;
+        c.on_report(1, v2);
         assert_eq!(c.due(), Due::Nothing);
         c.on_report(2, report(5.0, 20.0));
         let t = ticks(c.due());
         assert_eq!(t.len(), 3);
-        // v1 hears v3 (20 m off) before v2 (50 m), and never itself.
+        // v1 hears v3 (20 m off) before v2 (50 m), and never itself; v2 with its plan.
         assert_eq!(
             t[0].peers.iter().map(|p| p.number).collect::<Vec<_>>(),
             [3, 2]
         );
+        assert_eq!(t[0].peers[1].plan, vec![at(5.0, 50.0), at(95.0, 140.0)]);
+        assert!(t[0].peers[1].plan_ends && !t[0].peers[0].plan_ends);
         assert!(t.iter().all(|t| t.t == 5.0));
         // Answered: nothing more until the next period is complete.
         assert_eq!(c.due(), Due::Nothing);

@@ -157,7 +157,8 @@ pub fn up_to_sphere(path: &[(f64, P3)], center: P3, radius: f64) -> Vec<(f64, P3
 
 /// A timed path (`(now, here)` first, see `PathFollower::schedule_ahead`) as at most
 /// [`MAX_FLEET_PLAN`] points: each straight stretch between two kept points, flown at
-/// constant velocity, passes every point between them at its time within `tolerance`.
+/// constant velocity, passes every point looked at between them (at most
+/// `PLAN_CANDIDATES`, spread evenly over the path) at its time within `tolerance`.
 /// When the path needs more points, the plan ends early (the rest is not told).
 pub fn thin_plan(path: &[(f64, P3)], tolerance: f64) -> Vec<(f64, P3)> {
     if path.len() < 2 {
@@ -298,7 +299,7 @@ impl FleetLink {
 
 /// What another vehicle's last fix tells this one: a moving obstacle of radius
 /// `separation` about it, σ `sigma_m`, drifting like the others.
-pub fn peer_estimate(
+fn peer_estimate(
     vehicle: u32,
     fix: &Fix,
     separation: f64,
@@ -322,8 +323,8 @@ pub fn peer_estimate(
 /// What another vehicle's report tells this one: with a plan (its thinned path from its
 /// last fix on, and whether its mission ends there), one moving obstacle per stretch, each
 /// there only while the vehicle flies it, and after the plan's end — unless it is recovered
-/// there — on at the last stretch's velocity; without one, its last fix
-/// ([`peer_estimate`]). The radius is the separation plus the plan's tolerance; σ grows
+/// there — on at the last stretch's velocity; without one, its last fix at its velocity.
+/// The radius is the separation plus the plan's tolerance; σ grows
 /// from the fix as for any moving obstacle.
 pub fn peer_estimates(
     vehicle: u32,

@@ -939,13 +939,19 @@ impl World {
         }
     }
 
-    /// The other vehicles' state messages: each one under way is known where it is now.
+    /// The recorded vehicles' state messages: each one under way is known along its track
+    /// ahead.
     fn hear_fleet(&mut self, now: f64) {
         let (sep, sigma) = (self.cfg.separation_m, self.cfg.sonar.noise_sigma);
-        for o in &self.cfg.others {
-            let number = peer_of(o.id);
-            (self.st.knowledge).retain(|&id, _| id < FLEET_ID_BASE || peer_of(id) != number);
-            for e in o.estimates(now, sep, sigma, self.cfg.sigma_growth) {
+        let heard: Vec<(u32, Vec<ObstacleEstimate>)> = (self.cfg.others.iter())
+            .map(|o| {
+                let es = o.estimates(now, sep, sigma, self.cfg.sigma_growth);
+                (peer_of(o.id).unwrap_or(0), es)
+            })
+            .collect();
+        for (number, es) in heard {
+            self.forget_peer(number);
+            for e in es {
                 self.st.knowledge.insert(e.id, e);
             }
         }
@@ -1114,9 +1120,9 @@ impl World {
     }
 
     /// The fleet's answer to a report: the others under way become moving obstacles along
-    /// the paths they plan (else on from their last fix), an approach closer than the separation at any of their fixes is a
-    /// collision (none while this vehicle waits on deck), and the sonar period's snapshot,
-    /// held for this answer, is taken.
+    /// the paths they plan (else on from their last fix), an approach closer than the
+    /// separation at any of their fixes is a collision (none while this vehicle waits on
+    /// deck), and the sonar period's snapshot, held for this answer, is taken.
     pub fn on_fleet(&mut self, tick: &TickIn) -> Vec<Output> {
         let mut out = Vec::new();
         if !self.cfg.live
