@@ -141,48 +141,68 @@ pub fn still_valid(
     if ahead.len() < 2 {
         return Validity::Valid;
     }
-    // Bounding box of what is ahead.
+    // Bounding boxes of what is ahead: of each block of segments, and of all of it.
+    let segments = ahead.len() - 1;
+    let blocks: Vec<(P3, P3)> = (0..segments.div_ceil(CHECK_BLOCK))
+        .map(|k| bounds(&ahead[k * CHECK_BLOCK..=((k + 1) * CHECK_BLOCK).min(segments)]))
+        .collect();
+    let (lo, hi) = bounds(ahead);
+    let t_end = ahead[ahead.len() - 1].0;
+    let apart = |(lo, hi): (P3, P3), zone_lo: P3, zone_hi: P3| {
+        (0..3).any(|k| hi[k] < zone_lo[k] || lo[k] > zone_hi[k])
+    };
+    for o in obstacles {
+        // Where the centre can be while the path ahead is flown (it moves linearly, so
+        // between its two ends), widened by the largest radius and a slack far above
+        // rounding: a segment outside this box is farther than any radius it is tested
+        // with, and skipping it cannot change the verdict.
+        let r_max = radius(o, t_end, safety_margin);
+        let (ca, cb) = (o.center_at(now), o.center_at(t_end));
+        let reach = r_max * (1.0 + 1e-9) + 1e-9;
+        let zone_lo: P3 = std::array::from_fn(|a| ca[a].min(cb[a]) - reach);
+        let zone_hi: P3 = std::array::from_fn(|a| ca[a].max(cb[a]) + reach);
+        if apart((lo, hi), zone_lo, zone_hi) {
+            continue;
+        }
+        for (k, block) in blocks.iter().enumerate() {
+            if apart(*block, zone_lo, zone_hi) {
+                continue;
+            }
+            let last = ((k + 1) * CHECK_BLOCK).min(segments);
+            for w in ahead[k * CHECK_BLOCK..=last].windows(2) {
+                let ((t0, a), (t1, b)) = (w[0], w[1]);
+                if apart(bounds(w), zone_lo, zone_hi) {
+                    continue;
+                }
+                let tm = 0.5 * (t0.max(now) + t1);
+                let r = radius(o, t1, safety_margin);
+                let d = o.distance_to_segment(tm, a, b);
+                if d < r {
+                    return Validity::Conflict {
+                        obstacle: o.id,
+                        at_s: tm,
+                    };
+                }
+            }
+        }
+    }
+    Validity::Valid
+}
+
+/// Segments per block of a path ahead whose box [`still_valid`] tests before theirs.
+const CHECK_BLOCK: usize = 16;
+
+/// The bounding box of timed points.
+fn bounds(points: &[(f64, P3)]) -> (P3, P3) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
-    for (_, p) in ahead {
+    for (_, p) in points {
         for a in 0..3 {
             lo[a] = lo[a].min(p[a]);
             hi[a] = hi[a].max(p[a]);
         }
     }
-    let t_end = ahead[ahead.len() - 1].0;
-    for o in obstacles {
-        let r_max = radius(o, t_end, safety_margin);
-        let (ca, cb) = (o.center_at(now), o.center_at(t_end));
-        let outside =
-            (0..3).any(|a| ca[a].max(cb[a]) + r_max < lo[a] || ca[a].min(cb[a]) - r_max > hi[a]);
-        if outside {
-            continue;
-        }
-        // Where the centre can be while the path ahead is flown (it moves linearly, so
-        // between its two ends), widened by the largest radius and a slack far above
-        // rounding: a segment outside this box is farther than any radius it is tested
-        // with, and skipping it cannot change the verdict.
-        let reach = r_max * (1.0 + 1e-9) + 1e-9;
-        let zone_lo: P3 = std::array::from_fn(|a| ca[a].min(cb[a]) - reach);
-        let zone_hi: P3 = std::array::from_fn(|a| ca[a].max(cb[a]) + reach);
-        for w in ahead.windows(2) {
-            let ((t0, a), (t1, b)) = (w[0], w[1]);
-            if (0..3).any(|k| a[k].max(b[k]) < zone_lo[k] || a[k].min(b[k]) > zone_hi[k]) {
-                continue;
-            }
-            let tm = 0.5 * (t0.max(now) + t1);
-            let r = radius(o, t1, safety_margin);
-            let d = o.distance_to_segment(tm, a, b);
-            if d < r {
-                return Validity::Conflict {
-                    obstacle: o.id,
-                    at_s: tm,
-                };
-            }
-        }
-    }
-    Validity::Valid
+    (lo, hi)
 }
 
 /// How deep the part of a path ahead of `now` reaches into the obstacles' planning spheres
