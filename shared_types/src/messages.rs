@@ -369,19 +369,32 @@ fn fixes_ok(
     fixes: &FixedVec<FleetFix, MAX_FLEET_FIXES>,
 ) -> Result<(), MessageError> {
     fixes.check_len(n, field)?;
-    let mut last = f64::NEG_INFINITY;
     for f in fixes.as_slice() {
-        in_range(n, field, f.sim_time_s, 0.0, 1e9, "[0, 1e9]")?;
         finite_all(n, field, &f.position)?;
         finite_all(n, field, &f.velocity)?;
-        if f.sim_time_s <= last {
+    }
+    let times = fixes.as_slice().iter().map(|f| f.sim_time_s);
+    times_ok(n, field, times, "fixes must be in increasing time")
+}
+
+/// Simulation times in [0, 1e9], each later than the one before.
+fn times_ok(
+    n: &'static str,
+    field: &'static str,
+    times: impl Iterator<Item = f64>,
+    reason: &'static str,
+) -> Result<(), MessageError> {
+    let mut last = f64::NEG_INFINITY;
+    for t in times {
+        in_range(n, field, t, 0.0, 1e9, "[0, 1e9]")?;
+        if t <= last {
             return Err(MessageError::Inconsistent {
                 message: n,
                 field,
-                reason: "fixes must be in increasing time",
+                reason,
             });
         }
-        last = f.sim_time_s;
+        last = t;
     }
     Ok(())
 }
@@ -501,20 +514,11 @@ fn plan_ok(
             reason: "a plan needs at least two points",
         });
     }
-    let mut last = f64::NEG_INFINITY;
     for s in plan.as_slice() {
-        in_range(n, field, s.t, 0.0, 1e9, "[0, 1e9]")?;
         finite_all(n, field, &s.pos)?;
-        if s.t <= last {
-            return Err(MessageError::Inconsistent {
-                message: n,
-                field,
-                reason: "times must increase",
-            });
-        }
-        last = s.t;
     }
-    Ok(())
+    let times = plan.as_slice().iter().map(|s| s.t);
+    times_ok(n, field, times, "times must increase")
 }
 
 /// Another vehicle of the fleet as one [`FleetTick`] tells it.

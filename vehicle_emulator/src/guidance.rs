@@ -57,6 +57,15 @@ fn norm(v: P3) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
+/// Where on segment [a, b] the point nearest `p` lies, as a share of the way from `a`;
+/// `None` for a segment of no length.
+fn nearest_on(p: P3, a: P3, b: P3) -> Option<f64> {
+    let ab = sub(b, a);
+    let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+    let ap = sub(p, a);
+    (len2 > 0.0).then(|| ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / len2).clamp(0.0, 1.0))
+}
+
 impl PathFollower {
     pub fn new(points: Vec<P3>, lookahead: f64, acceptance_radius: f64) -> PathFollower {
         let mut cum = Vec::with_capacity(points.len());
@@ -96,15 +105,7 @@ impl PathFollower {
             return Vec::new();
         }
         let k = self.seg.min(n - 2);
-        let (a, b) = (self.points[k], self.points[k + 1]);
-        let ab = sub(b, a);
-        let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-        let ap = sub(here, a);
-        let f = if len2 > 0.0 {
-            ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / len2).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
+        let f = nearest_on(here, self.points[k], self.points[k + 1]).unwrap_or(1.0);
         let t_here = self.times[k] + f * (self.times[k + 1] - self.times[k]);
         let mut out = vec![(now, here)];
         for i in k + 1..n {
@@ -177,13 +178,7 @@ impl PathFollower {
         for i in self.seg..=last {
             let (a, b) = (self.points[i], self.points[i + 1]);
             let ab = sub(b, a);
-            let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-            let ap = sub(pos, a);
-            let t = if len2 > 0.0 {
-                ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
+            let t = nearest_on(pos, a, b).unwrap_or(0.0);
             let q = [a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]];
             let d = norm(sub(pos, q));
             if d < best.0 {

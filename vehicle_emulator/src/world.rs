@@ -1036,8 +1036,7 @@ impl World {
             return;
         };
         self.st.share = Some((tick.task_set, tasks));
-        let flying = matches!(self.st.phase, Phase::Driving | Phase::AwaitAck { .. });
-        let Some(e) = self.st.edge.as_ref().filter(|_| flying) else {
+        let Some(e) = self.edge_flown() else {
             return;
         };
         let key = (e.from.min(e.to), e.from.max(e.to));
@@ -1047,6 +1046,13 @@ impl World {
         self.st.mid_edge += 1;
         self.st.announce = true;
         self.st.phase = Phase::AwaitDecision;
+    }
+
+    /// The edge the vehicle is flying now (none while it waits at a waypoint, on deck or
+    /// done).
+    fn edge_flown(&self) -> Option<&ActiveEdge> {
+        let flying = matches!(self.st.phase, Phase::Driving | Phase::AwaitAck { .. });
+        self.st.edge.as_ref().filter(|_| flying)
     }
 
     /// After a step, flying with the fleet: record the fix at the state rate; report at
@@ -1102,8 +1108,7 @@ impl World {
     /// on deck or done), and whether it ends the mission: an edge to the destination is told
     /// up to the acceptance sphere, where the vehicle is recovered.
     fn plan_ahead(&self) -> (Vec<(f64, P3)>, bool) {
-        let flying = matches!(self.st.phase, Phase::Driving | Phase::AwaitAck { .. });
-        let Some(e) = self.st.edge.as_ref().filter(|_| flying) else {
+        let Some(e) = self.edge_flown() else {
             return (Vec::new(), false);
         };
         let mut path = e
