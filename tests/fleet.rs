@@ -975,19 +975,26 @@ fn a_cut_link_loses_the_vehicle_and_back_it_flies_only_what_nobody_else_could() 
     let code = fly_with(&dir, &["--cut-link", "v2@waypoint:2+1500"]);
     let r = fleet_report(&dir);
     assert_eq!(code, Some(0), "{r}");
+    check_cut_and_back(&dir, &r, &["liveliness"]);
+}
+
+/// v2 cut off and back (fleet report `r` in `dir`): lost once, seen as `detected_by` says,
+/// by the cut; no task flown twice; back, it flew no task it lost unless it was handed it
+/// back; every task it had not flown when lost went to a survivor, who flew it, or was
+/// listed lost.
+fn check_cut_and_back(dir: &Path, r: &serde_json::Value, detected_by: &[&str]) {
     assert!(r["duplicated_tasks"].as_array().unwrap().is_empty(), "{r}");
     let a: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
+    assert_eq!(a["losses"].as_array().map(Vec::len), Some(1), "{a}");
     let loss = &a["losses"][0];
     assert_eq!(
-        (&loss["vehicle"], &loss["injected"], &loss["detected_by"]),
-        (
-            &serde_json::json!("v2"),
-            &serde_json::json!(true),
-            &serde_json::json!("liveliness")
-        ),
+        (&loss["vehicle"], &loss["injected"]),
+        (&serde_json::json!("v2"), &serde_json::json!(true)),
         "{a}"
     );
+    let how = loss["detected_by"].as_str().unwrap();
+    assert!(detected_by.contains(&how), "{how}: {a}");
     let moves = r["reallocations"].as_array().unwrap();
     let handed = |reason: &str, to: &str| -> Vec<(u64, u64)> {
         (moves.iter())
@@ -1032,12 +1039,49 @@ fn a_cut_link_loses_the_vehicle_and_back_it_flies_only_what_nobody_else_could() 
 }
 
 #[test]
+fn in_real_time_a_cut_vehicle_gives_up_its_share_and_back_it_flies_only_what_nobody_else_could() {
+    // v2's link is cut at its second waypoint for 1500 s of the fleet's time (3.75 s of wall
+    // time at x400): it flies on, hears no answer for a second, gives up what the shore never
+    // heard it collect and its share, and heads home; the allocator counts it lost (after
+    // the grace, or from its own report when the link is back first) and hands its tasks
+    // on; back, it rejoins with a new share. Whatever the timing: no task twice.
+    let dir = temp_dir("fleet-cut-rt");
+    let d = dir.to_str().unwrap();
+    let out = stack(
+        &[
+            "fleet",
+            "run",
+            "--vehicles",
+            "3",
+            "--seed",
+            "1",
+            "--realtime",
+            "400",
+            "--no-mcap",
+            "--quiet",
+            "--cut-link",
+            "v2@waypoint:2+1500",
+            "--out",
+            d,
+        ],
+        T,
+    );
+    let r = fleet_report(&dir);
+    // While cut off nobody hears where it is: a close approach is possible, a failed stack
+    // is not.
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{r}");
+    let v2 = (r["vehicles"].as_array().unwrap().iter())
+        .find(|v| v["name"] == "v2")
+        .unwrap();
+    assert_eq!(v2["exit_code"], 0, "{r}");
+    let log = std::fs::read_to_string(dir.join("v2").join("vehicle-emulator.log")).unwrap();
+    assert!(log.contains("link lost, share dropped"), "{log}");
+    check_cut_and_back(&dir, &r, &["liveliness", "adrift"]);
+}
+
+#[test]
 fn a_cut_that_cannot_be_flown_is_refused_before_anything_starts() {
     for (extra, says) in [
-        (
-            &["--realtime", "100", "--cut-link", "v1@100"][..],
-            "needs --lockstep",
-        ),
         (
             &["--lockstep", "--cut-link", "v3@100"][..],
             "no vehicle \"v3\"",

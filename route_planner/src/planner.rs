@@ -490,6 +490,17 @@ impl RoutePlanner {
             })
         } else if metric.time(start, dest) > budget_s + TIME_EPS {
             None
+        } else if tasks.is_empty() {
+            // Nothing to collect: home the quickest way (the paper's cost would spend the
+            // budget, flying for nothing).
+            quickest_path(&g, start, dest).and_then(|route| {
+                let (time, weight) = g.evaluate(&route)?;
+                Some(Decoded {
+                    route,
+                    time,
+                    weight,
+                })
+            })
         } else {
             match solver {
                 RouteSolver::Pso => pso(&mut history),

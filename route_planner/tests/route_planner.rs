@@ -398,6 +398,59 @@ fn impossible_budget_returns_the_quickest_route_flagged_infeasible() {
 }
 
 #[test]
+fn with_nothing_left_to_collect_the_route_is_the_quickest_way_home() {
+    let m = Mission::paper().unwrap();
+    let s = Scenario::generate(&m).unwrap();
+    let p = RoutePlanner::new(&m, &s);
+    // Dijkstra over the edges' expected times, from the destination.
+    let n = s.waypoints.len();
+    let mut best = vec![f64::INFINITY; n + 1];
+    let mut done = vec![false; n + 1];
+    best[s.destination as usize] = 0.0;
+    while let Some(u) = (1..=n)
+        .filter(|&w| !done[w] && best[w].is_finite())
+        .min_by(|&a, &b| best[a].total_cmp(&best[b]))
+    {
+        done[u] = true;
+        for e in &s.edges {
+            let v = if e.from as usize == u {
+                e.to
+            } else if e.to as usize == u {
+                e.from
+            } else {
+                continue;
+            };
+            let t = best[u] + p.expected_time(e.from, e.to).unwrap();
+            if t < best[v as usize] {
+                best[v as usize] = t;
+            }
+        }
+    }
+    let all: Vec<(u32, u32)> = s.tasks.iter().map(|t| (t.from, t.to)).collect();
+    for from in [1, 5, 17] {
+        let req = RouteRequest {
+            from,
+            t_available_s: s.t_available_s,
+            visited: vec![from],
+            collected: all.clone(),
+            route_version: 1,
+            ..Default::default()
+        };
+        for solver in [RouteSolver::Pso, RouteSolver::Exact] {
+            let out = p.plan(&req, solver).unwrap();
+            assert!(out.plan.feasible && out.plan.weight == 0.0);
+            let quickest = best[from as usize];
+            assert!(
+                (out.plan.t_route_s - quickest).abs() < 1e-6 * quickest,
+                "from {from}: {} s, the quickest way {quickest} s: {:?}",
+                out.plan.t_route_s,
+                out.plan.waypoints
+            );
+        }
+    }
+}
+
+#[test]
 fn a_reserve_is_kept_when_a_route_fits_and_given_up_when_none_would() {
     let m = Mission::paper().unwrap();
     let s = Scenario::generate(&m).unwrap();

@@ -31,6 +31,12 @@ pub const MAX_FLEET_PLAN: usize = 8;
 pub const MAX_FLEET_VEHICLES: usize = 64;
 /// Other vehicles one fleet tick tells a vehicle of: the nearest under way.
 pub const MAX_FLEET_PEERS: usize = 15;
+/// Wall seconds a fleet vehicle in real time waits for the answer to a report before it
+/// counts its link lost and drops its share (a tick answers within milliseconds on a live
+/// link). Under the allocator's 3 s grace for a link that is down, so a cut vehicle stops
+/// flying its share about when the allocator hands it on; a bridge that crashed and came
+/// back within it costs nothing.
+pub const LINK_LOST_S: f64 = 1.0;
 
 /// Top speed of the 6-DOF REMUS-100 model at full propeller rpm (Prestero 2001 quotes a
 /// maximum of about 5 knots). The emulator's tests check the model against this figure.

@@ -424,6 +424,11 @@ pub struct FleetState {
     pub task_set: u32,
     /// 1 when `plan` ends where its mission does (it is recovered there), 0 when it flies on.
     pub plan_ends: u32,
+    /// 1 once it has lost the fleet's link (real time: no answer to a report for
+    /// [`crate::limits::LINK_LOST_S`] of wall time) and dropped its share: only the tasks
+    /// the fleet heard it collect are still its own (`task_set` is then its own reduction).
+    pub adrift: u32,
+    pub _pad: u32,
     /// T_available left = budget − elapsed.
     pub t_available_s: f64,
     pub collected_weight: f64,
@@ -462,6 +467,7 @@ impl Message for FleetState {
         status_ok(n, self.status)?;
         flag_ok(n, "under_way", self.under_way)?;
         flag_ok(n, "plan_ends", self.plan_ends)?;
+        flag_ok(n, "adrift", self.adrift)?;
         waypoint_id(n, "waypoint", self.waypoint, ids)?;
         waypoint_id(n, "heading_to", self.heading_to, ids)?;
         finite(n, "t_available_s", self.t_available_s)?;
@@ -1373,7 +1379,7 @@ const _: () = {
     assert!(
         size_of::<FleetState>()
             == HEADER
-                + 32
+                + 40
                 + 16
                 + (8 + 56 * MAX_FLEET_FIXES)
                 + (8 + 8 * MAX_TASKS)

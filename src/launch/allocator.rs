@@ -7,7 +7,8 @@
 //! survivors' own, to the survivors anew (the team allocation over each survivor's next
 //! waypoint and time left; what none can fly in time is lost). `--cut-link` asks the
 //! launcher to cut a vehicle's link (`cut vK`) and to restore it (`restore vK`); a vehicle
-//! back is handed what nobody could fly. What it saw goes to `--out` (JSON) when the last
+//! back is handed what nobody could fly. In real time a vehicle may tell it lost the link
+//! first (`FleetState.adrift`: it dropped its share): lost at that report, and back at once. What it saw goes to `--out` (JSON) when the last
 //! vehicle is done; the fleet's scene to `--mcap` and `--live`
 //! ([`crate::observe::fleet_scene`]).
 //!
@@ -64,8 +65,8 @@ pub struct AllocatorArgs {
     #[arg(long, value_name = "vK@WHEN")]
     pub kill_vehicle: Vec<String>,
     /// Cut vehicle vK's link at simulation time T or its N-th waypoint, for SECONDS of the
-    /// fleet's time (none: for good): vK@WHEN[+SECONDS] (repeatable, lockstep only); its
-    /// launcher is asked to (`cut vK`, `restore vK` on stdout).
+    /// fleet's time (none: for good): vK@WHEN[+SECONDS] (repeatable); its launcher is asked
+    /// to (`cut vK`, `restore vK` on stdout).
     #[arg(long, value_name = "vK@WHEN[+S]")]
     pub cut_link: Vec<String>,
     /// What the allocator saw (JSON), written when the last vehicle is done.
@@ -188,11 +189,6 @@ impl AllocatorArgs {
         }
         for spec in &self.cut_link {
             let (name, when, for_s) = super::fleet::parse_cut(spec, clock.vehicles.len() as u32)?;
-            if !self.lockstep {
-                return Err(Failure::bad_input(anyhow::anyhow!(
-                    "--cut-link {spec:?}: needs --lockstep (a cut vehicle waits at its sonar period for the fleet)"
-                )));
-            }
             let k = clock.find(&name).ok_or_else(|| {
                 Failure::bad_input(anyhow::anyhow!(
                     "--cut-link {spec:?}: {name} is not in the allocation"
@@ -620,7 +616,7 @@ impl Link {
                 Ok(Event::Token(key, false)) => {
                     if let Some(k) = vehicle_of(&key).and_then(|v| clock.find(v)) {
                         match clock.on_link_down(k) {
-                            Some(loss) => self.lost(clock, loss),
+                            Some(loss) => self.lost(clock, loss, "liveliness"),
                             None if clock.vehicles[k].member == Member::Silent => {
                                 self.silent[k] = Some(Instant::now());
                             }
@@ -636,22 +632,27 @@ impl Link {
                 if self.silent[k].is_some_and(|since| since.elapsed() >= LINK_GRACE) {
                     self.silent[k] = None;
                     if let Some(loss) = clock.on_gone(k) {
-                        self.lost(clock, loss);
+                        self.lost(clock, loss, "liveliness");
                     }
                 }
             }
         }
     }
 
-    /// A vehicle lost: say so, and hand its unflown tasks on.
-    fn lost(&mut self, clock: &mut FleetClock, loss: Loss) {
+    /// A vehicle lost, as seen by `how` (`liveliness`: its link went; `adrift`: its own
+    /// report says it dropped its share): say so, and hand its unflown tasks on.
+    fn lost(&mut self, clock: &mut FleetClock, loss: Loss, how: &str) {
+        let why = match how {
+            "adrift" => "it heard no answer and dropped its share",
+            _ => "its link went",
+        };
         eprintln!(
-            "fleet-allocator: {} lost at t = {:.1} s (its link went), {} task(s) not flown",
+            "fleet-allocator: {} lost at t = {:.1} s ({why}), {} task(s) not flown",
             clock.vehicles[loss.vehicle].name,
             loss.time_s,
             loss.unflown.len()
         );
-        self.detected.push("liveliness".into());
+        self.detected.push(how.into());
         let name = clock.vehicles[loss.vehicle].name.clone();
         self.view.say(&format!(
             "{name} lost at t = {:.1} s, {} task(s) not flown",
@@ -679,6 +680,13 @@ impl Link {
             (clock.vehicles[k].last.as_ref()).map_or(Vec::new(), |r| r.collected.clone());
         let before = clock.vehicles[k].task_set;
         clock.vehicles[k].tasks = collected;
+        // Its share version above its own reduction, if it made one (it takes only newer).
+        let own = clock.vehicles[k].last.as_ref().map_or(0, |r| r.task_set);
+        if let Some(team) = self.team.as_mut() {
+            team.version = team.version.max(own);
+        }
+        let given_up = std::mem::take(&mut clock.vehicles[k].given_up);
+        self.orphans.extend(given_up.into_iter().map(|t| (t, k)));
         let orphans = std::mem::take(&mut self.orphans);
         self.hand_on(clock, (&orphans, &[k]), t, &format!("{name} back"));
         if clock.vehicles[k].task_set == before
@@ -751,6 +759,12 @@ impl Link {
                         let line =
                             format!("{word} the link of {} (--cut-link)", clock.vehicles[k].name);
                         self.view.say(&line);
+                        // Real time: a vehicle counted lost whose link is back rejoins when
+                        // its bridge does; one whose stack ended meanwhile never will.
+                        let rejoining = clock.vehicles[k].member == Member::Rejoining;
+                        if !cut && rejoining && !clock.lockstep() {
+                            self.silent[k] = Some(Instant::now());
+                        }
                     }
                     out.flush()?;
                 }
@@ -808,22 +822,27 @@ impl Link {
         self.last_state[k] = Some(m);
         self.reports_in += 1;
         self.bytes_in += bytes.len() as u64;
-        let replay = clock.on_report(
-            k,
-            Report {
-                t: h.sim_time_s,
-                status: MissionStatus::from_code(m.status).unwrap_or(MissionStatus::Running),
-                under_way: m.under_way == 1,
-                edges_done: m.edges_done,
-                waypoint: m.waypoint,
-                heading_to: m.heading_to,
-                t_available_s: m.t_available_s,
-                fixes: m.fixes.as_slice().to_vec(),
-                collected: m.collected_tasks.as_slice().to_vec(),
-                plan: m.plan.as_slice().to_vec(),
-                plan_ends: m.plan_ends == 1,
-            },
-        );
+        let report = Report {
+            t: h.sim_time_s,
+            status: MissionStatus::from_code(m.status).unwrap_or(MissionStatus::Running),
+            under_way: m.under_way == 1,
+            edges_done: m.edges_done,
+            waypoint: m.waypoint,
+            heading_to: m.heading_to,
+            t_available_s: m.t_available_s,
+            fixes: m.fixes.as_slice().to_vec(),
+            collected: m.collected_tasks.as_slice().to_vec(),
+            plan: m.plan.as_slice().to_vec(),
+            plan_ends: m.plan_ends == 1,
+            task_set: m.task_set,
+            adrift: m.adrift == 1,
+        };
+        // It dropped its share by itself (no answer for too long): lost, its tasks handed
+        // on, and back at once with this report.
+        if let Some(loss) = clock.on_adrift(k, &report) {
+            self.lost(clock, loss, "adrift");
+        }
+        let replay = clock.on_report(k, report);
         if let Some(t) = replay
             && let Err(e) = self.send(&t, clock.vehicles[k].number)
         {

@@ -78,9 +78,11 @@ pub struct FleetRunArgs {
     #[arg(long, value_name = "vK@WHEN")]
     pub kill_vehicle: Vec<String>,
     /// Cut vehicle vK's link to the allocator at simulation time T or its N-th waypoint,
-    /// for SECONDS of the fleet's time (none: for good): vK@WHEN[+SECONDS] (repeatable,
-    /// lockstep only). The allocator counts it lost once the link has been down 3 s and
-    /// hands its tasks on; back, it flies what nobody else could.
+    /// for SECONDS of the fleet's time (none: for good): vK@WHEN[+SECONDS] (repeatable).
+    /// The allocator counts it lost once the link has been down 3 s and hands its tasks on;
+    /// back, it flies what nobody else could. In real time the vehicle flies on: with no
+    /// answer for 1 s of wall time it gives up the tasks the shore never heard it collect,
+    /// drops its share and heads home.
     #[arg(long, value_name = "vK@WHEN[+S]")]
     pub cut_link: Vec<String>,
     /// No `fleet.mcap` (the fleet's scene) and no per-vehicle `mission.mcap`.
@@ -231,7 +233,7 @@ impl FleetRunArgs {
         self.clock.apply(&mut mission)?;
         let scenario = Scenario::generate(&mission)?;
         let separation = self.separation(&mission, &scenario)?;
-        let listen = self.check_faults_and_endpoints(&mission)?;
+        let listen = self.check_faults_and_endpoints()?;
         // Each budget from the vehicle's launch: the k-th launched has k intervals less.
         let team = team_of(&mission, &scenario, self.vehicles, self.launch_interval_s)?;
         let plan = allocate(&mission, &scenario, &team)?;
@@ -297,7 +299,7 @@ impl FleetRunArgs {
                     .map_err(Failure::internal)?,
             );
         }
-        let allocator_exit = self.supervise(link, &mut vehicles)?;
+        let allocator_exit = self.supervise(link, &mut vehicles, lockstep)?;
         let log = read_allocator_log(&dir);
         let report = FleetReport::gather(
             &plan,
@@ -427,6 +429,7 @@ impl FleetRunArgs {
         &self,
         mut link: FleetLink,
         vehicles: &mut [Vehicle],
+        lockstep: bool,
     ) -> Result<Option<i32>, Failure> {
         let deadline = Instant::now() + Duration::from_secs_f64(self.timeout.max(1.0) + 20.0);
         let mut allocator_exit = None;
@@ -463,8 +466,9 @@ impl FleetRunArgs {
                     .map_err(Failure::internal)?
                     .map(|s| s.code().unwrap_or(INTERNAL));
             }
-            // A vehicle whose link stays cut waits for a fleet that has ended: end it.
-            if allocator_exit.is_some() {
+            // In lockstep a vehicle whose link stays cut waits for a fleet that has ended: end
+            // it (in real time it flies home by itself).
+            if allocator_exit.is_some() && lockstep {
                 for v in vehicles
                     .iter_mut()
                     .filter(|v| v.link.as_ref().is_some_and(CutLink::is_cut))
@@ -491,17 +495,12 @@ impl FleetRunArgs {
 
     /// The fault flags and addresses checked before anything starts; where the allocator
     /// listens.
-    fn check_faults_and_endpoints(&self, mission: &Mission) -> Result<Endpoint, Failure> {
+    fn check_faults_and_endpoints(&self) -> Result<Endpoint, Failure> {
         for spec in &self.kill_vehicle {
             parse_kill(spec, self.vehicles)?;
         }
         for spec in &self.cut_link {
             parse_cut(spec, self.vehicles)?;
-            if mission.simulation.mode != ClockMode::Lockstep {
-                return Err(Failure::bad_input(anyhow::anyhow!(
-                    "--cut-link {spec:?}: needs --lockstep (a vehicle whose link is cut waits at its sonar period for the fleet)"
-                )));
-            }
         }
         if let Some(a) = &self.live {
             crate::observe::live::parse_address(a).map_err(Failure::bad_input)?;

@@ -8,7 +8,10 @@
 //! whatever the processes' speeds. A vehicle due to be lost is killed at such a barrier and
 //! the barrier holds until its loss is seen (its bridge's liveliness token goes): the loss
 //! then happens at `t` in every run. In real time a vehicle is answered at once with what
-//! the others last said. A vehicle whose emulator was restarted replays from its last
+//! the others last said (its final report too: what it collected counts once heard), a cut
+//! vehicle flies on, its cut ends at the fleet's time (the newest report of a vehicle
+//! flying), and it rejoins when it reports again — a report saying it dropped its share
+//! by itself ([`FleetClock::on_adrift`]) is a loss and a rejoin at once. A vehicle whose emulator was restarted replays from its last
 //! waypoint: it reports times already answered again, and gets the same ticks again.
 
 use shared_types::limits::MAX_FLEET_PEERS;
@@ -34,6 +37,10 @@ pub struct Report {
     /// there.
     pub plan: Vec<PathSample>,
     pub plan_ends: bool,
+    /// The version of the share it flies, and whether that is its own reduction: it lost
+    /// the fleet's link (real time) and dropped the rest of its share.
+    pub task_set: u32,
+    pub adrift: bool,
 }
 
 /// Where a vehicle stands with the fleet.
@@ -78,6 +85,11 @@ pub struct Vehicle {
     was_cut: bool,
     /// The fleet time its cut link comes back at.
     restore_at: Option<f64>,
+    /// The share version of the last time it dropped its share by itself (adrift) that the
+    /// allocator has acted on: its reports say so until it hears of its new share.
+    adrift_seen: Option<u32>,
+    /// What it said it collected, given up when it came back (see [`FleetClock::on_report`]).
+    pub given_up: Vec<[u32; 2]>,
 }
 
 impl Vehicle {
@@ -95,6 +107,8 @@ impl Vehicle {
             cut_for_s: None,
             was_cut: false,
             restore_at: None,
+            adrift_seen: None,
+            given_up: Vec::new(),
         }
     }
 
@@ -214,6 +228,10 @@ impl FleetClock {
         self.vehicles[k].cut_for_s = for_s;
     }
 
+    pub fn lockstep(&self) -> bool {
+        self.lockstep
+    }
+
     pub fn find(&self, name: &str) -> Option<usize> {
         self.vehicles.iter().position(|v| v.name == name)
     }
@@ -224,13 +242,25 @@ impl FleetClock {
     pub fn on_report(&mut self, k: usize, r: Report) -> Option<Tick> {
         let v = &mut self.vehicles[k];
         if v.member == Member::Rejoining {
-            // Back from a cut: where it waited (or went on to) is its place in the fleet.
-            v.member = Member::Flying;
+            // Back from a cut: where it waited (or went on to) is its place in the fleet. A
+            // vehicle that flew on without the link (real time) gave up what the shore had
+            // not heard it collect: the tasks of those the allocator had heard of go back
+            // into the pool.
+            let before = v.last.as_ref().map_or(Vec::new(), |l| l.collected.clone());
+            v.given_up = (before.into_iter())
+                .filter(|t| !r.collected.iter().any(|c| same_edge(c, t)))
+                .collect();
             v.restore_at = None;
             v.was_cut = false;
             v.answered = None;
+            v.adrift_seen = r.adrift.then_some(r.task_set);
+            v.member = if r.status.is_final() {
+                Member::Ended(r.status, r.t)
+            } else {
+                self.rejoined.push(k);
+                Member::Flying
+            };
             v.last = Some(r);
-            self.rejoined.push(k);
             return None;
         }
         if !matches!(v.member, Member::Expected | Member::Flying) {
@@ -246,6 +276,31 @@ impl FleetClock {
         };
         v.last = Some(r);
         None
+    }
+
+    /// Vehicle `k` reports `r` having dropped its share by itself (real time: it heard no
+    /// answer for a while): lost now, with what it says it collected, and back at once (its
+    /// report, taken next, rejoins it). `None` when that was already acted on or it is not
+    /// flying with the fleet.
+    pub fn on_adrift(&mut self, k: usize, r: &Report) -> Option<Loss> {
+        let v = &mut self.vehicles[k];
+        if !r.adrift || v.adrift_seen == Some(r.task_set) || v.member != Member::Flying {
+            return None;
+        }
+        let collected = &r.collected;
+        let loss = Loss {
+            vehicle: k,
+            time_s: r.t,
+            injected: v.was_cut,
+            unflown: (v.tasks.iter())
+                .filter(|t| !collected.iter().any(|c| same_edge(c, t)))
+                .copied()
+                .collect(),
+        };
+        v.member = Member::Rejoining;
+        v.adrift_seen = Some(r.task_set);
+        self.losses.push(loss.clone());
+        Some(loss)
     }
 
     /// Vehicle `k`'s link went: a vehicle being killed is lost now (the loss returned);
@@ -266,6 +321,13 @@ impl FleetClock {
     /// of its last report to send again (it may have been lost with the link).
     pub fn on_link_up(&mut self, k: usize) -> Option<Tick> {
         let v = &mut self.vehicles[k];
+        // Real time: a cut link restored after the vehicle was counted lost (the grace ran
+        // out first): back once it reports.
+        let restored = v.was_cut && v.cut_for_s.is_some() && v.restore_at.is_none();
+        if !self.lockstep && restored && matches!(v.member, Member::Lost(_)) {
+            v.member = Member::Rejoining;
+            return None;
+        }
         if v.member != Member::Silent {
             return None;
         }
@@ -285,10 +347,16 @@ impl FleetClock {
         let injected = match v.member {
             Member::Expected | Member::Flying | Member::Silent | Member::Cutting => v.was_cut,
             Member::Dying => true,
-            Member::Ended(..) | Member::Lost(_) | Member::Rejoining => return None,
+            // Its link restored, it never came back (its stack ended while cut off).
+            Member::Rejoining => {
+                v.member = Member::Lost(t);
+                return None;
+            }
+            Member::Ended(..) | Member::Lost(_) => return None,
         };
         v.member = Member::Lost(t);
-        if let (true, Some(for_s)) = (v.was_cut, v.cut_for_s) {
+        // In real time the cut's end was set when it was cut (the vehicle flies on).
+        if let (true, Some(for_s), true) = (v.was_cut, v.cut_for_s, self.lockstep) {
             v.restore_at = Some(t + for_s);
         }
         let loss = Loss {
@@ -402,16 +470,22 @@ impl FleetClock {
 
     fn due_realtime(&mut self) -> Due {
         let mut kill = Vec::new();
+        let mut cut = Vec::new();
         let mut ticks = Vec::new();
         for k in 0..self.vehicles.len() {
             let v = &self.vehicles[k];
-            let (Member::Flying, Some(r)) = (v.member, &v.last) else {
+            let (Member::Flying | Member::Ended(..), Some(r)) = (v.member, &v.last) else {
                 continue;
             };
-            if v.due_to_die(r) {
+            let flying = v.member == Member::Flying;
+            if flying && v.due_to_die(r) {
                 kill.push(k);
+            } else if flying && v.due_to_cut(r) {
+                cut.push(k);
             } else if v.answered != Some(r.t) {
-                ticks.push(self.tick(k, r.t));
+                // A final report is answered too: the vehicle's last tasks count once the
+                // shore has heard of them.
+                ticks.push((k, r.t));
             }
         }
         if !kill.is_empty() {
@@ -420,10 +494,43 @@ impl FleetClock {
             }
             return Due::Kill(kill);
         }
+        if !cut.is_empty() {
+            for &k in &cut {
+                let v = &mut self.vehicles[k];
+                v.member = Member::Cutting;
+                v.cut = None;
+                v.was_cut = true;
+                let t = v.last.as_ref().map_or(0.0, |r| r.t);
+                v.restore_at = v.cut_for_s.map(|s| t + s);
+            }
+            return Due::Cut(cut);
+        }
+        // The fleet's time is the newest report of a vehicle flying with it; a cut link comes
+        // back once it has gone on for the cut's length (at once when nobody flies).
+        let t_fleet = (self.vehicles.iter())
+            .filter(|v| v.member == Member::Flying)
+            .filter_map(|v| v.last.as_ref().map(|r| r.t))
+            .reduce(f64::max)
+            .unwrap_or(f64::INFINITY);
+        let restore: Vec<usize> = (0..self.vehicles.len())
+            .filter(|&k| self.vehicles[k].restore_at.is_some_and(|at| t_fleet >= at))
+            .collect();
+        if !restore.is_empty() {
+            for &k in &restore {
+                let v = &mut self.vehicles[k];
+                v.restore_at = None;
+                // Counted lost already: back once it reports. Not yet (the link came back
+                // within the grace): it never left.
+                if matches!(v.member, Member::Lost(_)) {
+                    v.member = Member::Rejoining;
+                }
+            }
+            return Due::Restore(restore);
+        }
         if ticks.is_empty() {
             Due::Nothing
         } else {
-            Due::Ticks(ticks)
+            Due::Ticks(ticks.into_iter().map(|(k, t)| self.tick(k, t)).collect())
         }
     }
 
@@ -510,6 +617,8 @@ mod tests {
             collected: Vec::new(),
             plan: Vec::new(),
             plan_ends: false,
+            task_set: 0,
+            adrift: false,
         }
     }
 
@@ -732,5 +841,126 @@ mod tests {
         let t = ticks(c.due());
         assert_eq!((t[0].to, t[0].peers[0].number), (1, 1));
         assert_eq!(c.due(), Due::Nothing);
+    }
+
+    #[test]
+    fn in_real_time_a_final_report_is_answered_once() {
+        let mut c = fleet(1, false);
+        let mut end = report(50.0, 0.0);
+        end.status = MissionStatus::Succeeded;
+        c.on_report(0, end);
+        let t = ticks(c.due());
+        assert_eq!((t.len(), t[0].to, t[0].t), (1, 0, 50.0));
+        assert_eq!(c.due(), Due::Nothing);
+        assert!(c.over());
+    }
+
+    /// A report of a vehicle that lost the fleet's link and dropped its share (its own
+    /// reduction `task_set`), listing `collected`.
+    fn adrift(t: f64, task_set: u32, collected: Vec<[u32; 2]>) -> Report {
+        Report {
+            adrift: true,
+            task_set,
+            collected,
+            ..report(t, 500.0)
+        }
+    }
+
+    #[test]
+    fn in_real_time_a_cut_vehicle_is_lost_after_the_grace_and_back_it_rejoins_by_reporting() {
+        let mut c = fleet(2, false);
+        c.cut_at(1, LossTrigger::SimTime(10.0), Some(20.0));
+        c.on_report(0, report(5.0, 0.0));
+        c.on_report(1, report(5.0, 500.0));
+        assert_eq!(ticks(c.due()).len(), 2);
+        c.on_report(0, report(10.0, 0.0));
+        // Collected at 10 s, heard by the shore, never answered: it is cut.
+        c.on_report(
+            1,
+            Report {
+                collected: vec![[2, 12]],
+                ..report(10.0, 500.0)
+            },
+        );
+        assert_eq!(c.due(), Due::Cut(vec![1]));
+        let t = ticks(c.due());
+        assert_eq!(
+            (t.len(), t[0].to),
+            (1, 0),
+            "no answer for a vehicle being cut"
+        );
+        assert_eq!(c.on_link_down(1), None);
+        let loss = c.on_gone(1).expect("lost after the grace");
+        assert!(loss.injected);
+        // Its task was in its last report heard: collected, as far as the fleet knows.
+        assert_eq!((loss.time_s, loss.unflown.len()), (10.0, 0));
+        // The fleet's time is its newest report: restored at 30 s (10 + 20).
+        c.on_report(0, report(20.0, 0.0));
+        ticks(c.due());
+        assert!(!c.over(), "the allocator waits for the cut to end");
+        c.on_report(0, report(30.0, 0.0));
+        assert_eq!(c.due(), Due::Restore(vec![1]));
+        assert_eq!(c.vehicles[1].member, Member::Rejoining);
+        assert_eq!(c.on_link_up(1), None);
+        // Back: it gave up what it had collected since its last answer; that goes back.
+        let back = adrift(40.0, 1, Vec::new());
+        assert_eq!(c.on_adrift(1, &back), None, "lost already: no second loss");
+        c.on_report(1, back);
+        assert_eq!(c.rejoined, vec![1]);
+        assert_eq!(c.vehicles[1].given_up, vec![[2, 12]]);
+        assert_eq!(c.vehicles[1].member, Member::Flying);
+        // Until it hears of its new share its reports say adrift: not a new loss.
+        assert_eq!(c.on_adrift(1, &adrift(45.0, 1, Vec::new())), None);
+        assert_eq!(c.losses.len(), 1);
+    }
+
+    #[test]
+    fn in_real_time_a_vehicle_that_dropped_its_share_within_the_grace_says_so_and_rejoins() {
+        let mut c = fleet(2, false);
+        c.cut_at(1, LossTrigger::SimTime(10.0), Some(5.0));
+        c.on_report(0, report(10.0, 0.0));
+        c.on_report(1, report(10.0, 500.0));
+        assert_eq!(c.due(), Due::Cut(vec![1]));
+        ticks(c.due());
+        assert_eq!(c.on_link_down(1), None);
+        c.on_report(0, report(15.0, 0.0));
+        // Restored before the allocator gave up on it: it never left the fleet.
+        assert_eq!(c.due(), Due::Restore(vec![1]));
+        assert_eq!(c.vehicles[1].member, Member::Silent);
+        assert_eq!(c.on_link_up(1), None, "no tick was sent at 10 s");
+        assert_eq!(c.vehicles[1].member, Member::Flying);
+        // But it had given up its share: lost at its report, its tasks handed on, back.
+        let r = adrift(20.0, 1, Vec::new());
+        let loss = c.on_adrift(1, &r).expect("a loss");
+        assert!(loss.injected);
+        assert_eq!((loss.time_s, loss.unflown.clone()), (20.0, vec![[2, 12]]));
+        c.on_report(1, r);
+        assert_eq!(c.rejoined, vec![1]);
+        assert_eq!(c.on_adrift(1, &adrift(25.0, 1, Vec::new())), None);
+        // A later reduction of its own (another lost link) is a loss again.
+        assert!(c.on_adrift(1, &adrift(60.0, 3, Vec::new())).is_some());
+        assert_eq!(c.losses.len(), 2);
+    }
+
+    #[test]
+    fn in_real_time_a_restored_vehicle_that_never_comes_back_is_given_up() {
+        let mut c = fleet(2, false);
+        c.cut_at(1, LossTrigger::SimTime(10.0), Some(5.0));
+        c.on_report(0, report(10.0, 0.0));
+        c.on_report(1, report(10.0, 500.0));
+        assert_eq!(c.due(), Due::Cut(vec![1]));
+        ticks(c.due());
+        c.on_link_down(1);
+        c.on_gone(1).expect("lost");
+        let mut end = report(12.0, 0.0);
+        end.status = MissionStatus::Succeeded;
+        c.on_report(0, end);
+        assert_eq!(c.due(), Due::Restore(vec![1]), "nobody flies: back now");
+        assert!(!c.over());
+        // Its stack ended while it was cut off: nobody reports, the allocator stops waiting.
+        assert_eq!(c.on_gone(1), None);
+        assert_eq!(c.losses.len(), 1);
+        ticks(c.due());
+        assert!(c.over());
     }
 }

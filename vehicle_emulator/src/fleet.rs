@@ -7,7 +7,9 @@
 //!   moving obstacle: along the path it plans to fly, as it reports it ([`thin_plan`],
 //!   [`peer_estimates`]), else on from its last fix at its velocity; it is planned around
 //!   like any, and an approach closer than the separation at any fix is a collision (kind
-//!   `vehicle`).
+//!   `vehicle`). A task collected counts for the fleet once a tick has answered a report
+//!   listing it ([`FleetLink::heard_collected`]); a vehicle that loses the link gives up
+//!   the others.
 //! * Giving way to recorded tracks (`fleet.others`, [`OtherVehicle`]): each follows its
 //!   track while under way, known to this vehicle at every sonar period.
 
@@ -237,6 +239,16 @@ pub struct FleetLink {
     recent: Vec<Fix>,
     /// The vehicles the last tick told of (their numbers).
     heard: BTreeSet<u32>,
+    /// The reports not answered yet: their time, and how many tasks each listed collected.
+    #[serde(default)]
+    unanswered: Vec<(f64, usize)>,
+    /// How many of its collected tasks (the first ones) the fleet has heard of: a report
+    /// listing them was answered. The others are provisional until then.
+    #[serde(default)]
+    pub heard_collected: usize,
+    /// Real time: it lost the fleet's link and dropped its share ([`crate::world::World::lose_link`]).
+    #[serde(default)]
+    pub adrift: bool,
 }
 
 impl FleetLink {
@@ -274,6 +286,26 @@ impl FleetLink {
             self.last_tick_s = Some(tick.sim_time_s);
         }
         news
+    }
+
+    /// A report at `t` listing `collected` tasks collected went out.
+    pub fn reported(&mut self, t: f64, collected: usize) {
+        self.unanswered.push((t, collected));
+    }
+
+    /// A tick of time `t` answers every report up to `t`: what they listed is heard.
+    pub fn answered(&mut self, t: f64) {
+        let k = self.unanswered.partition_point(|r| r.0 <= t);
+        if let Some(&(_, n)) = k.checked_sub(1).and_then(|i| self.unanswered.get(i)) {
+            self.heard_collected = self.heard_collected.max(n);
+        }
+        self.unanswered.drain(..k);
+    }
+
+    /// The link is given up: nothing is waiting for an answer any more.
+    pub fn give_up(&mut self) {
+        self.adrift = true;
+        self.unanswered.clear();
     }
 
     /// The vehicles `tick` tells of, by number; returns those it no longer tells of.

@@ -3,7 +3,8 @@
 //! Subscribes to `route`, `local_path` and `path_ack`; publishes `vehicle_state`,
 //! `mission_progress`, `obstacle_snapshot` and `heartbeat`. Flying with a fleet
 //! (`fleet.live`) it also publishes `fleet_state` at every sonar period and takes the
-//! fleet's answer from `fleet_tick` (in lockstep it waits for it there).
+//! fleet's answer from `fleet_tick` (in lockstep it waits for it there; in real time a
+//! report unanswered for [`LINK_LOST_S`] of wall time is a lost link: [`World::lose_link`]).
 //!
 //! * Lockstep: the world runs as fast as it can and stops whenever it needs an answer (a route
 //!   decision at a waypoint, the next edge's path, the verdict on a snapshot); the process then
@@ -32,7 +33,7 @@ use crate::world::{
     AckIn, CollisionKind, FleetOut, Output, PathIn, Phase, ProgressOut, RouteIn, StateOut, World,
     WorldConfig, WorldState,
 };
-use shared_types::limits::MAX_STATES_PER_MESSAGE;
+use shared_types::limits::{LINK_LOST_S, MAX_STATES_PER_MESSAGE};
 
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
@@ -195,6 +196,7 @@ fn publish_fleet(p: &mut Publisher<FleetState>, f: &FleetOut) -> Result<(), Node
         m.heading_to = f.heading_to;
         m.task_set = f.task_set;
         m.plan_ends = u32::from(f.plan_ends);
+        m.adrift = u32::from(f.adrift);
         m.collisions_vehicle = f.collisions_vehicle;
         m.t_available_s = f.t_available_s;
         m.collected_weight = f.collected_weight;
@@ -313,6 +315,11 @@ struct EmulatorNode {
     ahead: Option<Lookahead>,
     /// Fleet ticks come in while a look-ahead runs: taken once it is decided.
     ticks: Vec<TickIn>,
+    /// Real time with a fleet: the reports not answered yet, and when each went out.
+    unanswered: std::collections::VecDeque<(f64, Instant)>,
+    /// Real time with a fleet: the mission's final progress, held until the shore has
+    /// answered the final report (or the link is lost: then without what it never heard).
+    held_final: Option<Output>,
 }
 
 impl EmulatorNode {
@@ -376,8 +383,65 @@ impl EmulatorNode {
         target.saturating_sub(self.world.st.step)
     }
 
+    /// Real time with a fleet: reports wait for their answers, and the final progress waits
+    /// for the final report's when the mission ends with tasks the shore has not heard of.
+    fn answers_awaited(&self) -> bool {
+        !self.world.cfg.lockstep && self.world.cfg.live
+    }
+
     /// Publish what the world produced; a waypoint is checkpointed before anyone hears of it.
     fn emit(&mut self, outs: &[Output]) -> Result<(), NodeError> {
+        if self.answers_awaited() {
+            let now = Instant::now();
+            for o in outs {
+                if let Output::Fleet(f) = o
+                    && !f.adrift
+                {
+                    self.unanswered.push_back((f.sim_time_s, now));
+                }
+            }
+            let unheard = self.world.unheard_tasks();
+            if let Some(k) = outs
+                .iter()
+                .position(|o| matches!(o, Output::Progress(g) if g.status.is_final() && unheard))
+            {
+                let mut outs = outs.to_vec();
+                self.held_final = Some(outs.remove(k));
+                return self.publish_now(&outs);
+            }
+        }
+        self.publish_now(outs)
+    }
+
+    /// Real time with a fleet: the answers to its reports, and the link lost when one has
+    /// not come for [`LINK_LOST_S`].
+    fn watch_link(&mut self, answered: &[f64]) -> Result<(), NodeError> {
+        for &t in answered {
+            while self.unanswered.front().is_some_and(|(s, _)| *s <= t) {
+                self.unanswered.pop_front();
+            }
+        }
+        let lost = (self.unanswered.front())
+            .is_some_and(|(_, at)| at.elapsed().as_secs_f64() > LINK_LOST_S);
+        if lost {
+            self.unanswered.clear();
+            let outs = self.world.lose_link();
+            self.held_final = None;
+            eprintln!(
+                "vehicle-emulator: no answer from the fleet for {LINK_LOST_S} s at t = {:.1} s: link lost, share dropped",
+                self.world.now()
+            );
+            self.publish_now(&outs)?;
+        }
+        if self.unanswered.is_empty()
+            && let Some(held) = self.held_final.take()
+        {
+            self.publish_now(&[held])?;
+        }
+        Ok(())
+    }
+
+    fn publish_now(&mut self, outs: &[Output]) -> Result<(), NodeError> {
         let (ctx, world, reaction) = (&self.ctx, &self.world, &mut self.reaction);
         publish_all(&mut self.pubs, outs, |g| {
             // A waypoint anyone has heard of must survive a crash, or a restarted
@@ -441,7 +505,17 @@ impl RoleLogic for EmulatorNode {
         if let Some(f) = &inputs.fleet {
             let own = self.ctx.mission.fleet.as_ref().and_then(|f| f.number());
             let ticks = f.collect()?;
+            let len = self.ticks.len();
             (self.ticks).extend(ticks.iter().filter(|t| Some(t.vehicle) == own).map(tick_in));
+            if self.answers_awaited() {
+                let answered: Vec<f64> = self.ticks[len..].iter().map(|t| t.sim_time_s).collect();
+                // The world takes the answers first: what they acknowledge is heard.
+                for t in std::mem::take(&mut self.ticks) {
+                    let outs = self.world.on_fleet(&t);
+                    self.emit(&outs)?;
+                }
+                self.watch_link(&answered)?;
+            }
         }
         let budget = self.step_budget();
         let others = !routes.is_empty() || !paths.is_empty();
@@ -483,7 +557,7 @@ impl RoleLogic for EmulatorNode {
         let committed = self.committed();
         Ok(Turn {
             sim_time_s: committed.step as f64 * self.world.cfg.dt,
-            mission_over: committed.phase == Phase::Done,
+            mission_over: committed.phase == Phase::Done && self.held_final.is_none(),
             wait: self.wait(),
         })
     }
@@ -567,6 +641,8 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         step0,
         ahead: None,
         ticks: Vec::new(),
+        unanswered: Default::default(),
+        held_final: None,
     };
     run_role(&ctx, &inputs, &mut logic)
 }

@@ -194,6 +194,8 @@ pub struct FleetOut {
     pub plan: Vec<(f64, P3)>,
     /// The plan ends where the mission does: at the destination's acceptance sphere.
     pub plan_ends: bool,
+    /// It lost the fleet's link and dropped its share ([`World::lose_link`]).
+    pub adrift: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1035,7 +1037,14 @@ impl World {
         else {
             return;
         };
-        self.st.share = Some((tick.task_set, tasks));
+        self.st.fleet.adrift = false;
+        self.fly_share(tick.task_set, tasks);
+    }
+
+    /// Fly share `tasks` (version `task_set`) from now on: from where the vehicle is when
+    /// the edge it flies is no task of the share still to collect.
+    fn fly_share(&mut self, task_set: u32, tasks: Vec<Task>) {
+        self.st.share = Some((task_set, tasks));
         let Some(e) = self.edge_flown() else {
             return;
         };
@@ -1046,6 +1055,40 @@ impl World {
         self.st.mid_edge += 1;
         self.st.announce = true;
         self.st.phase = Phase::AwaitDecision;
+    }
+
+    /// Real time, the fleet's link lost (no answer to a report for
+    /// [`shared_types::limits::LINK_LOST_S`]): a task counts for the fleet only once the
+    /// shore has heard of it, and the shore hands on the share of a vehicle whose link is
+    /// down, so the vehicle gives up the tasks it collected since the last answered report
+    /// and drops the rest of its share: its share is its own reduction (a version above the
+    /// last handed to it) of what the fleet heard it collect, and it heads home from where it
+    /// is. A newer share from the fleet (its link back) ends this. A vehicle whose mission is
+    /// over only gives up what the shore never heard of. The progress to publish.
+    pub fn lose_link(&mut self) -> Vec<Output> {
+        if !self.cfg.live || self.cfg.lockstep || self.st.fleet.adrift {
+            return Vec::new();
+        }
+        self.st.fleet.give_up();
+        let heard = self.st.fleet.heard_collected.min(self.st.collected.len());
+        self.st.collected.truncate(heard);
+        // A fold from +0: the sum of no tasks is 0, not −0.
+        self.st.collected_weight = (self.st.collected.iter())
+            .map(|&(a, b)| self.task_weight(a, b))
+            .fold(0.0, |s, w| s + w);
+        if self.st.phase == Phase::Done {
+            return vec![Output::Progress(self.progress())];
+        }
+        let version = self.st.share.as_ref().map_or(0, |s| s.0) + 1;
+        let own: Vec<[u32; 2]> = self.st.collected.iter().map(|&(a, b)| [a, b]).collect();
+        let tasks = self.cfg.scenario.share_tasks(&own).unwrap_or_default();
+        self.fly_share(version, tasks);
+        Vec::new()
+    }
+
+    /// It has collected tasks the fleet has not heard of yet.
+    pub fn unheard_tasks(&self) -> bool {
+        self.st.collected.len() > self.st.fleet.heard_collected
     }
 
     /// The edge the vehicle is flying now (none while it waits at a waypoint, on deck or
@@ -1101,7 +1144,11 @@ impl World {
             collected: self.st.collected.clone(),
             plan,
             plan_ends,
+            adrift: self.st.fleet.adrift,
         }));
+        if !self.st.fleet.adrift {
+            self.st.fleet.reported(self.now(), self.st.collected.len());
+        }
     }
 
     /// The path it flies from here on, thinned for the fleet (none while it waits for a path,
@@ -1130,10 +1177,12 @@ impl World {
     /// deck), and the sonar period's snapshot, held for this answer, is taken.
     pub fn on_fleet(&mut self, tick: &TickIn) -> Vec<Output> {
         let mut out = Vec::new();
-        if !self.cfg.live
-            || self.st.phase == Phase::Done
-            || !self.st.fleet.take(tick, self.cfg.lockstep)
-        {
+        if !self.cfg.live || !self.st.fleet.take(tick, self.cfg.lockstep) {
+            return out;
+        }
+        // What the reports it answers listed is heard, even once the mission is over.
+        self.st.fleet.answered(tick.sim_time_s);
+        if self.st.phase == Phase::Done {
             return out;
         }
         self.take_share(tick);

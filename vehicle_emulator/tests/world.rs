@@ -608,3 +608,160 @@ fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_
     }
     assert_eq!(counted, vec![0, 0, 1]);
 }
+
+/// Fly `w` (served by `script`) until a progress with `edges_done`, answering each fleet
+/// report listing `task` collected with a tick only when `heard`, every other one always.
+fn fly_to(w: &mut World, script: &Script, edges_done: u32, task: (u32, u32), heard: bool) {
+    use vehicle_emulator::fleet::TickIn;
+    for _ in 0..10_000 {
+        let outs = w.advance(1_000_000);
+        script.serve(w, &outs);
+        for o in &outs {
+            if let Output::Fleet(f) = o
+                && (heard || !f.collected.contains(&task))
+            {
+                w.on_fleet(&TickIn {
+                    sim_time_s: f.sim_time_s,
+                    ..TickIn::default()
+                });
+            }
+        }
+        if outs
+            .iter()
+            .any(|o| matches!(o, Output::Progress(p) if p.edges_done == edges_done))
+        {
+            return;
+        }
+    }
+    panic!("never reached {edges_done} edges");
+}
+
+/// The next fleet report of `w`.
+fn next_report(w: &mut World) -> vehicle_emulator::world::FleetOut {
+    (0..10_000)
+        .find_map(|_| {
+            w.advance(100).into_iter().find_map(|o| match o {
+                Output::Fleet(f) => Some(f),
+                _ => None,
+            })
+        })
+        .expect("a report")
+}
+
+#[test]
+fn a_vehicle_that_loses_its_fleets_link_gives_up_what_the_shore_never_heard_and_its_share() {
+    use shared_types::mission::{ClockMode, FleetShare};
+    use vehicle_emulator::fleet::TickIn;
+
+    let (mut m, s, _) = setup();
+    // A task edge between two waypoints reached from the start and leading home.
+    let t = (s.tasks.iter())
+        .find(|t| {
+            s.edge(s.start, t.from).is_some()
+                && s.edge(t.to, s.destination).is_some()
+                && t.from != s.start
+                && t.to != s.destination
+        })
+        .copied()
+        .expect("a task edge on the way");
+    let script = Script {
+        route: vec![s.start, t.from, t.to, s.destination],
+    };
+    m.simulation.mode = ClockMode::Realtime;
+    m.fleet = Some(FleetShare {
+        vehicle: "v1".into(),
+        tasks: s.tasks.iter().map(|t| [t.from, t.to]).collect(),
+        launch_s: 0.0,
+        separation_m: 30.0,
+        others: Vec::new(),
+        lost_at: None,
+        live: true,
+    });
+    let s = Scenario::generate(&m).unwrap();
+    let task = (t.from.min(t.to), t.from.max(t.to));
+    let start = |m: &Mission| {
+        let mut w = World::new(WorldConfig::new(m, &s));
+        let first = w.start();
+        script.serve(&mut w, &first);
+        w
+    };
+    for heard in [false, true] {
+        let kept: Vec<(u32, u32)> = if heard { vec![task] } else { Vec::new() };
+        let weight = if heard { t.weight } else { 0.0 };
+
+        // Under way on the last edge, the task collected at its end.
+        let mut w = start(&m);
+        fly_to(&mut w, &script, 2, task, heard);
+        // Its report listing the task is the next one.
+        let r = next_report(&mut w);
+        assert!(r.collected.contains(&task) && !r.adrift);
+        if heard {
+            w.on_fleet(&TickIn {
+                sim_time_s: r.sim_time_s,
+                ..TickIn::default()
+            });
+        }
+        assert_eq!(w.unheard_tasks(), !heard);
+        assert_eq!(w.progress().report.mid_edge, 0);
+        assert!(
+            w.lose_link().is_empty(),
+            "under way: announced by the next advance"
+        );
+        let p = w
+            .advance(1)
+            .into_iter()
+            .find_map(|o| match o {
+                Output::Progress(p) => Some(p),
+                _ => None,
+            })
+            .expect("a route from here is asked for");
+        // Its own reduction of the share: a version above the mission's, holding only what
+        // the shore heard it collect; the edge home is no task of it: from here.
+        assert_eq!(p.task_set, 1);
+        assert_eq!(p.report.collected_tasks, kept);
+        let listed: Vec<[u32; 2]> = kept.iter().map(|&(a, b)| [a, b]).collect();
+        assert_eq!(p.tasks, listed);
+        assert_eq!(p.report.collected_weight.to_bits(), weight.to_bits());
+        assert_eq!(p.report.mid_edge, 1);
+        assert_eq!(w.phase(), Phase::AwaitDecision);
+        // Once only; its reports say it is adrift and wait for no answer.
+        assert!(w.lose_link().is_empty());
+        assert_eq!(w.progress().report.mid_edge, 1);
+        let r = next_report(&mut w);
+        assert!(r.adrift && r.task_set == 1 && !w.unheard_tasks());
+        // The link back with a newer share: flown, no longer adrift.
+        w.on_fleet(&TickIn {
+            sim_time_s: r.sim_time_s,
+            task_set: 2,
+            tasks: vec![[t.from, t.to]],
+            ..TickIn::default()
+        });
+        assert_eq!(w.progress().task_set, 2);
+        let r = next_report(&mut w);
+        assert!(!r.adrift && r.task_set == 2);
+
+        // At the destination, the final report unanswered or answered: the final progress
+        // without what the shore never heard of.
+        let mut w = start(&m);
+        fly_to(&mut w, &script, 3, task, heard);
+        assert_eq!(w.phase(), Phase::Done);
+        let p = w
+            .lose_link()
+            .into_iter()
+            .find_map(|o| match o {
+                Output::Progress(p) => Some(p),
+                _ => None,
+            })
+            .expect("the final progress again");
+        assert!(p.status.is_final());
+        assert_eq!(p.report.collected_tasks, kept);
+        assert_eq!(p.report.collected_weight.to_bits(), weight.to_bits());
+    }
+
+    // In lockstep the vehicle waits for the fleet: nothing is given up.
+    let mut lockstep = m.clone();
+    lockstep.simulation.mode = ClockMode::Lockstep;
+    let mut w = start(&lockstep);
+    assert!(w.lose_link().is_empty());
+    assert_eq!(w.progress().task_set, 0);
+}
