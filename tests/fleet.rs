@@ -1076,6 +1076,18 @@ fn in_real_time_a_cut_vehicle_gives_up_its_share_and_back_it_flies_only_what_nob
     assert_eq!(v2["exit_code"], 0, "{r}");
     let log = std::fs::read_to_string(dir.join("v2").join("vehicle-emulator.log")).unwrap();
     assert!(log.contains("link lost, share dropped"), "{log}");
+    // One clock for the fleet: every vehicle's time 0 at the same wall time.
+    let epochs: std::collections::BTreeSet<String> = ["v1", "v2", "v3"]
+        .iter()
+        .map(|v| {
+            let share = std::fs::read_to_string(dir.join(v).join("share.toml")).unwrap();
+            (share.lines())
+                .find(|l| l.starts_with("clock_epoch_unix_s"))
+                .unwrap_or_else(|| panic!("{v}: no clock epoch in {share}"))
+                .to_string()
+        })
+        .collect();
+    assert_eq!(epochs.len(), 1, "{epochs:?}");
     check_cut_and_back(&dir, &r, &["liveliness", "adrift"]);
 }
 

@@ -18,6 +18,26 @@ pub fn monotonic_ns() -> u64 {
 }
 
 /// CPU time consumed by the calling thread, in nanoseconds.
+/// Wall time now, in seconds since the UNIX epoch (0 before it).
+pub fn unix_now_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// The monotonic instant at wall time `unix_s` (seconds since the UNIX epoch), past or
+/// future: a wall-clock epoch several processes share, on each one's own clock.
+pub fn instant_at_unix_s(unix_s: f64) -> std::time::Instant {
+    let now = std::time::Instant::now();
+    let ahead = unix_s - unix_now_s();
+    let by = std::time::Duration::from_secs_f64(ahead.abs().min(1e9));
+    if ahead >= 0.0 {
+        now + by
+    } else {
+        now.checked_sub(by).unwrap_or(now)
+    }
+}
+
 pub fn thread_cpu_ns() -> u64 {
     read(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID)
 }
@@ -50,5 +70,23 @@ impl CpuTimer {
     }
     pub fn elapsed_ms(&self) -> f64 {
         thread_cpu_ns().saturating_sub(self.0) as f64 / 1e6
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wall_time_ahead_or_behind_is_that_far_on_the_monotonic_clock() {
+        let now = unix_now_s();
+        let ahead = instant_at_unix_s(now + 30.0);
+        let behind = instant_at_unix_s(now - 30.0);
+        let to_ahead = ahead
+            .duration_since(std::time::Instant::now())
+            .as_secs_f64();
+        let since_behind = behind.elapsed().as_secs_f64();
+        assert!((29.0..=30.0).contains(&to_ahead), "{to_ahead}");
+        assert!((30.0..=31.0).contains(&since_behind), "{since_behind}");
     }
 }

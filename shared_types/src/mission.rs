@@ -95,6 +95,12 @@ pub struct FleetShare {
     /// them there. Its name must then be `v<number>`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub live: bool,
+    /// In real time, the wall time (s since the UNIX epoch) at which the fleet's simulation
+    /// time is 0, the same for every vehicle (`fleet run` sets it a moment ahead, so every
+    /// stack has started): vehicles started at different moments share one clock, as real
+    /// ones share UTC. None: the vehicle's clock starts with its emulator.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock_epoch_unix_s: Option<f64>,
 }
 
 impl FleetShare {
@@ -1175,6 +1181,9 @@ impl Mission {
                 "must be a finite number >= 0 and below budget.t_available_s".into(),
             );
             v.non_negative("fleet.separation_m", f.separation_m);
+            if let Some(e) = f.clock_epoch_unix_s {
+                v.positive("fleet.clock_epoch_unix_s", e);
+            }
             v.check(
                 "fleet.vehicle",
                 !f.live || f.number().is_some(),

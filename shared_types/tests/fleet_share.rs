@@ -49,6 +49,7 @@ fn a_task_handed_on_counts_only_under_the_share_that_names_it() {
         others: Vec::new(),
         lost_at: None,
         live: false,
+        clock_epoch_unix_s: None,
     });
     let s = Scenario::generate(&mission).unwrap();
     assert_eq!(s.tasks, vec![mine]);

@@ -272,6 +272,10 @@ impl FleetRunArgs {
         }
         let mut vehicles = Vec::new();
         let mut launched = 0;
+        // In real time every vehicle's simulation time is 0 at one wall time, a moment after
+        // all their stacks have started.
+        let epoch = (!lockstep)
+            .then(|| shared_types::clock::unix_now_s() + 0.5 + 0.25 * f64::from(self.vehicles));
         for (k, v) in plan.vehicles.iter().enumerate() {
             if v.tasks.is_empty() {
                 vehicles.push(Vehicle {
@@ -292,6 +296,7 @@ impl FleetRunArgs {
                 others: Vec::new(),
                 lost_at: None,
                 live: true,
+                clock_epoch_unix_s: epoch,
             };
             launched += 1;
             vehicles.push(

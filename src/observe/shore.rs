@@ -56,6 +56,8 @@ struct FleetMember {
     offered: Option<(u32, Vec<[u32; 2]>)>,
     collected: Vec<[u32; 2]>,
     collisions_vehicle: u32,
+    /// It lost the fleet's link and dropped its share (`FleetState.adrift`).
+    adrift: bool,
 }
 
 impl FleetMember {
@@ -69,6 +71,11 @@ impl FleetMember {
                 .join(" ")
         };
         let mut out = match &self.share {
+            _ if self.adrift => format!(
+                "share v{} (dropped: what the shore heard it collect) [{}]",
+                self.task_set,
+                list(&self.collected)
+            ),
             Some(share) => format!("share v{} [{}]", self.task_set, list(share)),
             None => format!(
                 "share v{} (its mission's), flown [{}]",
@@ -93,6 +100,8 @@ impl Vehicle {
                 "lost"
             } else if self.over() {
                 "ended"
+            } else if f.adrift {
+                "adrift (it lost the link)"
             } else if f.under_way {
                 "under way"
             } else {
@@ -421,6 +430,7 @@ fn apply(
                             f.heading_to = m.heading_to;
                             f.collected = m.collected_tasks.as_slice().to_vec();
                             f.collisions_vehicle = m.collisions_vehicle;
+                            f.adrift = m.adrift == 1;
                             if m.task_set != f.task_set {
                                 f.task_set = m.task_set;
                                 f.share = (f.offered.as_ref())
@@ -466,4 +476,45 @@ fn checked<T: Message>(bytes: &[u8], key: &RunKey, ids: &IdRange) -> Result<T, S
     m.validate(ids)
         .map_err(|e| format!("refused a {}: {e}", T::NAME))?;
     Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fleet_vehicle_shows_its_share_flown_and_offered_and_once_adrift_only_what_it_kept() {
+        let mut f = FleetMember {
+            task_set: 1,
+            share: Some(vec![[3, 8], [4, 17]]),
+            offered: Some((2, vec![[4, 17], [7, 20]])),
+            collected: vec![[8, 3]],
+            under_way: true,
+            ..FleetMember::default()
+        };
+        assert_eq!(f.tasks(), "share v1 [3-8* 4-17] -> v2 [4-17 7-20]");
+        let v = Vehicle {
+            fleet: Some(f.clone()),
+            bridges: vec!["front".into()],
+            status: Some(MissionStatus::Running),
+            ..Vehicle::default()
+        };
+        assert!(
+            v.line("v2").contains("fleet: under way"),
+            "{}",
+            v.line("v2")
+        );
+        f.adrift = true;
+        f.task_set = 2;
+        f.offered = None;
+        assert_eq!(
+            f.tasks(),
+            "share v2 (dropped: what the shore heard it collect) [8-3*]"
+        );
+        let v = Vehicle {
+            fleet: Some(f),
+            ..v
+        };
+        assert!(v.line("v2").contains("fleet: adrift"), "{}", v.line("v2"));
+    }
 }

@@ -308,7 +308,7 @@ struct EmulatorNode {
     world: World,
     pubs: Publishers,
     reaction: Reaction,
-    /// Wall clock and step at start, for real time.
+    /// Wall clock and step at start, for real time (a fleet's: its epoch, and 0).
     wall0: Instant,
     step0: u64,
     /// The next sonar period, flown while a verdict is pending (lockstep).
@@ -631,13 +631,21 @@ pub fn run(ctx: RoleContext) -> Result<Exit, NodeError> {
         progress_sent: Some((world.progress().edges_done, monotonic_ns())),
         ..Default::default()
     };
-    let step0 = world.st.step;
+    // A fleet in real time shares one clock: simulation time 0 at its epoch, whenever this
+    // emulator started (or restarted: it catches up).
+    let epoch = (ctx.mission.fleet.as_ref())
+        .and_then(|f| f.clock_epoch_unix_s)
+        .filter(|_| !world.cfg.lockstep);
+    let (wall0, step0) = match epoch {
+        Some(e) => (shared_types::clock::instant_at_unix_s(e), 0),
+        None => (Instant::now(), world.st.step),
+    };
     let mut logic = EmulatorNode {
         ctx: ctx.clone(),
         world,
         pubs,
         reaction,
-        wall0: Instant::now(),
+        wall0,
         step0,
         ahead: None,
         ticks: Vec::new(),

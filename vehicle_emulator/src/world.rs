@@ -1206,7 +1206,9 @@ impl World {
                 continue;
             }
             let id = peer_id(peer.vehicle);
-            for f in &peer.fixes {
+            // Only where this vehicle was under way (in real time a tick may tell of times
+            // before its launch).
+            for f in peer.fixes.iter().filter(|f| f.t >= self.cfg.launch_s) {
                 let Some(own) = self.st.fleet.own_at(f.t) else {
                     continue;
                 };

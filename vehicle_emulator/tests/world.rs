@@ -476,6 +476,7 @@ fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_
         others: Vec::new(),
         lost_at: None,
         live: true,
+        clock_epoch_unix_s: None,
     });
     let s = Scenario::generate(&m).unwrap();
     let period = m.sonar.period_s;
@@ -676,6 +677,7 @@ fn a_vehicle_that_loses_its_fleets_link_gives_up_what_the_shore_never_heard_and_
         others: Vec::new(),
         lost_at: None,
         live: true,
+        clock_epoch_unix_s: None,
     });
     let s = Scenario::generate(&m).unwrap();
     let task = (t.from.min(t.to), t.from.max(t.to));
@@ -764,4 +766,94 @@ fn a_vehicle_that_loses_its_fleets_link_gives_up_what_the_shore_never_heard_and_
     let mut w = start(&lockstep);
     assert!(w.lose_link().is_empty());
     assert_eq!(w.progress().task_set, 0);
+}
+
+#[test]
+fn a_peer_seen_where_this_vehicle_waited_on_deck_is_no_collision() {
+    use shared_types::mission::FleetShare;
+    use vehicle_emulator::fleet::{Fix, PeerIn, TickIn};
+    use vehicle_emulator::world::CollisionKind;
+
+    let (mut m, s, route) = setup();
+    m.fleet = Some(FleetShare {
+        vehicle: "v2".into(),
+        tasks: s.tasks.iter().map(|t| [t.from, t.to]).collect(),
+        launch_s: 20.0,
+        separation_m: 30.0,
+        others: Vec::new(),
+        lost_at: None,
+        live: true,
+        clock_epoch_unix_s: None,
+    });
+    let s = Scenario::generate(&m).unwrap();
+    let start = s.waypoint(s.start).unwrap().pos();
+    let mut w = World::new(WorldConfig::new(&m, &s));
+    let script = Script { route };
+    let first = w.start();
+    script.serve(&mut w, &first);
+    // Every report answered with nobody, until one after the launch.
+    let report = loop {
+        let outs = w.advance(1_000_000);
+        script.serve(&mut w, &outs);
+        let Some(f) = outs.iter().find_map(|o| match o {
+            Output::Fleet(f) => Some(f.clone()),
+            _ => None,
+        }) else {
+            continue;
+        };
+        if f.sim_time_s > 20.0 {
+            break f;
+        }
+        w.on_fleet(&TickIn {
+            sim_time_s: f.sim_time_s,
+            ..TickIn::default()
+        });
+        for o in &outs {
+            if let Output::Snapshot(sn) = o {
+                w.on_ack(AckIn {
+                    snapshot_no: sn.snapshot_no,
+                    route_version: sn.route_version,
+                    edge_index: sn.edge_index,
+                    path_id: 0,
+                    still_valid: true,
+                });
+            }
+        }
+    };
+    // The other vehicle at the start at 10 s, while this one waited there on deck, and on
+    // top of it at the report's time: one approach, the one under way.
+    let here = report.fixes.last().unwrap().p;
+    let outs = w.on_fleet(&TickIn {
+        sim_time_s: report.sim_time_s,
+        peers: vec![PeerIn {
+            vehicle: 1,
+            fixes: vec![
+                Fix {
+                    t: 10.0,
+                    p: start,
+                    v: [1.0, 0.0, 0.0],
+                },
+                Fix {
+                    t: report.sim_time_s,
+                    p: here,
+                    v: [1.0, 0.0, 0.0],
+                },
+            ],
+            plan: Vec::new(),
+            plan_ends: false,
+        }],
+        ..TickIn::default()
+    });
+    let hits: Vec<f64> = outs
+        .iter()
+        .filter_map(|o| match o {
+            Output::Collision {
+                kind: CollisionKind::Vehicle,
+                sim_time_s,
+                ..
+            } => Some(*sim_time_s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(hits, vec![report.sim_time_s]);
 }
