@@ -321,16 +321,21 @@ impl RoutePlanner {
             from: 0,
             dest: s.destination,
         })?;
+        // With nothing left to collect, home the quickest way (as `plan` does).
+        let nothing_left = self.graph_for(req)?.tasks().is_empty();
         // (fits, the score to minimise: the route cost if it fits, else its time, outcome, leg)
+        let score = |fits: bool, total: f64, weight: f64| {
+            if fits && !nothing_left {
+                cost.cost(total, weight)
+            } else {
+                total
+            }
+        };
         let home_leg = leg_to(home);
         let home_fits = home_leg <= req.t_available_s;
         let mut best = (
             home_fits,
-            if home_fits {
-                cost.cost(home_leg, 0.0)
-            } else {
-                home_leg
-            },
+            score(home_fits, home_leg, 0.0),
             self.stay(solver),
             home_leg,
         );
@@ -362,11 +367,7 @@ impl RoutePlanner {
             };
             let total = leg + out.plan.t_route_s;
             let fits = out.plan.feasible && total <= req.t_available_s;
-            let score = if fits {
-                cost.cost(total, out.plan.weight)
-            } else {
-                total
-            };
+            let score = score(fits, total, out.plan.weight);
             if (fits && !best.0) || (fits == best.0 && score < best.1) {
                 best = (fits, score, out, leg);
             }

@@ -448,6 +448,34 @@ fn with_nothing_left_to_collect_the_route_is_the_quickest_way_home() {
             );
         }
     }
+    // From mid-edge too: straight home, or straight to a waypoint and the quickest way on.
+    let (a, b) = (s.waypoint(1).unwrap().pos(), s.waypoint(5).unwrap().pos());
+    let here: [f64; 3] = std::array::from_fn(|i| 0.5 * (a[i] + b[i]));
+    let leg = |w: u32| {
+        straight_time(s.speed_mps, p.current(), here, s.waypoint(w).unwrap().pos())
+            * p.time_factor()
+    };
+    let quickest = (2..=n as u32)
+        .map(|w| leg(w) + best[w as usize])
+        .fold(leg(s.destination), f64::min);
+    let req = RouteRequest {
+        from: 1,
+        t_available_s: s.t_available_s,
+        visited: vec![1],
+        collected: all,
+        route_version: 2,
+        ..Default::default()
+    };
+    let out = p
+        .plan_from_position(&req, here, RouteSolver::Exact)
+        .unwrap();
+    assert!(out.plan.feasible);
+    assert!(
+        (out.plan.t_route_s - quickest).abs() < 1e-6 * quickest,
+        "mid-edge: {} s, the quickest way {quickest} s: {:?}",
+        out.plan.t_route_s,
+        out.plan.waypoints
+    );
 }
 
 #[test]
