@@ -17,7 +17,7 @@ use std::collections::BTreeSet;
 
 use serde::{Deserialize, Serialize};
 use shared_types::domain::{ALWAYS, ObstacleEstimate};
-use shared_types::limits::{MAX_FLEET_FIXES, MAX_FLEET_PLAN};
+use shared_types::limits::{MAX_FLEET_FIXES, MAX_FLEET_PLAN, MAX_FLEET_VEHICLES};
 use shared_types::mission::Mission;
 use shared_types::obstacle::ObstacleKind;
 use shared_types::world::WORLD_OBSTACLE_ID_BASE;
@@ -96,7 +96,8 @@ pub fn others(mission: &Mission) -> Vec<OtherVehicle> {
         .iter()
         .enumerate()
         .map(|(k, o)| OtherVehicle {
-            id: FLEET_ID_BASE + k as u32,
+            // Numbered above every live vehicle of a fleet: a mission may have both.
+            id: peer_id(MAX_FLEET_VEHICLES as u32 + 1 + k as u32),
             name: o.vehicle.clone(),
             track: o.track.iter().map(|r| (r[0], [r[1], r[2], r[3]])).collect(),
         })
@@ -442,6 +443,32 @@ mod tests {
                 })
                 .collect(),
         }
+    }
+
+    #[test]
+    fn recorded_tracks_are_numbered_apart_from_every_live_vehicle() {
+        let mut m = Mission::paper().unwrap();
+        m.fleet = Some(shared_types::mission::FleetShare {
+            vehicle: "v1".into(),
+            tasks: Vec::new(),
+            launch_s: 0.0,
+            separation_m: 30.0,
+            others: (0..3)
+                .map(|k| shared_types::mission::FleetTrack {
+                    vehicle: format!("rec{k}"),
+                    track: vec![[0.0, 0.0, 0.0, 5.0], [10.0, 10.0, 0.0, 5.0]],
+                })
+                .collect(),
+            lost_at: None,
+            live: true,
+            clock_epoch_unix_s: None,
+        });
+        let numbers: Vec<u32> = others(&m).iter().filter_map(|o| peer_of(o.id)).collect();
+        assert_eq!(numbers.len(), 3);
+        let live = 1..=MAX_FLEET_VEHICLES as u32;
+        assert!(numbers.iter().all(|n| !live.contains(n)), "{numbers:?}");
+        let distinct: BTreeSet<u32> = numbers.iter().copied().collect();
+        assert_eq!(distinct.len(), 3);
     }
 
     #[test]
