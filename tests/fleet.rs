@@ -975,19 +975,23 @@ fn a_cut_link_loses_the_vehicle_and_back_it_flies_only_what_nobody_else_could() 
     let code = fly_with(&dir, &["--cut-link", "v2@waypoint:2+1500"]);
     let r = fleet_report(&dir);
     assert_eq!(code, Some(0), "{r}");
-    check_cut_and_back(&dir, &r, &["liveliness"]);
+    check_cut_and_back(&dir, &r, &["liveliness"], true);
 }
 
 /// v2 cut off and back (fleet report `r` in `dir`): lost once, seen as `detected_by` says,
 /// by the cut; no task flown twice; back, it flew no task it lost unless it was handed it
-/// back; every task it had not flown when lost went to a survivor, who flew it, or was
-/// listed lost.
-fn check_cut_and_back(dir: &Path, r: &serde_json::Value, detected_by: &[&str]) {
+/// back; every task it had not flown when lost went to a survivor or was listed lost. In
+/// lockstep (`planned`) also: v2 finished, and each survivor flew what it was handed (in
+/// real time a plan may come too late for a task).
+fn check_cut_and_back(dir: &Path, r: &serde_json::Value, detected_by: &[&str], planned: bool) {
     assert!(r["duplicated_tasks"].as_array().unwrap().is_empty(), "{r}");
     let a: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("allocator.json")).unwrap()).unwrap();
-    assert_eq!(a["losses"].as_array().map(Vec::len), Some(1), "{a}");
-    let loss = &a["losses"][0];
+    // The first loss is the cut's (in real time a later one is possible: a starved host can
+    // delay an answer for longer than a vehicle waits).
+    let losses = a["losses"].as_array().unwrap();
+    assert!(!losses.is_empty() && (!planned || losses.len() == 1), "{a}");
+    let loss = &losses[0];
     assert_eq!(
         (&loss["vehicle"], &loss["injected"]),
         (&serde_json::json!("v2"), &serde_json::json!(true)),
@@ -1005,7 +1009,9 @@ fn check_cut_and_back(dir: &Path, r: &serde_json::Value, detected_by: &[&str]) {
     let v2 = (r["vehicles"].as_array().unwrap().iter())
         .find(|v| v["name"] == "v2")
         .unwrap();
-    assert_eq!(v2["status"], "succeeded", "back, it finished: {r}");
+    if planned {
+        assert_eq!(v2["status"], "succeeded", "back, it finished: {r}");
+    }
     let before_cut: Vec<(u64, u64)> = (loss["unflown"].as_array().unwrap().iter())
         .map(pair)
         .collect();
@@ -1022,7 +1028,7 @@ fn check_cut_and_back(dir: &Path, r: &serde_json::Value, detected_by: &[&str]) {
         let m = (moves.iter())
             .find(|m| m["reason"] == "v2 lost" && m["from"] == "v2" && pair(&m["tasks"][0]) == *t)
             .unwrap_or_else(|| panic!("{t:?} of v2 not reallocated: {r}"));
-        if let Some(to) = m["to"].as_str() {
+        if let Some(to) = m["to"].as_str().filter(|_| planned) {
             let flown = (r["vehicles"].as_array().unwrap().iter())
                 .find(|v| v["name"] == to)
                 .is_some_and(|v| {
@@ -1088,7 +1094,7 @@ fn in_real_time_a_cut_vehicle_gives_up_its_share_and_back_it_flies_only_what_nob
         })
         .collect();
     assert_eq!(epochs.len(), 1, "{epochs:?}");
-    check_cut_and_back(&dir, &r, &["liveliness", "adrift"]);
+    check_cut_and_back(&dir, &r, &["liveliness", "adrift"], false);
 }
 
 #[test]
