@@ -218,6 +218,12 @@ impl AllocatorArgs {
         let started = Instant::now();
         let deadline = started + Duration::from_secs_f64(self.timeout.max(0.0));
         let code = link.follow(&session, &mut clock, &rx, deadline);
+        if !self.lockstep {
+            // The answer to the last final report must reach its vehicle before the session
+            // closes: a mission that ended with tasks the shore has not acknowledged waits
+            // for it, else gives them up.
+            std::thread::sleep(TICKS_SETTLE);
+        }
         let mut log = link.log(&clock, started.elapsed().as_secs_f64());
         let fleet = link.fleet(&clock);
         log.live = link.view.finish(&fleet).map_err(Failure::internal)?;
@@ -285,6 +291,10 @@ fn tap(
 /// is restarted by the vehicle's launcher within a second (zenoh reconnects within 0.5 s);
 /// a killed vehicle is lost at once.
 const LINK_GRACE: Duration = Duration::from_secs(3);
+
+/// How long the allocator keeps its session once the fleet is done, in real time: zenoh
+/// delivers on loopback in well under a millisecond.
+const TICKS_SETTLE: Duration = Duration::from_millis(200);
 
 /// What a reallocation plans with: the fleet's mission and scenario (every task), each
 /// vehicle's start, destination and launch, and the last share version handed out.
