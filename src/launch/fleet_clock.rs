@@ -914,14 +914,20 @@ mod tests {
         assert_eq!(c.losses.len(), 1);
     }
 
-    #[test]
-    fn in_real_time_a_vehicle_that_dropped_its_share_within_the_grace_says_so_and_rejoins() {
+    /// Two vehicles in real time, v2's link cut at 10 s for 5 s, v1 answered at 10 s.
+    fn cut_at_ten_for_five() -> FleetClock {
         let mut c = fleet(2, false);
         c.cut_at(1, LossTrigger::SimTime(10.0), Some(5.0));
         c.on_report(0, report(10.0, 0.0));
         c.on_report(1, report(10.0, 500.0));
         assert_eq!(c.due(), Due::Cut(vec![1]));
         ticks(c.due());
+        c
+    }
+
+    #[test]
+    fn in_real_time_a_vehicle_that_dropped_its_share_within_the_grace_says_so_and_rejoins() {
+        let mut c = cut_at_ten_for_five();
         assert_eq!(c.on_link_down(1), None);
         c.on_report(0, report(15.0, 0.0));
         // Restored before the allocator gave up on it: it never left the fleet.
@@ -944,12 +950,7 @@ mod tests {
 
     #[test]
     fn in_real_time_a_restored_vehicle_that_never_comes_back_is_given_up() {
-        let mut c = fleet(2, false);
-        c.cut_at(1, LossTrigger::SimTime(10.0), Some(5.0));
-        c.on_report(0, report(10.0, 0.0));
-        c.on_report(1, report(10.0, 500.0));
-        assert_eq!(c.due(), Due::Cut(vec![1]));
-        ticks(c.due());
+        let mut c = cut_at_ten_for_five();
         c.on_link_down(1);
         c.on_gone(1).expect("lost");
         let mut end = report(12.0, 0.0);

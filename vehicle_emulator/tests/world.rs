@@ -461,23 +461,28 @@ fn a_look_ahead_that_any_other_message_refutes_puts_the_world_back_where_it_stop
     assert!(!w.advance(1_000_000).is_empty());
 }
 
-#[test]
-fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_close_one() {
-    use shared_types::mission::FleetShare;
-    use vehicle_emulator::fleet::{Fix, PeerIn, TickIn, peer_id};
-    use vehicle_emulator::world::CollisionKind;
-
-    let (mut m, s, route) = setup();
-    m.fleet = Some(FleetShare {
-        vehicle: "v1".into(),
+/// A share of every task of `s` for `vehicle` flying with its fleet (30 m apart), put in the
+/// water at `launch_s`.
+fn live_share(s: &Scenario, vehicle: &str, launch_s: f64) -> shared_types::mission::FleetShare {
+    shared_types::mission::FleetShare {
+        vehicle: vehicle.into(),
         tasks: s.tasks.iter().map(|t| [t.from, t.to]).collect(),
-        launch_s: 0.0,
+        launch_s,
         separation_m: 30.0,
         others: Vec::new(),
         lost_at: None,
         live: true,
         clock_epoch_unix_s: None,
-    });
+    }
+}
+
+#[test]
+fn a_vehicle_flying_with_its_fleet_waits_for_it_every_sonar_period_and_counts_a_close_one() {
+    use vehicle_emulator::fleet::{Fix, PeerIn, TickIn, peer_id};
+    use vehicle_emulator::world::CollisionKind;
+
+    let (mut m, s, route) = setup();
+    m.fleet = Some(live_share(&s, "v1", 0.0));
     let s = Scenario::generate(&m).unwrap();
     let period = m.sonar.period_s;
     let mut w = World::new(WorldConfig::new(&m, &s));
@@ -651,7 +656,7 @@ fn next_report(w: &mut World) -> vehicle_emulator::world::FleetOut {
 
 #[test]
 fn a_vehicle_that_loses_its_fleets_link_gives_up_what_the_shore_never_heard_and_its_share() {
-    use shared_types::mission::{ClockMode, FleetShare};
+    use shared_types::mission::ClockMode;
     use vehicle_emulator::fleet::TickIn;
 
     let (mut m, s, _) = setup();
@@ -669,16 +674,7 @@ fn a_vehicle_that_loses_its_fleets_link_gives_up_what_the_shore_never_heard_and_
         route: vec![s.start, t.from, t.to, s.destination],
     };
     m.simulation.mode = ClockMode::Realtime;
-    m.fleet = Some(FleetShare {
-        vehicle: "v1".into(),
-        tasks: s.tasks.iter().map(|t| [t.from, t.to]).collect(),
-        launch_s: 0.0,
-        separation_m: 30.0,
-        others: Vec::new(),
-        lost_at: None,
-        live: true,
-        clock_epoch_unix_s: None,
-    });
+    m.fleet = Some(live_share(&s, "v1", 0.0));
     let s = Scenario::generate(&m).unwrap();
     let task = (t.from.min(t.to), t.from.max(t.to));
     let start = |m: &Mission| {
@@ -770,21 +766,11 @@ fn a_vehicle_that_loses_its_fleets_link_gives_up_what_the_shore_never_heard_and_
 
 #[test]
 fn a_peer_seen_where_this_vehicle_waited_on_deck_is_no_collision() {
-    use shared_types::mission::FleetShare;
     use vehicle_emulator::fleet::{Fix, PeerIn, TickIn};
     use vehicle_emulator::world::CollisionKind;
 
     let (mut m, s, route) = setup();
-    m.fleet = Some(FleetShare {
-        vehicle: "v2".into(),
-        tasks: s.tasks.iter().map(|t| [t.from, t.to]).collect(),
-        launch_s: 20.0,
-        separation_m: 30.0,
-        others: Vec::new(),
-        lost_at: None,
-        live: true,
-        clock_epoch_unix_s: None,
-    });
+    m.fleet = Some(live_share(&s, "v2", 20.0));
     let s = Scenario::generate(&m).unwrap();
     let start = s.waypoint(s.start).unwrap().pos();
     let mut w = World::new(WorldConfig::new(&m, &s));
